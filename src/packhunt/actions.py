@@ -1,0 +1,135 @@
+"""The action spaces of §3.3.1 and §4.2: each action id maps to a control input ``a_i``.
+
+Bio-inspired (9, in the paper's order): approach (eq 21), watch clockwise (eqs 22-25), watch
+counter-clockwise (eq 26), attack (eqs 27, 29), retreat (eqs 28, 29), separation (eqs 30-31),
+alignment (eqs 32-33), cohesion (eqs 34-35), void (0). Original (5): up, down, left, right at
+``max_accel``, void.
+
+Frame: x right, y up. ``e_r`` is the unit vector from our UAV to the enemy, ``R(theta)`` the
+counter-clockwise rotation; ``R(theta) a_max e_r`` is the clockwise watch (the UAV circles the
+enemy clockwise), ``R(-theta) a_max e_r`` the counter-clockwise one. Separation, alignment and
+cohesion use the other three members of the UAV's own group of 4.
+"""
+
+import jax.numpy as jnp
+
+from packhunt.geometry import EPS, norm, rotate, unit
+from packhunt.params import UAVS_PER_GROUP
+
+BIO_ACTIONS = (
+    "approach",
+    "watch_cw",
+    "watch_ccw",
+    "attack",
+    "retreat",
+    "separation",
+    "alignment",
+    "cohesion",
+    "void",
+)
+ORIGINAL_ACTIONS = ("up", "down", "left", "right", "void")
+ACTION_NAMES = {"bio": BIO_ACTIONS, "original": ORIGINAL_ACTIONS}
+
+
+def approach(uav_pos, enemy_pos, max_accel):
+    """Eq. (21): full thrust toward the enemy. ``[k, 2]``."""
+    return max_accel * unit(enemy_pos - uav_pos)
+
+
+def watch(uav_pos, uav_vel, enemy_pos, enemy_vel, max_accel, clockwise: bool):
+    """Eqs. (22)-(26): circle the enemy, tilting inward just enough to hold the turn. ``[k, 2]``."""
+    sense = 1.0 if clockwise else -1.0
+    offset = enemy_pos - uav_pos
+    e_r = unit(offset)
+    e_t = rotate(e_r, sense * jnp.pi / 2)  # the tangent of the commanded sense
+    v_t = jnp.sum((uav_vel - enemy_vel) * e_t, axis=-1)  # eq. (22)
+    a_r = v_t**2 / jnp.maximum(norm(offset), EPS)  # eq. (23)
+    theta = jnp.arccos(jnp.clip(a_r / max_accel, 0.0, 1.0))  # eq. (24)
+    turning = rotate(max_accel * e_r, sense * theta)  # eq. (25) / (26)
+    return jnp.where((a_r < max_accel)[..., None], turning, max_accel * e_r)
+
+
+def predicted_enemy(uav_pos, enemy_pos, enemy_vel, lambda_p):
+    """Eq. (29): p' = p_enemy + lambda_p |p_i - p_enemy| v_enemy. ``[k, 2]``."""
+    return enemy_pos + lambda_p * norm(uav_pos - enemy_pos)[..., None] * enemy_vel
+
+
+def attack(uav_pos, enemy_pos, enemy_vel, max_accel, lambda_p):
+    """Eq. (27): full thrust toward the predicted enemy position. ``[k, 2]``."""
+    return max_accel * unit(predicted_enemy(uav_pos, enemy_pos, enemy_vel, lambda_p) - uav_pos)
+
+
+def retreat(uav_pos, enemy_pos, enemy_vel, max_accel, lambda_p):
+    """Eq. (28): full thrust away from the predicted enemy position. ``[k, 2]``."""
+    return -attack(uav_pos, enemy_pos, enemy_vel, max_accel, lambda_p)
+
+
+def _by_group(x):
+    return x.reshape(-1, UAVS_PER_GROUP, x.shape[-1])
+
+
+def separation(uav_pos, max_accel):
+    """Eqs. (30)-(31): push away from the group's others, weighted by inverse distance. ``[k, 2]``.
+
+    The weights sum to ``max_accel``; distances are floored at 1e-9, and a coincident pair adds
+    nothing (its direction is the zero vector).
+    """
+    pos = _by_group(uav_pos)  # [G, 4, 2]
+    diff = pos[:, :, None, :] - pos[:, None, :, :]  # [G, i, j, 2] = p_i - p_j
+    inv = 1.0 / jnp.maximum(norm(diff), EPS)
+    inv = jnp.where(jnp.eye(UAVS_PER_GROUP, dtype=bool), 0.0, inv)
+    weight = max_accel * inv / jnp.sum(inv, axis=-1, keepdims=True)  # eq. (31)
+    return jnp.sum(weight[..., None] * unit(diff), axis=2).reshape(uav_pos.shape)  # eq. (30)
+
+
+def _mean_of_others(x):
+    grouped = _by_group(x)
+    return ((jnp.sum(grouped, axis=1, keepdims=True) - grouped) / (UAVS_PER_GROUP - 1)).reshape(x.shape)
+
+
+def alignment(uav_vel, max_accel):
+    """Eqs. (32)-(33): thrust along the mean velocity of the group's others. ``[k, 2]``."""
+    return max_accel * unit(_mean_of_others(uav_vel))
+
+
+def cohesion(uav_pos, max_accel):
+    """Eqs. (34)-(35): thrust toward the mean position of the group's others. ``[k, 2]``."""
+    return max_accel * unit(_mean_of_others(uav_pos) - uav_pos)
+
+
+def bio_controls(uav_pos, uav_vel, enemy_pos, enemy_vel, params):
+    """The control of every bio-inspired action for every UAV: ``[k, 9, 2]`` in BIO_ACTIONS order."""
+    a_max = params.max_accel
+    return jnp.stack(
+        [
+            approach(uav_pos, enemy_pos, a_max),
+            watch(uav_pos, uav_vel, enemy_pos, enemy_vel, a_max, clockwise=True),
+            watch(uav_pos, uav_vel, enemy_pos, enemy_vel, a_max, clockwise=False),
+            attack(uav_pos, enemy_pos, enemy_vel, a_max, params.lambda_p),
+            retreat(uav_pos, enemy_pos, enemy_vel, a_max, params.lambda_p),
+            separation(uav_pos, a_max),
+            alignment(uav_vel, a_max),
+            cohesion(uav_pos, a_max),
+            jnp.zeros_like(uav_pos),
+        ],
+        axis=1,
+    )
+
+
+_ORIGINAL_DIRECTIONS = jnp.array([[0.0, 1.0], [0.0, -1.0], [-1.0, 0.0], [1.0, 0.0], [0.0, 0.0]])
+
+
+def original_controls(n_uavs, params):
+    """The control of every original action: ``[k, 5, 2]`` (up, down, left, right, void)."""
+    return jnp.broadcast_to(params.max_accel * _ORIGINAL_DIRECTIONS, (n_uavs, 5, 2))
+
+
+def controls(action_space: str, actions, uav_pos, uav_vel, enemy_pos, enemy_vel, params):
+    """The control input of each UAV's chosen action. ``actions``: int ``[k]``; returns ``[k, 2]``."""
+    if action_space == "bio":
+        table = bio_controls(uav_pos, uav_vel, enemy_pos, enemy_vel, params)
+    else:
+        table = original_controls(uav_pos.shape[0], params)
+    # Ids outside the space are clamped to it (an index can't be checked inside jit).
+    actions = jnp.asarray(actions, jnp.int32)
+    return jnp.take_along_axis(table, actions[:, None, None], axis=1, mode="clip")[:, 0, :]

@@ -1,0 +1,273 @@
+"""Parameters of the world: Table 1 of the paper, the reward weights of eq. (48), the swarm geometry.
+
+Two kinds of values:
+
+* :class:`EnvParams` holds every float that does not set an array shape or a loop length. It is a
+  ``flax.struct.dataclass`` whose leaves are traced, so a sweep can ``vmap`` over any of them
+  (e.g. ``enemy_max_accel``). Change one with ``params.replace(enemy_max_accel=0.6)``.
+* :class:`EnvConfig` holds the static values (scenario, number of groups, action space, ``dt``,
+  ``t_max``): they fix shapes and the episode's step limit, so they are fixed when the env is made.
+
+Both are validated on the host, before any compilation, by :func:`validate_params` and
+:meth:`EnvConfig.validate`; bad values raise :class:`ConfigError` naming the field, its value and
+the allowed range.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+from flax import struct
+
+SQRT2_MINUS_1 = math.sqrt(2.0) - 1.0
+PRINTED_LJ_CONSTANT = 2.0 * math.sqrt(2.0) - 1.0
+UAVS_PER_GROUP = 4
+ZONE_LENGTH = 175.0 / 3.0  # m, one zone of the paper's 175 m field of 3 groups
+
+
+class ConfigError(ValueError):
+    """A parameter, an option or an input file is out of its allowed range."""
+
+
+@struct.dataclass
+class EnvParams:
+    """Traced parameters of the world. Defaults: Table 1, eq. (48), §3.2 and §4.1 of the paper."""
+
+    drag: float = 0.3
+    """lambda, linear drag coefficient of every UAV [1/s] (eqs 4, 7)."""
+    max_accel: float = 0.3
+    """a_max, maximum acceleration of our UAVs [m/s^2] (eq 5); v_max = a_max / lambda."""
+    enemy_max_accel: float = 0.45
+    """a_max^enemy, maximum acceleration of the enemy [m/s^2] (eq 8); v_max^enemy = a_max^enemy / lambda."""
+    attack_range: float = 5.0
+    """rho_atk, attack range of our UAVs [m] (eq 1)."""
+    detect_range: float = 5.0
+    """rho_det, detection range of the enemy [m] (eqs 2, 13)."""
+    lambda_p: float = 0.4
+    """lead coefficient of attack/retreat's predicted enemy position [s/m] (eq 29)."""
+    weight_suc: float = 10.0
+    """omega_s, weight of score_suc (eq 48)."""
+    weight_dis: float = 2.0
+    """omega_d, weight of score_dis (eq 48)."""
+    weight_encircle: float = 3.0
+    """omega_e, weight of score_encircle (eq 48)."""
+    weight_base: float = 3.0
+    """omega_b, weight of score_base (eq 48)."""
+    weight_time: float = 1.0
+    """omega_t, weight of score_time (eq 48)."""
+    timeout_score: float = -1.0
+    """score_suc paid on a timeout (eq 3: the mission failed)."""
+    lj_constant: float = SQRT2_MINUS_1
+    """c of the LJ function of eqs 42/46; sqrt(2)-1 makes LJ C1 at x = rho, the paper prints 2*sqrt(2)-1."""
+    pd_kp: float = 2.5
+    """k_p of the backup groups' PD controller [1/s^2] (eq 20)."""
+    pd_kd: float = 2.2
+    """k_d of the backup groups' PD controller [1/s] (eq 20)."""
+    field_length: float = 100.0
+    """length of the field along x [m]; the swarm's zones split it into equal parts."""
+    field_width: float = 100.0
+    """width of the field along y [m]."""
+    base_x: float = 10.0
+    """x of our base [m]."""
+    base_y: float = 50.0
+    """y of our base [m]."""
+    uav_line_offset: float = 20.0
+    """distance of each group's starting line from its zone's base-side edge [m]."""
+    uav_spacing: float = 10.0
+    """spacing of the four UAVs along their starting line, centred on base_y [m]."""
+    uav_noise: float = 2.0
+    """half-width of the uniform noise on each starting UAV coordinate [m]."""
+    enemy_offset: float = 10.0
+    """distance of the enemy's mean start from the field's far edge [m]."""
+    enemy_x_noise: float = 5.0
+    """half-width of the uniform noise on the enemy's starting x [m]."""
+    enemy_y_noise: float = 20.0
+    """half-width of the uniform noise on the enemy's starting y [m]."""
+
+    @property
+    def max_speed(self):
+        """v_max = a_max / lambda (eq 6)."""
+        return self.max_accel / self.drag
+
+    @property
+    def enemy_max_speed(self):
+        """v_max^enemy = a_max^enemy / lambda (eq 9)."""
+        return self.enemy_max_accel / self.drag
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """The docstring under each dataclass field, for ``--help`` and error messages."""
+    import ast
+    import inspect
+    import textwrap
+
+    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    docs: dict[str, str] = {}
+    for node, nxt in zip(body, body[1:]):
+        if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr):
+            value = getattr(nxt, "value", None)
+            if isinstance(value, ast.Constant) and isinstance(value.value, str):
+                docs[node.target.id] = value.value  # type: ignore[attr-defined]
+    return docs
+
+
+# field -> (low, high, low inclusive, high inclusive); None = unbounded on that side.
+_RANGES: dict[str, tuple[float | None, float | None, bool, bool]] = {
+    "drag": (0.0, None, False, True),
+    "max_accel": (0.0, None, False, True),
+    "enemy_max_accel": (0.0, None, False, True),
+    "attack_range": (0.0, None, False, True),
+    "detect_range": (0.0, None, False, True),
+    "lambda_p": (0.0, None, True, True),
+    "lj_constant": (0.0, None, False, True),
+    "pd_kp": (0.0, None, True, True),
+    "pd_kd": (0.0, None, True, True),
+    "field_length": (0.0, None, False, True),
+    "field_width": (0.0, None, False, True),
+    "uav_line_offset": (0.0, None, True, True),
+    "uav_spacing": (0.0, None, True, True),
+    "uav_noise": (0.0, None, True, True),
+    "enemy_offset": (0.0, None, True, True),
+    "enemy_x_noise": (0.0, None, True, True),
+    "enemy_y_noise": (0.0, None, True, True),
+}
+
+
+def _describe(low, high, low_incl, high_incl) -> str:
+    parts = []
+    if low is not None:
+        parts.append(f"{'>=' if low_incl else '>'} {low:g}")
+    if high is not None:
+        parts.append(f"{'<=' if high_incl else '<'} {high:g}")
+    return " and ".join(parts) if parts else "finite"
+
+
+def _check_range(name: str, value: Any, low, high, low_incl=True, high_incl=True) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float64)
+    shown = arr.item() if arr.size == 1 else arr.tolist()
+    allowed = _describe(low, high, low_incl, high_incl)
+    if not np.all(np.isfinite(arr)):
+        raise ConfigError(f"{name} = {shown} is not a finite number; allowed: {allowed}")
+    bad = np.zeros(arr.shape, bool)
+    if low is not None:
+        bad |= arr < low if low_incl else arr <= low
+    if high is not None:
+        bad |= arr > high if high_incl else arr >= high
+    if np.any(bad):
+        raise ConfigError(f"{name} = {shown} is out of range; allowed: {allowed}")
+    return arr
+
+
+def validate_params(params: EnvParams) -> EnvParams:
+    """Check every field on the host (scalars or arrays, for a sweep) and return ``params``."""
+    for field in dataclasses.fields(params):
+        value = getattr(params, field.name)
+        low, high, low_incl, high_incl = _RANGES.get(field.name, (None, None, True, True))
+        _check_range(field.name, value, low, high, low_incl, high_incl)
+    p = {f.name: np.asarray(getattr(params, f.name), np.float64) for f in dataclasses.fields(params)}
+    _check_range("base_x", p["base_x"], 0.0, float(np.min(p["field_length"])))
+    _check_range("base_y", p["base_y"], 0.0, float(np.min(p["field_width"])))
+    half_line = 1.5 * p["uav_spacing"] + p["uav_noise"]
+    if np.any(p["base_y"] - half_line < 0) or np.any(p["base_y"] + half_line > p["field_width"]):
+        raise ConfigError(
+            f"uav_spacing = {p['uav_spacing'].tolist()} with uav_noise = {p['uav_noise'].tolist()} puts the "
+            f"starting line outside the field; allowed: 1.5*uav_spacing + uav_noise <= min(base_y, field_width - base_y)"
+        )
+    enemy_x_lo = p["field_length"] - p["enemy_offset"] - p["enemy_x_noise"]
+    if np.any(enemy_x_lo < 0) or np.any(p["enemy_offset"] - p["enemy_x_noise"] < 0):
+        raise ConfigError(
+            f"enemy_offset = {p['enemy_offset'].tolist()} with enemy_x_noise = {p['enemy_x_noise'].tolist()} puts "
+            "the enemy's start outside the field; allowed: enemy_x_noise <= enemy_offset <= field_length - enemy_x_noise"
+        )
+    if np.any(p["field_width"] / 2 - p["enemy_y_noise"] < 0):
+        raise ConfigError(
+            f"enemy_y_noise = {p['enemy_y_noise'].tolist()} is out of range; allowed: <= field_width / 2"
+        )
+    return params
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvConfig:
+    """Static values of an environment: they set array shapes and the episode's step limit."""
+
+    scenario: str = "group"
+    """'group' (one group of 4 in a 100 m x 100 m field) or 'swarm' (groups of 4 in zones of 58.3 m)."""
+    groups: int = 1
+    """number of groups of 4 UAVs (1 for the group scenario)."""
+    action_space: str = "bio"
+    """'bio' (the 9 bio-inspired actions) or 'original' (up, down, left, right, void)."""
+    dt: float = 0.2
+    """integration step and decision period [s]; also T_s of the PD controller."""
+    t_max: float = 500.0
+    """maximum time of the mission [s] (eq 3)."""
+
+    @property
+    def n_uavs(self) -> int:
+        return UAVS_PER_GROUP * self.groups
+
+    @property
+    def max_steps(self) -> int:
+        """Number of steps after which t = step * dt >= t_max."""
+        return max(1, math.ceil(self.t_max / self.dt - 1e-9))
+
+    @property
+    def n_actions(self) -> int:
+        return 9 if self.action_space == "bio" else 5
+
+    def validate(self) -> "EnvConfig":
+        if self.scenario not in ("group", "swarm"):
+            raise ConfigError(f"scenario = {self.scenario!r} is not known; allowed: 'group' or 'swarm'")
+        if self.action_space not in ("bio", "original"):
+            raise ConfigError(f"action_space = {self.action_space!r} is not known; allowed: 'bio' or 'original'")
+        if isinstance(self.groups, bool) or not isinstance(self.groups, (int, np.integer)) or self.groups < 1:
+            raise ConfigError(f"groups = {self.groups!r} is out of range; allowed: an integer >= 1")
+        if self.scenario == "group" and self.groups != 1:
+            raise ConfigError(f"groups = {self.groups} is out of range for the group scenario; allowed: 1")
+        _check_range("dt", self.dt, 0.0, None, False)
+        _check_range("t_max", self.t_max, 0.0, None, False)
+        if self.dt > self.t_max:
+            raise ConfigError(f"dt = {self.dt:g} is out of range; allowed: <= t_max = {self.t_max:g}")
+        if self.max_steps > 10_000_000:
+            raise ConfigError(f"t_max / dt = {self.max_steps} steps is out of range; allowed: <= 1e7")
+        return self
+
+
+def default_params(scenario: str, groups: int) -> EnvParams:
+    """Table 1 defaults with the field of the scenario: 100 x 100 for a group, 58.3 m a zone for a swarm."""
+    if scenario == "swarm":
+        return EnvParams(field_length=ZONE_LENGTH * groups)
+    return EnvParams()
+
+
+STATIC_FIELDS = ("dt", "t_max")
+
+
+def param_names() -> list[str]:
+    return [f.name for f in dataclasses.fields(EnvParams)]
+
+
+def apply_overrides(params: EnvParams, config: EnvConfig, overrides: dict[str, Any]) -> tuple[EnvParams, EnvConfig]:
+    """Set fields of ``params`` or the static ``dt``/``t_max`` of ``config`` by name."""
+    traced, static = {}, {}
+    known = param_names()
+    for name, value in overrides.items():
+        if name in STATIC_FIELDS:
+            static[name] = _as_float(name, value)
+        elif name in known:
+            traced[name] = _as_float(name, value)
+        else:
+            raise ConfigError(
+                f"parameter {name!r} is not known; allowed: {', '.join(sorted(known + list(STATIC_FIELDS)))}"
+            )
+    return params.replace(**traced), dataclasses.replace(config, **static)
+
+
+def _as_float(name: str, value: Any) -> float:
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} = {value!r} is not a number") from None

@@ -1,0 +1,50 @@
+"""The grouping mechanism of §3.2: zones, attack and backup roles, the backup groups' PD controller.
+
+The field is split into ``G`` equal zones along x (zone 0 holds the base on the left). The group
+whose zone holds the enemy's x is the attack group and follows its policy; every other group is
+a backup group that slides along x = const toward the base-enemy line (eqs 17-20). Zones do not
+confine UAVs.
+"""
+
+import jax.numpy as jnp
+
+from packhunt.geometry import EPS, clip_norm, norm, unit
+from packhunt.params import UAVS_PER_GROUP
+
+
+def attack_group(enemy_x, field_length, n_groups: int):
+    """Index of the zone holding ``enemy_x``; zone g is ``[g L/G, (g+1) L/G)``, clamped to the field."""
+    zone = field_length / n_groups
+    return jnp.clip(jnp.floor(enemy_x / zone), 0, n_groups - 1).astype(jnp.int32)
+
+
+def group_centers(uav_pos):
+    """Formation centre p_c of each group. ``[G, 2]``."""
+    return jnp.mean(uav_pos.reshape(-1, UAVS_PER_GROUP, 2), axis=1)
+
+
+def backup_target(center, base, enemy_pos, field_width):
+    """Eqs. (17)-(18): the point of the base-enemy line at the group's own x. ``[G, 2]``.
+
+    If the enemy is at the base's x (``|x_e - x_b| <= 1e-9``) the group keeps its y; the target's
+    y is clamped into the field.
+    """
+    dx = enemy_pos[0] - base[0]
+    safe_dx = jnp.where(jnp.abs(dx) > EPS, dx, 1.0)
+    on_line = base[1] + (enemy_pos[1] - base[1]) / safe_dx * (center[:, 0] - base[0])  # eq. (18)
+    y = jnp.clip(jnp.where(jnp.abs(dx) > EPS, on_line, center[:, 1]), 0.0, field_width)
+    return jnp.stack([center[:, 0], y], axis=-1)  # eq. (17): x_c^e = x_c
+
+
+def pd_control(center, target, prev_error, was_backup, kp, kd, max_accel, sample_time):
+    """Eqs. (19)-(20): one acceleration per group toward its target. Returns ``([G, 2], error [G])``.
+
+    ``e = |p_c^e - p_c|``; the scalar ``kp e + kd (e - e_prev) / T_s`` keeps its sign (negative
+    brakes while the error closes fast) and the vector is clipped to ``max_accel``. The D term is
+    0 on a group's first backup step (``was_backup`` false).
+    """
+    offset = target - center
+    error = norm(offset)  # eq. (19)
+    rate = jnp.where(was_backup, (error - prev_error) / sample_time, 0.0)
+    gain = kp * error + kd * rate  # eq. (20)
+    return clip_norm(gain[:, None] * unit(offset), max_accel), error
