@@ -1,0 +1,5 @@
+import sys
+
+from packhunt.cli import main
+
+sys.exit(main())
