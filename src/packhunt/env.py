@@ -190,8 +190,8 @@ def make(
     """
     if groups is None:
         groups = 3 if scenario == "swarm" else 1
-    config = EnvConfig(scenario=scenario, groups=groups, action_space=action_space, dt=dt, t_max=t_max).validate()
-    params, config = apply_overrides(default_params(scenario, groups), config, overrides)
+    config = EnvConfig(scenario=scenario, groups=groups, action_space=action_space).validate()
+    params, config = apply_overrides(default_params(scenario, groups), config, {"dt": dt, "t_max": t_max, **overrides})
     return PackHuntEnv(config.validate()), validate_params(params)
 
 

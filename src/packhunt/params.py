@@ -271,3 +271,14 @@ def _as_float(name: str, value: Any) -> float:
         return float(value)
     except (TypeError, ValueError):
         raise ConfigError(f"{name} = {value!r} is not a number") from None
+
+
+def batch_axes(params: EnvParams, *names: str) -> EnvParams:
+    """``in_axes`` for ``vmap`` over the named fields of ``params`` (0) with the rest shared (None).
+
+    ``jax.vmap(f, in_axes=(None, batch_axes(params, "enemy_max_accel")))(key, params)``.
+    """
+    unknown = set(names) - set(param_names())
+    if unknown:
+        raise ConfigError(f"cannot batch over unknown parameters {sorted(unknown)}; allowed: {', '.join(param_names())}")
+    return params.replace(**{f: (0 if f in names else None) for f in param_names()})
