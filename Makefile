@@ -1,0 +1,38 @@
+# Every target creates (once) and uses the virtual environment .venv at the repository root.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+PIP := $(BIN)/python -m pip
+PYTEST_WORKERS ?= 2
+
+.PHONY: venv test demo bench-env baselines clean
+
+$(STAMP): pyproject.toml constraints.txt
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(PIP) install -q --upgrade pip
+	$(PIP) install -q -c constraints.txt -e '.[dev]'
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) tests
+
+# A swarm of 12 against the enemy at a_max 0.45 with the scripted heuristic (no training needed).
+demo: $(STAMP)
+	$(BIN)/packhunt simulate --scenario swarm --policy heuristic --enemy-accel 0.45 --seed 0 \
+		--plot results/demo/trajectory.png --curves results/demo/curves.png \
+		--animate results/demo/episode.gif --trajectory results/demo/trajectory.npz
+	@echo "wrote results/demo/{trajectory.png,curves.png,episode.gif,trajectory.npz}"
+
+bench-env: $(STAMP)
+	$(PIP) install -q -c constraints.txt -e '.[dev,bench]'
+	$(BIN)/python benchmarks/env_throughput.py
+
+# Success rates of every scripted policy, 1000 episodes a cell, enemy a_max 0.45 to 0.9.
+baselines: $(STAMP)
+	$(BIN)/python benchmarks/scripted_baselines.py --episodes 1000 --out results/baselines
+
+clean:
+	rm -rf $(VENV) results .pytest_cache .hypothesis
