@@ -101,3 +101,26 @@ def simulate(env, params, policy, key, state, n_steps: int | None = None) -> Tra
         outcome=final_outcome,
         steps=steps,
     )
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion (95% by default)."""
+    if n <= 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1 + z * z / n
+    center = (p + z * z / (2 * n)) / denom
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, center - half), min(1.0, center + half))
+
+
+def sweep_episodes(env, params, policy, key, n_episodes: int, field: str, values) -> EpisodeResults:
+    """``run_episodes`` for every value of one parameter as one vmapped program: results ``[len(values), n]``.
+
+    Every cell uses the same episode keys (common random numbers), so cells differ only by the parameter.
+    """
+    from packhunt.params import batch_axes
+
+    batched = params.replace(**{field: jnp.asarray(values, jnp.float32)})
+    axes = batch_axes(params, field)
+    return jax.vmap(lambda p: run_episodes(env, p, policy, key, n_episodes), in_axes=(axes,))(batched)
