@@ -94,7 +94,7 @@ def cmd_simulate(args) -> int:
     if args.plot:
         from packhunt.viz.plots import plot_trajectory
 
-        plot_trajectory(traj, params, env.n_groups, args.plot, dt=dt)
+        plot_trajectory(traj, params, env.n_groups, args.plot, dt=dt, base=np.asarray(state.base))
     if args.curves:
         from packhunt.viz.plots import plot_state_curves
 
@@ -102,7 +102,7 @@ def cmd_simulate(args) -> int:
     if args.animate:
         from packhunt.viz.animate import animate_trajectory
 
-        animate_trajectory(traj, params, env.n_groups, args.animate, dt=dt)
+        animate_trajectory(traj, params, env.n_groups, args.animate, dt=dt, base=np.asarray(state.base))
 
     summary = {
         "outcome": OUTCOME_NAMES[traj.outcome],

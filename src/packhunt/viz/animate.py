@@ -51,14 +51,15 @@ def attack_groups_per_position(traj, length: float, n_groups: int) -> np.ndarray
 
 
 def animate_trajectory(traj, params, n_groups: int, path, dt: float = 0.2, max_frames: int = 150, fps: int = 15,
-                       *, trail_s: float = 12.0, dpi: int = 80, hold_last_s: float = 1.5) -> int:
+                       *, base=None, trail_s: float = 12.0, dpi: int = 80, hold_last_s: float = 1.5) -> int:
     """Write an animated GIF of ``traj`` at ``path``; returns the number of frames rendered.
 
     Frames are ``max_frames`` at most, evenly subsampled, the last position always included (and
     held ``hold_last_s`` seconds). The attack group's UAVs are drawn larger with a thick edge and
     its zone is shaded; each body leaves a trail of the last ``trail_s`` seconds that fades out.
+    The base is ``(params.base_x, params.base_y)`` unless ``base`` (e.g. ``state.base``) is given.
     """
-    geo = field_geometry(params)
+    geo = field_geometry(params, base)
     uav = np.asarray(traj.uav_pos, dtype=float)  # [T+1, k, 2]
     enemy = np.asarray(traj.enemy_pos, dtype=float)  # [T+1, 2]
     n_pos, n_uavs = uav.shape[0], uav.shape[1]
@@ -92,13 +93,11 @@ def animate_trajectory(traj, params, n_groups: int, path, dt: float = 0.2, max_f
     ax.add_patch(ring)
     enemy_dot = ax.scatter([enemy[0, 0]], [enemy[0, 1]], marker="o", s=70, c=[enemy_rgba], edgecolors="black",
                            linewidths=0.6, zorder=5, animated=True)
-    clock = ax.text(0.5, 1.012, "", transform=ax.transAxes, ha="center", va="bottom", fontsize=12,
-                    fontfamily="monospace", animated=True)
+    clock = ax.text(0.0, 1.015, "", transform=ax.transAxes, ha="left", va="bottom", fontsize=12, animated=True)
 
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
     trail_steps = max(1, int(round(trail_s / dt)))
-    stride = max(1, trail_steps // 40)
 
     images = []
     for i in frames:
@@ -110,21 +109,10 @@ def animate_trajectory(traj, params, n_groups: int, path, dt: float = 0.2, max_f
             shade.set_facecolor(group_color(a))
             ax.draw_artist(shade)
 
-        idx = np.arange(i, max(0, i - trail_steps) - 1, -stride)[::-1]
-        if idx[0] != max(0, i - trail_steps):
-            idx = np.concatenate([[max(0, i - trail_steps)], idx])
-        if len(idx) > 1:
-            age = (i - idx[1:]) / trail_steps  # 0 newest .. 1 oldest, per segment end
-            fade = np.clip(0.9 * (1.0 - age), 0.05, 0.9)
-            pts = uav[idx]  # [n, k, 2]
-            seg_uav = np.stack([pts[:-1], pts[1:]], axis=2).transpose(1, 0, 2, 3).reshape(-1, 2, 2)
-            col_uav = np.repeat(uav_rgba, len(idx) - 1, axis=0)
-            col_uav[:, 3] = np.tile(fade, n_uavs)
-            seg_enemy = np.stack([enemy[idx][:-1], enemy[idx][1:]], axis=1)
-            col_enemy = np.tile(enemy_rgba, (len(idx) - 1, 1))
-            col_enemy[:, 3] = fade
-            trails.set_segments(np.concatenate([seg_uav, seg_enemy]))
-            trails.set_color(np.concatenate([col_uav, col_enemy]))
+        segments, colors = _trail(uav, enemy, i, trail_steps, uav_rgba, enemy_rgba)
+        if segments:
+            trails.set_segments(segments)
+            trails.set_color(colors)
             ax.draw_artist(trails)
 
         ring.set_center(enemy[i])
@@ -137,7 +125,7 @@ def animate_trajectory(traj, params, n_groups: int, path, dt: float = 0.2, max_f
         enemy_dot.set_offsets(enemy[i][None])
         ax.draw_artist(enemy_dot)
 
-        text = f"t = {i * dt:6.1f} s, attack group {a + 1}"
+        text = f"t = {i * dt:.1f} s, attack group {a + 1}"
         if i == n_pos - 1:
             text += f"  [{outcome}]"
         clock.set_text(text)
@@ -148,6 +136,26 @@ def animate_trajectory(traj, params, n_groups: int, path, dt: float = 0.2, max_f
 
     _write_gif(images, path, fps=fps, hold_last_s=hold_last_s)
     return len(images)
+
+
+def _trail(uav, enemy, i: int, trail_steps: int, uav_rgba, enemy_rgba, n_bands: int = 10):
+    """Polylines of every body's last ``trail_steps`` positions up to ``i``, in ``n_bands`` pieces
+    whose alpha falls with age. Returns ``(segments, rgba)`` for a LineCollection."""
+    start = max(0, i - trail_steps)
+    if i <= start:
+        return [], np.zeros((0, 4))
+    edges = np.unique(np.round(np.linspace(start, i, n_bands + 1)).astype(int))
+    segments, colors = [], []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        age = (i - 0.5 * (lo + hi)) / trail_steps  # 0 newest .. 1 oldest
+        alpha = float(np.clip(0.9 * (1.0 - age), 0.05, 0.9))
+        piece = uav[lo : hi + 1]  # [n, k, 2]
+        for j in range(piece.shape[1]):
+            segments.append(piece[:, j])
+            colors.append((*uav_rgba[j][:3], alpha))
+        segments.append(enemy[lo : hi + 1])
+        colors.append((*enemy_rgba[:3], alpha))
+    return segments, np.array(colors)
 
 
 def _write_gif(images: list[np.ndarray], path, *, fps: int, hold_last_s: float) -> None:

@@ -49,12 +49,14 @@ def _f(value) -> float:
     return float(np.asarray(value))
 
 
-def field_geometry(params) -> dict:
-    """Host floats of the field, base and ranges of ``params``."""
+def field_geometry(params, base=None) -> dict:
+    """Host floats of the field, base and ranges of ``params``; ``base`` (e.g. ``state.base`` of a
+    loaded layout) overrides ``(params.base_x, params.base_y)``."""
+    base = np.array([_f(params.base_x), _f(params.base_y)]) if base is None else np.asarray(base, float).reshape(2)
     return {
         "length": _f(params.field_length),
         "width": _f(params.field_width),
-        "base": np.array([_f(params.base_x), _f(params.base_y)]),
+        "base": base,
         "detect_range": _f(params.detect_range),
         "attack_range": _f(params.attack_range),
     }
@@ -130,7 +132,7 @@ def legend_handles(n_groups: int, *, with_ranges: bool = True) -> list:
 
 
 def _label_offsets(ax, points: np.ndarray, anchors: np.ndarray, obstacles: np.ndarray, dpi: float,
-                   distance_pt: float = 10.0, min_sep_pt: float = 11.0, iterations: int = 200) -> np.ndarray:
+                   distance_pt: float = 11.0, min_sep_pt: float = 12.0, iterations: int = 200) -> np.ndarray:
     """Offsets in points for labels of ``points`` that keep clear of each other and of ``obstacles``.
 
     Each label starts ``distance_pt`` away from its point, on the side away from its ``anchor``
@@ -161,7 +163,7 @@ def _label_offsets(ax, points: np.ndarray, anchors: np.ndarray, obstacles: np.nd
                 continue
             delta = labels[:, None, :] - others[None, :, :]
             d = np.linalg.norm(delta, axis=-1)
-            near = 0.8 * dist
+            near = 0.95 * dist
             move += np.where((d < near)[..., None], delta / np.maximum(d, 1e-6)[..., None] * (near - d)[..., None], 0.0).sum(1)
         # Spring back toward the resting distance from the own point.
         rel = labels - pts
@@ -174,15 +176,16 @@ def _label_offsets(ax, points: np.ndarray, anchors: np.ndarray, obstacles: np.nd
 
 
 def plot_trajectory(traj, params, n_groups: int, path, title: str | None = None, *, dt: float = 0.2,
-                    dpi: int = 120) -> None:
+                    base=None, dpi: int = 120) -> None:
     """Draw ``traj`` on the field like Figures 20/22 and save a PNG at ``path``.
 
     Paths of UAVs ``4g .. 4g+3`` are drawn in group ``g``'s colour, a hollow square at each
     start and a filled one at each end with the UAV's 1-based number beside it; the enemy's path
     is red, with its attack-range circle (``params.attack_range``) at its end. The title is the
-    outcome and the episode's time (``traj.steps * dt``) unless ``title`` is given.
+    outcome and the episode's time (``traj.steps * dt``) unless ``title`` is given. The base is
+    ``(params.base_x, params.base_y)`` unless ``base`` (e.g. ``state.base``) is given.
     """
-    geo = field_geometry(params)
+    geo = field_geometry(params, base)
     uav = np.asarray(traj.uav_pos, dtype=float)  # [T+1, k, 2]
     enemy = np.asarray(traj.enemy_pos, dtype=float)  # [T+1, 2]
     n_uavs = uav.shape[1]
