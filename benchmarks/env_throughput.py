@@ -11,10 +11,12 @@ per-env checksum so XLA cannot drop any of the step's work.
   its other defaults (its ``step`` auto-resets); actions a dict of one ``Discrete`` sample per
   agent (5 agents).
 
-Agent-steps = batch x steps x agents (4 for packhunt, 5 for simple_tag). For every (env, batch),
-a short scan is compiled and run to estimate the step time, then a scan of a fixed length chosen
-to take about ``--seconds`` is compiled (its compile time is reported separately), run once to
-warm up, and timed ``--repeats`` times with ``block_until_ready``; the best repeat is kept.
+Agent-steps = batch x steps x agents (4 for packhunt, 5 for simple_tag). For every (env, batch)
+the rollout is traced and compiled once (reported separately, not in the throughput): a
+``lax.scan`` of a fixed length (256 steps at small batches, 8 at big ones) repeated by a
+``fori_loop`` whose trip count is an argument, so one program times any number of steps. It is
+warmed up, a few runs estimate the time per step, then a fixed number of steps chosen to take
+about ``--seconds`` is timed ``--repeats`` times with ``block_until_ready``; the best is kept.
 
     python benchmarks/env_throughput.py [--batches 1,64,1024,4096,16384] [--repeats 3]
                                         [--seconds 1.5] [--json OUT]
@@ -23,8 +25,8 @@ warm up, and timed ``--repeats`` times with ``block_until_ready``; the best repe
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
-import math
 import os
 import platform
 import sys
@@ -35,10 +37,6 @@ import jax.numpy as jnp
 
 import packhunt
 
-CALIBRATION_STEPS = 32
-MIN_STEPS = 16
-MAX_STEPS = 200_000
-
 
 # -- the harness ------------------------------------------------------------------------------
 def _checksum(tree):
@@ -47,77 +45,98 @@ def _checksum(tree):
     return sum(jnp.sum(jnp.asarray(x, jnp.float32)) for x in leaves)
 
 
-def make_rollout(reset_fn, step_fn, sample_fn, batch: int, n_steps: int):
-    """``keys [batch, 2] -> checksum [batch]``: reset, then ``n_steps`` random steps in one scan.
+def scan_length(batch: int) -> int:
+    """Steps per ``lax.scan``: long at small batches, 8 at big ones (a chunk stays well under 1 s)."""
+    return int(max(8, min(256, 2**15 // batch)))
 
-    ``reset_fn(key) -> (obs, state)``, ``step_fn(key, state, actions) -> (obs, state, reward, ...)``,
-    ``sample_fn(key) -> actions``; all for a single env, vmapped here.
+
+def make_rollout(reset_fn, step_fn, sample_fn, chunk: int):
+    """``(keys [B, 2], n_chunks) -> checksum [B]``: reset, then ``n_chunks * chunk`` random steps.
+
+    The steps run in a ``lax.scan`` of ``chunk`` steps, repeated ``n_chunks`` times by a
+    ``fori_loop`` whose trip count is a traced argument, so one compiled program times any number
+    of steps. ``reset_fn(key) -> (obs, state)``, ``step_fn(key, state, actions) -> (obs, state,
+    reward, ...)`` and ``sample_fn(key) -> actions`` act on a single env; they are vmapped here.
     """
     v_reset = jax.vmap(reset_fn)
     v_step = jax.vmap(step_fn)
     v_sample = jax.vmap(sample_fn)
     v_split = jax.vmap(lambda k: jax.random.split(k, 3))
+    v_checksum = jax.vmap(_checksum)
 
-    def rollout(keys):
+    def body(carry, _):
+        keys, state, acc = carry
+        k = v_split(keys)
+        actions = v_sample(k[:, 1])  # uniformly random actions, drawn inside the scan
+        out = v_step(k[:, 2], state, actions)  # auto-resets finished episodes
+        obs, state, reward = out[0], out[1], out[2]
+        return (k[:, 0], state, acc + v_checksum(reward) + v_checksum(obs)), None
+
+    def rollout(keys, n_chunks):
         k = v_split(keys)
         _, state = v_reset(k[:, 1])
-
-        def body(carry, _):
-            keys, state, acc = carry
-            k = v_split(keys)
-            actions = v_sample(k[:, 1])
-            out = v_step(k[:, 2], state, actions)
-            obs, state, reward = out[0], out[1], out[2]
-            acc = acc + jax.vmap(_checksum)(reward) + jax.vmap(_checksum)(obs)
-            return (k[:, 0], state, acc), None
-
-        acc0 = jnp.zeros(keys.shape[0], jnp.float32)
-        (_, _, acc), _ = jax.lax.scan(body, (k[:, 0], state, acc0), None, length=n_steps)
-        return acc
+        carry = (k[:, 0], state, jnp.zeros(keys.shape[0], jnp.float32))
+        carry = jax.lax.fori_loop(
+            0, n_chunks, lambda _, c: jax.lax.scan(body, c, None, length=chunk)[0], carry
+        )
+        return carry[2]
 
     return jax.jit(rollout)
 
 
-def _compile(reset_fn, step_fn, sample_fn, batch, n_steps, keys):
+def _run(compiled, keys, n_chunks):
+    n = jnp.asarray(n_chunks, jnp.int32)
     t0 = time.perf_counter()
-    compiled = make_rollout(reset_fn, step_fn, sample_fn, batch, n_steps).lower(keys).compile()
-    return compiled, time.perf_counter() - t0
-
-
-def _time_once(compiled, keys):
-    t0 = time.perf_counter()
-    compiled(keys).block_until_ready()
+    compiled(keys, n).block_until_ready()
     return time.perf_counter() - t0
 
 
-def measure(name, reset_fn, step_fn, sample_fn, n_agents, batch, repeats, seconds, seed=0):
+def prepare(name, reset_fn, step_fn, sample_fn, n_agents, batch, seconds, seed=0):
+    """Compile (timed), warm up and calibrate one (env, batch); returns a dict to time with."""
     keys = jax.random.split(jax.random.PRNGKey(seed), batch)
+    chunk = scan_length(batch)
 
-    # 1. Estimate the time of one step from a short scan (compiled separately, not reported).
-    calib, _ = _compile(reset_fn, step_fn, sample_fn, batch, CALIBRATION_STEPS, keys)
-    _time_once(calib, keys)
-    t_calib = min(_time_once(calib, keys) for _ in range(2))
-    per_step = max(t_calib / CALIBRATION_STEPS, 1e-9)
-    n_steps = int(min(MAX_STEPS, max(MIN_STEPS, math.ceil(seconds / per_step))))
-    del calib
+    # 1. Trace and compile once (timed and reported; excluded from the throughput).
+    t0 = time.perf_counter()
+    compiled = make_rollout(reset_fn, step_fn, sample_fn, chunk).lower(keys, jnp.int32(1)).compile()
+    compile_s = time.perf_counter() - t0
 
-    # 2. Compile the timed scan (reported), warm it up, keep the best of ``repeats``.
-    compiled, compile_s = _compile(reset_fn, step_fn, sample_fn, batch, n_steps, keys)
-    _time_once(compiled, keys)
-    times = [_time_once(compiled, keys) for _ in range(repeats)]
-    best = min(times)
-    env_steps = batch * n_steps
+    # 2. Warm up and estimate the time of one chunk: double the chunks until a run takes 0.2 s,
+    #    then keep the faster of two runs of that size (load elsewhere only ever slows a run).
+    _run(compiled, keys, 1)
+    n, t = 1, _run(compiled, keys, 1)
+    while t < 0.2 and n < 2**20:
+        n *= 2
+        t = _run(compiled, keys, n)
+    t = min(t, _run(compiled, keys, n))
+    n_chunks = max(1, round(seconds / (t / n)))
     return {
         "env": name,
         "batch": batch,
         "agents": n_agents,
-        "steps": n_steps,
+        "scan_length": chunk,
+        "steps": n_chunks * chunk,
         "compile_s": compile_s,
-        "times_s": times,
-        "best_s": best,
-        "env_steps_per_s": env_steps / best,
-        "agent_steps_per_s": env_steps * n_agents / best,
+        "times_s": [],
+        "_compiled": compiled,
+        "_keys": keys,
+        "_n_chunks": n_chunks,
     }
+
+
+def time_once(prep):
+    """One timed run of the fixed number of steps; appends its time."""
+    prep["times_s"].append(_run(prep["_compiled"], prep["_keys"], prep["_n_chunks"]))
+
+
+def finish(prep):
+    """The public result of a prepared, timed (env, batch): best repeat and rates."""
+    r = {k: v for k, v in prep.items() if not k.startswith("_")}
+    r["best_s"] = min(r["times_s"])
+    env_steps = r["batch"] * r["steps"]
+    r["env_steps_per_s"] = env_steps / r["best_s"]
+    r["agent_steps_per_s"] = env_steps * r["agents"] / r["best_s"]
+    return r
 
 
 # -- the two environments ---------------------------------------------------------------------
@@ -138,13 +157,31 @@ def packhunt_fns():
     return reset_fn, step_fn, sample_fn, n_uavs
 
 
+@contextlib.contextmanager
+def _quiet_stdout():
+    """Send file descriptor 1 to /dev/null for the block (when stdout has one)."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(fd)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, fd)
+    try:
+        yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, fd)
+        os.close(saved)
+        os.close(devnull)
+
+
 def jaxmarl_fns():
     """``None`` (with the reason) when jaxmarl can't be imported or made."""
     try:
-        import contextlib
-        import io
-
-        with contextlib.redirect_stdout(io.StringIO()):  # jaxmarl prints on import
+        with _quiet_stdout():  # jaxmarl prints on import (and resets sys.stdout, hence the fd)
             import jaxmarl
 
             env = jaxmarl.make("MPE_simple_tag_v3", num_adversaries=4, num_good_agents=1)
@@ -198,17 +235,25 @@ def report(rows, jaxmarl_note):
         )
     lines += [
         "",
-        "| env | batch | timed steps | compile s | best s | all repeats s |",
-        "|---|---:|---:|---:|---:|---|",
+        "| env | batch | scan length | timed steps | trace+compile s | best s | all repeats s |",
+        "|---|---:|---:|---:|---:|---:|---|",
     ]
     for r in sorted(rows, key=lambda r: (r["env"] != "packhunt", r["batch"])):
         reps = ", ".join(f"{t:.3f}" for t in r["times_s"])
         lines.append(
-            f"| {r['env']} | {r['batch']} | {r['steps']} | {r['compile_s']:.2f} | {r['best_s']:.3f} | {reps} |"
+            f"| {r['env']} | {r['batch']} | {r['scan_length']} | {r['steps']} "
+            f"| {r['compile_s']:.2f} | {r['best_s']:.3f} | {reps} |"
         )
     if jaxmarl_note:
         lines += ["", f"JaxMARL not measured: {jaxmarl_note}"]
     return "\n".join(lines)
+
+
+def _loadavg():
+    try:
+        return round(os.getloadavg()[0], 2)
+    except (AttributeError, OSError):
+        return None
 
 
 def main(argv=None):
@@ -244,23 +289,34 @@ def main(argv=None):
         f"CPUs {affinity} usable / {cpu_count} | Python {platform.python_version()} | {platform.machine()}"
     )
     print(header, flush=True)
+    load_before = _loadavg()
 
     rows = []
     t_start = time.perf_counter()
     for b in batches:
-        for name, (reset_fn, step_fn, sample_fn, n_agents) in envs.items():
-            r = measure(name, reset_fn, step_fn, sample_fn, n_agents, b, args.repeats, args.seconds)
+        preps = [prepare(name, *fns, b, args.seconds) for name, fns in envs.items()]
+        # Repeats alternate between the envs, so a burst of load elsewhere hits both alike.
+        for _ in range(args.repeats):
+            for prep in preps:
+                time_once(prep)
+        for prep in preps:
+            r = finish(prep)
             rows.append(r)
             print(
-                f"  {name:8s} batch {b:6d}: {r['steps']:7d} steps in {r['best_s']:.3f} s -> "
+                f"  {r['env']:8s} batch {b:6d}: {r['steps']:7d} steps in {r['best_s']:.3f} s -> "
                 f"{_fmt(r['agent_steps_per_s'])} agent-steps/s (compile {r['compile_s']:.2f} s)",
                 file=sys.stderr,
                 flush=True,
             )
+        del preps
     total = time.perf_counter() - t_start
     print()
     print(report(rows, jaxmarl_note))
-    print(f"\nTotal wall time {total:.1f} s.")
+    load_after = _loadavg()
+    print(
+        f"\n{header}\nTotal wall time {total:.1f} s; 1-min load average {load_before} before, "
+        f"{load_after} after (other processes on the machine skew the figures)."
+    )
 
     if args.json:
         payload = {
@@ -275,6 +331,8 @@ def main(argv=None):
             "args": vars(args),
             "results": rows,
             "total_wall_s": total,
+            "loadavg_1min_before": load_before,
+            "loadavg_1min_after": load_after,
         }
         with open(args.json, "w") as fh:
             json.dump(payload, fh, indent=2)

@@ -13,7 +13,7 @@ cohesion use the other three members of the UAV's own group of 4.
 
 import jax.numpy as jnp
 
-from packhunt.geometry import EPS, norm, rotate, unit
+from packhunt.geometry import EPS, norm, unit
 from packhunt.params import UAVS_PER_GROUP
 
 BIO_ACTIONS = (
@@ -36,17 +36,28 @@ def approach(uav_pos, enemy_pos, max_accel):
     return max_accel * unit(enemy_pos - uav_pos)
 
 
-def watch(uav_pos, uav_vel, enemy_pos, enemy_vel, max_accel, clockwise: bool):
-    """Eqs. (22)-(26): circle the enemy, tilting inward just enough to hold the turn. ``[k, 2]``."""
-    sense = 1.0 if clockwise else -1.0
+def watch_both(uav_pos, uav_vel, enemy_pos, enemy_vel, max_accel):
+    """Eqs. (22)-(26) for both senses at once: ``(clockwise, counter_clockwise)``, each ``[k, 2]``.
+
+    Circle the enemy, tilting inward just enough to hold the turn. ``R(+-theta) a_max e_r`` with
+    ``cos(theta) = a_r / a_max`` is ``a_max (cos(theta) e_r +- sin(theta) e_perp)``, ``e_perp = R(pi/2) e_r``;
+    with the ratio clipped to 1, ``a_r >= a_max`` gives the pure radial push of eq. (25).
+    """
     offset = enemy_pos - uav_pos
     e_r = unit(offset)
-    e_t = rotate(e_r, sense * jnp.pi / 2)  # the tangent of the commanded sense
-    v_t = jnp.sum((uav_vel - enemy_vel) * e_t, axis=-1)  # eq. (22)
-    a_r = v_t**2 / jnp.maximum(norm(offset), EPS)  # eq. (23)
-    theta = jnp.arccos(jnp.clip(a_r / max_accel, 0.0, 1.0))  # eq. (24)
-    turning = rotate(max_accel * e_r, sense * theta)  # eq. (25) / (26)
-    return jnp.where((a_r < max_accel)[..., None], turning, max_accel * e_r)
+    e_perp = jnp.stack([-e_r[..., 1], e_r[..., 0]], axis=-1)  # R(pi/2) e_r: the clockwise tangent
+    v_t = jnp.sum((uav_vel - enemy_vel) * e_perp, axis=-1)  # eq. (22); -v_t for the other sense
+    a_r = v_t**2 / jnp.maximum(norm(offset), EPS)  # eq. (23), the same for both senses
+    cos_theta = jnp.clip(a_r / max_accel, 0.0, 1.0)[..., None]  # eq. (24)
+    sin_theta = jnp.sqrt(1.0 - cos_theta**2)
+    radial, tangential = max_accel * cos_theta * e_r, max_accel * sin_theta * e_perp
+    return radial + tangential, radial - tangential  # eq. (25), eq. (26)
+
+
+def watch(uav_pos, uav_vel, enemy_pos, enemy_vel, max_accel, clockwise: bool):
+    """Eq. (25) (``clockwise``) or eq. (26). ``[k, 2]``."""
+    cw, ccw = watch_both(uav_pos, uav_vel, enemy_pos, enemy_vel, max_accel)
+    return cw if clockwise else ccw
 
 
 def predicted_enemy(uav_pos, enemy_pos, enemy_vel, lambda_p):
@@ -72,14 +83,16 @@ def separation(uav_pos, max_accel):
     """Eqs. (30)-(31): push away from the group's others, weighted by inverse distance. ``[k, 2]``.
 
     The weights sum to ``max_accel``; distances are floored at 1e-9, and a coincident pair adds
-    nothing (its direction is the zero vector).
+    nothing (its difference is the zero vector).
     """
     pos = _by_group(uav_pos)  # [G, 4, 2]
-    diff = pos[:, :, None, :] - pos[:, None, :, :]  # [G, i, j, 2] = p_i - p_j
-    inv = 1.0 / jnp.maximum(norm(diff), EPS)
-    inv = jnp.where(jnp.eye(UAVS_PER_GROUP, dtype=bool), 0.0, inv)
-    weight = max_accel * inv / jnp.sum(inv, axis=-1, keepdims=True)  # eq. (31)
-    return jnp.sum(weight[..., None] * unit(diff), axis=2).reshape(uav_pos.shape)  # eq. (30)
+    # The three others of each UAV by rolling the group axis: no 4x4 grid, no masked diagonal.
+    diff = jnp.stack([pos - jnp.roll(pos, s, axis=1) for s in range(1, UAVS_PER_GROUP)])  # p_i - p_j
+    dist = jnp.maximum(norm(diff), EPS)  # [3, G, 4]
+    inv_sum = jnp.sum(1.0 / dist, axis=0)
+    # w_j unit(p_i - p_j) = a_max (1/d_j) / sum(1/d) * diff / d_j   (eqs. 30-31)
+    push = jnp.sum(diff / (dist**2)[..., None], axis=0)
+    return (max_accel * push / inv_sum[..., None]).reshape(uav_pos.shape)
 
 
 def _mean_of_others(x):
@@ -100,11 +113,12 @@ def cohesion(uav_pos, max_accel):
 def bio_controls(uav_pos, uav_vel, enemy_pos, enemy_vel, params):
     """The control of every bio-inspired action for every UAV: ``[k, 9, 2]`` in BIO_ACTIONS order."""
     a_max = params.max_accel
+    watch_cw, watch_ccw = watch_both(uav_pos, uav_vel, enemy_pos, enemy_vel, a_max)
     return jnp.stack(
         [
             approach(uav_pos, enemy_pos, a_max),
-            watch(uav_pos, uav_vel, enemy_pos, enemy_vel, a_max, clockwise=True),
-            watch(uav_pos, uav_vel, enemy_pos, enemy_vel, a_max, clockwise=False),
+            watch_cw,
+            watch_ccw,
             attack(uav_pos, enemy_pos, enemy_vel, a_max, params.lambda_p),
             retreat(uav_pos, enemy_pos, enemy_vel, a_max, params.lambda_p),
             separation(uav_pos, a_max),

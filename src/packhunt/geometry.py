@@ -23,8 +23,3 @@ def clip_norm(x, max_norm):
     scale = jnp.where(n > max_norm, max_norm / jnp.where(n > EPS, n, 1.0), 1.0)
     return x * scale
 
-
-def rotate(x, angle):
-    """Counter-clockwise rotation ``R(angle) @ x`` over the last axis."""
-    c, s = jnp.cos(angle), jnp.sin(angle)
-    return jnp.stack([c * x[..., 0] - s * x[..., 1], s * x[..., 0] + c * x[..., 1]], axis=-1)
