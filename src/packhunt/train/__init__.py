@@ -1,0 +1,1 @@
+"""MAPPO with a centralised critic: config, networks, losses, the jitted trainer, checkpoints."""

@@ -1,0 +1,197 @@
+"""MAPPO, PureJaxRL style: rollout of vmapped envs and the PPO update in one jitted ``lax.scan``.
+
+A chunk of ``updates_per_chunk`` updates is one compiled program; the Python loop in
+:mod:`packhunt.train.runner` only logs and checkpoints between chunks. Several seeds train at once
+by ``vmap`` over the runner state.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import optax
+
+from packhunt.env import AutoResetWrapper, make
+from packhunt.reward import TERMS
+from packhunt.sim.outcome import Outcome
+from packhunt.train.config import TrainConfig
+from packhunt.train.losses import Batch, LossInfo, categorical, gae, ppo_loss
+from packhunt.train.networks import Actor, Critic
+
+
+class RunnerState(NamedTuple):
+    """Everything a chunk reads and writes; a checkpoint is exactly this (plus the config)."""
+
+    params: dict  # {"actor": ..., "critic": ...}
+    opt_state: optax.OptState
+    env_state: object  # EnvState batched over [num_envs]
+    obs: jnp.ndarray  # [num_envs, 4, 12]
+    key: jnp.ndarray
+    update: jnp.ndarray  # [] int32, updates done
+    episode_return: jnp.ndarray  # [num_envs] running return (mean over the 4 UAVs, unscaled)
+    episode_length: jnp.ndarray  # [num_envs] int32
+
+
+class Transition(NamedTuple):
+    obs: jnp.ndarray  # [E, 4, 12]
+    state: jnp.ndarray  # [E, 23]
+    action: jnp.ndarray  # [E, 4]
+    log_prob: jnp.ndarray  # [E, 4]
+    value: jnp.ndarray  # [E, 4]
+    bootstrap: jnp.ndarray  # [E, 4] V(next state of the same episode)
+    reward: jnp.ndarray  # [E, 4] scaled
+    terminated: jnp.ndarray  # [E]
+    done: jnp.ndarray  # [E]
+    outcome: jnp.ndarray  # [E] final outcome where done
+    finished_return: jnp.ndarray  # [E] the episode's return where done
+    finished_length: jnp.ndarray  # [E]
+    terms: dict  # {term: [E]} mean over UAVs
+
+
+class Metrics(NamedTuple):
+    """Per update."""
+
+    episodes: jnp.ndarray
+    successes: jnp.ndarray
+    exposed: jnp.ndarray
+    timeouts: jnp.ndarray
+    return_sum: jnp.ndarray
+    length_sum: jnp.ndarray
+    terms: dict
+    loss: LossInfo
+
+
+class Trainer:
+    """Builds the jitted ``init`` and ``chunk`` of one config."""
+
+    def __init__(self, config: TrainConfig):
+        self.config = config.validate()
+        env, params = make("group", action_space=config.action_space, enemy_max_accel=config.enemy_accel)
+        self.env, self.env_params = AutoResetWrapper(env), params
+        self.actor = Actor(env.n_actions, config.hidden, config.layers)
+        self.critic = Critic(config.hidden, config.layers)
+        total = config.num_chunks * config.updates_per_chunk * config.num_epochs * config.num_minibatches
+        lr = optax.linear_schedule(config.lr, 0.0, total) if config.anneal_lr else config.lr
+        self.optimizer = optax.chain(optax.clip_by_global_norm(config.max_grad_norm), optax.adam(lr, eps=1e-5))
+        self.init = jax.jit(self._init_seeds)
+        self.chunk = jax.jit(self._chunk_seeds)
+
+    # -- initial state -----------------------------------------------------------------------
+    def _init_one(self, key) -> RunnerState:
+        cfg = self.config
+        k_actor, k_critic, k_env, key = jax.random.split(key, 4)
+        params = {
+            "actor": self.actor.init(k_actor, jnp.zeros((1, 12))),
+            "critic": self.critic.init(k_critic, jnp.zeros((1, 23))),
+        }
+        obs, env_state = jax.vmap(self.env.reset, in_axes=(0, None))(jax.random.split(k_env, cfg.num_envs), self.env_params)
+        return RunnerState(
+            params=params,
+            opt_state=self.optimizer.init(params),
+            env_state=env_state,
+            obs=obs,
+            key=key,
+            update=jnp.zeros((), jnp.int32),
+            episode_return=jnp.zeros(cfg.num_envs),
+            episode_length=jnp.zeros(cfg.num_envs, jnp.int32),
+        )
+
+    def _init_seeds(self, keys) -> RunnerState:
+        return jax.vmap(self._init_one)(keys)
+
+    def seed_keys(self):
+        return jnp.stack([jax.random.PRNGKey(self.config.seed + i) for i in range(self.config.num_seeds)])
+
+    # -- policy ------------------------------------------------------------------------------
+    def logits(self, actor_params, obs):
+        return self.actor.apply(actor_params, obs)
+
+    # -- rollout -----------------------------------------------------------------------------
+    def _rollout(self, runner: RunnerState):
+        cfg, env, env_params = self.config, self.env, self.env_params
+        global_state = jax.vmap(lambda s: env.global_state(s)[0])
+
+        def step(carry, _):
+            runner = carry
+            key, k_act, k_env = jax.random.split(runner.key, 3)
+            logits = self.actor.apply(runner.params["actor"], runner.obs)  # [E, 4, A]
+            action = jax.random.categorical(k_act, logits)
+            log_p, _ = categorical(logits)
+            log_prob = jnp.take_along_axis(log_p, action[..., None], axis=-1)[..., 0]
+            state = global_state(runner.env_state)
+            value = self.critic.apply(runner.params["critic"], state)
+            obs, env_state, reward, terminated, truncated, info = jax.vmap(env.step, in_axes=(0, 0, 0, None))(
+                jax.random.split(k_env, cfg.num_envs), runner.env_state, action, env_params
+            )
+            bootstrap = self.critic.apply(runner.params["critic"], info["final_global_state"][:, 0])
+            done = terminated | truncated
+            ep_return = runner.episode_return + reward.mean(axis=-1)
+            ep_length = runner.episode_length + 1
+            transition = Transition(
+                obs=runner.obs, state=state, action=action, log_prob=log_prob, value=value, bootstrap=bootstrap,
+                reward=reward * cfg.reward_scale, terminated=terminated.astype(jnp.float32), done=done.astype(jnp.float32),
+                outcome=jnp.where(done, info["final_outcome"], Outcome.RUNNING),
+                finished_return=jnp.where(done, ep_return, 0.0), finished_length=jnp.where(done, ep_length, 0),
+                terms={t: v.mean(axis=-1) for t, v in info["reward_terms"].items()},
+            )
+            runner = runner._replace(
+                env_state=env_state, obs=obs, key=key,
+                episode_return=jnp.where(done, 0.0, ep_return), episode_length=jnp.where(done, 0, ep_length),
+            )
+            return runner, transition
+
+        return jax.lax.scan(step, runner, None, length=cfg.rollout_len)
+
+    # -- update ------------------------------------------------------------------------------
+    def _update(self, runner: RunnerState, _):
+        cfg = self.config
+        runner, traj = self._rollout(runner)
+        done4 = jnp.broadcast_to(traj.done[..., None], traj.reward.shape)
+        term4 = jnp.broadcast_to(traj.terminated[..., None], traj.reward.shape)
+        advantage, target = gae(traj.reward, traj.value, traj.bootstrap, term4, done4, cfg.gamma, cfg.gae_lambda)
+        n = cfg.rollout_len * cfg.num_envs
+        flat = Batch(
+            obs=traj.obs.reshape(n, 4, -1), state=traj.state.reshape(n, -1), action=traj.action.reshape(n, 4),
+            log_prob=traj.log_prob.reshape(n, 4), value=traj.value.reshape(n, 4),
+            advantage=advantage.reshape(n, 4), target=target.reshape(n, 4),
+        )
+        grad_fn = jax.value_and_grad(ppo_loss, has_aux=True)
+
+        def minibatch_step(carry, batch):
+            params, opt_state = carry
+            (_, info), grads = grad_fn(
+                params, self.actor.apply, self.critic.apply, batch, cfg.clip_eps, cfg.vf_coef, cfg.ent_coef
+            )
+            updates, opt_state = self.optimizer.update(grads, opt_state, params)
+            return (optax.apply_updates(params, updates), opt_state), info
+
+        def epoch(carry, key):
+            order = jax.random.permutation(key, n)
+            shuffled = jax.tree_util.tree_map(lambda x: x[order].reshape((cfg.num_minibatches, -1) + x.shape[1:]), flat)
+            return jax.lax.scan(minibatch_step, carry, shuffled)
+
+        key, k_epochs = jax.random.split(runner.key)
+        (params, opt_state), infos = jax.lax.scan(
+            epoch, (runner.params, runner.opt_state), jax.random.split(k_epochs, cfg.num_epochs)
+        )
+        runner = runner._replace(params=params, opt_state=opt_state, key=key, update=runner.update + 1)
+        done = traj.done
+        metrics = Metrics(
+            episodes=done.sum(),
+            successes=jnp.sum(traj.outcome == Outcome.SUCCESS),
+            exposed=jnp.sum(traj.outcome == Outcome.EXPOSED),
+            timeouts=jnp.sum(traj.outcome == Outcome.TIMEOUT),
+            return_sum=traj.finished_return.sum(),
+            length_sum=traj.finished_length.sum(),
+            terms={t: traj.terms[t].mean() for t in TERMS},
+            loss=jax.tree_util.tree_map(jnp.mean, infos),
+        )
+        return runner, metrics
+
+    def _chunk_one(self, runner: RunnerState):
+        return jax.lax.scan(self._update, runner, None, length=self.config.updates_per_chunk)
+
+    def _chunk_seeds(self, runner: RunnerState):
+        return jax.vmap(self._chunk_one)(runner)

@@ -1,0 +1,54 @@
+"""Actor and centralised critic (flax.linen). Inputs are scaled inside the networks, so a checkpoint
+(and an exported model) takes raw observations."""
+
+from __future__ import annotations
+
+import numpy as np
+from flax import linen as nn
+
+from packhunt.params import UAVS_PER_GROUP
+
+POS_SCALE = 50.0  # m
+VEL_SCALE = 1.5  # m/s
+
+# eq. (40): enemy rel. position, rel. velocity, base rel. position, three mates' rel. positions
+OBS_SCALE = np.array([POS_SCALE] * 2 + [VEL_SCALE] * 2 + [POS_SCALE] * 8, np.float32)
+# observe.global_state: 4 positions, 4 velocities, enemy position and velocity, base, t / t_max
+STATE_SCALE = np.array(
+    [POS_SCALE] * 8 + [VEL_SCALE] * 8 + [POS_SCALE] * 2 + [VEL_SCALE] * 2 + [POS_SCALE] * 2 + [1.0], np.float32
+)
+
+
+def _mlp(x, hidden: int, layers: int):
+    for _ in range(layers):
+        x = nn.tanh(nn.Dense(hidden, kernel_init=nn.initializers.orthogonal(np.sqrt(2)))(x))
+    return x
+
+
+class Actor(nn.Module):
+    """Shared policy on one UAV's local observation: ``obs [..., 12] -> logits [..., n_actions]``."""
+
+    n_actions: int
+    hidden: int = 128
+    layers: int = 2
+
+    @nn.compact
+    def __call__(self, obs):
+        x = _mlp(obs / OBS_SCALE, self.hidden, self.layers)
+        return nn.Dense(self.n_actions, kernel_init=nn.initializers.orthogonal(0.01))(x)
+
+
+class Critic(nn.Module):
+    """Centralised value of each UAV of a group: ``state [..., 23] -> value [..., 4]``.
+
+    One value per UAV (the reward is per UAV), as four heads on the group's global state; this is
+    the same function class as a critic on (state, one-hot UAV index), at a quarter of the cost.
+    """
+
+    hidden: int = 128
+    layers: int = 2
+
+    @nn.compact
+    def __call__(self, state):
+        x = _mlp(state / STATE_SCALE, self.hidden, self.layers)
+        return nn.Dense(UAVS_PER_GROUP, kernel_init=nn.initializers.orthogonal(1.0))(x)
