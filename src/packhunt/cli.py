@@ -61,7 +61,158 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--animate", metavar="OUT.gif", help="animate the episode (like Videos S1/S2)")
     sim.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     sim.set_defaults(func=cmd_simulate)
+
+    from packhunt.train.config import help_text
+
+    tr = sub.add_parser(
+        "train",
+        help="train a MAPPO policy on one group of 4",
+        description="Train MAPPO (shared actor on local observations, centralised critic) on one group of 4.",
+        epilog="training parameters for --param NAME=VALUE:\n" + help_text(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    tr.add_argument("--preset", choices=["fast", "paper"], default="fast", help="fast (2-core CPU) or paper (Table 2)")
+    tr.add_argument("--action-space", choices=["bio", "original"], default="bio", help="bio-inspired (9) or original (5)")
+    tr.add_argument("--enemy-accel", type=float, default=0.45, help="enemy's maximum acceleration [m/s^2] (default 0.45)")
+    tr.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
+    tr.add_argument("--out", required=True, metavar="runs/NAME", help="run folder: metrics.csv, tb/, checkpoints")
+    tr.add_argument("--resume", action="store_true", help="continue the run in --out from its latest valid checkpoint")
+    tr.add_argument("--total-steps", type=int, default=None, help="environment steps to train for")
+    tr.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a training parameter (see below)")
+    tr.add_argument("--no-progress", action="store_true", help="no progress bar")
+    tr.set_defaults(func=cmd_train)
+
+    ev = sub.add_parser(
+        "eval",
+        help="evaluate a checkpoint or a scripted policy over many episodes",
+        description="Evaluate a learned or scripted policy over fresh episodes, all as one vmapped program.",
+        epilog=_param_help(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    who = ev.add_mutually_exclusive_group(required=True)
+    who.add_argument("--checkpoint", metavar="PATH", help="a checkpoint file, or a run folder (its latest valid one)")
+    who.add_argument("--policy", help="a scripted policy: heuristic, random, constant:<action>")
+    ev.add_argument("--action-space", choices=["bio", "original"], default="bio", help="for --policy (default bio)")
+    ev.add_argument("--scenario", choices=["group", "swarm"], default="group", help="one group of 4, or a swarm")
+    ev.add_argument("--groups", type=int, default=None, help="number of groups (swarm; default 3)")
+    ev.add_argument("--enemy-accel", type=float, default=0.45, help="enemy's maximum acceleration [m/s^2]")
+    ev.add_argument("--episodes", type=int, default=1000, help="fresh episodes (default 1000)")
+    ev.add_argument("--seed", type=int, default=0, help="PRNG seed of the episodes (default 0)")
+    ev.add_argument("--mode", choices=["greedy", "sampled", "both"], default="both", help="action selection of a checkpoint")
+    ev.add_argument("--seed-index", type=int, default=0, help="which of a multi-seed run's policies (default 0)")
+    ev.add_argument("--param", action="append", metavar="NAME=VALUE", help="override an environment parameter")
+    ev.add_argument("--json", action="store_true", help="print one JSON object")
+    ev.set_defaults(func=cmd_eval)
     return parser
+
+
+def cmd_train(args) -> int:
+    from packhunt.train.config import coerce, make_config
+    from packhunt.train.runner import train
+
+    overrides = {name: coerce(name, value) for name, value in _parse_overrides_checked(args.param).items()}
+    overrides.update(action_space=args.action_space, enemy_accel=args.enemy_accel, seed=args.seed)
+    if args.total_steps is not None:
+        overrides["total_steps"] = args.total_steps
+    config = make_config(args.preset, **overrides)
+
+    def warn(msg):
+        print(f"packhunt train: warning: {msg}", file=sys.stderr)
+
+    result = train(config, args.out, resume=args.resume, progress=not args.no_progress, warn=warn)
+    last = [r for r in result["rows"] if int(r["chunk"]) == int(result["rows"][-1]["chunk"])] if result["rows"] else []
+    for row in last:
+        print(f"seed {row['seed']}: {row['env_steps']} env-steps, success {float(row['success_rate']):.1%} over the last "
+              f"{row['episodes']} episodes; checkpoint {result['checkpoint']}")
+    return 0
+
+
+def _parse_overrides_checked(items):
+    import dataclasses
+
+    from packhunt.train.config import TrainConfig
+
+    overrides = _parse_overrides(items)
+    known = {f.name for f in dataclasses.fields(TrainConfig)}
+    for name in overrides:
+        if name not in known:
+            raise ConfigError(f"training parameter {name!r} is not known; allowed: {', '.join(sorted(known))}")
+    return overrides
+
+
+def load_actor(path, seed_index: int = 0, warn=None):
+    """``(logits_fn, actor_params, train_config)`` of a checkpoint file or run folder."""
+    import jax
+    from flax import serialization
+
+    from packhunt.train import checkpoint
+    from packhunt.train.config import TrainConfig
+    from packhunt.train.networks import Actor
+
+    path = checkpoint.resolve(path, warn)
+    meta, payload = checkpoint.read_header(path)
+    config = TrainConfig(**meta["config"])
+    raw = serialization.msgpack_restore(payload)
+    if not 0 <= seed_index < config.num_seeds:
+        raise ConfigError(f"--seed-index {seed_index} is out of range; allowed: 0 to {config.num_seeds - 1}")
+    actor_params = jax.tree_util.tree_map(lambda x: x[seed_index], raw["params"]["actor"])
+    actor = Actor(9 if config.action_space == "bio" else 5, config.hidden, config.layers)
+    return actor.apply, actor_params, config
+
+
+def cmd_eval(args) -> int:
+    import jax
+
+    from packhunt.env import make
+    from packhunt.evaluate import actor_policy, run_episodes, summarize_results
+    from packhunt.policies import get_policy
+
+    if args.episodes < 1:
+        raise ConfigError(f"--episodes {args.episodes} is out of range; allowed: >= 1")
+    if args.groups is not None and args.scenario == "group" and args.groups != 1:
+        raise ConfigError(f"--groups {args.groups} is out of range for the group scenario; allowed: 1")
+    overrides = {"enemy_max_accel": args.enemy_accel, **_parse_overrides(args.param)}
+    policies = {}
+    if args.checkpoint:
+        logits_fn, actor_params, train_config = load_actor(
+            args.checkpoint, args.seed_index, lambda m: print(f"packhunt eval: warning: {m}", file=sys.stderr))
+        space = train_config.action_space
+        env, params = make(args.scenario, groups=args.groups, action_space=space, **overrides)
+        modes = ["greedy", "sampled"] if args.mode == "both" else [args.mode]
+        policies = {m: actor_policy(logits_fn, actor_params, env, m) for m in modes}
+        label = str(args.checkpoint)
+    else:
+        space = args.action_space
+        env, params = make(args.scenario, groups=args.groups, action_space=space, **overrides)
+        policies = {"scripted": get_policy(args.policy, env)}
+        label = args.policy
+    results = {}
+    for mode, policy in policies.items():
+        run = jax.jit(lambda p, k, policy=policy: run_episodes(env, p, policy, k, args.episodes))
+        res = run(params, jax.random.PRNGKey(args.seed))
+        results[mode] = summarize_results(res.outcome, res.steps, env.config.dt)
+    main_mode = next(iter(results))
+    summary = dict(results[main_mode], policy=label, mode=main_mode, scenario=args.scenario, groups=env.n_groups,
+                   action_space=space, enemy_max_accel=float(params.enemy_max_accel), seed=args.seed)
+    if len(results) > 1:
+        summary["modes"] = results
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        from rich.console import Console
+        from rich.table import Table
+
+        table = Table(title=f"{label}: {args.scenario} of {env.n_uavs} UAVs, enemy a_max {summary['enemy_max_accel']:g} m/s², "
+                            f"{args.episodes} episodes, seed {args.seed}")
+        for col in ("mode", "success", "95% CI", "exposed", "timeout", "mean t [s]", "median t [s]"):
+            table.add_column(col)
+        for mode, r in results.items():
+            fmt = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
+            table.add_row(mode, f"{r['success_rate']:.1%}", f"[{r['ci95'][0]:.1%}, {r['ci95'][1]:.1%}]",
+                          f"{r['outcomes']['exposed'] / r['episodes']:.1%}", f"{r['outcomes']['timeout'] / r['episodes']:.1%}",
+                          fmt(r["mean_time_s"]), fmt(r["median_time_s"]))
+        Console().print(table)
+    return 0
 
 
 def cmd_simulate(args) -> int:

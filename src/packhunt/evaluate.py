@@ -124,3 +124,44 @@ def sweep_episodes(env, params, policy, key, n_episodes: int, field: str, values
     batched = params.replace(**{field: jnp.asarray(values, jnp.float32)})
     axes = batch_axes(params, field)
     return jax.vmap(lambda p: run_episodes(env, p, policy, key, n_episodes), in_axes=(axes,))(batched)
+
+
+def actor_policy(logits_fn, actor_params, env, mode: str = "greedy"):
+    """A policy from an actor: ``logits_fn(actor_params, obs [k, 12]) -> [k, n_actions]``.
+
+    ``mode`` is ``"greedy"`` (argmax) or ``"sampled"``. Every UAV runs the actor on its own
+    observation; in the swarm, the env ignores the actions of backup UAVs.
+    """
+    if mode not in ("greedy", "sampled"):
+        from packhunt.params import ConfigError
+
+        raise ConfigError(f"mode = {mode!r} is not known; allowed: 'greedy' or 'sampled'")
+
+    def policy(key, state, params):
+        logits = logits_fn(actor_params, env.observe(state))
+        if mode == "greedy":
+            return jnp.argmax(logits, axis=-1).astype(jnp.int32)
+        return jax.random.categorical(key, logits).astype(jnp.int32)
+
+    return policy
+
+
+def summarize_results(outcome, steps, dt: float) -> dict:
+    """Success rate with its Wilson 95% interval, outcome split, interception times of one cell."""
+    outcome, steps = np.asarray(outcome), np.asarray(steps)
+    n = int(outcome.size)
+    succ = outcome == Outcome.SUCCESS
+    times = steps[succ] * dt
+    return {
+        "episodes": n,
+        "success_rate": float(succ.mean()) if n else float("nan"),
+        "ci95": list(wilson_interval(int(succ.sum()), n)),
+        "outcomes": {
+            "success": int(succ.sum()),
+            "exposed": int(np.sum(outcome == Outcome.EXPOSED)),
+            "timeout": int(np.sum(outcome == Outcome.TIMEOUT)),
+            "running": int(np.sum(outcome == Outcome.RUNNING)),
+        },
+        "mean_time_s": float(times.mean()) if times.size else None,
+        "median_time_s": float(np.median(times)) if times.size else None,
+    }
