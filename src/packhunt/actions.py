@@ -145,5 +145,5 @@ def controls(action_space: str, actions, uav_pos, uav_vel, enemy_pos, enemy_vel,
     else:
         table = original_controls(uav_pos.shape[0], params)
     # Ids outside the space are clamped to it (an index can't be checked inside jit).
-    actions = jnp.asarray(actions, jnp.int32)
-    return jnp.take_along_axis(table, actions[:, None, None], axis=1, mode="clip")[:, 0, :]
+    actions = jnp.clip(jnp.asarray(actions, jnp.int32), 0, table.shape[1] - 1)
+    return jnp.take_along_axis(table, actions[:, None, None], axis=1)[:, 0, :]

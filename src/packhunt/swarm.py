@@ -7,15 +7,27 @@ confine UAVs.
 """
 
 import jax.numpy as jnp
+import numpy as np
 
 from packhunt.geometry import EPS, clip_norm, norm, unit
 from packhunt.params import UAVS_PER_GROUP
 
 
+def zone_edges(field_length, n_groups: int):
+    """The inner zone edges ``L * (g / G)``, g = 1..G-1, as float32 products. ``[G-1]``."""
+    fractions = np.arange(1, n_groups, dtype=np.float32) / np.float32(n_groups)
+    return jnp.asarray(field_length, jnp.float32) * fractions
+
+
 def attack_group(enemy_x, field_length, n_groups: int):
-    """Index of the zone holding ``enemy_x``; zone g is ``[g L/G, (g+1) L/G)``, clamped to the field."""
-    zone = field_length / n_groups
-    return jnp.clip(jnp.floor(enemy_x / zone), 0, n_groups - 1).astype(jnp.int32)
+    """Index of the zone holding ``enemy_x``: zone g is ``[edge_g, edge_{g+1})`` with the float32 edges
+    of :func:`zone_edges`, clamped to the field.
+
+    Counting the edges at or below x (rather than ``floor(x / (L/G))``, whose division XLA may
+    rewrite) gives the same zone under ``jit``, ``vmap`` and op-by-op execution.
+    """
+    edges = zone_edges(field_length, n_groups)
+    return jnp.sum(jnp.asarray(enemy_x)[..., None] >= edges, axis=-1).astype(jnp.int32)
 
 
 def group_centers(uav_pos):
