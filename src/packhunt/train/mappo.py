@@ -77,6 +77,8 @@ class Trainer:
         self.optimizer = optax.chain(optax.clip_by_global_norm(config.max_grad_norm), optax.adam(lr, eps=1e-5))
         self.init = jax.jit(self._init_seeds)
         self.chunk = jax.jit(self._chunk_seeds)
+        self.rollouts = jax.jit(self._rollouts_seeds)  # rollout only, for timing the split
+        self.trace_count = 0  # how often the chunk was traced (compiled): once per Trainer
 
     # -- initial state -----------------------------------------------------------------------
     def _init_one(self, key) -> RunnerState:
@@ -194,4 +196,17 @@ class Trainer:
         return jax.lax.scan(self._update, runner, None, length=self.config.updates_per_chunk)
 
     def _chunk_seeds(self, runner: RunnerState):
+        self.trace_count += 1
         return jax.vmap(self._chunk_one)(runner)
+
+    def _rollouts_seeds(self, runner: RunnerState):
+        """``updates_per_chunk`` rollouts without the PPO update (benchmarks only)."""
+
+        def one(runner):
+            def body(r, _):
+                r, traj = self._rollout(r)
+                return r, traj.reward.sum()
+
+            return jax.lax.scan(body, runner, None, length=self.config.updates_per_chunk)
+
+        return jax.vmap(one)(runner)

@@ -106,6 +106,8 @@ def train(
         if meta.get("config") != checkpoint.config_dict(config):
             raise ConfigError(f"checkpoint {path}: was made with another configuration; resume with the same options")
         start_chunk, elapsed = int(meta["chunk"]), float(meta.get("wall_s", 0.0))
+    for stale in out.glob(".ckpt-*"):  # temporary files of a run killed while writing
+        stale.unlink(missing_ok=True)
     rows = _read_csv(out / "metrics.csv", start_chunk)
     tb = _TensorBoard(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,191 @@
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from packhunt.cli import main
+from packhunt.train import checkpoint
+from packhunt.train.config import make_config
+from packhunt.train.losses import Batch, gae, ppo_loss
+from packhunt.train.mappo import Trainer
+from packhunt.train.networks import Actor, Critic
+from packhunt.train.runner import train
+
+# A tiny run: 8 envs x 16 steps an update, 2 updates a chunk, 3 chunks (768 env-steps), 16-unit networks.
+TINY = dict(num_envs=8, rollout_len=16, hidden=16, num_minibatches=2, num_epochs=2, updates_per_chunk=2,
+            total_steps=768, checkpoint_every=1)
+TINY_ARGS = [f"--param={k}={v}" for k, v in TINY.items() if k != "total_steps"] + ["--total-steps", str(TINY["total_steps"])]
+
+
+def python_gae(rewards, values, bootstrap, terminated, done, gamma, lam):
+    adv = np.zeros_like(rewards)
+    carry = np.zeros_like(rewards[0])
+    for t in reversed(range(len(rewards))):
+        delta = rewards[t] + gamma * (1 - terminated[t]) * bootstrap[t] - values[t]
+        carry = delta + gamma * lam * (1 - done[t]) * carry
+        adv[t] = carry
+    return adv, adv + values
+
+
+def test_gae_scan_equals_python_loop():
+    rng = np.random.default_rng(0)
+    T, E = 37, 5
+    rewards, values, bootstrap = (rng.normal(size=(T, E)).astype(np.float32) for _ in range(3))
+    done = (rng.random((T, E)) < 0.15).astype(np.float32)
+    terminated = done * (rng.random((T, E)) < 0.5)  # some dones are timeouts: bootstrap kept
+    got = gae(*map(jnp.asarray, (rewards, values, bootstrap, terminated, done)), 0.99, 0.95)
+    want = python_gae(rewards, values, bootstrap, terminated, done, 0.99, 0.95)
+    np.testing.assert_allclose(got[0], want[0], rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(got[1], want[1], rtol=1e-5, atol=1e-5)
+
+
+def test_gae_by_hand():
+    # two steps, no done: delta_1 = 1 + 0.5 * 2 - 1 = 1; delta_0 = 0 + 0.5 * 1 - 0 = 0.5
+    # A_1 = 1; A_0 = 0.5 + 0.5 * 0.5 * 1 = 0.75.  With a termination at step 1: delta_1 = 1 - 1 = 0, A_0 = 0.5
+    r, v, b = jnp.array([[0.0], [1.0]]), jnp.array([[0.0], [1.0]]), jnp.array([[1.0], [2.0]])
+    zero = jnp.zeros((2, 1))
+    np.testing.assert_allclose(gae(r, v, b, zero, zero, 0.5, 0.5)[0][:, 0], [0.75, 1.0])
+    term = jnp.array([[0.0], [1.0]])
+    np.testing.assert_allclose(gae(r, v, b, term, term, 0.5, 0.5)[0][:, 0], [0.5, 0.0])
+
+
+def test_losses_finite_on_random_batches():
+    key = jax.random.PRNGKey(0)
+    actor, critic = Actor(9, 32, 2), Critic(32, 2)
+    params = {"actor": actor.init(key, jnp.zeros((1, 12))), "critic": critic.init(key, jnp.zeros((1, 23)))}
+    for seed in range(5):
+        k = jax.random.split(jax.random.PRNGKey(seed), 8)
+        n = 64
+        batch = Batch(
+            obs=100 * jax.random.normal(k[0], (n, 4, 12)), state=100 * jax.random.normal(k[1], (n, 23)),
+            action=jax.random.randint(k[2], (n, 4), 0, 9), log_prob=-jax.random.uniform(k[3], (n, 4), maxval=5),
+            value=jax.random.normal(k[4], (n, 4)), advantage=10 * jax.random.normal(k[5], (n, 4)),
+            target=10 * jax.random.normal(k[6], (n, 4)),
+        )
+        (loss, info), grads = jax.value_and_grad(ppo_loss, has_aux=True)(
+            params, actor.apply, critic.apply, batch, 0.2, 0.5, 0.01)
+        leaves = jax.tree_util.tree_leaves((loss, info, grads))
+        assert all(bool(jnp.all(jnp.isfinite(x))) for x in leaves)
+        assert 0 < float(info.entropy) <= np.log(9) + 1e-5
+
+
+def test_tiny_run_end_to_end_no_recompilation(tmp_path):
+    config = make_config("fast", **TINY)
+    res = train(config, tmp_path / "run", progress=False)
+    trainer = res["trainer"]
+    assert trainer.trace_count == 1  # 3 chunks, one compilation
+    rows = res["rows"]
+    assert [int(r["chunk"]) for r in rows] == [0, 1, 2]
+    header = (tmp_path / "run" / "metrics.csv").read_text().splitlines()[0].split(",")
+    for col in ("success_rate", "mean_return", "score_encircle", "entropy", "value_loss", "env_steps_per_s", "exposed_rate"):
+        assert col in header
+    ckpts = checkpoint.list_checkpoints(tmp_path / "run")
+    assert [p.name for p in ckpts] == ["ckpt-00000006.ckpt", "ckpt-00000004.ckpt"]  # the last two kept
+    meta, _ = checkpoint.read_header(ckpts[0])
+    assert meta["config"]["hidden"] == 16 and meta["updates"] == 6 and meta["version"]
+    # the runner state restores and equals what training ended with
+    restored, _ = checkpoint.restore(ckpts[0], res["runner"])
+    for a, b in zip(jax.tree_util.tree_leaves(restored), jax.tree_util.tree_leaves(res["runner"])):
+        np.testing.assert_array_equal(a, b)
+    assert list((tmp_path / "run" / "tb").iterdir())  # TensorBoard event files
+
+
+def test_truncated_and_foreign_checkpoints(tmp_path, capsys):
+    config = make_config("fast", **TINY)
+    run = tmp_path / "run"
+    train(config, run, progress=False)
+    newest, older = checkpoint.list_checkpoints(run)
+    data = newest.read_bytes()
+    newest.write_bytes(data[: len(data) // 2])
+    with pytest.raises(checkpoint.CheckpointError, match=f"checkpoint {newest}: truncated"):
+        checkpoint.read_header(newest)
+    warnings = []
+    assert checkpoint.latest_valid(run, warnings.append) == older
+    assert "falling back to the previous checkpoint" in warnings[0]
+    foreign = tmp_path / "foreign.ckpt"
+    foreign.write_bytes(b"PK\x03\x04 not ours")
+    with pytest.raises(checkpoint.CheckpointError, match="not a packhunt checkpoint"):
+        checkpoint.read_header(foreign)
+    # the CLI names the file and exits 2
+    rc = main(["eval", "--checkpoint", str(foreign), "--episodes", "4"])
+    assert rc == 2 and f"checkpoint {foreign}: not a packhunt checkpoint" in capsys.readouterr().err
+    # resume falls back to the older checkpoint and finishes
+    res = train(config, run, resume=True, progress=False, warn=warnings.append)
+    assert [p.name for p in checkpoint.list_checkpoints(run)][0] == "ckpt-00000006.ckpt"
+    assert [int(r["chunk"]) for r in res["rows"]] == [0, 1, 2]
+
+
+def _train_cmd(out):
+    return [sys.executable, "-m", "packhunt", "train", "--out", str(out), "--no-progress", *TINY_ARGS]
+
+
+def _payload(folder):
+    return checkpoint.read_header(checkpoint.list_checkpoints(folder)[0])[1]
+
+
+def test_kill_and_resume_is_bit_identical(tmp_path):
+    env = dict(os.environ, JAX_COMPILATION_CACHE_DIR=str(tmp_path / "jaxcache"),
+               JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0", JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0")
+    subprocess.run(_train_cmd(tmp_path / "whole"), check=True, env=env, capture_output=True)
+    reference = _payload(tmp_path / "whole")
+
+    rng = random.Random(1234)
+    killed = tmp_path / "killed"
+    kills = 0
+    for attempt in range(6):
+        args = _train_cmd(killed) + (["--resume"] if attempt else [])
+        proc = subprocess.Popen(args, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        if kills < 3:
+            # wait for the run to be under way (a new checkpoint, or start-up), then kill at a random point
+            before = {p.name for p in checkpoint.list_checkpoints(killed)}
+            deadline = time.time() + 60
+            while proc.poll() is None and time.time() < deadline:
+                if {p.name for p in checkpoint.list_checkpoints(killed)} - before:
+                    break
+                time.sleep(0.01)
+            time.sleep(rng.uniform(0.0, 0.3))
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGKILL)
+                kills += 1
+        proc.wait(timeout=120)
+        if proc.returncode == 0:
+            break
+    assert kills >= 1, "the run finished before any kill landed"
+    assert proc.returncode == 0, proc.stderr.read().decode()
+    assert _payload(killed) == reference
+
+
+def test_eval_scripted_policy_is_reproducible(capsys):
+    outs = []
+    for _ in range(2):
+        assert main(["eval", "--policy", "heuristic", "--episodes", "64", "--seed", "5", "--json"]) == 0
+        outs.append(json.loads(capsys.readouterr().out))
+    assert outs[0] == outs[1]
+    assert set(outs[0]) >= {"success_rate", "ci95", "episodes", "outcomes", "mean_time_s"}
+    lo, hi = outs[0]["ci95"]
+    assert lo <= outs[0]["success_rate"] <= hi and outs[0]["episodes"] == 64
+
+
+def test_eval_checkpoint_both_modes(tmp_path, capsys):
+    train(make_config("fast", **TINY), tmp_path / "run", progress=False)
+    assert main(["eval", "--checkpoint", str(tmp_path / "run"), "--episodes", "16", "--scenario", "swarm", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert set(res["modes"]) == {"greedy", "sampled"} and res["groups"] == 3
+    assert sum(res["outcomes"].values()) == 16
+
+
+def test_train_cli_bad_input(tmp_path, capsys):
+    assert main(["train", "--out", str(tmp_path / "r"), "--param", "lr=-1"]) == 2
+    assert "lr = -1.0 is out of range; allowed: > 0" in capsys.readouterr().err
+    assert main(["train", "--out", str(tmp_path / "r"), "--param", "warp=1"]) == 2
+    assert "training parameter 'warp' is not known" in capsys.readouterr().err
+    assert main(["train", "--out", str(tmp_path / "r"), "--param", "num_minibatches=7"]) == 2
+    assert "num_minibatches = 7 is out of range" in capsys.readouterr().err
