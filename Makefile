@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 PIP := $(BIN)/python -m pip
 PYTEST_WORKERS ?= 2
 
-.PHONY: venv test demo bench-env baselines clean
+.PHONY: venv test demo bench-env bench-train baselines train-curves clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -29,6 +29,14 @@ demo: $(STAMP)
 bench-env: $(STAMP)
 	$(PIP) install -q -c constraints.txt -e '.[dev,bench]'
 	$(BIN)/python benchmarks/env_throughput.py
+
+bench-train: $(STAMP)
+	$(BIN)/python benchmarks/train_throughput.py
+
+# Ten minutes of training per action space with the fast preset, and their curves (docs/training_curves.png).
+TRAIN_MINUTES ?= 10
+train-curves: $(STAMP)
+	$(BIN)/python benchmarks/timed_training.py --minutes $(TRAIN_MINUTES) --out runs/curves --plot docs/training_curves.png
 
 # Success rates of every scripted policy, 1000 episodes a cell, enemy a_max 0.45 to 0.9.
 baselines: $(STAMP)

@@ -189,3 +189,17 @@ def test_train_cli_bad_input(tmp_path, capsys):
     assert "training parameter 'warp' is not known" in capsys.readouterr().err
     assert main(["train", "--out", str(tmp_path / "r"), "--param", "num_minibatches=7"]) == 2
     assert "num_minibatches = 7 is out of range" in capsys.readouterr().err
+
+
+def test_low_pass_and_training_plot(tmp_path):
+    from PIL import Image
+
+    from packhunt.viz.training import low_pass, plot_training_curves
+
+    # y0 = 0; y1 = 0.5 * 0 + 0.5 * 10 = 5; y2 = 0.5 * 5 + 0.5 * 10 = 7.5; a NaN holds the last value
+    np.testing.assert_allclose(low_pass([0.0, 10.0, float("nan"), 10.0], alpha=0.5), [0.0, 5.0, 5.0, 7.5])
+    csv_path = tmp_path / "metrics.csv"
+    csv_path.write_text("seed,env_steps,wall_s,success_rate\n0,1000,1.0,0.1\n0,2000,2.0,0.5\n0,3000,3.0,0.9\n")
+    plot_training_curves({"bio": csv_path}, tmp_path / "curve.png")
+    img = np.asarray(Image.open(tmp_path / "curve.png").convert("RGB"), float)
+    assert img.shape[0] > 200 and img.std() > 10

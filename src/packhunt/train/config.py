@@ -24,13 +24,13 @@ class TrainConfig:
     """independent runs trained at once by vmap over seeds (seed, seed+1, ...)."""
     total_steps: int = 2_000_000
     """environment steps to train for (each step moves all 4 UAVs of one env)."""
-    num_envs: int = 256
+    num_envs: int = 512
     """parallel environments in the rollout."""
-    rollout_len: int = 64
+    rollout_len: int = 32
     """steps per environment per update (ML-Agents' time horizon)."""
-    num_epochs: int = 4
+    num_epochs: int = 2
     """passes over each rollout."""
-    num_minibatches: int = 4
+    num_minibatches: int = 2
     """minibatches per epoch."""
     lr: float = 3e-4
     """Adam learning rate."""
@@ -50,7 +50,7 @@ class TrainConfig:
     """global gradient-norm clip."""
     reward_scale: float = 0.1
     """factor applied to the eq. (48) reward before learning."""
-    hidden: int = 128
+    hidden: int = 64
     """units per hidden layer, actor and critic."""
     layers: int = 2
     """hidden layers, actor and critic."""

@@ -91,8 +91,13 @@ def train(
     progress: bool = True,
     warn: Callable[[str], None] = print,
     max_chunks: int | None = None,
+    time_limit_s: float | None = None,
 ) -> dict:
-    """Train ``config`` into the run folder ``out``; returns the last metrics rows and the final checkpoint."""
+    """Train ``config`` into the run folder ``out``; returns the metrics rows, the final checkpoint, the runner.
+
+    ``max_chunks`` / ``time_limit_s`` stop early (after a whole chunk), with a checkpoint at the stop.
+    """
+    started = time.perf_counter()
     out = Path(out)
     trainer = Trainer(config)
     existing = checkpoint.list_checkpoints(out)
@@ -143,7 +148,8 @@ def train(
             _write_csv(out / "metrics.csv", rows)
             for row in new_rows:
                 tb.log(row)
-            last = chunk + 1 == config.num_chunks
+            out_of_time = time_limit_s is not None and time.perf_counter() - started >= time_limit_s
+            last = chunk + 1 == end_chunk or out_of_time
             if (chunk + 1) % config.checkpoint_every == 0 or last:
                 header = dict(config=checkpoint.config_dict(config), chunk=chunk + 1, updates=updates,
                               env_steps=env_steps, wall_s=elapsed)
@@ -153,6 +159,8 @@ def train(
                 rates = [r["success_rate"] for r in new_rows if r["episodes"]]
                 bar.update(task, completed=updates, rate=f"{rate:,.0f} env-steps/s",
                            success=f"success {np.mean(rates):.0%}" if rates else "success -")
+            if out_of_time:
+                break
     finally:
         if bar is not None:
             bar.stop()

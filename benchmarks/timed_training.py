@@ -1,0 +1,53 @@
+"""Train each action space for a fixed wall-clock budget with the ``fast`` preset, then plot the curves.
+
+    .venv/bin/python benchmarks/timed_training.py --minutes 10 --out runs/curves --plot docs/training_curves.png
+
+Each run trains chunk by chunk until the budget is spent (checkpoints and metrics.csv in its folder),
+then is evaluated greedily on 1000 fresh episodes at the training acceleration.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import jax
+
+from packhunt.env import make
+from packhunt.evaluate import actor_policy, run_episodes, summarize_results
+from packhunt.train.config import coerce, make_config
+from packhunt.train.runner import train
+from packhunt.viz.training import plot_training_curves
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--minutes", type=float, default=10.0)
+    ap.add_argument("--spaces", default="bio,original")
+    ap.add_argument("--out", default="runs/curves")
+    ap.add_argument("--plot", default="docs/training_curves.png")
+    ap.add_argument("--episodes", type=int, default=1000)
+    ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
+    args = ap.parse_args()
+    overrides = {k: coerce(k, v) for k, v in (p.split("=", 1) for p in args.param)}
+    runs, summary = {}, {}
+    for space in args.spaces.split(","):
+        config = make_config("fast", action_space=space, total_steps=10**10, **overrides)
+        out = Path(args.out) / space
+        result = train(config, out, progress=False, time_limit_s=60 * args.minutes)
+        trainer, runner = result["trainer"], result["runner"]
+        actor_params = jax.tree_util.tree_map(lambda x: x[0], runner.params["actor"])
+        env, params = make("group", action_space=space, enemy_max_accel=config.enemy_accel)
+        policy = actor_policy(trainer.actor.apply, actor_params, env, "greedy")
+        res = jax.jit(lambda p, k: run_episodes(env, p, policy, k, args.episodes))(params, jax.random.PRNGKey(10_000))
+        summary[space] = dict(summarize_results(res.outcome, res.steps, env.config.dt),
+                              env_steps=int(result["rows"][-1]["env_steps"]), wall_s=float(result["rows"][-1]["wall_s"]))
+        print(space, json.dumps(summary[space]), flush=True)
+        runs[space] = out / "metrics.csv"
+    plot_training_curves(runs, args.plot, title=f"fast preset, {args.minutes:g} min per action space")
+    print(json.dumps(summary, indent=1))
+
+
+if __name__ == "__main__":
+    main()
