@@ -40,7 +40,7 @@ train-curves: $(STAMP)
 
 # Success rates of every scripted policy, 1000 episodes a cell, enemy a_max 0.45 to 0.9.
 baselines: $(STAMP)
-	$(BIN)/python benchmarks/scripted_baselines.py --episodes 1000 --out results/baselines
+	$(BIN)/python benchmarks/scripted_baselines.py --episodes 1000 --out docs/baselines
 
 clean:
 	rm -rf $(VENV) results .pytest_cache .hypothesis
