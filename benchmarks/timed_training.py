@@ -45,7 +45,7 @@ def main() -> None:
                               env_steps=int(result["rows"][-1]["env_steps"]), wall_s=float(result["rows"][-1]["wall_s"]))
         print(space, json.dumps(summary[space]), flush=True)
         runs[space] = out / "metrics.csv"
-    plot_training_curves(runs, args.plot, title=f"fast preset, {args.minutes:g} min per action space")
+    plot_training_curves(runs, args.plot, title=f"fast preset, {args.minutes:g} min per action space (from scratch, no warm start)")
     print(json.dumps(summary, indent=1))
 
 

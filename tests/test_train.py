@@ -203,3 +203,15 @@ def test_low_pass_and_training_plot(tmp_path):
     plot_training_curves({"bio": csv_path}, tmp_path / "curve.png")
     img = np.asarray(Image.open(tmp_path / "curve.png").convert("RGB"), float)
     assert img.shape[0] > 200 and img.std() > 10
+
+
+def test_wilson_interval_by_hand():
+    from packhunt.evaluate import wilson_interval
+
+    # p = 0.5, n = 100, z = 1.96: centre 0.5, half = 1.96 * sqrt(0.0025 + 0.000096) / 1.038416 = 0.096168
+    lo, hi = wilson_interval(50, 100)
+    np.testing.assert_allclose([lo, hi], [0.403832, 0.596168], atol=1e-5)
+    # 0 of 1000: [0, z^2 / (n + z^2)] = [0, 0.003827]
+    lo, hi = wilson_interval(0, 1000)
+    assert lo == 0.0 and abs(hi - 0.0038268) < 1e-6
+    assert wilson_interval(1000, 1000)[1] == 1.0

@@ -111,7 +111,9 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
     denom = 1 + z * z / n
     center = (p + z * z / (2 * n)) / denom
     half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    return (max(0.0, center - half), min(1.0, center + half))
+    low = 0.0 if successes == 0 else max(0.0, center - half)  # exact ends, free of rounding
+    high = 1.0 if successes == n else min(1.0, center + half)
+    return (float(low), float(high))
 
 
 def sweep_episodes(env, params, policy, key, n_episodes: int, field: str, values) -> EpisodeResults:

@@ -30,10 +30,11 @@ def read_metrics(path) -> dict[str, np.ndarray]:
 
 
 def plot_training_curves(runs: dict[str, str | Path], path, alpha: float = 0.9, title: str | None = None) -> None:
-    """``runs``: label -> metrics.csv. Two panels: success vs env-steps, success vs wall-clock."""
-    fig = Figure(figsize=(11, 4.2))
+    """``runs``: label -> metrics.csv. Panels: success vs env-steps, success vs wall-clock, and the mean
+    episode return (eq. 48, unscaled) vs env-steps, which shows learning before any success does."""
+    fig = Figure(figsize=(15, 4.2))
     FigureCanvasAgg(fig)
-    ax_steps, ax_wall = fig.subplots(1, 2, sharey=True)
+    ax_steps, ax_wall, ax_return = fig.subplots(1, 3)
     for i, (label, csv_path) in enumerate(runs.items()):
         m = read_metrics(csv_path)
         if not m:
@@ -46,12 +47,18 @@ def plot_training_curves(runs: dict[str, str | Path], path, alpha: float = 0.9, 
             for ax, x in ((ax_steps, m["env_steps"][sel] / 1e6), (ax_wall, m["wall_s"][sel] / 60)):
                 ax.plot(x, rate, color=color, alpha=0.25, lw=1)
                 ax.plot(x, low_pass(rate, alpha), color=color, lw=2, label=name)
+            if "mean_return" in m:
+                ax_return.plot(m["env_steps"][sel] / 1e6, m["mean_return"][sel], color=color, lw=1.5, label=name)
     ax_steps.set_xlabel("environment steps [millions]")
     ax_wall.set_xlabel("wall-clock [min]")
     ax_steps.set_ylabel("success rate per chunk [%]")
+    ax_wall.set_ylabel("success rate per chunk [%]")
     for ax in (ax_steps, ax_wall):
         ax.set_ylim(-2, 102)
+    for ax in (ax_steps, ax_wall, ax_return):
         ax.grid(alpha=0.3)
+    ax_return.set_xlabel("environment steps [millions]")
+    ax_return.set_ylabel("mean episode return (eq. 48, per UAV)")
     ax_steps.legend(loc="upper left")
     fig.suptitle(title or f"Training success rate (dim: raw, bright: first-order low-pass, alpha {alpha})")
     fig.tight_layout()
