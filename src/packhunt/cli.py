@@ -145,6 +145,7 @@ def load_actor(path, seed_index: int = 0, warn=None):
     import jax
     from flax import serialization
 
+    from packhunt.actions import ACTION_NAMES
     from packhunt.train import checkpoint
     from packhunt.train.config import TrainConfig
     from packhunt.train.networks import Actor
@@ -156,7 +157,7 @@ def load_actor(path, seed_index: int = 0, warn=None):
     if not 0 <= seed_index < config.num_seeds:
         raise ConfigError(f"--seed-index {seed_index} is out of range; allowed: 0 to {config.num_seeds - 1}")
     actor_params = jax.tree_util.tree_map(lambda x: x[seed_index], raw["params"]["actor"])
-    actor = Actor(9 if config.action_space == "bio" else 5, config.hidden, config.layers)
+    actor = Actor(len(ACTION_NAMES[config.action_space]), config.hidden, config.layers)
     return actor.apply, actor_params, config
 
 
