@@ -110,7 +110,7 @@ def cmd_train(args) -> int:
     from packhunt.train.config import coerce, make_config
     from packhunt.train.runner import train
 
-    overrides = {name: coerce(name, value) for name, value in _parse_overrides_checked(args.param).items()}
+    overrides = {name: coerce(name, value) for name, value in _parse_overrides(args.param).items()}
     overrides.update(action_space=args.action_space, enemy_accel=args.enemy_accel, seed=args.seed)
     if args.total_steps is not None:
         overrides["total_steps"] = args.total_steps
@@ -125,19 +125,6 @@ def cmd_train(args) -> int:
         print(f"seed {row['seed']}: {row['env_steps']} env-steps, success {float(row['success_rate']):.1%} over the last "
               f"{row['episodes']} episodes; checkpoint {result['checkpoint']}")
     return 0
-
-
-def _parse_overrides_checked(items):
-    import dataclasses
-
-    from packhunt.train.config import TrainConfig
-
-    overrides = _parse_overrides(items)
-    known = {f.name for f in dataclasses.fields(TrainConfig)}
-    for name in overrides:
-        if name not in known:
-            raise ConfigError(f"training parameter {name!r} is not known; allowed: {', '.join(sorted(known))}")
-    return overrides
 
 
 def load_actor(path, seed_index: int = 0, warn=None):

@@ -128,7 +128,10 @@ def make_config(preset: str = "fast", **overrides: Any) -> TrainConfig:
 
 def coerce(name: str, text: str) -> Any:
     """Parse a ``--param NAME=VALUE`` string into the field's type."""
-    field = {f.name: f for f in dataclasses.fields(TrainConfig)}[name]
+    fields = {f.name: f for f in dataclasses.fields(TrainConfig)}
+    if name not in fields:
+        raise ConfigError(f"training parameter {name!r} is not known; allowed: {', '.join(sorted(fields))}")
+    field = fields[name]
     kind = type(field.default)
     try:
         if kind is bool:
