@@ -20,7 +20,7 @@ def test_constant_policies_cover_every_action(space, names):
     for i, name in enumerate(names):
         acts = get_policy(f"constant:{name}", env)(jax.random.PRNGKey(1), state, params)
         assert acts.tolist() == [i] * 4
-    assert len(policy_names(space)) == len(names) + 1 + (space == "bio")
+    assert len(policy_names(space)) == len(names) + 2 + (space == "bio")  # + random, formation (+ heuristic)
 
 
 def test_random_policy_in_range_and_seeded():
@@ -56,3 +56,63 @@ def test_unknown_policies():
         get_policy("heuristic", env)
     with pytest.raises(ConfigError, match="allowed: constant:up"):
         get_policy("greedy", env)
+
+
+def test_formation_slots_by_hand():
+    from packhunt.policies import STANDOFF_ANGLES, formation_slots
+
+    # Enemy (50, 50), base (10, 50): u = (-1, 0). Signed angles from u (counter-clockwise +), seen
+    # from the enemy: UAV 0 rel (-10, -10): cross = (-1)(-10) - 0 = 10, dot = 10 -> +45 deg;
+    # UAV 1 rel (-10, 10) -> -45; UAV 2 rel (10, -1): cross 1, dot -10 -> +174.3 (the cut is right behind
+    # the enemy, at +-180); UAV 3 rel (0, -20): cross 20, dot 0 -> +90. Order -45 < 45 < 90 < 174.3: UAV 1, 0, 3, 2 take -60, -20, +20, +60 degrees.
+    # R(theta) u = (-cos theta, -sin theta); slot = (50, 50) + 10 R(theta) u:
+    #   -60: (45, 58.660); -20: (40.603, 53.420); +20: (40.603, 46.580); +60: (45, 41.340)
+    uav = jnp.array([[40.0, 40.0], [40.0, 60.0], [60.0, 49.0], [50.0, 30.0]])
+    got = formation_slots(uav, jnp.array([50.0, 50.0]), jnp.array([10.0, 50.0]), 10.0, STANDOFF_ANGLES)
+    want = [[40.603, 53.420], [45.0, 58.660], [45.0, 41.340], [40.603, 46.580]]
+    np.testing.assert_allclose(got, want, atol=1e-3)
+
+
+def test_nearest_action_by_hand():
+    from packhunt.policies import nearest_action
+
+    # desired (0.6, 0.5): distances to (0,0), (1,0), (0,1) are 0.781, 0.640, 0.781 -> row 1
+    table = jnp.array([[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]])
+    assert nearest_action(table, jnp.array([[0.6, 0.5]])).tolist() == [1]
+    # desired (0.05, 0): void (0, 0) is nearest
+    assert nearest_action(table, jnp.array([[0.05, 0.0]])).tolist() == [0]
+
+
+def test_formation_pd_pull_and_capture_switch():
+    from packhunt.policies import CAPTURE_TRIGGER, formation_control
+
+    # At rest, all four far: the pull is 0.3 (slot - p) toward the 10 m standoff slots.
+    far = state_with([[20, 35], [20, 45], [20, 55], [20, 65]])
+    pull = formation_control(far)
+    assert bool(jnp.all(pull[:, 0] > 0))  # every UAV heads toward the enemy's side (+x)
+    # All four within 12.5 m: the capture ring of 3.5 m at +-45, +-135 degrees. UAV at (46, 50)
+    # ... a square of side 8 round the enemy: each UAV sits 4 sqrt(2) = 5.657 m out at an odd multiple of
+    # 45 degrees, its slot 3.5 m out on the same ray, so the pull points straight at the enemy.
+    square = state_with([[46, 46], [46, 54], [54, 46], [54, 54]])
+    assert float(jnp.max(jnp.linalg.norm(square.uav_pos - square.enemy_pos, axis=-1))) < CAPTURE_TRIGGER
+    pull = formation_control(square)
+    toward = (square.enemy_pos - square.uav_pos) / jnp.linalg.norm(square.enemy_pos - square.uav_pos, axis=-1, keepdims=True)
+    # 0.3 (5.657 - 3.5) = 0.647 m/s^2 along the ray
+    np.testing.assert_allclose(jnp.sum(pull * toward, axis=-1), [0.647] * 4, atol=1e-3)
+    np.testing.assert_allclose(jnp.abs(pull[:, 0] * toward[:, 1] - pull[:, 1] * toward[:, 0]), 0.0, atol=1e-5)
+
+
+@pytest.mark.parametrize("space", ["bio", "original"])
+def test_formation_beats_the_heuristic_and_approach(space):
+    from packhunt.evaluate import run_episodes
+
+    env, params = make("group", action_space=space)
+    key = jax.random.PRNGKey(3)
+
+    def success(name):
+        res = jax.jit(lambda k: run_episodes(env, params, get_policy(name, env), k, 200))(key)
+        return float(jnp.mean(res.outcome == 1))
+
+    rate = success("formation")
+    assert rate >= 0.95, rate  # 100.0% of 1000 in both spaces (docs/baselines)
+    assert rate > success("constant:" + ("approach" if space == "bio" else "left"))

@@ -9,6 +9,12 @@ A policy is a pure function ``policy(key, state, params) -> actions int32 [k]``.
   the right of the enemy's line to the base (seen along it) clockwise and those on the left
   counter-clockwise, so the group spreads round the enemy; once all four members of its group are inside the ring, it
   attacks.
+* ``formation`` (both action spaces): a formation controller projected onto the action space. The
+  four UAVs of a group hold slots on an arc 10 m in front of the enemy (at +-20 and +-60 degrees
+  from its line to the base, assigned by angular order so that no two cross); the arc stalls the
+  enemy with its repulsion. Once all four are within 12.5 m, the slots move to a ring of 3.5 m at
+  +-45 and +-135 degrees, which closes round the enemy. Each UAV takes the action whose control is
+  nearest (Euclidean) to a PD pull toward its slot. It is the teacher of the warm start.
 """
 
 from __future__ import annotations
@@ -18,8 +24,8 @@ from typing import Callable
 import jax
 import jax.numpy as jnp
 
-from packhunt.actions import ACTION_NAMES, BIO_ACTIONS
-from packhunt.geometry import norm
+from packhunt.actions import ACTION_NAMES, BIO_ACTIONS, bio_controls, original_controls
+from packhunt.geometry import norm, unit
 from packhunt.params import UAVS_PER_GROUP, ConfigError
 
 Policy = Callable
@@ -56,8 +62,62 @@ def heuristic(key, state, params):
     return jnp.where(~inside, APPROACH, jnp.where(group_inside, ATTACK, watch)).astype(jnp.int32)
 
 
+# formation: slot geometry (m, degrees from the enemy's line to the base) and the PD gains of the pull.
+STANDOFF_RADIUS = 10.0
+STANDOFF_ANGLES = (-60.0, -20.0, 20.0, 60.0)
+CAPTURE_TRIGGER = 12.5
+CAPTURE_RADIUS = 3.5
+CAPTURE_ANGLES = (-135.0, -45.0, 45.0, 135.0)
+SLOT_KP = 0.3  # 1/s^2
+SLOT_KD = 1.0  # 1/s
+
+
+def formation_slots(uav_pos, enemy_pos, base, radius, angles_deg):
+    """Slot of each UAV ``[k, 2]``: ``enemy + radius * R(angle) u``, ``u`` the unit vector from the enemy to the base.
+
+    Within each group of 4, the UAV with the k-th smallest signed angle (seen from the enemy,
+    counter-clockwise from ``u``, in (-180, 180]) takes the k-th smallest slot angle, so slots never make UAVs
+    cross; the cut is straight behind the enemy, where no slot is.
+    """
+    forward = unit(base - enemy_pos)
+    rel = uav_pos - enemy_pos
+    cross = forward[0] * rel[:, 1] - forward[1] * rel[:, 0]
+    angle = jnp.arctan2(cross, rel @ forward).reshape(-1, UAVS_PER_GROUP)
+    rank = jnp.argsort(jnp.argsort(angle, axis=1), axis=1).reshape(-1)
+    slot_angle = jnp.deg2rad(jnp.asarray(angles_deg, jnp.float32))[rank]
+    c, s = jnp.cos(slot_angle), jnp.sin(slot_angle)
+    direction = jnp.stack([forward[0] * c - forward[1] * s, forward[1] * c + forward[0] * s], axis=-1)
+    return enemy_pos + radius * direction
+
+
+def formation_control(state):
+    """The PD pull toward each UAV's formation slot ``[k, 2]`` (before projection onto the actions)."""
+    dist = norm(state.uav_pos - state.enemy_pos).reshape(-1, UAVS_PER_GROUP)
+    capture = jnp.repeat(jnp.all(dist < CAPTURE_TRIGGER, axis=1), UAVS_PER_GROUP)[:, None]
+    standoff = formation_slots(state.uav_pos, state.enemy_pos, state.base, STANDOFF_RADIUS, STANDOFF_ANGLES)
+    close = formation_slots(state.uav_pos, state.enemy_pos, state.base, CAPTURE_RADIUS, CAPTURE_ANGLES)
+    slot = jnp.where(capture, close, standoff)
+    return SLOT_KP * (slot - state.uav_pos) - SLOT_KD * (state.uav_vel - state.enemy_vel)
+
+
+def nearest_action(table, desired):
+    """Index of the row of ``table [k, A, 2]`` nearest to ``desired [k, 2]``: ``[k]`` int32."""
+    return jnp.argmin(norm(table - desired[:, None, :]), axis=1).astype(jnp.int32)
+
+
+def formation(action_space: str) -> Policy:
+    def policy(key, state, params):
+        if action_space == "bio":
+            table = bio_controls(state.uav_pos, state.uav_vel, state.enemy_pos, state.enemy_vel, params)
+        else:
+            table = original_controls(state.uav_pos.shape[0], params)
+        return nearest_action(table, formation_control(state))
+
+    return policy
+
+
 def policy_names(action_space: str) -> list[str]:
-    names = [f"constant:{a}" for a in ACTION_NAMES[action_space]] + ["random"]
+    names = [f"constant:{a}" for a in ACTION_NAMES[action_space]] + ["random", "formation"]
     return names + (["heuristic"] if action_space == "bio" else [])
 
 
@@ -74,6 +134,8 @@ def get_policy(name: str, env) -> Policy:
         return constant(ACTION_NAMES[space].index(action), env.n_uavs)
     if name == "random":
         return uniform_random(env.n_actions, env.n_uavs)
+    if name == "formation":
+        return formation(space)
     if name == "heuristic" and space == "bio":
         return heuristic
     raise ConfigError(f"policy {name!r} is not known for the {space} action space; allowed: {', '.join(policy_names(space))}")
