@@ -19,9 +19,11 @@ from packhunt.train.mappo import Trainer
 from packhunt.train.networks import Actor, Critic
 from packhunt.train.runner import train
 
-# A tiny run: 8 envs x 16 steps an update, 2 updates a chunk, 3 chunks (768 env-steps), 16-unit networks.
+# A tiny run: 8 envs x 16 steps an update, 2 updates a chunk, 3 chunks (768 env-steps), 16-unit networks;
+# two tiny DAgger rounds of the formation teacher, one warm-up chunk, two of PPO; 8 greedy held-out episodes after each.
 TINY = dict(num_envs=8, rollout_len=16, hidden=16, num_minibatches=2, num_epochs=2, updates_per_chunk=2,
-            total_steps=768, checkpoint_every=1)
+            total_steps=768, checkpoint_every=1, clone_rounds=2, clone_rollout=8, clone_steps=5, clone_batch=64,
+            clone_buffer_rounds=2, clone_beta_rounds=1, warmup_chunks=1, eval_episodes=8)
 TINY_ARGS = [f"--param={k}={v}" for k, v in TINY.items() if k != "total_steps"] + ["--total-steps", str(TINY["total_steps"])]
 
 
@@ -81,9 +83,11 @@ def test_tiny_run_end_to_end_no_recompilation(tmp_path):
     config = make_config("fast", **TINY)
     res = train(config, tmp_path / "run", progress=False)
     trainer = res["trainer"]
-    assert trainer.trace_count == 1  # 3 chunks, one compilation
+    assert trainer.warmup_trace_count == 1 and trainer.trace_count == 1  # 1 + 2 chunks, one compilation each
     rows = res["rows"]
-    assert [int(r["chunk"]) for r in rows] == [0, 1, 2]
+    assert [int(r["chunk"]) for r in rows] == [-2, -1, 0, 1, 2]  # two DAgger rounds, then chunks 0-2
+    assert [r["phase"] for r in rows] == ["clone", "clone", "warmup", "ppo", "ppo"]
+    assert int(rows[2]["env_steps"]) == 2 * 8 * 8 + 2 * 8 * 16  # the warm start's env-steps come first
     header = (tmp_path / "run" / "metrics.csv").read_text().splitlines()[0].split(",")
     for col in ("success_rate", "mean_return", "score_encircle", "entropy", "value_loss", "env_steps_per_s", "exposed_rate"):
         assert col in header
@@ -96,6 +100,57 @@ def test_tiny_run_end_to_end_no_recompilation(tmp_path):
     for a, b in zip(jax.tree_util.tree_leaves(restored), jax.tree_util.tree_leaves(res["runner"])):
         np.testing.assert_array_equal(a, b)
     assert list((tmp_path / "run" / "tb").iterdir())  # TensorBoard event files
+
+
+def test_best_checkpoint_holds_each_seeds_best_policy(tmp_path):
+    from packhunt.cli import load_actor
+
+    config = make_config("fast", **dict(TINY, num_seeds=2))
+    res = train(config, tmp_path / "run", progress=False)
+    scores = {s: [float(r["eval_success"]) for r in res["rows"] if int(r["seed"]) == s] for s in (0, 1)}
+    meta, _ = checkpoint.read_header(tmp_path / "run" / "best.ckpt")
+    assert meta["best_eval_success"] == [max(scores[0]), max(scores[1])]
+    rows = {s: [r for r in res["rows"] if int(r["seed"]) == s] for s in (0, 1)}
+    for seed in (0, 1):  # the best chunk is one of those with the highest held-out success
+        best = [r for r in rows[seed] if int(r["chunk"]) + 1 == meta["best_chunk"][seed]]
+        assert best and float(best[0]["eval_success"]) == max(scores[seed])
+    # a run folder means its best.ckpt; each seed's actor evaluates to its recorded score on the held-out episodes
+    assert checkpoint.resolve(tmp_path / "run") == tmp_path / "run" / "best.ckpt"
+    trainer = res["trainer"]
+    for seed in (0, 1):
+        _, actor, _ = load_actor(tmp_path / "run", seed)
+        stacked = jax.tree_util.tree_map(lambda x: jnp.stack([x, x]), actor)
+        runner = res["runner"]._replace(params=dict(res["runner"].params, actor=stacked))
+        success, time_s = trainer.evaluate(runner, trainer.eval_key())
+        assert float(success[0]) == meta["best_eval_success"][seed]
+        assert float(time_s[0]) == pytest.approx(meta["best_eval_time_s"][seed], rel=1e-6) or not np.isfinite(time_s[0])
+
+
+def test_cloning_and_pull_losses_by_hand():
+    from packhunt.train.losses import imitation_loss
+
+    # p = (1/2, 1/4, 1/4), teacher picks action 1: -log(1/4) = 1.3863
+    log_p = jnp.log(jnp.array([[0.5, 0.25, 0.25]]))
+    np.testing.assert_allclose(imitation_loss(log_p, jnp.array([1])), np.log(4.0), rtol=1e-6)
+    key = jax.random.PRNGKey(0)
+    actor, critic = Actor(9, 16, 1), Critic(16, 1)
+    params = {"actor": actor.init(key, jnp.zeros((1, 12))), "critic": critic.init(key, jnp.zeros((1, 23)))}
+    k = jax.random.split(key, 6)
+    n = 32
+    batch = Batch(
+        obs=jax.random.normal(k[0], (n, 4, 12)), state=jax.random.normal(k[1], (n, 23)),
+        action=jax.random.randint(k[2], (n, 4), 0, 9), log_prob=jnp.full((n, 4), -np.log(9.0)),
+        value=jnp.zeros((n, 4)), advantage=jax.random.normal(k[3], (n, 4)), target=jax.random.normal(k[4], (n, 4)),
+        teacher_action=jax.random.randint(k[5], (n, 4), 0, 9),
+    )
+    # cloning: total = value term + cross-entropy, the policy-gradient term and entropy weigh nothing
+    total, info = ppo_loss(params, actor.apply, critic.apply, batch, 0.2, 0.5, 0.0, policy_coef=0.0, imitation_coef=1.0)
+    np.testing.assert_allclose(total, 0.5 * info.value + info.imitation, rtol=1e-6)
+    # pull: PPO + 0.05 x cross-entropy
+    total, info = ppo_loss(params, actor.apply, critic.apply, batch, 0.2, 0.5, 0.01, imitation_coef=0.05)
+    np.testing.assert_allclose(total, info.policy + 0.5 * info.value - 0.01 * info.entropy + 0.05 * info.imitation,
+                               rtol=1e-5)
+    assert 0.0 <= float(info.agreement) <= 1.0
 
 
 def test_truncated_and_foreign_checkpoints(tmp_path, capsys):
@@ -120,7 +175,7 @@ def test_truncated_and_foreign_checkpoints(tmp_path, capsys):
     # resume falls back to the older checkpoint and finishes
     res = train(config, run, resume=True, progress=False, warn=warnings.append)
     assert [p.name for p in checkpoint.list_checkpoints(run)][0] == "ckpt-00000006.ckpt"
-    assert [int(r["chunk"]) for r in res["rows"]] == [0, 1, 2]
+    assert [int(r["chunk"]) for r in res["rows"]] == [-2, -1, 0, 1, 2]
 
 
 def _train_cmd(out):
@@ -215,3 +270,18 @@ def test_wilson_interval_by_hand():
     lo, hi = wilson_interval(0, 1000)
     assert lo == 0.0 and abs(hi - 0.0038268) < 1e-6
     assert wilson_interval(1000, 1000)[1] == 1.0
+
+
+def test_dagger_warm_start_learns_to_intercept(tmp_path):
+    # A learning test that must beat a threshold: half a minute of DAgger of the formation teacher
+    # (5 rounds of 32 envs x 256 steps, each rollout a whole episode), no PPO, then the greedy actor on
+    # 128 held-out episodes. constant:approach gets about 41% and the heuristic about 51%
+    # (docs/baselines); the clone must beat both (it reaches 87.5% at its fifth round).
+    config = make_config("fast", num_envs=32, clone_rounds=5, clone_rollout=256, clone_steps=300, clone_batch=2048,
+                         clone_beta_rounds=2, eval_episodes=128, total_steps=32 * 32)
+    res = train(config, tmp_path / "clone", progress=False, max_chunks=0)
+    clone_rows = [r for r in res["rows"] if r["phase"] == "clone"]
+    assert len(clone_rows) == 5 and clone_rows[-1]["chunk"] == -1
+    assert res["best_eval_success"][0] >= 0.6, res["best_eval_success"]
+    assert (tmp_path / "clone" / "ckpt-00000000.ckpt").exists()  # the cloned actor, before any PPO
+    assert (tmp_path / "clone" / "clone.ckpt").read_bytes() == (tmp_path / "clone" / "ckpt-00000000.ckpt").read_bytes()

@@ -107,10 +107,23 @@ def latest_valid(folder, warn=None) -> Path:
     raise CheckpointError(f"run folder {folder}: no valid checkpoint{detail}")
 
 
+BEST = "best.ckpt"
+
+
 def resolve(path, warn=None) -> Path:
-    """A checkpoint file, or a run folder meaning its latest valid checkpoint."""
+    """A checkpoint file, or a run folder meaning its ``best.ckpt`` (the best greedy policy of each
+    seed on the held-out episodes) if it has one, else its latest valid checkpoint."""
     path = Path(path)
-    return latest_valid(path, warn) if path.is_dir() else path
+    if not path.is_dir():
+        return path
+    if (path / BEST).is_file():
+        try:
+            read_header(path / BEST)
+            return path / BEST
+        except CheckpointError as err:
+            if warn:
+                warn(f"{err}; using the latest checkpoint instead")
+    return latest_valid(path, warn)
 
 
 def prune(folder, keep: int = KEEP) -> None:

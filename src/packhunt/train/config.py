@@ -50,10 +50,35 @@ class TrainConfig:
     """global gradient-norm clip."""
     reward_scale: float = 0.1
     """factor applied to the eq. (48) reward before learning."""
-    hidden: int = 64
+    hidden: int = 128
     """units per hidden layer, actor and critic."""
     layers: int = 2
     """hidden layers, actor and critic."""
+    teacher: str = "formation"
+    """scripted policy of the warm start and of the pull: 'formation', 'heuristic' (bio only) or 'none' (from scratch: no cloning, no pull)."""
+    clone_rounds: int = 12
+    """DAgger rounds of the warm start before PPO (0: none); their env-steps come on top of total_steps."""
+    clone_rollout: int = 128
+    """steps per environment rolled out in each DAgger round."""
+    clone_steps: int = 500
+    """Adam steps of cross-entropy to the teacher per DAgger round."""
+    clone_batch: int = 4096
+    """UAV samples per cloning minibatch."""
+    clone_lr: float = 1e-3
+    """learning rate of the cloning."""
+    clone_buffer_rounds: int = 12
+    """DAgger rounds of labelled samples kept in the replay buffer."""
+    clone_beta_rounds: int = 4
+    """rounds over which the teacher's share of the rollout's actions falls from 1 to 0."""
+    warmup_chunks: int = 2
+    """PPO chunks with the policy gradient off after the warm start: the critic learns the cloned policy's values
+    while the cross-entropy to the teacher keeps training the actor on its own states."""
+    pull_coef: float = 0.05
+    """weight of the cross-entropy to the teacher's action once PPO runs (0: no pull after the warm start)."""
+    eval_every: int = 1
+    """chunks between greedy evaluations on held-out episodes; the best policy is kept as best.ckpt (0: never)."""
+    eval_episodes: int = 256
+    """held-out episodes of each greedy evaluation."""
     updates_per_chunk: int = 10
     """updates per jitted chunk; logging, checkpoints and the progress bar run between chunks."""
     checkpoint_every: int = 5
@@ -70,6 +95,16 @@ class TrainConfig:
     @property
     def num_chunks(self) -> int:
         return -(-self.num_updates // self.updates_per_chunk)
+
+    @property
+    def clone_env_steps(self) -> int:
+        """env-steps of the warm start (none without a teacher)."""
+        return 0 if self.teacher == "none" else self.clone_rounds * self.num_envs * self.clone_rollout
+
+    @property
+    def warmup(self) -> int:
+        """chunks with the policy gradient off: none without a teacher, at most num_chunks."""
+        return 0 if self.teacher == "none" else min(self.warmup_chunks, self.num_chunks)
 
     @property
     def batch_size(self) -> int:
@@ -92,6 +127,17 @@ class TrainConfig:
                      "hidden", "layers", "updates_per_chunk", "checkpoint_every"):
             need(isinstance(getattr(self, name), int) and getattr(self, name) >= 1, name, "an integer >= 1")
         need(self.seed >= 0, "seed", ">= 0")
+        need(self.teacher in TEACHERS, "teacher", " or ".join(repr(t) for t in TEACHERS))
+        need(not (self.teacher == "heuristic" and self.action_space != "bio"), "teacher",
+             "'formation' or 'none' for the original action space")
+        for name in ("clone_rounds", "warmup_chunks"):
+            need(isinstance(getattr(self, name), int) and getattr(self, name) >= 0, name, "an integer >= 0")
+        for name in ("clone_rollout", "clone_steps", "clone_batch", "clone_buffer_rounds", "clone_beta_rounds"):
+            need(isinstance(getattr(self, name), int) and getattr(self, name) >= 1, name, "an integer >= 1")
+        need(self.clone_lr > 0, "clone_lr", "> 0")
+        need(self.pull_coef >= 0, "pull_coef", ">= 0")
+        need(isinstance(self.eval_every, int) and self.eval_every >= 0, "eval_every", "an integer >= 0")
+        need(isinstance(self.eval_episodes, int) and self.eval_episodes >= 1, "eval_episodes", "an integer >= 1")
         need(self.lr > 0, "lr", "> 0")
         need(0 < self.gamma <= 1, "gamma", "> 0 and <= 1")
         need(0 <= self.gae_lambda <= 1, "gae_lambda", ">= 0 and <= 1")
@@ -100,10 +146,12 @@ class TrainConfig:
         need(self.vf_coef >= 0, "vf_coef", ">= 0")
         need(self.max_grad_norm > 0, "max_grad_norm", "> 0")
         need(self.reward_scale > 0, "reward_scale", "> 0")
-        need(self.batch_size % self.num_minibatches == 0, "num_minibatches",
-             f"a divisor of num_envs * rollout_len * 4 = {self.batch_size}")
+        need(self.steps_per_update % self.num_minibatches == 0, "num_minibatches",
+             f"a divisor of num_envs * rollout_len = {self.steps_per_update}")
         return self
 
+
+TEACHERS = ("formation", "heuristic", "none")
 
 PRESETS: dict[str, dict[str, Any]] = {
     "fast": {},

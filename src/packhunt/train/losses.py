@@ -18,6 +18,7 @@ class Batch(NamedTuple):
     value: jnp.ndarray  # [N, 4] critic's value at collection
     advantage: jnp.ndarray  # [N, 4]
     target: jnp.ndarray  # [N, 4] value target (advantage + value)
+    teacher_action: jnp.ndarray | None = None  # [N, 4] int, the scripted teacher's action (warm start)
 
 
 class LossInfo(NamedTuple):
@@ -27,6 +28,8 @@ class LossInfo(NamedTuple):
     entropy: jnp.ndarray
     approx_kl: jnp.ndarray
     clip_frac: jnp.ndarray
+    imitation: jnp.ndarray  # cross-entropy of the actor to the teacher's action
+    agreement: jnp.ndarray  # fraction of samples whose greedy action is the teacher's
 
 
 def gae(rewards, values, bootstrap, terminated, done, gamma, lam):
@@ -53,8 +56,19 @@ def categorical(logits):
     return log_p, jnp.exp(log_p)
 
 
-def ppo_loss(params, apply_actor, apply_critic, batch: Batch, clip_eps, vf_coef, ent_coef):
-    """PPO clipped objective + clipped value loss - entropy bonus, on one minibatch."""
+def imitation_loss(log_p, teacher_action):
+    """Cross-entropy of the actor's log-probabilities ``[..., A]`` to the teacher's actions ``[...]``."""
+    return -jnp.mean(jnp.take_along_axis(log_p, teacher_action[..., None], axis=-1))
+
+
+def ppo_loss(params, apply_actor, apply_critic, batch: Batch, clip_eps, vf_coef, ent_coef,
+             policy_coef=1.0, imitation_coef=0.0):
+    """``policy_coef`` x PPO clipped objective + clipped value loss - entropy bonus + ``imitation_coef`` x
+    cross-entropy to the teacher, on one minibatch.
+
+    ``policy_coef = 0, imitation_coef = 1`` is behaviour cloning (with the critic learning alongside);
+    ``policy_coef = 1, imitation_coef > 0`` is PPO with a pull toward the teacher that never vanishes.
+    """
     logits = apply_actor(params["actor"], batch.obs)
     log_p, p = categorical(logits)
     new_log_prob = jnp.take_along_axis(log_p, batch.action[..., None], axis=-1)[..., 0]
@@ -67,7 +81,12 @@ def ppo_loss(params, apply_actor, apply_critic, batch: Batch, clip_eps, vf_coef,
     value_loss = 0.5 * jnp.mean(jnp.maximum((value - batch.target) ** 2, (clipped - batch.target) ** 2))
 
     entropy = -jnp.mean(jnp.sum(p * log_p, axis=-1))
-    total = policy_loss + vf_coef * value_loss - ent_coef * entropy
+    if batch.teacher_action is None:
+        imitation = agreement = jnp.zeros(())
+    else:
+        imitation = imitation_loss(log_p, batch.teacher_action)
+        agreement = jnp.mean(jnp.argmax(logits, axis=-1) == batch.teacher_action)
+    total = policy_coef * policy_loss + vf_coef * value_loss - ent_coef * entropy + imitation_coef * imitation
     approx_kl = jnp.mean((ratio - 1) - jnp.log(ratio))
     clip_frac = jnp.mean(jnp.abs(ratio - 1) > clip_eps)
-    return total, LossInfo(total, policy_loss, value_loss, entropy, approx_kl, clip_frac)
+    return total, LossInfo(total, policy_loss, value_loss, entropy, approx_kl, clip_frac, imitation, agreement)

@@ -14,6 +14,8 @@ import jax.numpy as jnp
 import optax
 
 from packhunt.env import AutoResetWrapper, make
+from packhunt.evaluate import actor_policy, run_episodes
+from packhunt.policies import get_policy
 from packhunt.reward import TERMS
 from packhunt.sim.outcome import Outcome
 from packhunt.train.config import TrainConfig
@@ -38,6 +40,7 @@ class Transition(NamedTuple):
     obs: jnp.ndarray  # [E, 4, 12]
     state: jnp.ndarray  # [E, 23]
     action: jnp.ndarray  # [E, 4]
+    teacher_action: jnp.ndarray  # [E, 4] the scripted teacher's action in the same state
     log_prob: jnp.ndarray  # [E, 4]
     value: jnp.ndarray  # [E, 4]
     bootstrap: jnp.ndarray  # [E, 4] V(next state of the same episode)
@@ -70,15 +73,26 @@ class Trainer:
         self.config = config.validate()
         env, params = make("group", action_space=config.action_space, enemy_max_accel=config.enemy_accel)
         self.env, self.env_params = AutoResetWrapper(env), params
+        self.eval_env = env
+        self.teacher = None if config.teacher == "none" else get_policy(config.teacher, env)
         self.actor = Actor(env.n_actions, config.hidden, config.layers)
         self.critic = Critic(config.hidden, config.layers)
         total = config.num_chunks * config.updates_per_chunk * config.num_epochs * config.num_minibatches
         lr = optax.linear_schedule(config.lr, 0.0, total) if config.anneal_lr else config.lr
-        self.optimizer = optax.chain(optax.clip_by_global_norm(config.max_grad_norm), optax.adam(lr, eps=1e-5))
+        # The actor's and the critic's gradients are clipped apart, so that large value gradients early on
+        # (or while cloning) cannot shrink the actor's step to nothing under one global norm.
+        clip = optax.multi_transform(
+            {"actor": optax.clip_by_global_norm(config.max_grad_norm), "critic": optax.clip_by_global_norm(config.max_grad_norm)},
+            {"actor": "actor", "critic": "critic"},
+        )
+        self.optimizer = optax.chain(clip, optax.adam(lr, eps=1e-5))
         self.init = jax.jit(self._init_seeds)
         self.chunk = jax.jit(self._chunk_seeds)
+        self.warmup_chunk = jax.jit(self._warmup_chunk_seeds)
         self.rollouts = jax.jit(self._rollouts_seeds)  # rollout only, for timing the split
-        self.trace_count = 0  # how often the chunk was traced (compiled): once per Trainer
+        self.evaluate = jax.jit(self._evaluate_seeds)
+        self.trace_count = 0  # how often the PPO chunk was traced (compiled): once per Trainer
+        self.warmup_trace_count = 0
 
     # -- initial state -----------------------------------------------------------------------
     def _init_one(self, key) -> RunnerState:
@@ -118,8 +132,13 @@ class Trainer:
         def step(carry, _):
             runner = carry
             key, k_act, k_env = jax.random.split(runner.key, 3)
+            k_act, k_teacher = jax.random.split(k_act)
             logits = self.actor.apply(runner.params["actor"], runner.obs)  # [E, 4, A]
             action = jax.random.categorical(k_act, logits)
+            if self.teacher is None:
+                teacher_action = action
+            else:  # the teacher's label of the same state, for the pull
+                teacher_action = jax.vmap(self.teacher, in_axes=(None, 0, None))(k_teacher, runner.env_state, env_params)
             log_p, _ = categorical(logits)
             log_prob = jnp.take_along_axis(log_p, action[..., None], axis=-1)[..., 0]
             state = global_state(runner.env_state)
@@ -132,7 +151,8 @@ class Trainer:
             ep_return = runner.episode_return + reward.mean(axis=-1)
             ep_length = runner.episode_length + 1
             transition = Transition(
-                obs=runner.obs, state=state, action=action, log_prob=log_prob, value=value, bootstrap=bootstrap,
+                obs=runner.obs, state=state, action=action, teacher_action=teacher_action, log_prob=log_prob,
+                value=value, bootstrap=bootstrap,
                 reward=reward * cfg.reward_scale, terminated=terminated.astype(jnp.float32), done=done.astype(jnp.float32),
                 outcome=jnp.where(done, info["final_outcome"], Outcome.RUNNING),
                 finished_return=jnp.where(done, ep_return, 0.0), finished_length=jnp.where(done, ep_length, 0),
@@ -147,7 +167,9 @@ class Trainer:
         return jax.lax.scan(step, runner, None, length=cfg.rollout_len)
 
     # -- update ------------------------------------------------------------------------------
-    def _update(self, runner: RunnerState, _):
+    def _update(self, runner: RunnerState, _, warmup: bool = False):
+        """One rollout and its update: PPO, or (``warmup``) the critic alone with the actor trained toward the
+        teacher's labels of its own states."""
         cfg = self.config
         runner, traj = self._rollout(runner)
         done4 = jnp.broadcast_to(traj.done[..., None], traj.reward.shape)
@@ -158,25 +180,31 @@ class Trainer:
             obs=traj.obs.reshape(n, 4, -1), state=traj.state.reshape(n, -1), action=traj.action.reshape(n, 4),
             log_prob=traj.log_prob.reshape(n, 4), value=traj.value.reshape(n, 4),
             advantage=advantage.reshape(n, 4), target=target.reshape(n, 4),
+            teacher_action=None if self.teacher is None else traj.teacher_action.reshape(n, 4),
         )
         grad_fn = jax.value_and_grad(ppo_loss, has_aux=True)
+        policy_coef = 0.0 if warmup else 1.0
+        ent_coef = 0.0 if warmup else cfg.ent_coef
+        imitation_coef = 0.0 if self.teacher is None else (1.0 if warmup else cfg.pull_coef)
+        num_epochs, num_minibatches = cfg.num_epochs, cfg.num_minibatches
 
         def minibatch_step(carry, batch):
             params, opt_state = carry
             (_, info), grads = grad_fn(
-                params, self.actor.apply, self.critic.apply, batch, cfg.clip_eps, cfg.vf_coef, cfg.ent_coef
+                params, self.actor.apply, self.critic.apply, batch, cfg.clip_eps, cfg.vf_coef, ent_coef,
+                policy_coef, imitation_coef,
             )
             updates, opt_state = self.optimizer.update(grads, opt_state, params)
             return (optax.apply_updates(params, updates), opt_state), info
 
         def epoch(carry, key):
             order = jax.random.permutation(key, n)
-            shuffled = jax.tree_util.tree_map(lambda x: x[order].reshape((cfg.num_minibatches, -1) + x.shape[1:]), flat)
+            shuffled = jax.tree_util.tree_map(lambda x: x[order].reshape((num_minibatches, -1) + x.shape[1:]), flat)
             return jax.lax.scan(minibatch_step, carry, shuffled)
 
         key, k_epochs = jax.random.split(runner.key)
         (params, opt_state), infos = jax.lax.scan(
-            epoch, (runner.params, runner.opt_state), jax.random.split(k_epochs, cfg.num_epochs)
+            epoch, (runner.params, runner.opt_state), jax.random.split(k_epochs, num_epochs)
         )
         runner = runner._replace(params=params, opt_state=opt_state, key=key, update=runner.update + 1)
         done = traj.done
@@ -198,6 +226,29 @@ class Trainer:
     def _chunk_seeds(self, runner: RunnerState):
         self.trace_count += 1
         return jax.vmap(self._chunk_one)(runner)
+
+    def _warmup_chunk_seeds(self, runner: RunnerState):
+        self.warmup_trace_count += 1
+        update = lambda r, x: self._update(r, x, warmup=True)  # noqa: E731
+        return jax.vmap(lambda r: jax.lax.scan(update, r, None, length=self.config.updates_per_chunk))(runner)
+
+    # -- held-out greedy evaluation -------------------------------------------------------
+    def eval_key(self):
+        """The held-out episodes of every evaluation during training: not the training stream, not eval's seed 0."""
+        return jax.random.PRNGKey(2_000_003 + self.config.seed)
+
+    def _evaluate_seeds(self, runner: RunnerState, key):
+        """Each seed's greedy actor on ``eval_episodes`` fresh episodes: ``(success rate, mean interception
+        time [s])``, each ``[num_seeds]``; the time is ``inf`` without a success."""
+
+        def one(actor_params):
+            policy = actor_policy(self.actor.apply, actor_params, self.eval_env, "greedy")
+            result = run_episodes(self.eval_env, self.env_params, policy, key, self.config.eval_episodes)
+            success = result.outcome == Outcome.SUCCESS
+            time = jnp.sum(jnp.where(success, result.steps, 0)) * self.eval_env.config.dt / jnp.sum(success)
+            return jnp.mean(success), jnp.where(jnp.any(success), time, jnp.inf)
+
+        return jax.vmap(one)(runner.params["actor"])
 
     def _rollouts_seeds(self, runner: RunnerState):
         """``updates_per_chunk`` rollouts without the PPO update (benchmarks only)."""

@@ -64,3 +64,54 @@ def plot_training_curves(runs: dict[str, str | Path], path, alpha: float = 0.9, 
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110)
+
+
+def _read_rows(path) -> list[dict]:
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def plot_figure17(runs: dict[str, str | Path], path, alpha: float = 0.8, title: str | None = None) -> None:
+    """Figure 17: success rate during training of each action space, raw (thin) and low-pass filtered (bold).
+
+    ``runs``: label -> metrics.csv of a run (any number of seeds). Left: each seed's greedy policy on
+    the held-out episodes, from the warm start (DAgger rounds, shaded) through PPO. Right: the success
+    rate of the training episodes themselves (sampled actions, PPO chunks only), as in the paper's figure.
+    Both against environment steps.
+    """
+    fig = Figure(figsize=(13, 4.6))
+    FigureCanvasAgg(fig)
+    ax_eval, ax_train = fig.subplots(1, 2, sharey=True)
+    clone_end = 0.0
+    for i, (label, csv_path) in enumerate(runs.items()):
+        rows = _read_rows(csv_path)
+        color = f"C{i}"
+        seeds = sorted({int(r["seed"]) for r in rows})
+        for j, seed in enumerate(seeds):
+            mine = [r for r in rows if int(r["seed"]) == seed]
+            steps = np.asarray([float(r["env_steps"]) for r in mine]) / 1e6
+            phase = np.asarray([r.get("phase", "ppo") for r in mine])
+            if np.any(phase == "clone"):  # env_steps of PPO rows already count the warm start's
+                clone_end = max(clone_end, float(steps[phase == "clone"].max()))
+            ev = 100 * np.asarray([float(r["eval_success"]) for r in mine])
+            tr = 100 * np.asarray([np.nan if p == "clone" else float(r["success_rate"]) for p, r in zip(phase, mine)])
+            name = label if j == 0 else None
+            ax_eval.plot(steps, ev, color=color, alpha=0.3, lw=0.8)
+            ax_eval.plot(steps, low_pass(ev, alpha), color=color, lw=1.8, label=name)
+            keep = ~np.isnan(tr)
+            ax_train.plot(steps[keep], tr[keep], color=color, alpha=0.3, lw=0.8)
+            ax_train.plot(steps[keep], low_pass(tr[keep], alpha), color=color, lw=1.8, label=name)
+    for ax in (ax_eval, ax_train):
+        if clone_end:
+            ax.axvspan(0, clone_end, color="0.9", zorder=0, label="warm start (DAgger)" if ax is ax_eval else None)
+        ax.set_xlabel("environment steps [millions]")
+        ax.set_ylim(-2, 102)
+        ax.grid(alpha=0.3)
+    ax_eval.set_ylabel("success rate [%]")
+    ax_eval.set_title("greedy policy, held-out episodes")
+    ax_train.set_title("training episodes (sampled actions)")
+    ax_eval.legend(loc="lower right")
+    fig.suptitle(title or f"Figure 17: success rate during training (thin: raw, bold: first-order low-pass, alpha {alpha})")
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
