@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 PIP := $(BIN)/python -m pip
 PYTEST_WORKERS ?= 2
 
-.PHONY: venv test demo bench-env bench-train baselines train-curves clean
+.PHONY: venv test demo bench-env bench-train baselines train-curves train-check clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -37,6 +37,10 @@ bench-train: $(STAMP)
 TRAIN_MINUTES ?= 10
 train-curves: $(STAMP)
 	$(BIN)/python benchmarks/timed_training.py --minutes $(TRAIN_MINUTES) --out runs/curves --plot docs/training_curves.png
+
+# Acceptance: the fast preset from the code alone (warm start from the scripted teacher, then PPO) must reach 97%.
+train-check: $(STAMP)
+	$(BIN)/python benchmarks/train_check.py --out runs/train-check
 
 # Success rates of every scripted policy, 1000 episodes a cell, enemy a_max 0.45 to 0.9.
 baselines: $(STAMP)

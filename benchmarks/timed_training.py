@@ -30,7 +30,8 @@ def main() -> None:
     ap.add_argument("--episodes", type=int, default=1000)
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
     args = ap.parse_args()
-    overrides = {k: coerce(k, v) for k, v in (p.split("=", 1) for p in args.param)}
+    # from scratch unless told otherwise: no teacher, no warm start, no pull
+    overrides = {"teacher": "none", **{k: coerce(k, v) for k, v in (p.split("=", 1) for p in args.param)}}
     runs, summary = {}, {}
     for space in args.spaces.split(","):
         config = make_config("fast", action_space=space, total_steps=10**10, **overrides)
@@ -45,7 +46,8 @@ def main() -> None:
                               env_steps=int(result["rows"][-1]["env_steps"]), wall_s=float(result["rows"][-1]["wall_s"]))
         print(space, json.dumps(summary[space]), flush=True)
         runs[space] = out / "metrics.csv"
-    plot_training_curves(runs, args.plot, title=f"fast preset, {args.minutes:g} min per action space (from scratch, no warm start)")
+    how = "from scratch, no warm start" if overrides["teacher"] == "none" else f"warm start from {overrides['teacher']}"
+    plot_training_curves(runs, args.plot, title=f"fast preset, {args.minutes:g} min per action space ({how})")
     print(json.dumps(summary, indent=1))
 
 

@@ -1,0 +1,68 @@
+"""Acceptance check of the learning recipe: train the ``fast`` preset from the code alone, then fail
+unless the bio-inspired policy reaches the paper's 97% on 1000 fresh episodes.
+
+    .venv/bin/python benchmarks/train_check.py --out runs/train-check      # make train-check
+
+The warm start clones the scripted ``formation`` teacher (part of the code), PPO fine-tunes it; the
+policy checked is the run's ``best.ckpt`` (chosen on the held-out episodes of training, seed
+2,000,003), evaluated greedily on 1000 other episodes (``packhunt eval``'s seed 0) at enemy a_max 0.45.
+Prints the time of each stage; exit status 1 if the target is missed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+
+import jax
+
+from packhunt.cli import load_actor
+from packhunt.env import make
+from packhunt.evaluate import actor_policy, run_episodes, summarize_results
+from packhunt.train.config import coerce, make_config
+from packhunt.train.runner import train
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="runs/train-check")
+    ap.add_argument("--action-space", default="bio")
+    ap.add_argument("--target", type=float, default=0.97)
+    ap.add_argument("--total-steps", type=int, default=3_000_000, help="PPO env-steps after the warm start")
+    ap.add_argument("--episodes", type=int, default=1000)
+    ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
+    args = ap.parse_args()
+    overrides = {k: coerce(k, v) for k, v in (p.split("=", 1) for p in args.param)}
+    config = make_config("fast", action_space=args.action_space, total_steps=args.total_steps, **overrides)
+    out = Path(args.out)
+    shutil.rmtree(out, ignore_errors=True)
+    t0 = time.perf_counter()
+    result = train(config, out, progress=sys.stdout.isatty())
+    t_train = time.perf_counter() - t0
+    logits_fn, actor_params, _ = load_actor(out, 0)
+    env, params = make("group", action_space=args.action_space, enemy_max_accel=config.enemy_accel)
+    summary = {}
+    for mode in ("greedy", "sampled"):
+        policy = actor_policy(logits_fn, actor_params, env, mode)
+        res = jax.jit(lambda p, k, policy=policy: run_episodes(env, p, policy, k, args.episodes))(params, jax.random.PRNGKey(0))
+        summary[mode] = summarize_results(res.outcome, res.steps, env.config.dt)
+    t_eval = time.perf_counter() - t0 - t_train
+    rows = [r for r in result["rows"] if int(r["seed"]) == config.seed]
+    first = next((float(r["wall_s"]) for r in rows if float(r["eval_success"]) >= args.target), None)
+    report = dict(action_space=args.action_space, train_s=round(t_train, 1), eval_s=round(t_eval, 1),
+                  best_held_out=result["best_eval_success"][0], first_wall_s_at_target_held_out=first,
+                  greedy=summary["greedy"], sampled=summary["sampled"], target=args.target)
+    print(json.dumps(report, indent=1))
+    rate = summary["greedy"]["success_rate"]
+    verdict = "PASS" if rate >= args.target else "FAIL"
+    print(f"{verdict}: greedy success {rate:.1%} (95% CI {summary['greedy']['ci95'][0]:.1%}-{summary['greedy']['ci95'][1]:.1%}) "
+          f"vs target {args.target:.0%}; training {t_train / 60:.1f} min, evaluation {t_eval:.0f} s")
+    return 0 if rate >= args.target else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
