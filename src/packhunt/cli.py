@@ -124,6 +124,10 @@ def cmd_train(args) -> int:
     for row in last:
         print(f"seed {row['seed']}: {row['env_steps']} env-steps, success {float(row['success_rate']):.1%} over the last "
               f"{row['episodes']} episodes; checkpoint {result['checkpoint']}")
+    if result.get("best"):
+        scores = ", ".join(f"{s:.1%}" for s in result["best_eval_success"])
+        print(f"best greedy policy per seed: {result['best']} (held-out success {scores}); "
+              f"packhunt eval --checkpoint {args.out} reads it")
     return 0
 
 
