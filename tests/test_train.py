@@ -285,3 +285,15 @@ def test_dagger_warm_start_learns_to_intercept(tmp_path):
     assert res["best_eval_success"][0] >= 0.6, res["best_eval_success"]
     assert (tmp_path / "clone" / "ckpt-00000000.ckpt").exists()  # the cloned actor, before any PPO
     assert (tmp_path / "clone" / "clone.ckpt").read_bytes() == (tmp_path / "clone" / "ckpt-00000000.ckpt").read_bytes()
+
+
+@pytest.mark.parametrize("space", ["bio", "original"])
+def test_shipped_checkpoints_evaluate_on_a_fresh_clone(space, capsys):
+    # checkpoints/<space> is committed: eval reads its best.ckpt without any training. 1000 episodes give
+    # >= 99.9% (bio) and 100% (original) greedy (docs/training.md); 64 here must give at least 62.
+    from pathlib import Path
+
+    folder = Path(__file__).resolve().parents[1] / "checkpoints" / space
+    assert main(["eval", "--checkpoint", str(folder), "--episodes", "64", "--mode", "greedy", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["action_space"] == space and res["outcomes"]["success"] >= 62, res
