@@ -15,7 +15,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", default="checkpoints/bio,checkpoints/original")
     ap.add_argument("--out", default="docs/figure17.png")
-    ap.add_argument("--alpha", type=float, default=0.8)
+    ap.add_argument("--alpha", type=float, default=0.5)
     args = ap.parse_args()
     runs = {f"{Path(f).name} action space": Path(f) / "metrics.csv" for f in args.runs.split(",")}
     plot_figure17(runs, args.out, alpha=args.alpha)

@@ -71,7 +71,7 @@ def _read_rows(path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
-def plot_figure17(runs: dict[str, str | Path], path, alpha: float = 0.8, title: str | None = None) -> None:
+def plot_figure17(runs: dict[str, str | Path], path, alpha: float = 0.5, title: str | None = None) -> None:
     """Figure 17: success rate during training of each action space, raw (thin) and low-pass filtered (bold).
 
     ``runs``: label -> metrics.csv of a run (any number of seeds). Left: each seed's greedy policy on
@@ -96,10 +96,10 @@ def plot_figure17(runs: dict[str, str | Path], path, alpha: float = 0.8, title: 
             ev = 100 * np.asarray([float(r["eval_success"]) for r in mine])
             tr = 100 * np.asarray([np.nan if p == "clone" else float(r["success_rate"]) for p, r in zip(phase, mine)])
             name = label if j == 0 else None
-            ax_eval.plot(steps, ev, color=color, alpha=0.3, lw=0.8)
+            ax_eval.plot(steps, ev, color=color, alpha=0.45, lw=0.8)
             ax_eval.plot(steps, low_pass(ev, alpha), color=color, lw=1.8, label=name)
             keep = ~np.isnan(tr)
-            ax_train.plot(steps[keep], tr[keep], color=color, alpha=0.3, lw=0.8)
+            ax_train.plot(steps[keep], tr[keep], color=color, alpha=0.45, lw=0.8)
             ax_train.plot(steps[keep], low_pass(tr[keep], alpha), color=color, lw=1.8, label=name)
     for ax in (ax_eval, ax_train):
         if clone_end:
