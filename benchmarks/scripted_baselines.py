@@ -73,7 +73,7 @@ def main() -> None:
     ]
     for key in dict.fromkeys((r["scenario"], r["policy"], r["action_space"]) for r in rows):
         cells = [r for r in rows if (r["scenario"], r["policy"], r["action_space"]) == key]
-        label = key[1] if key[1] != "random" else f"random ({key[2]})"
+        label = key[1] if key[1] == "heuristic" or key[1].startswith("constant:") else f"{key[1]} ({key[2]})"
         lines.append(f"| {key[0]} | {label} | " + " | ".join(
             f"{c['success_rate']:.1%} [{c['ci95'][0]:.1%}, {c['ci95'][1]:.1%}]" for c in cells) + " |")
     table = "\n".join(lines)

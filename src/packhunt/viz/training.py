@@ -26,7 +26,8 @@ def low_pass(values, alpha: float = 0.9):
 def read_metrics(path) -> dict[str, np.ndarray]:
     with open(path, newline="") as f:
         rows = list(csv.DictReader(f))
-    return {k: np.asarray([float(r[k]) for r in rows]) for k in rows[0]} if rows else {}
+    numeric = [k for k in (rows[0] if rows else {}) if k != "phase"]
+    return {k: np.asarray([float(r[k]) for r in rows]) for k in numeric}
 
 
 def plot_training_curves(runs: dict[str, str | Path], path, alpha: float = 0.9, title: str | None = None) -> None:
