@@ -3,7 +3,7 @@
 For every seed of every run folder given, its ``best.ckpt`` actor plays ``--episodes`` fresh
 episodes per enemy a_max (greedy, and sampled with ``--sampled``), all accelerations of a policy as one
 vmapped program, the same episode keys for every policy (common random numbers). The scripted
-``constant:approach``, ``heuristic`` and ``formation`` run beside them. Writes ``learned.md`` and
+``formation`` (and in the bio-inspired space ``constant:approach`` and ``heuristic``) run beside them. Writes ``learned.md`` and
 ``learned.json`` under ``--out``.
 
     .venv/bin/python benchmarks/learned_sweep.py --runs checkpoints/bio,checkpoints/original --out docs/learned
@@ -44,10 +44,17 @@ def main() -> None:
     ap.add_argument("--accels", default="0.45:0.9:0.05", help="start:stop:step (inclusive) of enemy a_max [m/s^2]")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--sampled", action="store_true", help="also the sampled policies")
+    ap.add_argument("--no-scripted", action="store_true", help="skip the scripted baselines")
     ap.add_argument("--out", default="docs/learned")
+    ap.add_argument("--from-json", default=None, help="only rebuild learned.md from this learned.json")
     args = ap.parse_args()
     start, stop, step = (float(x) for x in args.accels.split(":"))
     accels = np.round(np.arange(start, stop + step / 2, step), 4)
+    if args.from_json:
+        rows = json.loads(Path(args.from_json).read_text())
+        args.episodes = rows[0]["episodes"]
+        write_table(rows, sorted({r["enemy_max_accel"] for r in rows}), args)
+        return
     key = jax.random.PRNGKey(args.seed)
     rows = []
 
@@ -67,14 +74,25 @@ def main() -> None:
         for i in range(config.num_seeds):
             logits_fn, actor_params, _ = load_actor(folder, i)
             for mode in ("greedy", "sampled") if args.sampled else ("greedy",):
-                run(env, params, actor_policy(logits_fn, actor_params, env, mode), label=f"{space} seed {config.seed + i} {mode}",
+                run(env, params, actor_policy(logits_fn, actor_params, env, mode), label=f"{Path(folder).name} seed {config.seed + i} {mode}",
                     action_space=space, run=folder, seed=config.seed + i, mode=mode)
-        if space not in spaces_done:
+        if space not in spaces_done and not args.no_scripted:
             spaces_done.add(space)
-            for name in ["formation", "constant:approach"] + (["heuristic"] if space == "bio" else []):
+            for name in ["formation"] + (["constant:approach", "heuristic"] if space == "bio" else []):
                 run(env, params, get_policy(name, env), label=f"{space} {name}", action_space=space, run=None, seed=None,
-                    mode="scripted", policy=name)
+                    mode="scripted", scripted=name)
 
+    write_table(rows, accels, args)
+
+
+def _label(row) -> str:
+    """``<run folder> seed <i> <mode>`` for a learned policy, ``<space> <name>`` for a scripted one."""
+    if row.get("run"):
+        return f"{Path(row['run']).name} seed {row['seed']} {row['mode']}"
+    return f"{row['action_space']} {row.get('scripted', row['label'].split(' ', 1)[-1])}"
+
+
+def write_table(rows, accels, args) -> None:
     lines = [
         f"Success rate in the group of 4, {args.episodes} episodes a cell (episode seed {args.seed}, the same episodes "
         "for every policy); columns: the enemy's a_max [m/s^2] (ours 0.3). `[lo, hi]`: Wilson 95% interval. "
@@ -83,8 +101,8 @@ def main() -> None:
         "| policy | " + " | ".join(f"{a:.2f}" for a in accels) + " |",
         "|" + "---|" * (len(accels) + 1),
     ]
-    for label in dict.fromkeys(r["label"] for r in rows):
-        cells = [r for r in rows if r["label"] == label]
+    for label in dict.fromkeys(_label(r) for r in rows):
+        cells = [r for r in rows if _label(r) == label]
         lines.append(f"| {label} | " + " | ".join(
             f"{c['success_rate']:.1%} [{c['ci95'][0]:.1%}, {c['ci95'][1]:.1%}]" for c in cells) + " |")
     table = "\n".join(lines)

@@ -297,3 +297,16 @@ def test_shipped_checkpoints_evaluate_on_a_fresh_clone(space, capsys):
     assert main(["eval", "--checkpoint", str(folder), "--episodes", "64", "--mode", "greedy", "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert res["action_space"] == space and res["outcomes"]["success"] >= 62, res
+
+
+def test_enemy_acceleration_spread_over_the_envs(tmp_path):
+    # enemy_accel_max = 0.9 with 8 envs: a_max = 0.45 + k * (0.45 / 7), k = 0..7, one per env;
+    # the held-out evaluation keeps the paper's 0.45.
+    config = make_config("fast", **dict(TINY, enemy_accel_max=0.9))
+    trainer = Trainer(config)
+    np.testing.assert_allclose(trainer.rollout_params.enemy_max_accel, 0.45 + np.arange(8) * 0.45 / 7, rtol=1e-6)
+    assert float(trainer.env_params.enemy_max_accel) == pytest.approx(0.45)
+    res = train(config, tmp_path / "dr", progress=False)
+    assert [r["phase"] for r in res["rows"]][-1] == "ppo"
+    with pytest.raises(Exception, match="enemy_accel_max = 0.3 is out of range"):
+        make_config("fast", enemy_accel_max=0.3)

@@ -62,16 +62,16 @@ class Cloner:
 
     def _collect(self, state: CloneState, beta):
         tr, cfg = self.trainer, self.trainer.config
-        env, params = tr.env, tr.env_params
+        env, params, axes = tr.env, tr.rollout_params, tr.params_axes
 
         def step(carry, key):
             env_state, obs = carry
             k_teacher, k_mix, k_env = jax.random.split(key, 3)
-            teacher = jax.vmap(tr.teacher, in_axes=(None, 0, None))(k_teacher, env_state, params)
+            teacher = jax.vmap(tr.teacher, in_axes=(None, 0, axes))(k_teacher, env_state, params)
             greedy = jnp.argmax(tr.actor.apply(state.actor, obs), axis=-1)
             use_teacher = jax.random.uniform(k_mix, teacher.shape) < beta
             action = jnp.where(use_teacher, teacher, greedy)
-            obs_next, env_state, *_ = jax.vmap(env.step, in_axes=(0, 0, 0, None))(
+            obs_next, env_state, *_ = jax.vmap(env.step, in_axes=(0, 0, 0, axes))(
                 jax.random.split(k_env, cfg.num_envs), env_state, action, params
             )
             return (env_state, obs_next), (obs, teacher, greedy == teacher, use_teacher)

@@ -18,6 +18,9 @@ class TrainConfig:
     """'bio' (9 bio-inspired actions) or 'original' (up, down, left, right, void)."""
     enemy_accel: float = 0.45
     """enemy's maximum acceleration during training [m/s^2]."""
+    enemy_accel_max: float = 0.0
+    """if above enemy_accel: the envs' enemy a_max spread evenly over [enemy_accel, enemy_accel_max] (domain
+    randomisation); the held-out evaluation stays at enemy_accel."""
     seed: int = 0
     """PRNG seed of the networks, the episodes and the sampling."""
     num_seeds: int = 1
@@ -123,6 +126,8 @@ class TrainConfig:
         need(self.preset in PRESETS, "preset", " or ".join(PRESETS))
         need(self.action_space in ("bio", "original"), "action_space", "'bio' or 'original'")
         need(self.enemy_accel > 0, "enemy_accel", "> 0")
+        need(self.enemy_accel_max == 0 or self.enemy_accel_max >= self.enemy_accel, "enemy_accel_max",
+             f"0 (off) or >= enemy_accel = {self.enemy_accel:g}")
         for name in ("num_seeds", "total_steps", "num_envs", "rollout_len", "num_epochs", "num_minibatches",
                      "hidden", "layers", "updates_per_chunk", "checkpoint_every"):
             need(isinstance(getattr(self, name), int) and getattr(self, name) >= 1, name, "an integer >= 1")

@@ -15,6 +15,7 @@ import optax
 
 from packhunt.env import AutoResetWrapper, make
 from packhunt.evaluate import actor_policy, run_episodes
+from packhunt.params import batch_axes
 from packhunt.policies import get_policy
 from packhunt.reward import TERMS
 from packhunt.sim.outcome import Outcome
@@ -73,6 +74,14 @@ class Trainer:
         self.config = config.validate()
         env, params = make("group", action_space=config.action_space, enemy_max_accel=config.enemy_accel)
         self.env, self.env_params = AutoResetWrapper(env), params
+        # The rollout's params, one row per env: with enemy_accel_max, the enemy's a_max spreads evenly over
+        # [enemy_accel, enemy_accel_max] across the envs (domain randomisation); the held-out evaluation stays at
+        # enemy_accel.
+        if config.enemy_accel_max > config.enemy_accel:
+            spread = jnp.linspace(config.enemy_accel, config.enemy_accel_max, config.num_envs, dtype=jnp.float32)
+            self.rollout_params, self.params_axes = params.replace(enemy_max_accel=spread), batch_axes(params, "enemy_max_accel")
+        else:
+            self.rollout_params, self.params_axes = params, None
         self.eval_env = env
         self.teacher = None if config.teacher == "none" else get_policy(config.teacher, env)
         self.actor = Actor(env.n_actions, config.hidden, config.layers)
@@ -102,7 +111,8 @@ class Trainer:
             "actor": self.actor.init(k_actor, jnp.zeros((1, 12))),
             "critic": self.critic.init(k_critic, jnp.zeros((1, 23))),
         }
-        obs, env_state = jax.vmap(self.env.reset, in_axes=(0, None))(jax.random.split(k_env, cfg.num_envs), self.env_params)
+        obs, env_state = jax.vmap(self.env.reset, in_axes=(0, self.params_axes))(
+            jax.random.split(k_env, cfg.num_envs), self.rollout_params)
         return RunnerState(
             params=params,
             opt_state=self.optimizer.init(params),
@@ -126,7 +136,7 @@ class Trainer:
 
     # -- rollout -----------------------------------------------------------------------------
     def _rollout(self, runner: RunnerState):
-        cfg, env, env_params = self.config, self.env, self.env_params
+        cfg, env, env_params, axes = self.config, self.env, self.rollout_params, self.params_axes
         global_state = jax.vmap(lambda s: env.global_state(s)[0])
 
         def step(carry, _):
@@ -138,12 +148,12 @@ class Trainer:
             if self.teacher is None:
                 teacher_action = action
             else:  # the teacher's label of the same state, for the pull
-                teacher_action = jax.vmap(self.teacher, in_axes=(None, 0, None))(k_teacher, runner.env_state, env_params)
+                teacher_action = jax.vmap(self.teacher, in_axes=(None, 0, axes))(k_teacher, runner.env_state, env_params)
             log_p, _ = categorical(logits)
             log_prob = jnp.take_along_axis(log_p, action[..., None], axis=-1)[..., 0]
             state = global_state(runner.env_state)
             value = self.critic.apply(runner.params["critic"], state)
-            obs, env_state, reward, terminated, truncated, info = jax.vmap(env.step, in_axes=(0, 0, 0, None))(
+            obs, env_state, reward, terminated, truncated, info = jax.vmap(env.step, in_axes=(0, 0, 0, axes))(
                 jax.random.split(k_env, cfg.num_envs), runner.env_state, action, env_params
             )
             bootstrap = self.critic.apply(runner.params["critic"], info["final_global_state"][:, 0])
