@@ -33,10 +33,12 @@ bench-env: $(STAMP)
 bench-train: $(STAMP)
 	$(BIN)/python benchmarks/train_throughput.py
 
-# Ten minutes of training per action space with the fast preset, and their curves (docs/training_curves.png).
-TRAIN_MINUTES ?= 10
+# Eight minutes of training from scratch (no warm start) with the fast preset, and the curves (docs/training_curves.png).
+TRAIN_MINUTES ?= 8
+TRAIN_SPACES ?= bio
 train-curves: $(STAMP)
-	$(BIN)/python benchmarks/timed_training.py --minutes $(TRAIN_MINUTES) --out runs/curves --plot docs/training_curves.png
+	$(BIN)/python benchmarks/timed_training.py --minutes $(TRAIN_MINUTES) --spaces $(TRAIN_SPACES) --out runs/scratch \
+		--plot docs/training_curves.png
 
 # Acceptance: the fast preset from the code alone (warm start from the scripted teacher, then PPO) must reach 97%.
 train-check: $(STAMP)
