@@ -83,3 +83,40 @@ def test_load_layout_errors(tmp_path, obj, text, needle):
     _, params = make("group")
     with pytest.raises(ConfigError, match=needle.replace("[", r"\[").replace("]", r"\]")):
         load_layout(write(tmp_path, obj, text), 4, params)
+
+
+def test_pursuit_layout_covers_the_swarm_states():
+    # pursuit_prob 1 in the 175 m swarm field: the enemy between base_x + 20 = 30 m and L - 5 = 170 m, moving at
+    # most v_max^enemy = 0.45 / 0.3 = 1.5 m/s; the group within 60 m + 15 m (half its line) + 2 m noise of the enemy,
+    # moving at most v_max = 1 m/s; everything inside the field.
+    env, params = make("group", field_length=175.0, pursuit_prob=1.0)
+    _, s = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(jax.random.PRNGKey(0), 512), params)
+    ex = np.asarray(s.enemy_pos)[:, 0]
+    assert ex.min() >= 30.0 and ex.max() <= 170.0 and ex.max() > 150.0
+    assert np.linalg.norm(np.asarray(s.enemy_pos) - [10.0, 50.0], axis=1).max() > 140.0  # the base 140+ m away
+    assert np.linalg.norm(np.asarray(s.enemy_vel), axis=1).max() <= 1.5 + 1e-5
+    assert np.linalg.norm(np.asarray(s.uav_vel), axis=2).max() <= 1.0 + 1e-5
+    assert np.linalg.norm(np.asarray(s.uav_vel), axis=2).mean() > 0.3  # already moving
+    pos = np.asarray(s.uav_pos)
+    assert pos.min() >= 0.0 and pos[..., 0].max() <= 175.0 and pos[..., 1].max() <= 100.0
+    dist = np.linalg.norm(pos.mean(axis=1) - np.asarray(s.enemy_pos), axis=1)
+    assert dist.max() <= 60.0 + 17.0 and dist.min() < 15.0  # some start within 15 m of the enemy
+
+
+def test_pursuit_prob_zero_keeps_the_papers_episodes():
+    # The paper's layout draws from the reset key itself: pursuit_prob 0 gives random_layout's episode exactly,
+    # and pursuit_prob 0.5 mixes both.
+    env, params = make("group")
+    key = jax.random.PRNGKey(11)
+    _, state = env.reset(key, params)
+    np.testing.assert_array_equal(state.uav_pos, random_layout(key, params, 1).uav_pos)
+    _, mixed = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(key, 200), params.replace(pursuit_prob=0.5))
+    moving = np.linalg.norm(np.asarray(mixed.enemy_vel), axis=1) > 0
+    assert 60 < moving.sum() < 140
+
+
+def test_pursuit_layout_is_for_one_group():
+    with pytest.raises(ConfigError, match="pursuit_prob"):
+        make("swarm", groups=3, pursuit_prob=0.5)
+    with pytest.raises(ConfigError, match="pursuit_prob"):
+        make("group", pursuit_prob=1.5)

@@ -310,3 +310,20 @@ def test_enemy_acceleration_spread_over_the_envs(tmp_path):
     assert [r["phase"] for r in res["rows"]][-1] == "ppo"
     with pytest.raises(Exception, match="enemy_accel_max = 0.3 is out of range"):
         make_config("fast", enemy_accel_max=0.3)
+
+
+def test_mixed_layout_and_swarm_evaluation(tmp_path):
+    # layout=mixed trains in the 3-group swarm's 175 m field with half the episodes in the pursuit layout;
+    # eval_scenario=swarm with two a_max scores best.ckpt on the swarm of 12 at both.
+    config = make_config("fast", **dict(TINY, layout="mixed", eval_scenario="swarm", eval_accels="0.45,0.9"))
+    trainer = Trainer(config)
+    assert float(trainer.env_params.field_length) == pytest.approx(175.0)
+    assert float(trainer.env_params.pursuit_prob) == 0.5
+    assert trainer.eval_env.n_uavs == 12
+    np.testing.assert_allclose(trainer.eval_params.enemy_max_accel, [0.45, 0.9])
+    res = train(config, tmp_path / "mixed", progress=False)
+    assert res["best"] is not None and len(res["best_eval_success"]) == 1
+    for bad, needle in ((dict(layout="random"), "layout"), (dict(eval_accels="0.45,x"), "eval_accels"),
+                        (dict(eval_scenario="zone"), "eval_scenario")):
+        with pytest.raises(Exception, match=needle):
+            make_config("fast", **bad)

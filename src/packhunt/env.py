@@ -18,7 +18,7 @@ from packhunt import actions as actions_lib
 from packhunt import observe, reward, swarm
 from packhunt.params import ConfigError, EnvConfig, EnvParams, apply_overrides, default_params, validate_params
 from packhunt.sim import dynamics, enemy, outcome
-from packhunt.sim.layout import check_layout, random_layout
+from packhunt.sim.layout import check_layout, reset_layout
 from packhunt.sim.outcome import Outcome
 from packhunt.sim.state import EnvState, make_state
 
@@ -28,6 +28,13 @@ class PackHuntEnv:
 
     def __init__(self, config: EnvConfig):
         self.config = config.validate()
+
+    # Equal configs make equal envs, so jit's static-argument cache reuses one compiled program.
+    def __eq__(self, other):
+        return type(other) is type(self) and other.config == self.config
+
+    def __hash__(self):
+        return hash((type(self), self.config))
 
     # -- static facts -------------------------------------------------------------------------
     @property
@@ -59,8 +66,9 @@ class PackHuntEnv:
 
     # -- functional API -----------------------------------------------------------------------
     def reset(self, key, params: EnvParams):
-        """A seeded episode in the paper's layout. Returns ``(obs [k, 12], state)``."""
-        state = random_layout(key, params, self.n_groups)
+        """A seeded episode in the paper's layout (or the pursuit layout, see ``pursuit_prob``).
+        Returns ``(obs [k, 12], state)``."""
+        state = reset_layout(key, params, self.n_groups)
         return self.observe(state), state
 
     def reset_to(self, layout, params: EnvParams):
@@ -192,6 +200,9 @@ def make(
         groups = 3 if scenario == "swarm" else 1
     config = EnvConfig(scenario=scenario, groups=groups, action_space=action_space).validate()
     params, config = apply_overrides(default_params(scenario, groups), config, {"dt": dt, "t_max": t_max, **overrides})
+    if scenario == "swarm" and float(params.pursuit_prob) != 0.0:
+        raise ConfigError(f"pursuit_prob = {float(params.pursuit_prob):g} is out of range for the swarm; allowed: 0 "
+                          "(the pursuit layout is for one group)")
     return PackHuntEnv(config.validate()), validate_params(params)
 
 

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from packhunt import observe
 from packhunt.sim.outcome import Outcome
 
 
@@ -18,35 +20,81 @@ class EpisodeResults(NamedTuple):
     steps: jnp.ndarray
 
 
-def run_episodes(env, params, policy, key, n_episodes: int) -> EpisodeResults:
+def default_lanes(n_episodes: int) -> int:
+    """Episodes in flight at once: an eighth of them, at least 64 (all of them below 64)."""
+    return min(n_episodes, max(64, -(-n_episodes // 8)))
+
+
+def run_episodes(env, params, policy, key, n_episodes: int, lanes: int | None = None) -> EpisodeResults:
     """Run ``n_episodes`` fresh episodes to their end under ``policy``; jit this.
 
-    The batch stops as soon as every episode has ended (``lax.while_loop``); a finished episode's
-    state is frozen.
+    ``lanes`` episodes run at once as one vmapped step (default :func:`default_lanes`); a lane whose
+    episode ends takes the next episode of the queue, and the loop (``lax.while_loop``) stops when
+    the queue is empty and every lane is done. A batch therefore costs about the sum of its
+    episodes' lengths over ``lanes``, not ``n_episodes`` times the longest episode (a timeout runs
+    ``t_max / dt`` steps).
+
+    Episode ``i`` is a pure function of ``key``, ``i`` and ``params``: its layout comes from
+    ``fold_in(key, i)`` and the policy's key at step ``t`` from folding ``t`` into that, so which lane
+    runs it does not matter (bit for bit for a policy without matrix products; a network's products
+    may round differently at another batch shape).
     """
-    key_reset, key_run = jax.random.split(key)
-    _, state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(key_reset, n_episodes), params)
+    from packhunt.params import ConfigError
 
-    def one_step(key, state):
-        key_act, key_step = jax.random.split(key)
-        actions = policy(key_act, state, params)
-        _, nxt, _, terminated, truncated, _ = env.step(key_step, state, actions, params)
-        done = (state.outcome != Outcome.RUNNING)
-        return jax.tree_util.tree_map(lambda old, new: jnp.where(done, old, new), state, nxt)
+    lanes = default_lanes(n_episodes) if lanes is None else int(lanes)
+    if not 1 <= lanes <= n_episodes:
+        raise ConfigError(f"lanes = {lanes} is out of range; allowed: 1 to n_episodes = {n_episodes}")
 
-    batched = jax.vmap(one_step)
+    # Every episode's start and policy key are drawn once, up front; a lane gathers them when it takes an episode.
+    episode_keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(jnp.arange(n_episodes))
+    starts = jax.vmap(lambda k: env.reset(jax.random.fold_in(k, 0), params)[1])(episode_keys)
+    policy_keys = jax.vmap(lambda k: jax.random.fold_in(k, 1))(episode_keys)
+
+    def start(i):
+        return jax.tree_util.tree_map(lambda x: x[i], starts)
+
+    def lane_step(state, i):
+        policy_key = jax.random.fold_in(policy_keys[i], state.step)
+        _, nxt, *_ = env.step(policy_key, state, policy(policy_key, state, params), params)
+        return nxt
+
+    first = jnp.arange(lanes, dtype=jnp.int32)
+    init = (
+        start(first),
+        first,  # the episode each lane runs (n_episodes: none left)
+        jnp.asarray(lanes, jnp.int32),  # the next episode of the queue
+        jnp.zeros((n_episodes,), jnp.int32),  # outcomes
+        jnp.zeros((n_episodes,), jnp.int32),  # steps
+    )
 
     def cond(carry):
-        _, state = carry
-        return jnp.any(state.outcome == Outcome.RUNNING)
+        return jnp.any(carry[1] < n_episodes)
 
     def body(carry):
-        key, state = carry
-        key, sub = jax.random.split(key)
-        return key, batched(jax.random.split(sub, n_episodes), state)
+        state, episode, queue, outcomes, steps = carry
+        active = episode < n_episodes
+        nxt = jax.vmap(lane_step)(state, jnp.minimum(episode, n_episodes - 1))
+        ended = active & (nxt.outcome != Outcome.RUNNING)
+        slot = jnp.where(ended, episode, n_episodes)  # out of bounds: dropped
+        outcomes = outcomes.at[slot].set(nxt.outcome.astype(jnp.int32), mode="drop")
+        steps = steps.at[slot].set(nxt.step.astype(jnp.int32), mode="drop")
+        # Lanes whose episode ended take the next ones of the queue, in lane order.
+        taken = queue + jnp.cumsum(ended.astype(jnp.int32)) - 1
+        fresh_ok = ended & (taken < n_episodes)
+        fresh = start(jnp.minimum(taken, n_episodes - 1))
+        state = jax.tree_util.tree_map(
+            lambda f, n, s: jnp.where(_lanes(fresh_ok, f), f, jnp.where(_lanes(active & ~ended, n), n, s)),
+            fresh, nxt, state)
+        episode = jnp.where(ended, jnp.where(fresh_ok, taken, n_episodes), episode)
+        return state, episode, queue + jnp.sum(ended.astype(jnp.int32)), outcomes, steps
 
-    _, state = jax.lax.while_loop(cond, body, (key_run, state))
-    return EpisodeResults(state.outcome, state.step)
+    _, _, _, outcomes, steps = jax.lax.while_loop(cond, body, init)
+    return EpisodeResults(outcomes, steps)
+
+
+def _lanes(mask, like):
+    """``mask [L]`` broadcast against a leaf ``[L, ...]``."""
+    return mask.reshape(mask.shape + (1,) * (like.ndim - 1))
 
 
 class Trajectory(NamedTuple):
@@ -116,7 +164,7 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
     return (float(low), float(high))
 
 
-def sweep_episodes(env, params, policy, key, n_episodes: int, field: str, values) -> EpisodeResults:
+def sweep_episodes(env, params, policy, key, n_episodes: int, field: str, values, lanes: int | None = None) -> EpisodeResults:
     """``run_episodes`` for every value of one parameter as one vmapped program: results ``[len(values), n]``.
 
     Every cell uses the same episode keys (common random numbers), so cells differ only by the parameter.
@@ -125,25 +173,40 @@ def sweep_episodes(env, params, policy, key, n_episodes: int, field: str, values
 
     batched = params.replace(**{field: jnp.asarray(values, jnp.float32)})
     axes = batch_axes(params, field)
-    return jax.vmap(lambda p: run_episodes(env, p, policy, key, n_episodes), in_axes=(axes,))(batched)
+    return jax.vmap(lambda p: run_episodes(env, p, policy, key, n_episodes, lanes), in_axes=(axes,))(batched)
 
 
 def actor_policy(logits_fn, actor_params, env, mode: str = "greedy"):
     """A policy from an actor: ``logits_fn(actor_params, obs [k, 12]) -> [k, n_actions]``.
 
-    ``mode`` is ``"greedy"`` (argmax) or ``"sampled"``. Every UAV runs the actor on its own
-    observation; in the swarm, the env ignores the actions of backup UAVs.
+    ``mode`` is ``"greedy"`` (argmax) or ``"sampled"``. In the group, every UAV runs the actor on
+    its own observation. In a swarm only the attack group's four UAVs run it (the env ignores the
+    backup UAVs' actions, which are set to 0), so the network's cost does not grow with the swarm.
     """
     if mode not in ("greedy", "sampled"):
         from packhunt.params import ConfigError
 
         raise ConfigError(f"mode = {mode!r} is not known; allowed: 'greedy' or 'sampled'")
+    from packhunt import swarm
+    from packhunt.params import UAVS_PER_GROUP
 
-    def policy(key, state, params):
-        logits = logits_fn(actor_params, env.observe(state))
+    n_groups = env.n_groups
+
+    def choose(key, obs):
+        logits = logits_fn(actor_params, obs)
         if mode == "greedy":
             return jnp.argmax(logits, axis=-1).astype(jnp.int32)
         return jax.random.categorical(key, logits).astype(jnp.int32)
+
+    def policy(key, state, params):
+        if n_groups == 1:
+            return choose(key, env.observe(state))
+        first = swarm.attack_group(state.enemy_pos[0], params.field_length, n_groups) * UAVS_PER_GROUP
+        pos = jax.lax.dynamic_slice_in_dim(state.uav_pos, first, UAVS_PER_GROUP)
+        vel = jax.lax.dynamic_slice_in_dim(state.uav_vel, first, UAVS_PER_GROUP)
+        obs = observe.local_observation(pos, vel, state.enemy_pos, state.enemy_vel, state.base)
+        acts = choose(key, obs)
+        return jax.lax.dynamic_update_slice_in_dim(jnp.zeros(env.n_uavs, jnp.int32), acts, first, 0)
 
     return policy
 
@@ -167,3 +230,40 @@ def summarize_results(outcome, steps, dt: float) -> dict:
         "mean_time_s": float(times.mean()) if times.size else None,
         "median_time_s": float(np.median(times)) if times.size else None,
     }
+
+
+def evaluate_grid(env, params, policy, seed: int, n_episodes: int, accels, lanes: int | None = None) -> list[dict]:
+    """Every enemy a_max of ``accels`` as one jitted, vmapped program (the same episodes in each cell):
+    one summary per cell (see :func:`summarize_results`) with its labels."""
+    accels = [float(a) for a in accels]
+    run = jax.jit(lambda p, k: sweep_episodes(env, p, policy, k, n_episodes, "enemy_max_accel", accels, lanes))
+    return _cells(env, params, run(params, jax.random.PRNGKey(seed)), accels, seed)
+
+
+@functools.partial(jax.jit, static_argnames=("env", "actor_spec", "mode", "n_episodes", "lanes"))
+def _actor_sweep(params, key, actor_params, accels, *, env, actor_spec, mode, n_episodes, lanes):
+    from packhunt.train.networks import Actor
+
+    policy = actor_policy(Actor(*actor_spec).apply, actor_params, env, mode)
+    return sweep_episodes(env, params, policy, key, n_episodes, "enemy_max_accel", accels, lanes)
+
+
+def evaluate_actor_grid(env, params, actor_spec, actor_params, mode: str, seed: int, n_episodes: int, accels,
+                        lanes: int | None = None) -> list[dict]:
+    """:func:`evaluate_grid` for an actor ``Actor(*actor_spec)`` whose parameters are an argument of the
+    compiled program, so every checkpoint of one architecture (seeds, runs) shares one compilation."""
+    accels = [float(a) for a in accels]
+    result = _actor_sweep(params, jax.random.PRNGKey(seed), actor_params, jnp.asarray(accels, jnp.float32), env=env,
+                          actor_spec=tuple(actor_spec), mode=mode, n_episodes=n_episodes, lanes=lanes)
+    return _cells(env, params, result, accels, seed)
+
+
+def _cells(env, params, result, accels, seed) -> list[dict]:
+    outcome, steps = np.asarray(result.outcome), np.asarray(result.steps)
+    max_accel = float(params.max_accel)
+    cells = []
+    for i, accel in enumerate(accels):
+        cell = summarize_results(outcome[i], steps[i], env.config.dt)
+        cells.append(dict(cell, groups=env.n_groups, uavs=env.n_uavs, enemy_max_accel=accel,
+                          accel_ratio=round(accel / max_accel, 4), seed=seed, t_max=env.config.t_max))
+    return cells

@@ -86,6 +86,10 @@ class EnvParams:
     """half-width of the uniform noise on the enemy's starting x [m]."""
     enemy_y_noise: float = 20.0
     """half-width of the uniform noise on the enemy's starting y [m]."""
+    pursuit_prob: float = 0.0
+    """probability that a reset draws the randomised pursuit layout instead of the paper's (group scenario only)."""
+    pursuit_max_dist: float = 60.0
+    """the pursuit layout's largest distance from the enemy to the group's centre [m]."""
 
     @property
     def max_speed(self):
@@ -134,6 +138,8 @@ _RANGES: dict[str, tuple[float | None, float | None, bool, bool]] = {
     "enemy_offset": (0.0, None, True, True),
     "enemy_x_noise": (0.0, None, True, True),
     "enemy_y_noise": (0.0, None, True, True),
+    "pursuit_prob": (0.0, 1.0, True, True),
+    "pursuit_max_dist": (5.0, None, True, True),
 }
 
 

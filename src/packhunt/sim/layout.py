@@ -9,6 +9,12 @@ line 20 m inside its zone's base-side edge (x = 20, 78.3, 136.7 for G = 3); the 
 (L - 10 +- 5, 50 +- 20).
 
 Every number above is a field of :class:`~packhunt.params.EnvParams`.
+
+The pursuit layout (group only, drawn with probability ``pursuit_prob``) shows the attack group the
+states it meets inside a swarm and never in the paper's layout: the enemy anywhere from 20 m in
+front of the base to the far edge (so the base can be 150 m away) and already flying toward it,
+the group anywhere within ``pursuit_max_dist`` of the enemy, in a rotated line and already moving
+together, as after the backup groups' PD flight or a handover mid-pursuit.
 """
 
 import json
@@ -49,6 +55,44 @@ def random_layout(key, params: EnvParams, n_groups: int) -> EnvState:
     zeros = jnp.zeros_like(uav_pos)
     base = jnp.stack([jnp.asarray(params.base_x, jnp.float32), jnp.asarray(params.base_y, jnp.float32)])
     return make_state(uav_pos, zeros, enemy_pos, jnp.zeros(2), base)
+
+
+def pursuit_layout(key, params: EnvParams) -> EnvState:
+    """The randomised pursuit layout of one group (see the module docstring)."""
+    k = jax.random.split(key, 9)
+    u = lambda i, lo, hi, shape=(): jax.random.uniform(k[i], shape, minval=lo, maxval=hi)  # noqa: E731
+    length, width = params.field_length, params.field_width
+    base = jnp.stack([jnp.asarray(params.base_x, jnp.float32), jnp.asarray(params.base_y, jnp.float32)])
+    enemy_pos = jnp.stack([u(0, jnp.minimum(params.base_x + 20.0, length - 5.0), length - 5.0),
+                           jnp.clip(params.base_y + u(1, -25.0, 25.0), 5.0, width - 5.0)])
+    to_base = jnp.arctan2(base[1] - enemy_pos[1], base[0] - enemy_pos[0])
+    heading = to_base + u(2, -0.5, 0.5)  # within ~30 degrees of the line to the base
+    enemy_vel = u(3, 0.0, 1.0) * params.enemy_max_speed * jnp.stack([jnp.cos(heading), jnp.sin(heading)])
+    bearing = to_base + u(4, -2.6, 2.6)  # mostly in front of the enemy, sometimes beside or behind it
+    center = enemy_pos + u(5, 5.0, params.pursuit_max_dist) * jnp.stack([jnp.cos(bearing), jnp.sin(bearing)])
+    line_angle = u(6, -jnp.pi, jnp.pi)
+    along = (jnp.arange(UAVS_PER_GROUP) - 1.5) * params.uav_spacing
+    line = along[:, None] * jnp.stack([jnp.cos(line_angle), jnp.sin(line_angle)])
+    uav_pos = center + line + params.uav_noise * u(7, -1.0, 1.0, (UAVS_PER_GROUP, 2))
+    uav_pos = jnp.clip(uav_pos, 0.0, jnp.stack([length, width]))
+    drift, noise = jax.random.split(k[8])
+    drift_angle = jax.random.uniform(drift, (), minval=-jnp.pi, maxval=jnp.pi)
+    speed = jax.random.uniform(jax.random.fold_in(drift, 1), ()) * params.max_speed
+    uav_vel = speed * jnp.stack([jnp.cos(drift_angle), jnp.sin(drift_angle)]) + 0.1 * params.max_speed * (
+        jax.random.uniform(noise, (UAVS_PER_GROUP, 2), minval=-1.0, maxval=1.0))
+    uav_vel = uav_vel * jnp.minimum(1.0, params.max_speed / jnp.maximum(jnp.linalg.norm(uav_vel, axis=-1, keepdims=True), 1e-9))
+    return make_state(uav_pos, uav_vel, enemy_pos, enemy_vel, base)
+
+
+def reset_layout(key, params: EnvParams, n_groups: int) -> EnvState:
+    """The paper's layout, or with probability ``pursuit_prob`` (one group only) the pursuit layout."""
+    if n_groups != 1:
+        return random_layout(key, params, n_groups)
+    # The paper's layout draws from ``key`` itself, so with pursuit_prob = 0 every episode is what it always was.
+    paper = random_layout(key, params, 1)
+    pursuit = pursuit_layout(jax.random.fold_in(key, 1), params)
+    use = jax.random.uniform(jax.random.fold_in(key, 2)) < params.pursuit_prob
+    return jax.tree_util.tree_map(lambda a, b: jnp.where(use, a, b), pursuit, paper)
 
 
 INIT_KEYS = ("base", "uav_pos", "uav_vel", "enemy_pos", "enemy_vel")

@@ -20,7 +20,16 @@ class TrainConfig:
     """enemy's maximum acceleration during training [m/s^2]."""
     enemy_accel_max: float = 0.0
     """if above enemy_accel: the envs' enemy a_max spread evenly over [enemy_accel, enemy_accel_max] (domain
-    randomisation); the held-out evaluation stays at enemy_accel."""
+    randomisation); the held-out evaluation stays at eval_accels."""
+    layout: str = "paper"
+    """training episodes' start: 'paper' (the paper's group layout) or 'mixed' (half of them the randomised pursuit
+    layout, in the 3-group swarm's 175 m field: the base up to 160 m away, the enemy close and moving, the group
+    moving)."""
+    eval_scenario: str = "group"
+    """held-out evaluation in 'group' (the paper's group of 4) or 'swarm' (12 UAVs in 3 groups, the policy playing
+    the attack group)."""
+    eval_accels: str = ""
+    """comma-separated enemy a_max [m/s^2] of the held-out evaluation, scored by their mean success ('' = enemy_accel)."""
     seed: int = 0
     """PRNG seed of the networks, the episodes and the sampling."""
     num_seeds: int = 1
@@ -88,6 +97,13 @@ class TrainConfig:
     """chunks between periodic checkpoints (a final one is always written)."""
 
     @property
+    def eval_accel_values(self) -> tuple[float, ...]:
+        """The enemy a_max of the held-out evaluation."""
+        if not self.eval_accels.strip():
+            return (float(self.enemy_accel),)
+        return tuple(float(x) for x in self.eval_accels.split(","))
+
+    @property
     def steps_per_update(self) -> int:
         return self.num_envs * self.rollout_len
 
@@ -132,6 +148,13 @@ class TrainConfig:
                      "hidden", "layers", "updates_per_chunk", "checkpoint_every"):
             need(isinstance(getattr(self, name), int) and getattr(self, name) >= 1, name, "an integer >= 1")
         need(self.seed >= 0, "seed", ">= 0")
+        need(self.layout in ("paper", "mixed"), "layout", "'paper' or 'mixed'")
+        need(self.eval_scenario in ("group", "swarm"), "eval_scenario", "'group' or 'swarm'")
+        try:
+            accels = self.eval_accel_values
+        except ValueError:
+            accels = (-1.0,)
+        need(all(a > 0 for a in accels), "eval_accels", "'' or comma-separated numbers > 0, e.g. 0.45,0.75,0.9")
         need(self.teacher in TEACHERS, "teacher", " or ".join(repr(t) for t in TEACHERS))
         need(not (self.teacher == "heuristic" and self.action_space != "bio"), "teacher",
              "'formation' or 'none' for the original action space")

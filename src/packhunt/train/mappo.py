@@ -15,7 +15,7 @@ import optax
 
 from packhunt.env import AutoResetWrapper, make
 from packhunt.evaluate import actor_policy, run_episodes
-from packhunt.params import batch_axes
+from packhunt.params import ZONE_LENGTH, batch_axes
 from packhunt.policies import get_policy
 from packhunt.reward import TERMS
 from packhunt.sim.outcome import Outcome
@@ -72,7 +72,8 @@ class Trainer:
 
     def __init__(self, config: TrainConfig):
         self.config = config.validate()
-        env, params = make("group", action_space=config.action_space, enemy_max_accel=config.enemy_accel)
+        layout = dict(field_length=3 * ZONE_LENGTH, pursuit_prob=0.5) if config.layout == "mixed" else {}
+        env, params = make("group", action_space=config.action_space, enemy_max_accel=config.enemy_accel, **layout)
         self.env, self.env_params = AutoResetWrapper(env), params
         # The rollout's params, one row per env: with enemy_accel_max, the enemy's a_max spreads evenly over
         # [enemy_accel, enemy_accel_max] across the envs (domain randomisation); the held-out evaluation stays at
@@ -82,7 +83,9 @@ class Trainer:
             self.rollout_params, self.params_axes = params.replace(enemy_max_accel=spread), batch_axes(params, "enemy_max_accel")
         else:
             self.rollout_params, self.params_axes = params, None
-        self.eval_env = env
+        groups = 3 if config.eval_scenario == "swarm" else 1
+        self.eval_env, eval_params = make(config.eval_scenario, groups=groups, action_space=config.action_space)
+        self.eval_params = eval_params.replace(enemy_max_accel=jnp.asarray(config.eval_accel_values, jnp.float32))
         self.teacher = None if config.teacher == "none" else get_policy(config.teacher, env)
         self.actor = Actor(env.n_actions, config.hidden, config.layers)
         self.critic = Critic(config.hidden, config.layers)
@@ -248,12 +251,15 @@ class Trainer:
         return jax.random.PRNGKey(2_000_003 + self.config.seed)
 
     def _evaluate_seeds(self, runner: RunnerState, key):
-        """Each seed's greedy actor on ``eval_episodes`` fresh episodes: ``(success rate, mean interception
-        time [s])``, each ``[num_seeds]``; the time is ``inf`` without a success."""
+        """Each seed's greedy actor on ``eval_episodes`` fresh episodes at each of ``eval_accels`` (in
+        ``eval_scenario``): ``(success rate, mean interception time [s])`` over all of them, each ``[num_seeds]``;
+        the time is ``inf`` without a success."""
+        axes = batch_axes(self.eval_params, "enemy_max_accel")
 
         def one(actor_params):
             policy = actor_policy(self.actor.apply, actor_params, self.eval_env, "greedy")
-            result = run_episodes(self.eval_env, self.env_params, policy, key, self.config.eval_episodes)
+            result = jax.vmap(lambda p: run_episodes(self.eval_env, p, policy, key, self.config.eval_episodes),
+                              in_axes=(axes,))(self.eval_params)
             success = result.outcome == Outcome.SUCCESS
             time = jnp.sum(jnp.where(success, result.steps, 0)) * self.eval_env.config.dt / jnp.sum(success)
             return jnp.mean(success), jnp.where(jnp.any(success), time, jnp.inf)

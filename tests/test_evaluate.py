@@ -1,0 +1,111 @@
+"""Batched episodes: the lane queue, the sweep grid, the CLI's grid and its files."""
+
+import csv
+import json
+
+import jax
+import numpy as np
+import pytest
+
+import packhunt
+from packhunt.cli import main, parse_values
+from packhunt.evaluate import evaluate_grid, run_episodes, sweep_episodes
+from packhunt.params import ConfigError
+from packhunt.policies import get_policy
+
+
+def _run(env, params, policy, n, lanes=None, seed=0):
+    res = jax.jit(lambda p, k: run_episodes(env, p, policy, k, n, lanes))(params, jax.random.PRNGKey(seed))
+    return np.asarray(res.outcome), np.asarray(res.steps)
+
+
+def test_lanes_do_not_change_any_episode():
+    # 24 episodes through 24, 7 and 1 lanes: episode i's layout and keys depend on i alone, so every
+    # outcome and length is the same (formation has no matrix products to round differently).
+    env, params = packhunt.make("group", enemy_max_accel=0.7)
+    policy = get_policy("formation", env)
+    ref = _run(env, params, policy, 24, lanes=24)
+    for lanes in (7, 1):
+        got = _run(env, params, policy, 24, lanes=lanes)
+        assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])
+    assert np.all(ref[0] != packhunt.Outcome.RUNNING) and np.all(ref[1] >= 1)
+
+
+def test_episode_lengths_match_single_episode_rollouts():
+    # Episode 3 of the batch, replayed alone with env.reset and env.step from the same keys, ends
+    # with the same outcome after the same number of steps.
+    env, params = packhunt.make("group")
+    policy = get_policy("heuristic", env)
+    outcomes, steps = _run(env, params, policy, 6, lanes=2, seed=4)
+    key = jax.random.fold_in(jax.random.PRNGKey(4), 3)
+    _, state = env.reset(jax.random.fold_in(key, 0), params)
+    step = jax.jit(env.step)
+    while int(state.outcome) == packhunt.Outcome.RUNNING:
+        k = jax.random.fold_in(jax.random.fold_in(key, 1), state.step)
+        _, state, *_ = step(k, state, policy(k, state, params), params)
+    assert int(state.outcome) == outcomes[3] and int(state.step) == steps[3]
+
+
+@pytest.mark.parametrize("scenario,groups", [("group", 1), ("swarm", 3)])
+def test_grid_equals_cells_run_one_by_one(scenario, groups):
+    env, params = packhunt.make(scenario, groups=groups)
+    policy = get_policy("formation", env)
+    accels = [0.45, 0.8]
+    grid = sweep_episodes(env, params, policy, jax.random.PRNGKey(1), 16, "enemy_max_accel", accels)
+    for i, a in enumerate(accels):
+        one = _run(env, params.replace(enemy_max_accel=a), policy, 16, seed=1)
+        assert np.array_equal(np.asarray(grid.outcome[i]), one[0])
+        if scenario == "group":
+            assert np.array_equal(np.asarray(grid.steps[i]), one[1])
+        else:
+            # XLA compiles the vmapped while_loop with another float contraction; in the swarm's long
+            # chases at 0.8 (1000+ steps) that moves the end of a chase by a step or two (decisions.md, R2).
+            same = np.asarray(grid.steps[i]) == one[1]
+            assert same.sum() >= 14 and np.all(np.abs(np.asarray(grid.steps[i]) - one[1]) <= 5)
+
+
+def test_evaluate_grid_cells_are_labelled_and_consistent():
+    env, params = packhunt.make("group")
+    cells = evaluate_grid(env, params, get_policy("constant:approach", env), 0, 20, [0.45, 0.6])
+    assert [c["enemy_max_accel"] for c in cells] == [0.45, 0.6]
+    assert [c["accel_ratio"] for c in cells] == [1.5, 2.0]  # a_max^enemy / a_max = 0.45 / 0.3, 0.6 / 0.3
+    for c in cells:
+        assert sum(c["outcomes"].values()) == 20 and c["outcomes"]["running"] == 0
+        assert c["ci95"][0] <= c["success_rate"] <= c["ci95"][1]
+
+
+def test_parse_values():
+    # 0.45:0.9:0.05 is inclusive: (0.9 - 0.45) / 0.05 + 1 = 10 values.
+    assert parse_values("0.45:0.9:0.05", "--enemy-accel") == pytest.approx([0.45 + 0.05 * i for i in range(10)])
+    assert parse_values("0.5,0.7", "--enemy-accel") == [0.5, 0.7]
+    assert parse_values("1,3,6", "--groups", int, low=1) == [1, 3, 6]
+    for bad in ("0.9:0.45:0.05", "a,b", "0.4:0.5:0", "-1"):
+        with pytest.raises(ConfigError, match="--enemy-accel"):
+            parse_values(bad, "--enemy-accel")
+    with pytest.raises(ConfigError, match="--groups"):
+        parse_values("0,3", "--groups", int, low=1)
+
+
+def test_cli_grid_writes_csv_json_markdown(tmp_path, capsys):
+    out = tmp_path / "grid"
+    argv = ["eval", "--policy", "formation", "--enemy-accel", "0.45:0.55:0.05", "--groups", "1,2", "--episodes", "8",
+            "--json", "--out", str(out)]
+    assert main(argv) == 0
+    cells = json.loads(capsys.readouterr().out)["cells"]
+    assert [(c["groups"], c["enemy_max_accel"]) for c in cells] == [(g, a) for g in (1, 2) for a in (0.45, 0.5, 0.55)]
+    assert [c["scenario"] for c in cells] == ["group"] * 3 + ["swarm"] * 3
+    rows = list(csv.DictReader((out / "eval.csv").open()))
+    assert len(rows) == 6 and float(rows[4]["enemy_max_accel"]) == 0.5 and rows[4]["uavs"] == "8"
+    assert json.loads((out / "eval.json").read_text())["cells"] == cells
+    assert (out / "eval.md").read_text().count("| formation |") == 6
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["--enemy-accel", "0.9:0.5:0.1"], "--enemy-accel"),
+    (["--groups", "1,x"], "--groups"),
+    (["--scenario", "group", "--groups", "3"], "--groups"),
+])
+def test_cli_grid_bad_input_exits_2(argv, needle, capsys):
+    assert main(["eval", "--policy", "formation", "--episodes", "4"] + argv) == 2
+    err = capsys.readouterr().err
+    assert needle in err and "Traceback" not in err
