@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 PIP := $(BIN)/python -m pip
 PYTEST_WORKERS ?= 2
 
-.PHONY: venv test demo bench-env bench-train baselines train-curves train-check clean
+.PHONY: venv test reproduce demo bench-env bench-train baselines train-curves train-check clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -18,6 +18,10 @@ venv: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) tests
+
+# The main job: Tables 3-5 and Figures 17-23 from the shipped checkpoints, ours beside the paper's -> results/REPORT.md.
+reproduce: $(STAMP)
+	$(BIN)/packhunt reproduce --out results
 
 # A swarm of 12 against the enemy at a_max 0.45 with the scripted heuristic (no training needed).
 demo: $(STAMP)

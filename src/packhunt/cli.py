@@ -93,9 +93,13 @@ def build_parser() -> argparse.ArgumentParser:
     who.add_argument("--checkpoint", metavar="PATH", help="a checkpoint file, or a run folder (its latest valid one)")
     who.add_argument("--policy", help="a scripted policy: formation, heuristic, random, constant:<action>")
     ev.add_argument("--action-space", choices=["bio", "original"], default="bio", help="for --policy (default bio)")
-    ev.add_argument("--scenario", choices=["group", "swarm"], default="group", help="one group of 4, or a swarm")
-    ev.add_argument("--groups", type=int, default=None, help="number of groups (swarm; default 3)")
-    ev.add_argument("--enemy-accel", type=float, default=0.45, help="enemy's maximum acceleration [m/s^2]")
+    ev.add_argument("--scenario", choices=["group", "swarm"], default=None,
+                    help="one group of 4, or a swarm (default: group for 1 group, swarm for more)")
+    ev.add_argument("--groups", default=None, metavar="G[,G...]",
+                    help="number of groups of 4, or a list (e.g. 1,3,6); default 1 (group) or 3 (swarm)")
+    ev.add_argument("--enemy-accel", default="0.45", metavar="A | A,B,... | START:STOP:STEP",
+                    help="enemy's maximum acceleration [m/s^2]: a value, a list, or an inclusive range (one vmapped program)")
+    ev.add_argument("--out", metavar="DIR", help="write eval.csv, eval.json and eval.md of every cell to DIR")
     ev.add_argument("--episodes", type=int, default=1000, help="fresh episodes (default 1000)")
     ev.add_argument("--seed", type=int, default=0, help="PRNG seed of the episodes (default 0)")
     ev.add_argument("--mode", choices=["greedy", "sampled", "both"], default="both", help="action selection of a checkpoint")
@@ -103,6 +107,19 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--param", action="append", metavar="NAME=VALUE", help="override an environment parameter")
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.set_defaults(func=cmd_eval)
+
+    rp = sub.add_parser(
+        "reproduce",
+        help="write results/REPORT.md: Tables 3-5 and Figures 17-23, ours beside the paper's",
+        description="Evaluate the shipped checkpoints (or retrain them with --train) and write the reproduction report.",
+    )
+    rp.add_argument("--out", default="results", help="folder of REPORT.md and its images (default results)")
+    rp.add_argument("--episodes", type=int, default=1000, help="episodes per cell of Tables 3-5 (default 1000)")
+    rp.add_argument("--scale-episodes", type=int, default=100, help="episodes per cell of the scale study (default 100)")
+    rp.add_argument("--seed", type=int, default=0, help="PRNG seed of the evaluation episodes (default 0)")
+    rp.add_argument("--train", action="store_true", help="retrain both action spaces first (3 seeds each, minutes)")
+    rp.add_argument("--train-steps", type=int, default=1_000_000, help="PPO env-steps of each --train run (default 1M)")
+    rp.set_defaults(func=cmd_reproduce)
     return parser
 
 
@@ -152,58 +169,167 @@ def load_actor(path, seed_index: int = 0, warn=None):
     return actor.apply, actor_params, config
 
 
-def cmd_eval(args) -> int:
-    import jax
+def parse_values(text: str, name: str, kind=float, low=None) -> list:
+    """``"0.45"``, ``"0.45,0.6"`` or an inclusive range ``"0.45:0.9:0.05"`` as a list; :class:`ConfigError` if bad."""
+    text = str(text).strip()
+    try:
+        if ":" in text:
+            if kind is not float:
+                raise ValueError
+            start, stop, step = (float(x) for x in text.split(":"))
+            if step <= 0 or stop < start:
+                raise ConfigError(f"{name} {text!r} is out of range; allowed: START:STOP:STEP with STEP > 0 and STOP >= START")
+            count = int(np.floor((stop - start) / step + 1e-9)) + 1
+            values = [round(start + i * step, 10) for i in range(count)]
+        else:
+            values = [kind(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        what = "integers, e.g. 1,3,6" if kind is int else "numbers: A, A,B,... or START:STOP:STEP"
+        raise ConfigError(f"{name} {text!r} is malformed; expected {what}") from None
+    if not values or len(values) > 1000:
+        raise ConfigError(f"{name} {text!r} gives {len(values)} values; allowed: 1 to 1000")
+    if low is not None and min(values) < low:
+        raise ConfigError(f"{name} {text!r} holds {min(values):g}, out of range; allowed: >= {low:g}")
+    if kind is float and min(values) <= 0:
+        raise ConfigError(f"{name} {text!r} holds {min(values):g}, out of range; allowed: > 0")
+    return values
 
+
+def cmd_eval(args) -> int:
     from packhunt.env import make
-    from packhunt.evaluate import actor_policy, run_episodes, summarize_results
+    from packhunt.evaluate import evaluate_grid
     from packhunt.policies import get_policy
 
     if args.episodes < 1:
         raise ConfigError(f"--episodes {args.episodes} is out of range; allowed: >= 1")
-    if args.groups is not None and args.scenario == "group" and args.groups != 1:
+    accels = parse_values(args.enemy_accel, "--enemy-accel")
+    default_groups = "3" if args.scenario == "swarm" else "1"
+    groups = parse_values(args.groups or default_groups, "--groups", int, low=1)
+    if args.scenario == "group" and any(g != 1 for g in groups):
         raise ConfigError(f"--groups {args.groups} is out of range for the group scenario; allowed: 1")
-    overrides = {"enemy_max_accel": args.enemy_accel, **_parse_overrides(args.param)}
-    policies = {}
+    overrides = _parse_overrides(args.param)
     if args.checkpoint:
         logits_fn, actor_params, train_config = load_actor(
             args.checkpoint, args.seed_index, lambda m: print(f"packhunt eval: warning: {m}", file=sys.stderr))
-        space = train_config.action_space
-        env, params = make(args.scenario, groups=args.groups, action_space=space, **overrides)
+        space, label = train_config.action_space, str(args.checkpoint)
         modes = ["greedy", "sampled"] if args.mode == "both" else [args.mode]
-        policies = {m: actor_policy(logits_fn, actor_params, env, m) for m in modes}
-        label = str(args.checkpoint)
+        actor = (logits_fn, actor_params)
     else:
-        space = args.action_space
-        env, params = make(args.scenario, groups=args.groups, action_space=space, **overrides)
-        policies = {"scripted": get_policy(args.policy, env)}
-        label = args.policy
-    results = {}
-    for mode, policy in policies.items():
-        run = jax.jit(lambda p, k, policy=policy: run_episodes(env, p, policy, k, args.episodes))
-        res = run(params, jax.random.PRNGKey(args.seed))
-        results[mode] = summarize_results(res.outcome, res.steps, env.config.dt)
-    main_mode = next(iter(results))
-    summary = dict(results[main_mode], policy=label, mode=main_mode, scenario=args.scenario, groups=env.n_groups,
-                   action_space=space, enemy_max_accel=float(params.enemy_max_accel), seed=args.seed)
-    if len(results) > 1:
-        summary["modes"] = results
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        from rich.console import Console
-        from rich.table import Table
+        space, label, modes, actor = args.action_space, args.policy, ["scripted"], None
+    envs = []
+    for g in groups:  # build and check every env before anything compiles
+        scenario = args.scenario or ("group" if g == 1 else "swarm")
+        env, params = make(scenario, groups=g, action_space=space, **{"enemy_max_accel": accels[0], **overrides})
+        policies = {m: get_policy(args.policy, env) for m in modes} if actor is None else None
+        envs.append((scenario, env, params, policies))
+    cells = []
+    for scenario, env, params, policies in envs:
+        for mode in modes:
+            if actor is None:
+                policy = policies[mode]
+            else:
+                from packhunt.evaluate import actor_policy
 
-        table = Table(title=f"{label}: {args.scenario} of {env.n_uavs} UAVs, enemy a_max {summary['enemy_max_accel']:g} m/s², "
-                            f"{args.episodes} episodes, seed {args.seed}")
-        for col in ("mode", "success", "95% CI", "exposed", "timeout", "mean t [s]", "median t [s]"):
-            table.add_column(col)
-        for mode, r in results.items():
-            fmt = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
-            table.add_row(mode, f"{r['success_rate']:.1%}", f"[{r['ci95'][0]:.1%}, {r['ci95'][1]:.1%}]",
-                          f"{r['outcomes']['exposed'] / r['episodes']:.1%}", f"{r['outcomes']['timeout'] / r['episodes']:.1%}",
-                          fmt(r["mean_time_s"]), fmt(r["median_time_s"]))
-        Console().print(table)
+                policy = actor_policy(actor[0], actor[1], env, mode)
+            for cell in evaluate_grid(env, params, policy, args.seed, args.episodes, accels):
+                cells.append(dict(cell, policy=label, mode=mode, scenario=scenario, action_space=space))
+    if args.out:
+        write_cells(args.out, cells, f"packhunt eval {' '.join(sys.argv[2:])}".strip())
+    if args.json:
+        if len(cells) == len(modes):  # one cell: the summary of the first mode, all modes under "modes"
+            summary = dict(cells[0])
+            if len(modes) > 1:
+                summary["modes"] = {c["mode"]: c for c in cells}
+            print(json.dumps(summary))
+        else:
+            print(json.dumps({"cells": cells}))
+    else:
+        _print_cells(cells, label, args)
+    return 0
+
+
+CELL_COLUMNS = ("policy", "mode", "scenario", "groups", "uavs", "action_space", "enemy_max_accel", "accel_ratio", "episodes",
+                "seed", "success_rate", "ci95_low", "ci95_high", "success", "exposed", "timeout", "running",
+                "mean_time_s", "median_time_s")
+
+
+def _flat(cell) -> dict:
+    row = {k: cell.get(k) for k in CELL_COLUMNS}
+    row["ci95_low"], row["ci95_high"] = cell["ci95"]
+    for k in ("success", "exposed", "timeout", "running"):
+        row[k] = cell["outcomes"][k]
+    return row
+
+
+def cells_markdown(cells) -> str:
+    lines = ["| policy | mode | groups | enemy a_max [m/s²] | ratio | success | 95% CI | exposed | timeout | mean t [s] |",
+             "|---|---|---:|---:|---:|---:|---|---:|---:|---:|"]
+    for c in cells:
+        n = c["episodes"]
+        t = "-" if c["mean_time_s"] is None else f"{c['mean_time_s']:.1f}"
+        lines.append(f"| {c['policy']} | {c['mode']} | {c['groups']} | {c['enemy_max_accel']:.2f} | {c['accel_ratio']:.2f} | "
+                     f"{c['success_rate']:.1%} | [{c['ci95'][0]:.1%}, {c['ci95'][1]:.1%}] | "
+                     f"{c['outcomes']['exposed'] / n:.1%} | {c['outcomes']['timeout'] / n:.1%} | {t} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_cells(folder, cells, command: str) -> None:
+    """``eval.csv``, ``eval.json`` and ``eval.md`` of the cells, each written atomically."""
+    import csv
+    from pathlib import Path
+
+    from packhunt.io import atomic_write_text
+
+    folder = Path(folder)
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=CELL_COLUMNS)
+    writer.writeheader()
+    for c in cells:
+        writer.writerow(_flat(c))
+    atomic_write_text(folder / "eval.csv", buf.getvalue())
+    atomic_write_text(folder / "eval.json", json.dumps({"command": command, "cells": cells}, indent=1))
+    atomic_write_text(folder / "eval.md", f"`{command}`\n\n" + cells_markdown(cells))
+
+
+def _print_cells(cells, label, args) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{label}: {args.episodes} episodes a cell, seed {args.seed}")
+    for col in ("mode", "UAVs", "enemy a_max", "ratio", "success", "95% CI", "exposed", "timeout", "mean t [s]", "median t [s]"):
+        table.add_column(col)
+    fmt = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
+    for r in cells:
+        n = r["episodes"]
+        table.add_row(r["mode"], str(r["uavs"]), f"{r['enemy_max_accel']:g}", f"{r['accel_ratio']:.2f}", f"{r['success_rate']:.1%}",
+                      f"[{r['ci95'][0]:.1%}, {r['ci95'][1]:.1%}]", f"{r['outcomes']['exposed'] / n:.1%}",
+                      f"{r['outcomes']['timeout'] / n:.1%}", fmt(r["mean_time_s"]), fmt(r["median_time_s"]))
+    Console().print(table)
+
+
+def cmd_reproduce(args) -> int:
+    from pathlib import Path
+
+    from packhunt.report import ReportConfig, build_report
+
+    for name in ("episodes", "scale_episodes", "train_steps"):
+        if getattr(args, name) < 1:
+            raise ConfigError(f"--{name.replace('_', '-')} {getattr(args, name)} is out of range; allowed: >= 1")
+    folders = {}
+    if args.train:
+        from packhunt.train.config import make_config
+        from packhunt.train.runner import train
+
+        for space in ("bio", "original"):
+            folder = Path(args.out) / "train" / space
+            config = make_config("fast", action_space=space, num_seeds=3, seed=0, total_steps=args.train_steps)
+            print(f"training {space} (3 seeds, {args.train_steps} PPO env-steps) into {folder}", flush=True)
+            train(config, folder, progress=False)
+            folders[space] = str(folder)
+    cfg = ReportConfig(out=args.out, episodes=args.episodes, scale_episodes=args.scale_episodes, seed=args.seed, **folders)
+    command = (f"packhunt reproduce --out {args.out} --episodes {args.episodes} --scale-episodes {args.scale_episodes} "
+               f"--seed {args.seed}" + (f" --train --train-steps {args.train_steps}" if args.train else ""))
+    build_report(cfg, echo=lambda m: print(m, flush=True), command=command)
     return 0
 
 

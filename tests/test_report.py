@@ -1,0 +1,51 @@
+"""The reproduction report on a tiny grid: every stage runs, every image it names exists and is not blank."""
+
+import re
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from packhunt.params import ConfigError
+from packhunt.report import PAPER_TABLE4, PAPER_TABLE5, ReportConfig, build_report, scale_t_max
+
+
+def test_paper_tables_are_the_papers():
+    # Tables 4 and 5 of the paper, a_max 0.45 ... 0.9: the first, 0.75 and last rows.
+    assert (PAPER_TABLE4[0.45], PAPER_TABLE4[0.75], PAPER_TABLE4[0.9]) == (0.97, 0.50, 0.02)
+    assert (PAPER_TABLE5[0.45], PAPER_TABLE5[0.75], PAPER_TABLE5[0.9]) == (1.00, 0.91, 0.53)
+
+
+def test_scale_t_max_grows_past_three_groups():
+    # 500 s up to the 175 m field of 3 groups, then in proportion: 6 groups (350 m) -> 1000 s.
+    assert scale_t_max(2) == 500.0 and scale_t_max(3) == 500.0 and scale_t_max(6) == 1000.0 and scale_t_max(12) == 2000.0
+
+
+def test_report_config_rejects_bad_values(tmp_path):
+    with pytest.raises(ConfigError, match="episodes"):
+        ReportConfig(episodes=0).validate()
+    with pytest.raises(ConfigError, match="beyond"):
+        ReportConfig(beyond=str(tmp_path / "missing")).validate()
+    with pytest.raises(ConfigError, match="scale_groups"):
+        ReportConfig(scale_groups=(1, 3)).validate()
+
+
+def test_report_on_a_tiny_grid(tmp_path):
+    cfg = ReportConfig(out=str(tmp_path / "r"), episodes=6, accels=(0.45, 0.9), scale_groups=(2, 3), scale_accels=(0.75,),
+                       scale_episodes=3, demo_seeds=1, gif_frames=6, baselines=("heuristic",))
+    lines = []
+    path = build_report(cfg, echo=lines.append, command="test")
+    text = path.read_text()
+    for section in ("Table 3", "Table 4", "Table 5", "Figure 17", "Figures 20-23", "Scale", "Stage times"):
+        assert section in text
+    assert any("Table 5" in line and " s" in line for line in lines)  # each stage prints its time
+    images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
+    assert len(images) == 10
+    for name in images:
+        img = Image.open(tmp_path / "r" / name)
+        img.verify()
+        frame = np.asarray(Image.open(tmp_path / "r" / name).convert("L"), dtype=float)
+        assert frame.std() > 5, f"{name} looks blank"
+        if name.endswith(".gif"):
+            assert Image.open(tmp_path / "r" / name).n_frames > 1
+    assert (tmp_path / "r" / "report.json").exists()
