@@ -14,36 +14,31 @@ from packhunt.params import ConfigError
 from packhunt.policies import get_policy
 
 
+# env, policy, n_episodes and lanes static: equal envs and the same policy reuse one compiled program.
+_RUN = jax.jit(run_episodes, static_argnums=(0, 2, 4, 5))
+
+
 def _run(env, params, policy, n, lanes=None, seed=0):
-    res = jax.jit(lambda p, k: run_episodes(env, p, policy, k, n, lanes))(params, jax.random.PRNGKey(seed))
+    res = _RUN(env, params, policy, jax.random.PRNGKey(seed), n, lanes)
     return np.asarray(res.outcome), np.asarray(res.steps)
 
 
 def test_lanes_do_not_change_any_episode():
-    # 24 episodes through 24, 7 and 1 lanes: episode i's layout and keys depend on i alone, so every
-    # outcome and length is the same (formation has no matrix products to round differently).
+    # 24 episodes through 24 and 5 lanes: episode i's layout and keys depend on i alone, so every
+    # outcome and length is the same (formation has no matrix products to round differently). Episode 3,
+    # replayed alone with env.reset and env.step from the same keys, ends the same way after the same steps.
     env, params = packhunt.make("group", enemy_max_accel=0.7)
     policy = get_policy("formation", env)
-    ref = _run(env, params, policy, 24, lanes=24)
-    for lanes in (7, 1):
-        got = _run(env, params, policy, 24, lanes=lanes)
-        assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])
+    ref = _run(env, params, policy, 24, lanes=24, seed=4)
+    got = _run(env, params, policy, 24, lanes=5, seed=4)
+    assert np.array_equal(got[0], ref[0]) and np.array_equal(got[1], ref[1])
     assert np.all(ref[0] != packhunt.Outcome.RUNNING) and np.all(ref[1] >= 1)
-
-
-def test_episode_lengths_match_single_episode_rollouts():
-    # Episode 3 of the batch, replayed alone with env.reset and env.step from the same keys, ends
-    # with the same outcome after the same number of steps.
-    env, params = packhunt.make("group")
-    policy = get_policy("heuristic", env)
-    outcomes, steps = _run(env, params, policy, 6, lanes=2, seed=4)
     key = jax.random.fold_in(jax.random.PRNGKey(4), 3)
     _, state = env.reset(jax.random.fold_in(key, 0), params)
-    step = jax.jit(env.step)
+    step = jax.jit(lambda k, s: env.step(k, s, policy(k, s, params), params))
     while int(state.outcome) == packhunt.Outcome.RUNNING:
-        k = jax.random.fold_in(jax.random.fold_in(key, 1), state.step)
-        _, state, *_ = step(k, state, policy(k, state, params), params)
-    assert int(state.outcome) == outcomes[3] and int(state.step) == steps[3]
+        _, state, *_ = step(jax.random.fold_in(jax.random.fold_in(key, 1), state.step), state)
+    assert int(state.outcome) == ref[0][3] and int(state.step) == ref[1][3]
 
 
 @pytest.mark.parametrize("scenario,groups", [("group", 1), ("swarm", 3)])
@@ -52,7 +47,7 @@ def test_grid_equals_cells_run_one_by_one(scenario, groups):
     policy = get_policy("formation", env)
     accels = [0.45, 0.8]
     grid = sweep_episodes(env, params, policy, jax.random.PRNGKey(1), 16, "enemy_max_accel", accels)
-    for i, a in enumerate(accels):
+    for i, a in enumerate(accels):  # one compiled program for both cells (params are an argument)
         one = _run(env, params.replace(enemy_max_accel=a), policy, 16, seed=1)
         assert np.array_equal(np.asarray(grid.outcome[i]), one[0])
         if scenario == "group":

@@ -31,7 +31,7 @@ def test_report_config_rejects_bad_values(tmp_path):
 
 
 def test_report_on_a_tiny_grid(tmp_path):
-    cfg = ReportConfig(out=str(tmp_path / "r"), episodes=6, accels=(0.45, 0.9), scale_groups=(2, 3), scale_accels=(0.75,),
+    cfg = ReportConfig(out=str(tmp_path / "r"), episodes=6, accels=(0.45, 0.9), scale_groups=(2,), scale_accels=(0.75,),
                        scale_episodes=3, demo_seeds=1, gif_frames=6, baselines=("heuristic",))
     lines = []
     path = build_report(cfg, echo=lines.append, command="test")

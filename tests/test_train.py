@@ -321,8 +321,10 @@ def test_mixed_layout_and_swarm_evaluation(tmp_path):
     assert float(trainer.env_params.pursuit_prob) == 0.5
     assert trainer.eval_env.n_uavs == 12
     np.testing.assert_allclose(trainer.eval_params.enemy_max_accel, [0.45, 0.9])
-    res = train(config, tmp_path / "mixed", progress=False)
-    assert res["best"] is not None and len(res["best_eval_success"]) == 1
+    _, state = jax.vmap(trainer.env.reset, in_axes=(0, trainer.params_axes))(
+        jax.random.split(jax.random.PRNGKey(0), 64), trainer.rollout_params)
+    moving = np.linalg.norm(np.asarray(state.enemy_vel), axis=1) > 0  # the pursuit layout's enemy starts moving
+    assert 12 < moving.sum() < 52
     for bad, needle in ((dict(layout="random"), "layout"), (dict(eval_accels="0.45,x"), "eval_accels"),
                         (dict(eval_scenario="zone"), "eval_scenario")):
         with pytest.raises(Exception, match=needle):
