@@ -405,8 +405,8 @@ def write_report(out: Path, cfg: ReportConfig, data: dict, times: dict, command:
     lines += [f"| total | {sum(times.values()):.1f} |", ""]
     path = out / "REPORT.md"
     atomic_write_text(path, "\n".join(lines) + "\n")
-    atomic_write_text(out / "report.json", json.dumps(dict(config=dataclasses.asdict(cfg), times=times, **{
-        k: v for k, v in data.items() if k != "figure17"}), indent=1, default=float))
+    atomic_write_text(out / "report.json", json.dumps(dict(config=dataclasses.asdict(cfg), times=times, **data),
+                                                      indent=1, default=float))
     return path
 
 
@@ -508,7 +508,6 @@ def build_report(cfg: ReportConfig, echo=print, command: str = "packhunt reprodu
         runs = {"bio-inspired": Path(cfg.bio) / "metrics.csv", "original": Path(cfg.original) / "metrics.csv"}
         plot_figure17(runs, out / "fig17_training.png")
         data["figure17"] = _figure17_facts(runs)
-        data["figure17_facts"] = data["figure17"]
 
     stages.run("Figures 17-19", figures)
     data["demos"] = stages.run("Figures 20-23 and GIFs", demos, cfg, out, cfg.bio, cfg.beyond)
