@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 PIP := $(BIN)/python -m pip
 PYTEST_WORKERS ?= 2
 
-.PHONY: venv test reproduce demo bench-env bench-train baselines train-curves train-check clean
+.PHONY: venv test reproduce demo bench-env bench-train baselines train-curves train-check ablation-reward ablation-grouping clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml constraints.txt
 venv: $(STAMP)
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) tests
+	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) --dist loadgroup tests
 
 # The main job: Tables 3-5 and Figures 17-23 from the shipped checkpoints, ours beside the paper's -> results/REPORT.md.
 reproduce: $(STAMP)
@@ -51,6 +51,14 @@ train-check: $(STAMP)
 # Success rates of every scripted policy, 1000 episodes a cell, enemy a_max 0.45 to 0.9.
 baselines: $(STAMP)
 	$(BIN)/python benchmarks/scripted_baselines.py --episodes 1000 --out docs/baselines
+
+# The §3.3.3 ablation: PPO from scratch with the dense reward of eq. (48) vs its success term alone, 3 seeds each.
+ablation-reward: $(STAMP)
+	$(BIN)/python benchmarks/reward_ablation.py --out docs/ablations --runs runs/ablation-reward
+
+# The grouping mechanism vs one MAPPO policy trained directly on 8 and 12 UAVs, the same budget, 3 seeds each.
+ablation-grouping: $(STAMP)
+	$(BIN)/python benchmarks/grouping_ablation.py --out docs/ablations --runs runs/ablation-grouping
 
 clean:
 	rm -rf $(VENV) results .pytest_cache .hypothesis

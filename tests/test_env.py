@@ -481,6 +481,33 @@ def test_swarm_success_counts_uavs_of_two_groups():
     assert int(nxt.outcome) == Outcome.RUNNING and not bool(terminated)
 
 
+def test_without_grouping_every_uav_acts_on_its_policy():
+    # grouping=False (the ablation of §3.2): no backups. With the enemy at x = 100 m (zone 1 of the 175 m field),
+    # group 0 (UAVs 0-3) is a backup under grouping, so UAV 0's action changes nothing; without grouping,
+    # 'approach' instead of 'void' moves it: from rest, one step of a_max = 0.3 m/s^2 toward the enemy
+    # (dt = 0.2 s) gives it the velocity 0.06 m/s along the unit vector to the enemy.
+    layout = swarm_layout((100.0, 50.0), [])
+    grouped, params = packhunt.make("swarm")
+    direct, _ = packhunt.make("swarm", grouping=False)
+    approach = void(grouped)
+    approach[0] = grouped.action_names.index("approach")
+    to_enemy = np.array([80.0, 30.0]) / np.hypot(80.0, 30.0)  # from UAV 0 at (20, 20) to the enemy
+    for env in (grouped, direct):
+        _, state = env.reset_to(layout, params)
+        step = jax.jit(env.step)
+        (_, a, _, _, _, info), (_, b, *_) = jax.device_get(
+            [step(jax.random.PRNGKey(0), state, jnp.asarray(acts), params) for acts in (approach, void(env))])
+        if env is grouped:
+            assert bool(info["is_backup"][0])
+            np.testing.assert_array_equal(a.uav_pos, b.uav_pos)
+        else:
+            assert not np.any(info["is_backup"])
+            np.testing.assert_allclose(a.uav_vel[0], 0.06 * to_enemy, rtol=1e-5)
+            np.testing.assert_allclose(b.uav_vel[0], 0.0, atol=1e-7)
+    with pytest.raises(ConfigError, match="grouping"):
+        packhunt.make("swarm", grouping="no")
+
+
 # -- (i) swarm attack-group switching -----------------------------------------------------------------
 def zone_edges(params, n_groups):
     """Zone edges as swarm.attack_group defines them: the float32 products L * (g / G)."""

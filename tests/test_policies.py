@@ -20,7 +20,8 @@ def test_constant_policies_cover_every_action(space, names):
     for i, name in enumerate(names):
         acts = get_policy(f"constant:{name}", env)(jax.random.PRNGKey(1), state, params)
         assert acts.tolist() == [i] * 4
-    assert len(policy_names(space)) == len(names) + 2 + (space == "bio")  # + random, formation (+ heuristic)
+    # + random, formation (+ formation-local, heuristic)
+    assert len(policy_names(space)) == len(names) + 2 + 2 * (space == "bio")
 
 
 def test_random_policy_in_range_and_seeded():
@@ -116,3 +117,26 @@ def test_formation_beats_the_heuristic_and_approach(space):
     rate = success("formation")
     assert rate >= 0.95, rate  # 100.0% of 1000 in both spaces (docs/baselines)
     assert rate > success("constant:" + ("approach" if space == "bio" else "left"))
+
+
+def test_formation_local_keeps_to_the_observable_actions():
+    # formation-local is formation restricted to the actions whose control follows from eq. (40) alone: never
+    # attack or retreat (they aim at the enemy's absolute velocity, eq. 29) nor alignment (the mates' velocities,
+    # eq. 32); where formation's choice is observable anyway, the two agree.
+    env, params = make("group")
+    rng = np.random.default_rng(3)
+    states = [make_state(jnp.asarray(rng.uniform(20, 80, (4, 2)), jnp.float32),
+                         jnp.asarray(rng.uniform(-0.7, 0.7, (4, 2)), jnp.float32), jnp.asarray(rng.uniform(30, 70, 2)),
+                         jnp.asarray(rng.uniform(-1, 1, 2)), jnp.array([10.0, 50.0])) for _ in range(16)]
+
+    def run(name):
+        policy = jax.jit(get_policy(name, env))
+        return np.concatenate([policy(None, s, params) for s in states])
+
+    full, local = run("formation"), run("formation-local")
+    hidden = [BIO_ACTIONS.index(n) for n in ("attack", "retreat", "alignment")]
+    assert not np.isin(local, hidden).any() and np.isin(full, hidden).any()
+    observable = ~np.isin(full, hidden)
+    np.testing.assert_array_equal(local[observable], full[observable])
+    with pytest.raises(ConfigError, match="formation-local"):
+        get_policy("formation-local", make("group", action_space="original")[0])

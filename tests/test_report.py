@@ -31,14 +31,22 @@ def test_report_config_rejects_bad_values(tmp_path):
 
 
 def test_report_on_a_tiny_grid(tmp_path):
+    # The training ablations' committed tables go in as they are; one is missing here, so the report says how to
+    # make it.
+    ablations = tmp_path / "ablations"
+    ablations.mkdir()
+    (ablations / "reward.md").write_text("| reward | seed |\n|---|---|\n| sparse | 7 |\n")
+    (ablations / "reward.json").write_text('{"command": "benchmarks/reward_ablation.py --seeds 1"}')
     cfg = ReportConfig(out=str(tmp_path / "r"), episodes=6, accels=(0.45, 0.9), scale_groups=(2,), scale_accels=(0.75,),
-                       scale_episodes=3, demo_seeds=1, gif_frames=6, baselines=("heuristic",))
+                       scale_episodes=3, demo_seeds=1, gif_frames=6, baselines=("heuristic",), ablations=str(ablations))
     lines = []
     path = build_report(cfg, echo=lines.append, command="test")
     text = path.read_text()
     for section in ("Table 3", "Table 4", "Table 5", "Figure 17", "Figures 20-23", "Scale", "Stage times"):
         assert section in text
     assert any("Table 5" in line and " s" in line for line in lines)  # each stage prints its time
+    assert "| sparse | 7 |" in text and "`benchmarks/reward_ablation.py --seeds 1`" in text
+    assert "no results in" in text and "make ablation-grouping" in text
     images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
     assert len(images) == 10
     for name in images:

@@ -15,6 +15,7 @@ from packhunt.cli import main
 from packhunt.train import checkpoint
 from packhunt.train.config import make_config
 from packhunt.train.losses import Batch, gae, ppo_loss
+from packhunt.reward import total_reward
 from packhunt.train.mappo import Trainer
 from packhunt.train.networks import Actor, Critic
 from packhunt.train.runner import train
@@ -187,8 +188,8 @@ def _payload(folder):
 
 
 def test_kill_and_resume_is_bit_identical(tmp_path):
-    env = dict(os.environ, JAX_COMPILATION_CACHE_DIR=str(tmp_path / "jaxcache"),
-               JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0", JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="0")
+    # The runs share the session's compilation cache (tests/conftest.py): the tiny run's programs compile once.
+    env = dict(os.environ)
     subprocess.run(_train_cmd(tmp_path / "whole"), check=True, env=env, capture_output=True)
     reference = _payload(tmp_path / "whole")
 
@@ -329,3 +330,32 @@ def test_mixed_layout_and_swarm_evaluation(tmp_path):
                         (dict(eval_scenario="zone"), "eval_scenario")):
         with pytest.raises(Exception, match=needle):
             make_config("fast", **bad)
+
+
+def test_sparse_reward_keeps_only_the_success_term():
+    # reward=sparse: eq. (48) with omega_d = omega_e = omega_b = omega_t = 0, so a running step pays 0 and only the
+    # end pays +-omega_s = +-10; the dense default keeps the paper's weights 2, 3, 3, 1.
+    sparse, dense = Trainer(make_config("fast", **dict(TINY, reward="sparse"))), Trainer(make_config("fast", **TINY))
+    assert [float(getattr(sparse.env_params, f"weight_{t}")) for t in ("suc", "dis", "encircle", "base", "time")] == \
+        [10.0, 0.0, 0.0, 0.0, 0.0]
+    assert float(dense.env_params.weight_encircle) == 3.0
+    terms = {t: np.array([0.5, -1.0]) for t in ("dis", "encircle", "base", "time")} | {"suc": np.array([0.0, -1.0])}
+    np.testing.assert_array_equal(np.asarray(total_reward(terms, sparse.env_params)), [0.0, -10.0])
+    with pytest.raises(Exception, match="reward"):
+        make_config("fast", reward="shaped")
+
+
+def test_direct_training_on_a_swarm_without_grouping(tmp_path):
+    # groups=2: one policy on all 8 UAVs at once (the ablation of grouping). The critic reads both groups'
+    # states (2 x 23 = 46 inputs) and gives 8 values; the held-out evaluation is the same swarm without grouping.
+    config = make_config("fast", **dict(TINY, groups=2, teacher="none"))
+    assert config.batch_size == 8 * 16 * 8
+    res = train(config, tmp_path / "direct", progress=False)
+    trainer = res["trainer"]
+    assert trainer.env.n_uavs == 8 and not trainer.env.config.grouping
+    assert trainer.eval_env.n_uavs == 8 and not trainer.eval_env.config.grouping
+    critic = res["runner"].params["critic"]["params"]
+    assert critic["Dense_0"]["kernel"].shape[1:] == (46, 16) and critic["Dense_2"]["kernel"].shape[1:] == (16, 8)
+    assert [r["phase"] for r in res["rows"]][-1] == "ppo"
+    with pytest.raises(Exception, match="groups"):
+        make_config("fast", groups=2, layout="mixed")

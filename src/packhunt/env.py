@@ -82,7 +82,7 @@ class PackHuntEnv:
         del key
         cfg = self.config
         attacker = swarm.attack_group(state.enemy_pos[0], params.field_length, self.n_groups)
-        is_backup = jnp.arange(self.n_groups) != attacker
+        is_backup = (jnp.arange(self.n_groups) != attacker) & cfg.grouping
 
         # Every control comes from the state before the step.
         policy_accel = actions_lib.controls(
@@ -190,15 +190,17 @@ def make(
     action_space: str = "bio",
     dt: float = 0.2,
     t_max: float = 500.0,
+    grouping: bool = True,
     **overrides,
 ) -> tuple[PackHuntEnv, EnvParams]:
     """The environment and its default parameters, checked before anything is compiled.
 
-    ``overrides`` set :class:`EnvParams` fields by name (e.g. ``enemy_max_accel=0.6``).
+    ``overrides`` set :class:`EnvParams` fields by name (e.g. ``enemy_max_accel=0.6``); ``grouping=False``
+    lets every UAV of a swarm act on its policy (no backups).
     """
     if groups is None:
         groups = 3 if scenario == "swarm" else 1
-    config = EnvConfig(scenario=scenario, groups=groups, action_space=action_space).validate()
+    config = EnvConfig(scenario=scenario, groups=groups, action_space=action_space, grouping=grouping).validate()
     params, config = apply_overrides(default_params(scenario, groups), config, {"dt": dt, "t_max": t_max, **overrides})
     if scenario == "swarm" and float(params.pursuit_prob) != 0.0:
         raise ConfigError(f"pursuit_prob = {float(params.pursuit_prob):g} is out of range for the swarm; allowed: 0 "

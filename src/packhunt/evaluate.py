@@ -181,7 +181,8 @@ def actor_policy(logits_fn, actor_params, env, mode: str = "greedy"):
 
     ``mode`` is ``"greedy"`` (argmax) or ``"sampled"``. In the group, every UAV runs the actor on
     its own observation. In a swarm only the attack group's four UAVs run it (the env ignores the
-    backup UAVs' actions, which are set to 0), so the network's cost does not grow with the swarm.
+    backup UAVs' actions, which are set to 0), so the network's cost does not grow with the swarm;
+    without grouping (``env.config.grouping`` False) every UAV runs it.
     """
     if mode not in ("greedy", "sampled"):
         from packhunt.params import ConfigError
@@ -199,7 +200,7 @@ def actor_policy(logits_fn, actor_params, env, mode: str = "greedy"):
         return jax.random.categorical(key, logits).astype(jnp.int32)
 
     def policy(key, state, params):
-        if n_groups == 1:
+        if n_groups == 1 or not env.config.grouping:
             return choose(key, env.observe(state))
         first = swarm.attack_group(state.enemy_pos[0], params.field_length, n_groups) * UAVS_PER_GROUP
         pos = jax.lax.dynamic_slice_in_dim(state.uav_pos, first, UAVS_PER_GROUP)

@@ -210,6 +210,10 @@ class EnvConfig:
     """integration step and decision period [s]; also T_s of the PD controller."""
     t_max: float = 500.0
     """maximum time of the mission [s] (eq 3)."""
+    grouping: bool = True
+    """swarm: True = the grouping mechanism of §3.2 (the group whose zone holds the enemy acts on its policy, the
+    others are backups under the PD controller); False = every UAV acts on its policy (one policy on the whole
+    swarm, the ablation of grouping)."""
 
     @property
     def n_uavs(self) -> int:
@@ -233,6 +237,8 @@ class EnvConfig:
             raise ConfigError(f"groups = {self.groups!r} is out of range; allowed: an integer >= 1")
         if self.scenario == "group" and self.groups != 1:
             raise ConfigError(f"groups = {self.groups} is out of range for the group scenario; allowed: 1")
+        if not isinstance(self.grouping, (bool, np.bool_)):
+            raise ConfigError(f"grouping = {self.grouping!r} is out of range; allowed: True or False")
         _check_range("dt", self.dt, 0.0, None, False)
         _check_range("t_max", self.t_max, 0.0, None, False)
         if self.dt > self.t_max:

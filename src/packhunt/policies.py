@@ -105,10 +105,21 @@ def nearest_action(table, desired):
     return jnp.argmin(norm(table - desired[:, None, :]), axis=1).astype(jnp.int32)
 
 
-def formation(action_space: str) -> Policy:
+# Bio actions whose control needs more than the UAV's own observation (eq. 40): attack and retreat aim at the
+# predicted enemy (eq. 29, the enemy's absolute velocity), alignment follows the mates' velocities (eq. 32).
+UNOBSERVABLE_ACTIONS = tuple(BIO_ACTIONS.index(n) for n in ("attack", "retreat", "alignment"))
+
+
+def formation(action_space: str, local: bool = False) -> Policy:
+    """The formation controller; ``local`` (bio only) restricts it to the actions whose control follows from the
+    UAV's own observation, so that its choice is a function of that observation, and a shared actor on
+    eq. (40) can copy it exactly."""
+    excluded = jnp.zeros(len(BIO_ACTIONS), bool).at[jnp.asarray(UNOBSERVABLE_ACTIONS)].set(local)
+
     def policy(key, state, params):
         if action_space == "bio":
             table = bio_controls(state.uav_pos, state.uav_vel, state.enemy_pos, state.enemy_vel, params)
+            table = jnp.where(excluded[None, :, None], jnp.inf, table)
         else:
             table = original_controls(state.uav_pos.shape[0], params)
         return nearest_action(table, formation_control(state))
@@ -118,7 +129,7 @@ def formation(action_space: str) -> Policy:
 
 def policy_names(action_space: str) -> list[str]:
     names = [f"constant:{a}" for a in ACTION_NAMES[action_space]] + ["random", "formation"]
-    return names + (["heuristic"] if action_space == "bio" else [])
+    return names + (["formation-local", "heuristic"] if action_space == "bio" else [])
 
 
 def get_policy(name: str, env) -> Policy:
@@ -136,6 +147,8 @@ def get_policy(name: str, env) -> Policy:
         return uniform_random(env.n_actions, env.n_uavs)
     if name == "formation":
         return formation(space)
+    if name == "formation-local" and space == "bio":
+        return formation(space, local=True)
     if name == "heuristic" and space == "bio":
         return heuristic
     raise ConfigError(f"policy {name!r} is not known for the {space} action space; allowed: {', '.join(policy_names(space))}")

@@ -60,6 +60,9 @@ class ReportConfig:
     """frames of each animated GIF at most."""
     baselines: tuple = ("formation", "heuristic")
     """scripted policies evaluated beside ours (bio-inspired space)."""
+    ablations: str = "docs/ablations"
+    """folder of the training ablations' results (``make ablation-reward``, ``make ablation-grouping``): they
+    need training runs of their own, so the report shows their committed tables rather than rerunning them."""
 
     def validate(self) -> "ReportConfig":
         for name in ("episodes", "scale_episodes", "demo_seeds", "gif_frames"):
@@ -482,9 +485,28 @@ def _ablation_section(data, cfg) -> list[str]:
               "|---|" + "---|" * len(cfg.scale_accels)]
     for label, cells in data["backups"].items():
         lines.append(f"| {label} | " + " | ".join(_cell(c) for c in cells) + " |")
-    lines += ["", "**Dense vs sparse reward** and **grouping vs one MAPPO policy on 8 and 12 UAVs**: not run by this "
-              "report (they need training runs of their own; see the issue's status).", ""]
+    lines += [""]
+    for name, title, target in TRAINING_ABLATIONS:
+        lines += _training_ablation(Path(cfg.ablations), name, title, target)
     return lines
+
+
+# The ablations that train: (results file stem, title, make target).
+TRAINING_ABLATIONS = (
+    ("reward", "Dense vs sparse reward (§3.3.3), PPO from scratch, group of 4 at a_max 0.45", "ablation-reward"),
+    ("grouping", "Grouping vs one MAPPO policy trained directly on 8 and 12 UAVs (§3.2), a_max 0.45",
+     "ablation-grouping"),
+)
+
+
+def _training_ablation(folder: Path, name: str, title: str, target: str) -> list[str]:
+    """The committed table of a training ablation, with the command that made it; or why it is missing."""
+    table, results = folder / f"{name}.md", folder / f"{name}.json"
+    if not (table.exists() and results.exists()):
+        return [f"**{title}**: no results in {folder} (run `make {target}`).", ""]
+    command = json.loads(results.read_text()).get("command", f"make {target}")
+    return [f"**{title}** (from `{results}`, made by `make {target}`, i.e. `{command}`; not rerun by this report):",
+            "", table.read_text().rstrip(), ""]
 
 
 def build_report(cfg: ReportConfig, echo=print, command: str = "packhunt reproduce") -> Path:

@@ -23,7 +23,7 @@ class CloneState(NamedTuple):
     actor: dict  # actor parameters [seeds, ...]
     opt_state: optax.OptState
     env_state: object  # EnvState batched over [num_envs]
-    obs: jnp.ndarray  # [num_envs, 4, 12]
+    obs: jnp.ndarray  # [num_envs, k, 12]
     buffer_obs: jnp.ndarray  # [capacity, 12]
     buffer_action: jnp.ndarray  # [capacity] int32
     filled: jnp.ndarray  # [] int32, rows of the buffer holding data
@@ -44,7 +44,7 @@ class Cloner:
     def __init__(self, trainer):
         self.trainer = trainer
         cfg = trainer.config
-        self.samples_per_round = cfg.num_envs * cfg.clone_rollout * 4
+        self.samples_per_round = cfg.num_envs * cfg.clone_rollout * trainer.n_uavs
         self.capacity = self.samples_per_round * cfg.clone_buffer_rounds
         self.optimizer = optax.adam(cfg.clone_lr)
         self.init = jax.jit(jax.vmap(self._init_one))

@@ -25,9 +25,19 @@ class TrainConfig:
     """training episodes' start: 'paper' (the paper's group layout) or 'mixed' (half of them the randomised pursuit
     layout, in the 3-group swarm's 175 m field: the base up to 160 m away, the enemy close and moving, the group
     moving)."""
+    reward: str = "dense"
+    """'dense' (eq. 48: success, distance, encirclement, base and time terms) or 'sparse' (the success term alone,
+    +-omega_s at the end; the ablation of §3.3.3)."""
+    groups: int = 1
+    """groups of 4 UAVs trained at once: 1 = the paper's group (the grouping mechanism deploys it on any swarm);
+    G > 1 = one MAPPO policy trained directly on the whole swarm of 4G UAVs, every UAV acting (no zones, no
+    backups), the critic on the whole swarm's state: the ablation of grouping. Its held-out evaluation is that
+    swarm, without grouping."""
     eval_scenario: str = "group"
-    """held-out evaluation in 'group' (the paper's group of 4) or 'swarm' (12 UAVs in 3 groups, the policy playing
+    """held-out evaluation in 'group' (the paper's group of 4) or 'swarm' (eval_groups groups, the policy playing
     the attack group)."""
+    eval_groups: int = 3
+    """groups of the swarm of the held-out evaluation (eval_scenario 'swarm')."""
     eval_accels: str = ""
     """comma-separated enemy a_max [m/s^2] of the held-out evaluation, scored by their mean success ('' = enemy_accel)."""
     seed: int = 0
@@ -127,8 +137,8 @@ class TrainConfig:
 
     @property
     def batch_size(self) -> int:
-        """agent samples per update (4 UAVs per env step)."""
-        return self.steps_per_update * UAVS_PER_GROUP
+        """agent samples per update (4 UAVs a group per env step)."""
+        return self.steps_per_update * UAVS_PER_GROUP * self.groups
 
     @property
     def minibatch_size(self) -> int:
@@ -145,10 +155,12 @@ class TrainConfig:
         need(self.enemy_accel_max == 0 or self.enemy_accel_max >= self.enemy_accel, "enemy_accel_max",
              f"0 (off) or >= enemy_accel = {self.enemy_accel:g}")
         for name in ("num_seeds", "total_steps", "num_envs", "rollout_len", "num_epochs", "num_minibatches",
-                     "hidden", "layers", "updates_per_chunk", "checkpoint_every"):
+                     "hidden", "layers", "updates_per_chunk", "checkpoint_every", "groups", "eval_groups"):
             need(isinstance(getattr(self, name), int) and getattr(self, name) >= 1, name, "an integer >= 1")
         need(self.seed >= 0, "seed", ">= 0")
         need(self.layout in ("paper", "mixed"), "layout", "'paper' or 'mixed'")
+        need(self.reward in ("dense", "sparse"), "reward", "'dense' or 'sparse'")
+        need(self.groups == 1 or self.layout == "paper", "groups", "1 with layout 'mixed' (the pursuit layout is for one group)")
         need(self.eval_scenario in ("group", "swarm"), "eval_scenario", "'group' or 'swarm'")
         try:
             accels = self.eval_accel_values

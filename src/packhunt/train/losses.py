@@ -9,16 +9,16 @@ import jax.numpy as jnp
 
 
 class Batch(NamedTuple):
-    """``N`` group-steps of a minibatch, each with its 4 UAVs."""
+    """``N`` group-steps of a minibatch, each with its k UAVs (4 a group)."""
 
-    obs: jnp.ndarray  # [N, 4, 12]
-    state: jnp.ndarray  # [N, 23] the group's global state
-    action: jnp.ndarray  # [N, 4] int
-    log_prob: jnp.ndarray  # [N, 4] under the behaviour policy
-    value: jnp.ndarray  # [N, 4] critic's value at collection
-    advantage: jnp.ndarray  # [N, 4]
-    target: jnp.ndarray  # [N, 4] value target (advantage + value)
-    teacher_action: jnp.ndarray | None = None  # [N, 4] int, the scripted teacher's action (warm start)
+    obs: jnp.ndarray  # [N, k, 12]
+    state: jnp.ndarray  # [N, 23 G] the global state of the G groups
+    action: jnp.ndarray  # [N, k] int
+    log_prob: jnp.ndarray  # [N, k] under the behaviour policy
+    value: jnp.ndarray  # [N, k] critic's value at collection
+    advantage: jnp.ndarray  # [N, k]
+    target: jnp.ndarray  # [N, k] value target (advantage + value)
+    teacher_action: jnp.ndarray | None = None  # [N, k] int, the scripted teacher's action (warm start)
 
 
 class LossInfo(NamedTuple):
@@ -76,7 +76,7 @@ def ppo_loss(params, apply_actor, apply_critic, batch: Batch, clip_eps, vf_coef,
     adv = (batch.advantage - batch.advantage.mean()) / (batch.advantage.std() + 1e-8)
     policy_loss = -jnp.mean(jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - clip_eps, 1 + clip_eps) * adv))
 
-    value = apply_critic(params["critic"], batch.state)  # [N, 4]
+    value = apply_critic(params["critic"], batch.state)  # [N, k]
     clipped = batch.value + jnp.clip(value - batch.value, -clip_eps, clip_eps)
     value_loss = 0.5 * jnp.mean(jnp.maximum((value - batch.target) ** 2, (clipped - batch.target) ** 2))
 

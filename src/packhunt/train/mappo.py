@@ -24,28 +24,32 @@ from packhunt.train.losses import Batch, LossInfo, categorical, gae, ppo_loss
 from packhunt.train.networks import Actor, Critic
 
 
+# The sparse reward of the §3.3.3 ablation: eq. (48) with every dense term's weight at 0.
+SPARSE_REWARD = dict(weight_dis=0.0, weight_encircle=0.0, weight_base=0.0, weight_time=0.0)
+
+
 class RunnerState(NamedTuple):
     """Everything a chunk reads and writes; a checkpoint is exactly this (plus the config)."""
 
     params: dict  # {"actor": ..., "critic": ...}
     opt_state: optax.OptState
     env_state: object  # EnvState batched over [num_envs]
-    obs: jnp.ndarray  # [num_envs, 4, 12]
+    obs: jnp.ndarray  # [num_envs, k, 12], k = 4 * config.groups UAVs
     key: jnp.ndarray
     update: jnp.ndarray  # [] int32, updates done
-    episode_return: jnp.ndarray  # [num_envs] running return (mean over the 4 UAVs, unscaled)
+    episode_return: jnp.ndarray  # [num_envs] running return (mean over the k UAVs, unscaled)
     episode_length: jnp.ndarray  # [num_envs] int32
 
 
 class Transition(NamedTuple):
-    obs: jnp.ndarray  # [E, 4, 12]
-    state: jnp.ndarray  # [E, 23]
-    action: jnp.ndarray  # [E, 4]
-    teacher_action: jnp.ndarray  # [E, 4] the scripted teacher's action in the same state
-    log_prob: jnp.ndarray  # [E, 4]
-    value: jnp.ndarray  # [E, 4]
-    bootstrap: jnp.ndarray  # [E, 4] V(next state of the same episode)
-    reward: jnp.ndarray  # [E, 4] scaled
+    obs: jnp.ndarray  # [E, k, 12]
+    state: jnp.ndarray  # [E, 23 G]
+    action: jnp.ndarray  # [E, k]
+    teacher_action: jnp.ndarray  # [E, k] the scripted teacher's action in the same state
+    log_prob: jnp.ndarray  # [E, k]
+    value: jnp.ndarray  # [E, k]
+    bootstrap: jnp.ndarray  # [E, k] V(next state of the same episode)
+    reward: jnp.ndarray  # [E, k] scaled
     terminated: jnp.ndarray  # [E]
     done: jnp.ndarray  # [E]
     outcome: jnp.ndarray  # [E] final outcome where done
@@ -73,7 +77,13 @@ class Trainer:
     def __init__(self, config: TrainConfig):
         self.config = config.validate()
         layout = dict(field_length=3 * ZONE_LENGTH, pursuit_prob=0.5) if config.layout == "mixed" else {}
-        env, params = make("group", action_space=config.action_space, enemy_max_accel=config.enemy_accel, **layout)
+        reward = SPARSE_REWARD if config.reward == "sparse" else {}
+        if config.groups > 1:  # the ablation of grouping: one policy on the whole swarm
+            env, params = make("swarm", groups=config.groups, grouping=False, action_space=config.action_space,
+                               enemy_max_accel=config.enemy_accel, **reward)
+        else:
+            env, params = make("group", action_space=config.action_space, enemy_max_accel=config.enemy_accel,
+                               **layout, **reward)
         self.env, self.env_params = AutoResetWrapper(env), params
         # The rollout's params, one row per env: with enemy_accel_max, the enemy's a_max spreads evenly over
         # [enemy_accel, enemy_accel_max] across the envs (domain randomisation); the held-out evaluation stays at
@@ -83,12 +93,16 @@ class Trainer:
             self.rollout_params, self.params_axes = params.replace(enemy_max_accel=spread), batch_axes(params, "enemy_max_accel")
         else:
             self.rollout_params, self.params_axes = params, None
-        groups = 3 if config.eval_scenario == "swarm" else 1
-        self.eval_env, eval_params = make(config.eval_scenario, groups=groups, action_space=config.action_space)
+        if config.groups > 1:
+            self.eval_env, eval_params = make("swarm", groups=config.groups, grouping=False, action_space=config.action_space)
+        else:
+            groups = config.eval_groups if config.eval_scenario == "swarm" else 1
+            self.eval_env, eval_params = make(config.eval_scenario, groups=groups, action_space=config.action_space)
         self.eval_params = eval_params.replace(enemy_max_accel=jnp.asarray(config.eval_accel_values, jnp.float32))
         self.teacher = None if config.teacher == "none" else get_policy(config.teacher, env)
         self.actor = Actor(env.n_actions, config.hidden, config.layers)
-        self.critic = Critic(config.hidden, config.layers)
+        self.critic = Critic(config.hidden, config.layers, config.groups)
+        self.n_uavs = env.n_uavs
         total = config.num_chunks * config.updates_per_chunk * config.num_epochs * config.num_minibatches
         lr = optax.linear_schedule(config.lr, 0.0, total) if config.anneal_lr else config.lr
         # The actor's and the critic's gradients are clipped apart, so that large value gradients early on
@@ -112,7 +126,7 @@ class Trainer:
         k_actor, k_critic, k_env, key = jax.random.split(key, 4)
         params = {
             "actor": self.actor.init(k_actor, jnp.zeros((1, 12))),
-            "critic": self.critic.init(k_critic, jnp.zeros((1, 23))),
+            "critic": self.critic.init(k_critic, jnp.zeros((1, self.env.global_state_size * cfg.groups))),
         }
         obs, env_state = jax.vmap(self.env.reset, in_axes=(0, self.params_axes))(
             jax.random.split(k_env, cfg.num_envs), self.rollout_params)
@@ -140,13 +154,13 @@ class Trainer:
     # -- rollout -----------------------------------------------------------------------------
     def _rollout(self, runner: RunnerState):
         cfg, env, env_params, axes = self.config, self.env, self.rollout_params, self.params_axes
-        global_state = jax.vmap(lambda s: env.global_state(s)[0])
+        global_state = jax.vmap(lambda s: env.global_state(s).reshape(-1))  # [E, 23 G]
 
         def step(carry, _):
             runner = carry
             key, k_act, k_env = jax.random.split(runner.key, 3)
             k_act, k_teacher = jax.random.split(k_act)
-            logits = self.actor.apply(runner.params["actor"], runner.obs)  # [E, 4, A]
+            logits = self.actor.apply(runner.params["actor"], runner.obs)  # [E, k, A]
             action = jax.random.categorical(k_act, logits)
             if self.teacher is None:
                 teacher_action = action
@@ -159,7 +173,7 @@ class Trainer:
             obs, env_state, reward, terminated, truncated, info = jax.vmap(env.step, in_axes=(0, 0, 0, axes))(
                 jax.random.split(k_env, cfg.num_envs), runner.env_state, action, env_params
             )
-            bootstrap = self.critic.apply(runner.params["critic"], info["final_global_state"][:, 0])
+            bootstrap = self.critic.apply(runner.params["critic"], info["final_global_state"].reshape(cfg.num_envs, -1))
             done = terminated | truncated
             ep_return = runner.episode_return + reward.mean(axis=-1)
             ep_length = runner.episode_length + 1
@@ -188,12 +202,12 @@ class Trainer:
         done4 = jnp.broadcast_to(traj.done[..., None], traj.reward.shape)
         term4 = jnp.broadcast_to(traj.terminated[..., None], traj.reward.shape)
         advantage, target = gae(traj.reward, traj.value, traj.bootstrap, term4, done4, cfg.gamma, cfg.gae_lambda)
-        n = cfg.rollout_len * cfg.num_envs
+        n, k = cfg.rollout_len * cfg.num_envs, self.n_uavs
         flat = Batch(
-            obs=traj.obs.reshape(n, 4, -1), state=traj.state.reshape(n, -1), action=traj.action.reshape(n, 4),
-            log_prob=traj.log_prob.reshape(n, 4), value=traj.value.reshape(n, 4),
-            advantage=advantage.reshape(n, 4), target=target.reshape(n, 4),
-            teacher_action=None if self.teacher is None else traj.teacher_action.reshape(n, 4),
+            obs=traj.obs.reshape(n, k, -1), state=traj.state.reshape(n, -1), action=traj.action.reshape(n, k),
+            log_prob=traj.log_prob.reshape(n, k), value=traj.value.reshape(n, k),
+            advantage=advantage.reshape(n, k), target=target.reshape(n, k),
+            teacher_action=None if self.teacher is None else traj.teacher_action.reshape(n, k),
         )
         grad_fn = jax.value_and_grad(ppo_loss, has_aux=True)
         policy_coef = 0.0 if warmup else 1.0

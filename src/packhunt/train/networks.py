@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import jax.numpy as jnp
 import numpy as np
 from flax import linen as nn
 
@@ -39,16 +40,17 @@ class Actor(nn.Module):
 
 
 class Critic(nn.Module):
-    """Centralised value of each UAV of a group: ``state [..., 23] -> value [..., 4]``.
+    """Centralised value of each UAV: ``state [..., 23 G] -> value [..., 4 G]`` (G groups, 1 in the paper's training).
 
-    One value per UAV (the reward is per UAV), as four heads on the group's global state; this is
-    the same function class as a critic on (state, one-hot UAV index), at a quarter of the cost.
+    One value per UAV (the reward is per UAV), as heads on the global state of every group; for a group
+    this is the same function class as a critic on (state, one-hot UAV index), at a quarter of the cost.
     """
 
     hidden: int = 128
     layers: int = 2
+    groups: int = 1
 
     @nn.compact
     def __call__(self, state):
-        x = _mlp(state / STATE_SCALE, self.hidden, self.layers)
-        return nn.Dense(UAVS_PER_GROUP, kernel_init=nn.initializers.orthogonal(1.0))(x)
+        x = _mlp(state / jnp.tile(STATE_SCALE, self.groups), self.hidden, self.layers)
+        return nn.Dense(UAVS_PER_GROUP * self.groups, kernel_init=nn.initializers.orthogonal(1.0))(x)

@@ -125,7 +125,9 @@ def train(
     if resume and existing:
         path = checkpoint.latest_valid(out, warn)
         runner, meta = checkpoint.restore(path, runner)
-        if meta.get("config") != checkpoint.config_dict(config):
+        # Fields added to TrainConfig after the checkpoint was written count as their defaults.
+        saved = dict(checkpoint.config_dict(TrainConfig()), **meta.get("config", {}))
+        if saved != checkpoint.config_dict(config):
             raise ConfigError(f"checkpoint {path}: was made with another configuration; resume with the same options")
         start_chunk, elapsed = int(meta["chunk"]), float(meta.get("wall_s", 0.0))
     for stale in out.glob(".ckpt-*"):  # temporary files of a run killed while writing

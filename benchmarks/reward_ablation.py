@@ -1,0 +1,70 @@
+"""The §3.3.3 claim, tested: "an effective strategy can be obtained after adding dense rewards".
+
+PPO from scratch (no teacher, no warm start: the reward is all the learner has), the same budget and seeds for
+the dense reward of eq. (48) and for the sparse one (its success term alone). Each seed's best held-out policy
+(greedy, chosen on training's held-out episodes) plays 1000 fresh episodes at enemy a_max 0.45; the table gives
+each seed's success with its Wilson 95% interval, and the training time to the first held-out evaluation at or
+above ``--target`` (or none).
+
+    .venv/bin/python benchmarks/reward_ablation.py --out docs/ablations      # make ablation-reward
+
+Writes ``reward.json`` and ``reward.md`` under ``--out``; the runs go to ``--runs`` (not committed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from ablation_common import train_and_evaluate
+
+from packhunt.env import make
+from packhunt.io import atomic_write_text
+from packhunt.train.config import make_config
+
+REWARDS = ("dense", "sparse")
+
+
+def markdown(results: dict) -> str:
+    lines = ["| reward | seed | success, 1000 episodes [95% CI] | exposed | timeout | best held-out | first held-out ≥ "
+             f"{results['target']:.0%} |", "|---|---:|---:|---:|---:|---:|---:|"]
+    for reward in REWARDS:
+        r = results[reward]
+        for cell, best in zip(r["cells"], r["best_held_out"]):
+            lo, hi = cell["ci95"]
+            first = "never" if cell["first_at_s"] is None else f"{cell['first_at_s']:.0f} s"
+            n, split = cell["episodes"], cell["outcomes"]
+            lines.append(f"| {reward} | {cell['seed']} | {cell['success_rate']:.1%} [{lo:.1%}, {hi:.1%}] | "
+                         f"{split['exposed'] / n:.1%} | {split['timeout'] / n:.1%} | {best:.1%} | {first} |")
+    return "\n".join(lines) + "\n"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="docs/ablations")
+    ap.add_argument("--runs", default="runs/ablation-reward")
+    ap.add_argument("--total-steps", type=int, default=2_000_000)
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--episodes", type=int, default=1000)
+    ap.add_argument("--target", type=float, default=0.3)
+    args = ap.parse_args()
+    results = dict(total_steps=args.total_steps, seeds=args.seeds, episodes=args.episodes, target=args.target,
+                   enemy_accel=0.45, teacher="none", command=" ".join(["benchmarks/reward_ablation.py"] + sys.argv[1:]))
+    for reward in REWARDS:
+        config = make_config("fast", teacher="none", reward=reward, num_seeds=args.seeds, total_steps=args.total_steps)
+        env, params = make("group", action_space=config.action_space, enemy_max_accel=config.enemy_accel)
+        results[reward] = r = train_and_evaluate(config, Path(args.runs) / reward, env, params, args.episodes, args.target)
+        print(f"{reward}: trained {r['train_s']:.0f} s; success " + ", ".join(f"{c['success_rate']:.1%}" for c in r["cells"]),
+              flush=True)
+    out_dir = Path(args.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out_dir / "reward.json", json.dumps(results, indent=1) + "\n")
+    atomic_write_text(out_dir / "reward.md", markdown(results))
+    print(markdown(results))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
