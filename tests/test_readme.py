@@ -6,10 +6,20 @@ from pathlib import Path
 README = Path(__file__).resolve().parents[1] / "README.md"
 
 
+def python_blocks() -> list[str]:
+    return re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+
+
 def test_readme_python_snippets_run():
-    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
-    assert blocks
-    for block in blocks:
+    """Every block but the ONNX one, which tests/test_export.py runs without JAX beside an exported model."""
+    results = []
+    for block in python_blocks():
+        if "onnxruntime" in block:
+            continue
         namespace: dict = {}
         exec(compile(block, str(README), "exec"), namespace)
-    assert namespace["obs"].shape == (4, 12, 12)
+        results.append(namespace)
+    jax_api, pettingzoo = results[0], results[1]
+    assert jax_api["obs"].shape == (4, 12, 12)
+    assert pettingzoo["env"].agents == [] and pettingzoo["frame"].ndim == 3
+    assert pettingzoo["infos"]["uav_0"]["outcome"] in ("success", "exposed", "timeout")

@@ -120,7 +120,42 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--train", action="store_true", help="retrain both action spaces first (3 seeds each, minutes)")
     rp.add_argument("--train-steps", type=int, default=1_000_000, help="PPO env-steps of each --train run (default 1M)")
     rp.set_defaults(func=cmd_reproduce)
+
+    sw = sub.add_parser(
+        "sweep",
+        help="train and evaluate a grid of runs (seeds x action spaces x enemy accelerations x presets)",
+        description="Run a sweep.toml grid of training runs, then each run's evaluation grid: in-process (local) or as "
+                    "Ray tasks on a cluster (ray; docs/cluster.md). Each run writes DIR/<run-name>/; finished runs are "
+                    "skipped, a run that dies is retried from its last checkpoint; DIR/sweep.json sums up.",
+    )
+    sw.add_argument("--config", required=True, metavar="sweep.toml", help="the grid (see examples/sweep.toml)")
+    sw.add_argument("--out", required=True, metavar="DIR", help="folder of the runs' folders and sweep.json")
+    sw.add_argument("--backend", choices=["local", "ray"], default="local", help="local (default) or ray")
+    sw.add_argument("--address", default=None, metavar="auto|HOST:PORT",
+                    help="Ray cluster to join (default: start a local one); needs --backend ray")
+    sw.set_defaults(func=cmd_sweep)
+
+    xp = sub.add_parser(
+        "export",
+        help="write a checkpoint's actor as an ONNX model (obs [batch, 12] -> logits, action)",
+        description="Write the trained actor of a checkpoint as an ONNX model: input obs float32 [batch, 12] "
+                    "(eq. 40, raw metres and m/s), outputs logits [batch, n_actions] and the greedy action int64 [batch].",
+    )
+    xp.add_argument("--checkpoint", required=True, metavar="PATH", help="a checkpoint file, or a run folder (its best.ckpt)")
+    xp.add_argument("--out", required=True, metavar="OUT.onnx", help="the ONNX file to write (atomically)")
+    xp.add_argument("--seed-index", type=int, default=0, help="which of a multi-seed run's policies (default 0)")
+    xp.set_defaults(func=cmd_export)
     return parser
+
+
+def cmd_export(args) -> int:
+    from packhunt.export import export_checkpoint
+
+    info = export_checkpoint(args.checkpoint, args.out, args.seed_index,
+                             lambda m: print(f"packhunt export: warning: {m}", file=sys.stderr))
+    print(f"wrote {info['path']} ({info['bytes']} bytes): {info['action_space']} actor of {info['checkpoint']} "
+          f"seed index {info['seed_index']}, {info['n_actions']} actions, hidden layers {info['hidden']}")
+    return 0
 
 
 def cmd_train(args) -> int:
@@ -307,6 +342,24 @@ def _print_cells(cells, label, args) -> None:
     Console().print(table)
 
 
+def cmd_sweep(args) -> int:
+    from packhunt.sweep import load_config, print_table, run_sweep
+
+    if args.address is not None and args.backend != "ray":
+        raise ConfigError("--address is for --backend ray")
+    config = load_config(args.config)
+    summary = run_sweep(config, args.out, backend=args.backend, address=args.address,
+                        echo=lambda m: print(m, flush=True),
+                        warn=lambda m: print(f"packhunt sweep: warning: {m}", file=sys.stderr, flush=True))
+    print_table(summary)
+    print(f"wrote {args.out}/sweep.json ({summary['wall_s']:.0f} s)")
+    if summary["failed"]:
+        print(f"packhunt sweep: error: {len(summary['failed'])} of {len(summary['info'])} runs failed: "
+              + "; ".join(f"{n} ({m})" for n, m in summary["failed"].items()), file=sys.stderr)
+        return 1
+    return 0
+
+
 def cmd_reproduce(args) -> int:
     from pathlib import Path
 
@@ -324,7 +377,7 @@ def cmd_reproduce(args) -> int:
             folder = Path(args.out) / "train" / space
             config = make_config("fast", action_space=space, num_seeds=3, seed=0, total_steps=args.train_steps)
             print(f"training {space} (3 seeds, {args.train_steps} PPO env-steps) into {folder}", flush=True)
-            train(config, folder, progress=False)
+            train(config, folder, resume=True, progress=False)  # a second --train continues (or reuses) the run
             folders[space] = str(folder)
     cfg = ReportConfig(out=args.out, episodes=args.episodes, scale_episodes=args.scale_episodes, seed=args.seed, **folders)
     command = (f"packhunt reproduce --out {args.out} --episodes {args.episodes} --scale-episodes {args.scale_episodes} "

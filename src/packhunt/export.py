@@ -1,0 +1,155 @@
+"""Export a trained actor as an ONNX model (``packhunt export``), to run it without JAX.
+
+The graph is built with ``onnx.helper`` straight from the flax weights, op for op as
+:class:`packhunt.train.networks.Actor` computes it: ``obs [batch, 12]`` (raw metres and m/s, eq. 40)
+divided by ``OBS_SCALE``, then ``MatMul``+``Add``+``Tanh`` per hidden layer, then ``MatMul``+``Add``
+to ``logits [batch, n_actions]``, and ``ArgMax`` (first index on ties, like ``jnp.argmax``) to the
+greedy ``action [batch]`` (int64). (jax2onnx 0.17 also converts this actor under the pinned jax, but it
+pulls in some twenty packages, orbax and huggingface_hub among them, for a few dense layers.)
+
+Python API::
+
+    from packhunt.export import actor_to_onnx, export_checkpoint
+    info = export_checkpoint("checkpoints/bio", "policy.onnx", seed_index=0)
+    model = actor_to_onnx(actor_params, n_actions=9)  # an onnx.ModelProto
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+from packhunt.params import ConfigError
+
+OPSET = 17  # onnxruntime >= 1.14 runs it
+IR_VERSION = 8  # the IR of opset 17 (onnx 1.12 and later read it; onnxruntime accepts up to its own maximum)
+INPUT = "obs"
+OUTPUTS = ("logits", "action")
+OBS_LAYOUT = (
+    "eq. (40), raw units, float32 [batch, 12]: "
+    "0-1 enemy position - own position [m]; "
+    "2-3 enemy velocity - own velocity [m/s]; "
+    "4-5 base position - own position [m]; "
+    "6-11 positions of the 3 other UAVs of the group - own position, in ascending UAV index, x then y [m]. "
+    "Frame: x right, y up."
+)
+_DENSE = re.compile(r"^Dense_(\d+)$")
+
+
+def actor_layers(actor_params) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``[(kernel [in, out], bias [out]), ...]`` of an actor's ``Dense_0 .. Dense_L`` in order, as float32.
+
+    ``actor_params`` is the flax variables ``{"params": {"Dense_0": ...}}`` or the inner dict.
+    """
+    tree = actor_params.get("params", actor_params) if hasattr(actor_params, "get") else None
+    if not hasattr(tree, "keys"):
+        raise ConfigError("actor parameters are not a flax dict of Dense_0 .. Dense_L layers")
+    found = {}
+    for name in tree.keys():
+        match = _DENSE.match(str(name))
+        if not match:
+            raise ConfigError(f"actor parameters hold {name!r}; expected only Dense_0 .. Dense_L layers")
+        found[int(match.group(1))] = tree[name]
+    if not found or sorted(found) != list(range(len(found))):
+        raise ConfigError(f"actor parameters hold layers {sorted(found)}; expected Dense_0 .. Dense_L with no gap")
+    layers = []
+    width = None
+    for i in range(len(found)):
+        kernel = np.asarray(found[i]["kernel"], np.float32)
+        bias = np.asarray(found[i]["bias"], np.float32)
+        if kernel.ndim != 2 or bias.shape != (kernel.shape[1],) or (width is not None and kernel.shape[0] != width):
+            raise ConfigError(f"actor layer Dense_{i} has kernel {kernel.shape} and bias {bias.shape}; they do not chain")
+        width = kernel.shape[1]
+        layers.append((kernel, bias))
+    return layers
+
+
+def actor_to_onnx(actor_params, n_actions: int | None = None, metadata: dict | None = None) -> "onnx.ModelProto":  # noqa: F821
+    """The actor as a checked ONNX model: input ``obs`` float32 ``[batch, 12]``, outputs ``logits``
+    float32 ``[batch, n_actions]`` and ``action`` int64 ``[batch]`` (the greedy action).
+
+    ``n_actions`` (optional) is checked against the last layer; ``metadata`` goes into
+    ``metadata_props`` (values as strings) next to the observation layout.
+    """
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
+
+    from packhunt.observe import OBS_SIZE
+    from packhunt.train.networks import OBS_SCALE
+
+    layers = actor_layers(actor_params)
+    if layers[0][0].shape[0] != OBS_SIZE:
+        raise ConfigError(f"actor input has {layers[0][0].shape[0]} features; expected {OBS_SIZE} (eq. 40)")
+    out = layers[-1][0].shape[1]
+    if n_actions is not None and out != n_actions:
+        raise ConfigError(f"actor has {out} logits; expected {n_actions} actions")
+
+    inits = [numpy_helper.from_array(np.asarray(OBS_SCALE, np.float32), "obs_scale")]
+    nodes = [helper.make_node("Div", [INPUT, "obs_scale"], ["x0"], name="scale")]
+    x = "x0"
+    for i, (kernel, bias) in enumerate(layers):
+        last = i == len(layers) - 1
+        inits += [numpy_helper.from_array(kernel, f"Dense_{i}.kernel"), numpy_helper.from_array(bias, f"Dense_{i}.bias")]
+        nodes.append(helper.make_node("MatMul", [x, f"Dense_{i}.kernel"], [f"h{i}_mm"], name=f"Dense_{i}.matmul"))
+        y = "logits" if last else f"h{i}_pre"
+        nodes.append(helper.make_node("Add", [f"h{i}_mm", f"Dense_{i}.bias"], [y], name=f"Dense_{i}.add"))
+        if not last:
+            nodes.append(helper.make_node("Tanh", [y], [f"h{i + 1}"], name=f"tanh_{i}"))
+            x = f"h{i + 1}"
+    nodes.append(helper.make_node("ArgMax", ["logits"], ["action"], name="greedy", axis=1, keepdims=0, select_last_index=0))
+
+    graph = helper.make_graph(
+        nodes,
+        "packhunt_actor",
+        [helper.make_tensor_value_info(INPUT, TensorProto.FLOAT, ["batch", OBS_SIZE])],
+        [helper.make_tensor_value_info("logits", TensorProto.FLOAT, ["batch", out]),
+         helper.make_tensor_value_info("action", TensorProto.INT64, ["batch"])],
+        initializer=inits,
+    )
+    from packhunt import __version__
+
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="packhunt",
+                              producer_version=__version__, doc_string="packhunt actor: obs [batch, 12] -> logits, greedy action")
+    model.ir_version = IR_VERSION
+    meta = {"obs_layout": OBS_LAYOUT, "obs_scale": ",".join(f"{s:g}" for s in OBS_SCALE), "n_actions": str(out),
+            "hidden_layers": ",".join(str(k.shape[1]) for k, _ in layers[:-1]), "packhunt_version": __version__}
+    meta.update({str(k): str(v) for k, v in (metadata or {}).items()})
+    helper.set_model_props(model, meta)
+    onnx.checker.check_model(model, full_check=True)
+    return model
+
+
+def export_checkpoint(checkpoint_path, out_path, seed_index: int = 0, warn=None) -> dict:
+    """Write the actor of a checkpoint file or run folder (its ``best.ckpt``, else its latest valid
+    checkpoint) to ``out_path`` as ONNX, atomically. Returns what was written: ``path``,
+    ``checkpoint`` (the file read), ``seed_index``, ``action_space``, ``action_names``, ``n_actions``,
+    ``hidden`` (the width of each hidden layer) and ``bytes``.
+
+    A missing or unreadable checkpoint or an out-of-range ``seed_index`` raises :class:`ConfigError`.
+    """
+    from packhunt.actions import ACTION_NAMES
+    from packhunt.cli import load_actor
+    from packhunt.io import atomic_write_bytes
+    from packhunt.train import checkpoint
+
+    if not Path(checkpoint_path).exists():
+        raise ConfigError(f"checkpoint {checkpoint_path}: no such file or folder")
+    if Path(out_path).is_dir():
+        raise ConfigError(f"--out {out_path} is a folder; expected a file name, e.g. {Path(out_path) / 'policy.onnx'}")
+    source = checkpoint.resolve(checkpoint_path, warn)
+    _, actor_params, config = load_actor(source, seed_index, warn)
+    names = ACTION_NAMES[config.action_space]
+    model = actor_to_onnx(actor_params, len(names), {
+        "action_space": config.action_space,
+        "action_names": ",".join(names),
+        "source_checkpoint": str(source),
+        "seed_index": seed_index,
+        "seed": config.seed + seed_index,
+    })
+    data = model.SerializeToString()
+    atomic_write_bytes(out_path, data)
+    hidden = [k.shape[1] for k, _ in actor_layers(actor_params)[:-1]]
+    return {"path": str(out_path), "checkpoint": str(source), "seed_index": seed_index, "action_space": config.action_space,
+            "action_names": list(names), "n_actions": len(names), "hidden": hidden, "bytes": len(data)}

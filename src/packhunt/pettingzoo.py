@@ -1,0 +1,409 @@
+"""The environment as a PettingZoo ``ParallelEnv``: one episode at a time, numpy in and out.
+
+``env = packhunt.pettingzoo.parallel_env("group" | "swarm", groups=G, action_space="bio" | "original")``;
+``observations, infos = env.reset(seed=0)``;
+``observations, rewards, terminations, truncations, infos = env.step({"uav_0": 3, ...})``.
+
+Agents are ``uav_0 .. uav_{k-1}`` (``k = 4 G``; UAVs ``4g .. 4g+3`` form group ``g``). Each observation
+is eq. (40) as ``np.float32 [12]`` in raw metres and m/s, each action an id of the env's action space
+(9 bio-inspired or 5 original actions), each reward a Python float. Every UAV ends together, so at the
+end of an episode every agent is terminated (success or exposure) or truncated (timeout) and
+``agents`` becomes empty.
+
+The JAX core (:class:`~packhunt.env.PackHuntEnv`) does the work; its ``reset`` and ``step`` are
+compiled once per configuration and shared by every wrapper of that configuration.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import gymnasium
+import jax
+import jax.numpy as jnp
+import numpy as np
+from gymnasium import spaces
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+from pettingzoo import ParallelEnv
+
+from packhunt import swarm
+from packhunt.actions import ACTION_NAMES
+from packhunt.env import PackHuntEnv, make
+from packhunt.params import UAVS_PER_GROUP, ConfigError, EnvConfig, EnvParams
+from packhunt.sim.outcome import OUTCOME_NAMES
+from packhunt.sim.state import EnvState
+from packhunt.viz import plots
+
+# Float32 rounding (of L and W, of differences, of clip_norm's rescale) moves values by a few ulps,
+# ~1e-7 relative; the spaces are widened by far more than that.
+RELATIVE_MARGIN = 1e-4
+RENDER_DPI = 80
+
+
+# -- spaces -----------------------------------------------------------------------------------
+def position_box(params: EnvParams, scenario: str, groups: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(low [2], high [2])``: a box holding every body (UAVs, enemy, base) in every reachable state.
+
+    After each step :func:`~packhunt.sim.dynamics.clamp_to_field` clips every position into
+    ``[0, L] x [0, W]``, so only the starting layout can lie outside the field, and the validation
+    of the params does not rule that out everywhere (e.g. ``base_y - enemy_y_noise < 0``, or
+    ``uav_line_offset > L``). The box is the field joined with the ranges the layouts draw from:
+
+    * paper layout (:func:`~packhunt.sim.layout.random_layout`): UAV x in
+      ``[offset - noise, (G - 1) L / G + offset + noise]``, UAV y in ``base_y +- (1.5 spacing + noise)``,
+      enemy x in ``L - enemy_offset +- enemy_x_noise``, enemy y in ``base_y +- enemy_y_noise``;
+    * pursuit layout (group only, ``pursuit_prob > 0``): the UAVs are clipped into the field, the
+      enemy's x lies in ``[min(base_x + 20, L - 5), L - 5]`` and its y is clipped to ``[5, W - 5]``,
+      so it is in ``[min(0, L - 5), L] x [min(0, W - 5), W]``.
+
+    The base is inside the field (``validate_params``). Layouts given through
+    ``reset(options={"layout": ...})`` are checked to lie inside the field.
+    """
+    p = {name: float(np.asarray(getattr(params, name))) for name in (
+        "field_length", "field_width", "base_y", "uav_line_offset", "uav_spacing", "uav_noise",
+        "enemy_offset", "enemy_x_noise", "enemy_y_noise", "pursuit_prob")}
+    length, width = p["field_length"], p["field_width"]
+    half_line = 1.5 * p["uav_spacing"] + p["uav_noise"]
+    last_line_x = (groups - 1) * length / groups + p["uav_line_offset"]
+    enemy_x = length - p["enemy_offset"]
+    low = [0.0, 0.0,
+           p["uav_line_offset"] - p["uav_noise"], p["base_y"] - half_line,
+           enemy_x - p["enemy_x_noise"], p["base_y"] - p["enemy_y_noise"]]
+    high = [length, width,
+            last_line_x + p["uav_noise"], p["base_y"] + half_line,
+            enemy_x + p["enemy_x_noise"], p["base_y"] + p["enemy_y_noise"]]
+    if scenario == "group" and p["pursuit_prob"] > 0:
+        low += [min(0.0, length - 5.0), min(0.0, width - 5.0)]
+    low, high = np.asarray(low).reshape(-1, 2), np.asarray(high).reshape(-1, 2)
+    return low.min(axis=0), high.max(axis=0)
+
+
+def speed_limits(params: EnvParams) -> tuple[float, float]:
+    """``(v_max, v_max^enemy)``: bounds on ``|v|`` of our UAVs and of the enemy in every reachable state.
+
+    :func:`~packhunt.sim.dynamics.integrate` clips ``|v|`` to ``max_accel / drag`` after each update
+    (eqs 6, 9), and ``clamp_to_field`` only zeroes components. The starting layouts are at rest or,
+    for the pursuit layout and ``reset_to``, within the same limits.
+    """
+    return float(np.asarray(params.max_speed)), float(np.asarray(params.enemy_max_speed))
+
+
+def observation_bounds(params: EnvParams, scenario: str, groups: int) -> np.ndarray:
+    """``[12]`` float32, the largest ``|value|`` of each observation component (margin included).
+
+    Eq. (40) holds differences only: the enemy's, the base's and the three mates' positions
+    relative to the UAV, and the enemy's velocity relative to the UAV's. A difference of two points
+    of the box of :func:`position_box` is at most the box's extent on that axis (at most ``L`` and
+    ``W`` when the start lies in the field, i.e. the sides of the field's diagonal); a difference of
+    two velocities is at most ``v_max + v_max^enemy`` per component (``|v_x| <= |v|``).
+    """
+    low, high = position_box(params, scenario, groups)
+    extent = high - low  # [2]: x, y
+    v_max, v_max_enemy = speed_limits(params)
+    relative_speed = v_max + v_max_enemy
+    # [enemy_rel (2), enemy_vel_rel (2), base_rel (2), mates (6)], each pair (x, y).
+    bounds = np.concatenate([extent, [relative_speed, relative_speed], extent, np.tile(extent, 3)])
+    return (bounds * (1.0 + RELATIVE_MARGIN)).astype(np.float32)
+
+
+def state_bounds(params: EnvParams, scenario: str, groups: int, max_steps: int, dt: float,
+                 t_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(low, high)`` of the critic's global state flattened, ``[G * 23]`` float32 each.
+
+    Per group (see :func:`~packhunt.observe.global_state`): four positions and four velocities, the
+    enemy's position and velocity, the base, and ``t / t_max = step dt / t_max`` with
+    ``step <= max_steps``.
+    """
+    pos_low, pos_high = position_box(params, scenario, groups)
+    v_max, v_max_enemy = speed_limits(params)
+    pos_margin = RELATIVE_MARGIN * (pos_high - pos_low)
+    pos_low, pos_high = pos_low - pos_margin, pos_high + pos_margin
+    uav_v, enemy_v = v_max * (1 + RELATIVE_MARGIN), v_max_enemy * (1 + RELATIVE_MARGIN)
+    time_high = max_steps * dt / t_max * (1 + RELATIVE_MARGIN)
+    low = np.concatenate([np.tile(pos_low, UAVS_PER_GROUP), np.full(2 * UAVS_PER_GROUP, -uav_v), pos_low,
+                          [-enemy_v, -enemy_v], pos_low, [0.0]])
+    high = np.concatenate([np.tile(pos_high, UAVS_PER_GROUP), np.full(2 * UAVS_PER_GROUP, uav_v), pos_high,
+                           [enemy_v, enemy_v], pos_high, [time_high]])
+    return np.tile(low, groups).astype(np.float32), np.tile(high, groups).astype(np.float32)
+
+
+# -- the compiled core ------------------------------------------------------------------------
+def _pack(core: PackHuntEnv, state: EnvState, params: EnvParams, obs, reward, terminated, truncated):
+    """What the wrapper hands out, in two arrays (one transfer each, not seven).
+
+    ``floats [k, 13]``: the observation and the reward of each UAV. ``ints [4 + k]``: terminated,
+    truncated, the outcome, the attack group, then whether each UAV is a backup. The roles are those
+    the next step gives, from the enemy's x in ``state``.
+    """
+    attacker = swarm.attack_group(state.enemy_pos[0], params.field_length, core.n_groups)
+    is_backup = jnp.repeat((jnp.arange(core.n_groups) != attacker) & core.config.grouping, UAVS_PER_GROUP)
+    floats = jnp.concatenate([obs, jnp.reshape(reward, (-1, 1))], axis=1).astype(jnp.float32)
+    flags = jnp.stack([terminated, truncated, state.outcome, attacker]).astype(jnp.int32)
+    return floats, jnp.concatenate([flags, is_backup.astype(jnp.int32)])
+
+
+def _unpack(packed) -> dict:
+    floats, ints = jax.device_get(packed)
+    return {"obs": np.array(floats[:, :-1]), "reward": floats[:, -1], "terminated": bool(ints[0]),
+            "truncated": bool(ints[1]), "outcome": int(ints[2]), "attack_group": int(ints[3]),
+            "is_backup": ints[4:].astype(bool)}
+
+
+# Layouts depend only on the scenario and the number of groups, so the action spaces, dt and t_max
+# of one scenario share a compiled reset (compiling the group's reset is the slowest part).
+@functools.lru_cache(maxsize=None)
+def _compiled_reset(scenario: str, groups: int, grouping: bool = True):
+    """``(reset, describe)`` jitted for the layouts of ``scenario`` with ``groups`` groups.
+
+    * ``reset(key, params) -> (state, step_key)``;
+    * ``describe(state, params) ->`` :func:`_pack` of the state's observation (zero rewards).
+    """
+    core = PackHuntEnv(EnvConfig(scenario=scenario, groups=groups, grouping=grouping))
+
+    def reset(key, params):
+        state = core.reset(key, params)[1]
+        return state, jax.random.fold_in(key, 1)
+
+    def describe(state, params):
+        no_reward, running = jnp.zeros(core.n_uavs), jnp.zeros((), bool)
+        return _pack(core, state, params, core.observe(state), no_reward, running, running)
+
+    return jax.jit(reset), jax.jit(describe)
+
+
+@functools.lru_cache(maxsize=None)
+def _compiled_step(core: PackHuntEnv):
+    """``(step, global_state)`` jitted for ``core``'s config (equal configs share them).
+
+    * ``step(key, state, actions [k], params) -> (key, state, packed)`` with ``packed`` from :func:`_pack`;
+    * ``global_state(state) -> [G * 23]``.
+    """
+
+    def step(key, state, actions, params):
+        key, step_key = jax.random.split(key)
+        obs, state, reward, terminated, truncated, _ = core.step(step_key, state, actions, params)
+        return key, state, _pack(core, state, params, obs, reward, terminated, truncated)
+
+    def global_state(state):
+        return core.global_state(state).reshape(-1)
+
+    return jax.jit(step), jax.jit(global_state)
+
+
+# -- the environment --------------------------------------------------------------------------
+class PackHuntParallelEnv(ParallelEnv):
+    """The attack-defense world for PettingZoo; every UAV is an agent.
+
+    Spaces: ``observation_space(agent)`` is a ``Box`` of shape ``(12,)`` float32 with finite bounds
+    that hold in every reachable state (:func:`observation_bounds`), ``action_space(agent)`` a
+    ``Discrete(9)`` (bio) or ``Discrete(5)`` (original); ``state()`` is the critic's input of every
+    group flattened, ``[G * 23]``, in ``state_space``.
+
+    Actions: an agent missing from the dict of :meth:`step` takes the ``void`` action (no thrust);
+    an unknown agent or an id outside the action space raises ``ValueError``.
+
+    Backup groups (swarm): every UAV is an agent and gets its observation, but while its group is a
+    backup group (the enemy is outside its zone) the PD controller of §3.2 drives it and its action
+    is ignored. ``infos[agent]`` of :meth:`reset` and of every :meth:`step` holds ``"is_backup"``
+    (bool) and ``"attack_group"`` (int): the roles of the state just observed, i.e. whether the
+    action chosen from that observation will be ignored. Once the episode ends each info also holds
+    ``"outcome"``: ``"success"``, ``"exposed"`` or ``"timeout"``.
+    """
+
+    metadata = {"name": "packhunt_v0", "render_modes": ["rgb_array", "human"], "is_parallelizable": True,
+                "render_fps": 5.0}
+
+    def __init__(self, scenario: str = "group", groups: int | None = None, action_space: str = "bio",
+                 render_mode: str | None = None, **params):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ConfigError(f"render_mode = {render_mode!r} is not known; allowed: None, 'rgb_array' or 'human'")
+        self.core, env_params = make(scenario, groups=groups, action_space=action_space, **params)
+        # float32 leaves: every wrapper of a config calls one compiled program, whatever the values;
+        # on the device once, rather than copied there at every step.
+        self.params = jax.device_put(jax.tree_util.tree_map(np.float32, env_params))
+        self.render_mode = render_mode
+        config = self.core.config
+        self.metadata = dict(self.metadata, render_fps=1.0 / config.dt)
+        self.possible_agents = [f"uav_{i}" for i in range(self.core.n_uavs)]
+        self.agents: list[str] = []
+        bounds = observation_bounds(env_params, config.scenario, config.groups)
+        self.observation_spaces = {a: spaces.Box(-bounds, bounds, dtype=np.float32) for a in self.possible_agents}
+        self.action_spaces = {a: spaces.Discrete(self.core.n_actions) for a in self.possible_agents}
+        low, high = state_bounds(env_params, config.scenario, config.groups, config.max_steps, config.dt, config.t_max)
+        self.state_space = spaces.Box(low, high, dtype=np.float32)
+        self._void_action = ACTION_NAMES[config.action_space].index("void")
+        self._reset_fn, self._describe_fn = _compiled_reset(config.scenario, config.groups, config.grouping)
+        self._step_fn, self._global_state_fn = _compiled_step(self.core)
+        self._rng = np.random.default_rng()
+        self._state: EnvState | None = None
+        self._key = None
+        self._outcome: int | None = None
+        self._history: list[tuple[Any, Any]] = []  # (uav_pos [k, 2], enemy_pos [2]) per step, for render
+        self._figure = None
+
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Discrete:
+        return self.action_spaces[agent]
+
+    # -- episode ------------------------------------------------------------------------------
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        """A new episode: ``(observations, infos)``.
+
+        ``seed`` seeds the layout (``jax.random.PRNGKey(seed)``, the key the core's ``reset`` would
+        take) and the generator that draws the keys of later unseeded resets. ``options={"layout":
+        {...}}`` starts from given bodies instead (keys base, uav_pos, uav_vel, enemy_pos, enemy_vel,
+        as for ``--init``); other options are ignored.
+        """
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+            key = jax.random.PRNGKey(seed)
+        else:
+            key = jax.random.PRNGKey(int(self._rng.integers(0, 2**31 - 1)))
+        layout = (options or {}).get("layout")
+        state, step_key = self._reset_fn(key, self.params)
+        if layout is not None:
+            state = self.core.reset_to(layout, self.params)[1]  # ConfigError on a bad layout
+        self._state, self._key, self._outcome = state, step_key, None
+        self.agents = list(self.possible_agents)
+        self._history = [(state.uav_pos, state.enemy_pos)] if self.render_mode else []
+        host = _unpack(self._describe_fn(state, self.params))
+        return self._per_agent_obs(host["obs"]), self._infos(host)
+
+    def step(self, actions: dict):
+        """Advance every UAV by ``dt``: ``(observations, rewards, terminations, truncations, infos)``.
+
+        ``actions``: ``{agent: action id}``; missing agents take ``void``; backup UAVs' actions are
+        ignored (see the class docstring).
+        """
+        if self._state is None or not self.agents:
+            raise RuntimeError("the episode has ended or not begun; call reset() first")
+        action_array = self._action_array(actions)
+        self._key, self._state, packed = self._step_fn(self._key, self._state, action_array, self.params)
+        host = _unpack(packed)
+        if self.render_mode:
+            self._history.append((self._state.uav_pos, self._state.enemy_pos))
+        terminated, truncated = host["terminated"], host["truncated"]
+        agents = self.agents
+        observations = self._per_agent_obs(host["obs"])
+        rewards = {a: float(host["reward"][i]) for i, a in enumerate(agents)}
+        terminations = dict.fromkeys(agents, terminated)
+        truncations = dict.fromkeys(agents, truncated)
+        if terminated or truncated:
+            self._outcome = host["outcome"]
+            self.agents = []
+        infos = self._infos(host)
+        return observations, rewards, terminations, truncations, infos
+
+    def state(self) -> np.ndarray:
+        """The critic's global state of every group, flattened: ``[G * 23]`` float32."""
+        if self._state is None:
+            raise RuntimeError("call reset() first")
+        return np.array(self._global_state_fn(self._state), dtype=np.float32)
+
+    def _action_array(self, actions: dict) -> np.ndarray:
+        """``[k]`` int32 action ids in agent order, ``void`` for agents without one."""
+        unknown = set(actions) - set(self.agents)
+        if unknown:
+            raise ValueError(f"actions for agents that are not live: {sorted(unknown)}; live: {self.agents}")
+        ids = np.full(self.core.n_uavs, self._void_action, np.int32)
+        for i, agent in enumerate(self.possible_agents):
+            if agent in actions:
+                action = actions[agent]
+                if not self.action_spaces[agent].contains(action):
+                    raise ValueError(f"action {action!r} of {agent} is outside {self.action_spaces[agent]}")
+                ids[i] = int(action)
+        return ids
+
+    def _per_agent_obs(self, obs: np.ndarray) -> dict[str, np.ndarray]:
+        """``obs [k, 12]`` (a writable copy) as one row per agent."""
+        return {agent: obs[i] for i, agent in enumerate(self.possible_agents)}
+
+    def _infos(self, host: dict) -> dict[str, dict]:
+        attack_group = host["attack_group"]
+        extra = {} if self._outcome is None else {"outcome": OUTCOME_NAMES[self._outcome]}
+        return {agent: {"is_backup": bool(host["is_backup"][i]), "attack_group": attack_group, **extra}
+                for i, agent in enumerate(self.possible_agents)}
+
+    # -- rendering ----------------------------------------------------------------------------
+    def render(self):
+        """``rgb_array``: the field as the CLI's ``--plot`` draws it, ``uint8 [H, W, 3]``; ``human``:
+        the same frame in a matplotlib window (non-blocking), returns None."""
+        if self.render_mode is None:
+            gymnasium.logger.warn("You are calling render method without specifying any render mode.")
+            return None
+        if self._state is None:
+            raise RuntimeError("call reset() before render()")
+        figure = self._render_figure()
+        self._draw(figure)
+        if self.render_mode == "human":
+            import matplotlib.pyplot as plt
+
+            plt.pause(1e-3)
+            return None
+        figure.canvas.draw()
+        return np.array(figure.canvas.buffer_rgba())[..., :3]
+
+    def close(self):
+        if self._figure is not None and self.render_mode == "human":
+            import matplotlib.pyplot as plt
+
+            plt.close(self._figure)
+        self._figure = None
+
+    def _render_figure(self):
+        if self._figure is None:
+            geo = plots.field_geometry(self.params)
+            size = plots.figure_size(geo["length"], geo["width"])
+            if self.render_mode == "human":
+                import matplotlib.pyplot as plt
+
+                self._figure = plt.figure(figsize=size, dpi=RENDER_DPI)
+            else:
+                self._figure = Figure(figsize=size, dpi=RENDER_DPI)
+                FigureCanvasAgg(self._figure)
+        return self._figure
+
+    def _draw(self, figure) -> None:
+        """The episode so far on ``figure``, drawn like :func:`packhunt.viz.plots.plot_trajectory`."""
+        uav = np.stack([np.asarray(u) for u, _ in self._history]).astype(float)  # [T+1, k, 2]
+        enemy = np.stack([np.asarray(e) for _, e in self._history]).astype(float)  # [T+1, 2]
+        geo = plots.field_geometry(self.params, np.asarray(self._state.base))
+        n_groups = self.core.n_groups
+        figure.clear()
+        ax = figure.add_subplot(1, 1, 1)
+        plots.draw_background(ax, geo, n_groups)
+        for i in range(uav.shape[1]):
+            color = plots.group_color(i // UAVS_PER_GROUP)
+            ax.plot(uav[:, i, 0], uav[:, i, 1], color=color, linewidth=1.3, alpha=0.9, zorder=3)
+            ax.plot(*uav[0, i], marker="s", markersize=7, color=color, markerfacecolor="white", markeredgewidth=1.5,
+                    zorder=4)
+            ax.plot(*uav[-1, i], marker="s", markersize=7, color=color, markeredgecolor="black", markeredgewidth=0.6,
+                    zorder=6)
+        ax.plot(enemy[:, 0], enemy[:, 1], color=plots.ENEMY_COLOR, linewidth=1.6, zorder=3)
+        ax.plot(*enemy[0], marker="o", markersize=8, color=plots.ENEMY_COLOR, markerfacecolor="white",
+                markeredgewidth=1.8, zorder=4)
+        ax.plot(*enemy[-1], marker="o", markersize=8, color=plots.ENEMY_COLOR, markeredgecolor="black",
+                markeredgewidth=0.6, zorder=6)
+        ax.add_patch(Circle(enemy[-1], geo["attack_range"], fill=False, edgecolor=plots.ENEMY_COLOR, linestyle="--",
+                            linewidth=1.2, zorder=4))
+        status = "running" if self._outcome is None else OUTCOME_NAMES[self._outcome]
+        ax.set_title(f"{status}, t = {int(self._state.step) * self.core.config.dt:.1f} s")
+        ax.legend(handles=plots.legend_handles(n_groups), loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9,
+                  frameon=False)
+        figure.tight_layout()
+
+
+def parallel_env(scenario: str = "group", groups: int | None = None, action_space: str = "bio",
+                 render_mode: str | None = None, **params) -> PackHuntParallelEnv:
+    """A :class:`PackHuntParallelEnv`; ``params`` set :class:`~packhunt.params.EnvParams` fields (or
+    ``dt``, ``t_max``) by name and are checked before anything is compiled (``ConfigError``)."""
+    return PackHuntParallelEnv(scenario, groups=groups, action_space=action_space, render_mode=render_mode, **params)
+
+
+__all__ = ["PackHuntParallelEnv", "observation_bounds", "parallel_env", "position_box", "speed_limits",
+           "state_bounds"]

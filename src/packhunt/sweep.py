@@ -1,0 +1,651 @@
+"""Sweeps: a grid of training runs (seeds x action spaces x enemy-acceleration ranges x presets), each followed by
+the evaluation grid of its best policy, in-process (``local``) or as Ray tasks on a cluster (``ray``).
+
+Every run writes to its own folder ``DIR/<run-name>/`` (checkpoints, ``metrics.csv``, ``eval.json``,
+``result.json`` and, last, ``DONE``). A run whose ``DONE`` exists is skipped and its result read back; a run
+that dies is retried (``sweep.retries`` times) and resumes from its latest valid checkpoint, which the trainer
+makes bit-exact. A run's result holds no wall-clock values, so the two backends' results compare equal for
+the same seeds (on the same kind of CPU; see docs/cluster.md). ``DIR/sweep.json`` sums up every run.
+
+The TOML file::
+
+    [sweep]
+    seeds = [0, 1]
+    action_spaces = ["bio", "original"]
+    enemy_accel = [[0.45, 0.0], [0.45, 0.9]]   # [enemy_accel, enemy_accel_max] (0: no randomisation)
+    presets = ["fast"]
+    retries = 2
+    compile_cache = "/tmp/packhunt-jax-cache" # optional: a persistent JAX compilation cache
+    [train]                                    # TrainConfig overrides shared by every run
+    total_steps = 100000
+    [eval]
+    episodes = 200
+    accels = [0.45, 0.6, 0.75, 0.9]
+    groups = [1, 3]
+    [ray]                                      # optional: the Ray backend's task options
+    num_cpus = 1
+    runtime_env = {pip = ["packhunt"]}
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import os
+import socket
+import time
+import tomllib
+import warnings
+from pathlib import Path
+from typing import Any, Callable
+
+from packhunt.io import atomic_write_text
+from packhunt.params import ConfigError
+
+DONE = "DONE"
+RESULT = "result.json"
+ATTEMPTS = "attempts.json"
+SPEC = "spec.json"
+SUMMARY = "sweep.json"
+
+# set by the grid, not by [train]
+_GRID_KEYS = {"seed": "sweep.seeds", "action_space": "sweep.action_spaces", "enemy_accel": "sweep.enemy_accel",
+              "enemy_accel_max": "sweep.enemy_accel", "preset": "sweep.presets",
+              "num_seeds": "sweep.seeds (each run trains one seed)"}
+_TABLES = {
+    "sweep": ("seeds", "action_spaces", "enemy_accel", "presets", "retries", "compile_cache"),
+    "train": None,  # TrainConfig fields
+    "eval": ("episodes", "accels", "groups", "modes", "seed"),
+    "ray": ("num_cpus", "runtime_env"),
+}
+# environment variables the driver hands to Ray workers, so that their numerics match the local backend's
+FORWARDED_ENV_PREFIXES = ("JAX_", "XLA_", "TF_CPP_", "PACKHUNT_")
+
+
+@dataclasses.dataclass(frozen=True)
+class EvalSpec:
+    """The evaluation grid of each run's best policy (``best.ckpt``; its latest checkpoint without one)."""
+
+    episodes: int = 200
+    """fresh episodes a cell."""
+    accels: tuple[float, ...] = (0.45,)
+    """enemy a_max [m/s^2] of the cells (one vmapped program per group count)."""
+    groups: tuple[int, ...] = (1,)
+    """groups of 4: 1 is the group scenario, more a swarm (the policy plays the attack group)."""
+    modes: tuple[str, ...] = ("greedy",)
+    """action selection: 'greedy' and/or 'sampled'."""
+    seed: int = 0
+    """PRNG seed of the evaluation episodes (the same episodes for every run)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSpec:
+    """One training run of the grid and its evaluation."""
+
+    name: str
+    preset: str
+    action_space: str
+    enemy_accel: float
+    enemy_accel_max: float
+    seed: int
+    train: tuple[tuple[str, Any], ...] = ()
+    eval: EvalSpec = EvalSpec()
+    compile_cache: str | None = None
+
+    def train_config(self):
+        from packhunt.train.config import make_config
+
+        return make_config(self.preset, **dict(self.train), action_space=self.action_space, seed=self.seed,
+                           enemy_accel=self.enemy_accel, enemy_accel_max=self.enemy_accel_max)
+
+
+@dataclasses.dataclass(frozen=True)
+class SweepConfig:
+    seeds: tuple[int, ...] = (0,)
+    action_spaces: tuple[str, ...] = ("bio",)
+    enemy_accel: tuple[tuple[float, float], ...] = ((0.45, 0.0),)
+    """[enemy_accel, enemy_accel_max] pairs; enemy_accel_max 0 means no randomisation."""
+    presets: tuple[str, ...] = ("fast",)
+    train: tuple[tuple[str, Any], ...] = ()
+    """TrainConfig overrides shared by every run."""
+    eval: EvalSpec = EvalSpec()
+    retries: int = 2
+    """attempts after the first of a run that dies (an exception, a killed worker); each resumes from its checkpoint."""
+    compile_cache: str | None = None
+    """a persistent JAX compilation cache shared by the runs of a node (relative paths: under --out)."""
+    num_cpus: float = 1.0
+    """CPUs Ray reserves for each run's task (how many run at once on a node)."""
+    runtime_env: dict | None = dataclasses.field(default=None, hash=False)
+    """Ray runtime_env of the tasks (its env_vars are merged over the forwarded JAX_/XLA_ variables)."""
+    source: str = "sweep.toml"
+
+    def to_dict(self) -> dict:
+        return {
+            "sweep": dict(seeds=list(self.seeds), action_spaces=list(self.action_spaces),
+                          enemy_accel=[list(p) for p in self.enemy_accel], presets=list(self.presets),
+                          retries=self.retries, compile_cache=self.compile_cache),
+            "train": dict(self.train),
+            "eval": dict(episodes=self.eval.episodes, accels=list(self.eval.accels), groups=list(self.eval.groups),
+                         modes=list(self.eval.modes), seed=self.eval.seed),
+            "ray": dict(num_cpus=self.num_cpus, runtime_env=self.runtime_env),
+        }
+
+
+# --------------------------------------------------------------------------------------------- parsing
+
+
+def load_config(path) -> SweepConfig:
+    """Read and validate a sweep TOML file (:class:`ConfigError` naming the key and its allowed values)."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except FileNotFoundError:
+        raise ConfigError(f"--config {path}: no such file") from None
+    except IsADirectoryError:
+        raise ConfigError(f"--config {path}: is a folder, not a TOML file") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"--config {path}: not a text file") from None
+    return parse_config(text, source=str(path))
+
+
+def parse_config(text: str | dict, source: str = "sweep.toml") -> SweepConfig:
+    if isinstance(text, str):
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as err:
+            raise ConfigError(f"{source}: not valid TOML ({err})") from None
+    else:
+        data = text
+
+    def fail(msg):
+        raise ConfigError(f"{source}: {msg}")
+
+    for table, value in data.items():
+        if not isinstance(value, dict):
+            fail(f"{table} = {value!r} stands outside any table; allowed tables: {', '.join(f'[{t}]' for t in _TABLES)}")
+        if table not in _TABLES:
+            fail(f"[{table}] is not known; allowed tables: {', '.join(f'[{t}]' for t in _TABLES)}")
+    if "sweep" not in data:
+        fail("[sweep] is missing; it names the grid (seeds, action_spaces, enemy_accel, presets)")
+    for table, keys in _TABLES.items():
+        if keys is None:
+            continue
+        for key in data.get(table, {}):
+            if key not in keys:
+                hint = ""
+                for other, other_keys in _TABLES.items():
+                    if other_keys and key in other_keys and other != table:
+                        hint = f" ({key} belongs in [{other}])"
+                fail(f"{table}.{key} is not known; allowed: {', '.join(keys)}{hint}")
+    sw, ev, ray = data["sweep"], data.get("eval", {}), data.get("ray", {})
+
+    def is_int(x):
+        return isinstance(x, int) and not isinstance(x, bool)
+
+    def is_num(x):
+        return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+    def values(table, key, default, check, allowed, one=None):
+        """A non-empty list of distinct values each passing ``check`` (a bare value counts as a list of one)."""
+        raw = data.get(table, {}).get(key, default)
+        items = raw if isinstance(raw, list) else [raw]
+        if not items:
+            fail(f"{table}.{key} = [] is empty; allowed: a list of {allowed}")
+        for i, x in enumerate(items):
+            if not check(x):
+                fail(f"{table}.{key}[{i}] = {x!r} is out of range; allowed: {allowed}")
+        items = [one(x) for x in items] if one else items
+        seen = set()
+        for x in items:
+            if x in seen:
+                fail(f"{table}.{key} holds {x!r} twice; allowed: distinct values")
+            seen.add(x)
+        return tuple(items)
+
+    from packhunt.train.config import PRESETS
+
+    seeds = values("sweep", "seeds", [0], lambda x: is_int(x) and x >= 0, "integers >= 0")
+    spaces = values("sweep", "action_spaces", ["bio"], lambda x: x in ("bio", "original"), "'bio' or 'original'")
+    presets = values("sweep", "presets", ["fast"], lambda x: x in PRESETS, " or ".join(repr(p) for p in PRESETS))
+
+    def accel_pair(x):
+        if is_num(x):
+            x = [x, 0.0]
+        return (isinstance(x, list) and len(x) == 2 and all(is_num(v) for v in x) and x[0] > 0
+                and (x[1] == 0 or x[1] >= x[0]))
+
+    pairs = values("sweep", "enemy_accel", [[0.45, 0.0]], accel_pair,
+                   "A (> 0) or a pair [A, A_MAX] with A_MAX = 0 (no randomisation) or A_MAX >= A",
+                   one=lambda x: (float(x), 0.0) if is_num(x) else (float(x[0]), float(x[1])))
+    retries = sw.get("retries", 2)
+    if not (is_int(retries) and 0 <= retries <= 100):
+        fail(f"sweep.retries = {retries!r} is out of range; allowed: an integer from 0 to 100")
+    cache = sw.get("compile_cache")
+    if cache is not None and not (isinstance(cache, str) and cache.strip()):
+        fail(f"sweep.compile_cache = {cache!r} is out of range; allowed: a folder path")
+
+    episodes = ev.get("episodes", 200)
+    if not (is_int(episodes) and 1 <= episodes <= 1_000_000):
+        fail(f"eval.episodes = {episodes!r} is out of range; allowed: an integer from 1 to 1000000")
+    accels = values("eval", "accels", [0.45], lambda x: is_num(x) and x > 0, "numbers > 0", one=float)
+    groups = values("eval", "groups", [1], lambda x: is_int(x) and 1 <= x <= 64, "integers from 1 to 64")
+    modes = values("eval", "modes", ["greedy"], lambda x: x in ("greedy", "sampled"), "'greedy' or 'sampled'")
+    eval_seed = ev.get("seed", 0)
+    if not (is_int(eval_seed) and eval_seed >= 0):
+        fail(f"eval.seed = {eval_seed!r} is out of range; allowed: an integer >= 0")
+
+    num_cpus = ray.get("num_cpus", 1)
+    if not (is_num(num_cpus) and num_cpus > 0):
+        fail(f"ray.num_cpus = {num_cpus!r} is out of range; allowed: a number > 0")
+    runtime_env = ray.get("runtime_env")
+    if runtime_env is not None and not isinstance(runtime_env, dict):
+        fail(f"ray.runtime_env = {runtime_env!r} is out of range; allowed: a table, e.g. {{pip = [\"packhunt\"]}}")
+
+    train = _train_overrides(data.get("train", {}), fail)
+    config = SweepConfig(seeds=seeds, action_spaces=spaces, enemy_accel=pairs, presets=presets, train=train,
+                         eval=EvalSpec(episodes=episodes, accels=accels, groups=groups, modes=modes, seed=eval_seed),
+                         retries=retries, compile_cache=cache, num_cpus=float(num_cpus), runtime_env=runtime_env,
+                         source=source)
+    specs = expand(config)
+    names = [s.name for s in specs]
+    if len(set(names)) != len(names):
+        dup = next(n for n in names if names.count(n) > 1)
+        fail(f"two runs are both named {dup!r}; make sweep.enemy_accel's values differ in their first 6 digits")
+    for spec in specs:  # every run's TrainConfig is checked before anything compiles
+        try:
+            spec.train_config()
+        except ConfigError as err:
+            fail(f"run {spec.name}: {err}")
+    return config
+
+
+def _train_overrides(table: dict, fail) -> tuple[tuple[str, Any], ...]:
+    from packhunt.train.config import TrainConfig
+
+    fields = {f.name: f for f in dataclasses.fields(TrainConfig)}
+    out = []
+    for key, value in sorted(table.items()):
+        if key in _GRID_KEYS:
+            fail(f"train.{key} is set by the grid; use {_GRID_KEYS[key]}")
+        if key not in fields:
+            fail(f"train.{key} is not a training parameter; allowed: "
+                 f"{', '.join(sorted(set(fields) - set(_GRID_KEYS)))}")
+        kind = type(fields[key].default)
+        ok = {bool: lambda v: isinstance(v, bool),
+              int: lambda v: isinstance(v, int) and not isinstance(v, bool),
+              float: lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
+              str: lambda v: isinstance(v, str)}[kind](value)
+        if not ok:
+            what = {bool: "true or false", int: "an integer", float: "a number", str: "a string"}[kind]
+            fail(f"train.{key} = {value!r} is out of range; allowed: {what}")
+        out.append((key, float(value) if kind is float else value))
+    return tuple(out)
+
+
+def run_name(preset: str, action_space: str, accel: float, accel_max: float, seed: int) -> str:
+    """E.g. ``bio-fast-a0.45-s0``, or ``bio-fast-a0.45-0.9-s0`` with domain randomisation up to 0.9."""
+    span = f"a{accel:g}" + (f"-{accel_max:g}" if accel_max else "")
+    return f"{action_space}-{preset}-{span}-s{seed}"
+
+
+def expand(config: SweepConfig) -> list[RunSpec]:
+    """The grid's runs in a fixed order: presets, action spaces, acceleration ranges, then seeds."""
+    return [
+        RunSpec(name=run_name(preset, space, a, a_max, seed), preset=preset, action_space=space, enemy_accel=a,
+                enemy_accel_max=a_max, seed=seed, train=config.train, eval=config.eval,
+                compile_cache=config.compile_cache)
+        for preset in config.presets
+        for space in config.action_spaces
+        for a, a_max in config.enemy_accel
+        for seed in config.seeds
+    ]
+
+
+# --------------------------------------------------------------------------------------------- one run
+
+
+@contextlib.contextmanager
+def compile_cache(path: str | None):
+    """A persistent JAX compilation cache at ``path`` for the block (nothing if None); the old settings after."""
+    if not path:
+        yield
+        return
+    import jax
+    from jax.experimental.compilation_cache import compilation_cache as cc
+
+    names = ("jax_compilation_cache_dir", "jax_persistent_cache_min_compile_time_secs",
+             "jax_persistent_cache_min_entry_size_bytes")
+    old = {name: getattr(jax.config, name) for name in names}
+    Path(path).mkdir(parents=True, exist_ok=True)
+    new = dict(zip(names, (str(path), 0.0, 0)))
+    if old == new:
+        yield
+        return
+    for name, value in new.items():
+        jax.config.update(name, value)
+    cc.reset_cache()
+    try:
+        yield
+    finally:
+        for name, value in old.items():
+            jax.config.update(name, value)
+        cc.reset_cache()
+
+
+def _read_json(path):
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def read_done(folder) -> dict | None:
+    """The result of a finished run folder (``DONE`` and a readable ``result.json``), else None."""
+    folder = Path(folder)
+    if not (folder / DONE).exists():
+        return None
+    return _read_json(folder / RESULT)
+
+
+def _log_attempt(folder: Path, entry: dict, update: bool = False) -> int:
+    """Append (or update the last) entry of ``attempts.json``; returns the attempt's number (1 = first)."""
+    attempts = _read_json(folder / ATTEMPTS) or []
+    if update and attempts:
+        attempts[-1] = dict(attempts[-1], **entry)
+    else:
+        attempts.append(dict(entry, attempt=len(attempts) + 1))
+    atomic_write_text(folder / ATTEMPTS, json.dumps(attempts, indent=1))
+    return len(attempts)
+
+
+def write_outputs(folder, result: dict) -> None:
+    """``eval.csv/json/md`` and ``result.json`` of a run, then the ``DONE`` marker (each file atomic)."""
+    from packhunt.cli import write_cells
+
+    folder = Path(folder)
+    write_cells(folder, result["cells"], f"packhunt sweep (run {result['name']})")
+    atomic_write_text(folder / RESULT, json.dumps(result, indent=1))
+    atomic_write_text(folder / DONE, f"{result['name']}\n")
+
+
+def run_one(spec: RunSpec, out_dir, warn: Callable[[str], None] | None = None) -> dict:
+    """Train ``spec`` into ``out_dir/<name>`` (resuming from its latest valid checkpoint if it holds any), then
+    evaluate its best policy over the eval grid; returns the run's result (no wall-clock values in it).
+
+    A folder whose ``DONE`` exists is not trained again: its result is read back.
+    """
+    folder = Path(out_dir) / spec.name
+    done = read_done(folder)
+    if done is not None:
+        return done
+    warn = warn or (lambda msg: None)
+    config = spec.train_config()
+    folder.mkdir(parents=True, exist_ok=True)
+    from packhunt.train import checkpoint
+    from packhunt.train.runner import train
+
+    resumed = None
+    if checkpoint.list_checkpoints(folder):
+        try:
+            path = checkpoint.latest_valid(folder)
+            resumed = {"checkpoint": path.name, "chunk": int(checkpoint.read_header(path)[0]["chunk"])}
+        except checkpoint.CheckpointError:
+            resumed = {"checkpoint": None, "chunk": None}
+    t0 = time.perf_counter()
+    _log_attempt(folder, dict(host=socket.gethostname(), pid=os.getpid(), started=time.time(), resumed_from=resumed,
+                              status="running"))
+    atomic_write_text(folder / SPEC, json.dumps(
+        dict(name=spec.name, train_config=checkpoint.config_dict(config), eval=dataclasses.asdict(spec.eval)), indent=1))
+    cache = spec.compile_cache
+    if cache and not Path(cache).is_absolute():
+        cache = str(Path(out_dir) / cache)
+    try:
+        with compile_cache(cache):
+            train(config, folder, resume=resumed is not None, progress=False, warn=lambda m: warn(f"{spec.name}: {m}"))
+            result = _evaluate(spec, config, folder, warn)
+    except BaseException as err:
+        _log_attempt(folder, dict(status=f"failed: {type(err).__name__}: {err}",
+                                  wall_s=round(time.perf_counter() - t0, 3)), update=True)
+        raise
+    _log_attempt(folder, dict(status="done", wall_s=round(time.perf_counter() - t0, 3)), update=True)
+    write_outputs(folder, result)  # DONE last
+    return result
+
+
+def _evaluate(spec: RunSpec, config, folder: Path, warn) -> dict:
+    from packhunt.actions import ACTION_NAMES
+    from packhunt.cli import load_actor
+    from packhunt.env import make
+    from packhunt.evaluate import evaluate_actor_grid
+    from packhunt.train import checkpoint
+
+    final_path = checkpoint.latest_valid(folder)
+    final_meta, _ = checkpoint.read_header(final_path)
+    policy_path = checkpoint.resolve(folder, lambda m: warn(f"{spec.name}: {m}"))
+    policy_meta, _ = checkpoint.read_header(policy_path)
+    _, actor_params, _ = load_actor(policy_path)
+    actor_spec = (len(ACTION_NAMES[config.action_space]), config.hidden, config.layers)
+    ev = spec.eval
+    cells = []
+    for g in ev.groups:
+        scenario = "group" if g == 1 else "swarm"
+        env, params = make(scenario, groups=g, action_space=config.action_space, enemy_max_accel=ev.accels[0])
+        for mode in ev.modes:
+            for cell in evaluate_actor_grid(env, params, actor_spec, actor_params, mode, ev.seed, ev.episodes, ev.accels):
+                cells.append(dict(cell, policy=spec.name, mode=mode, scenario=scenario, action_space=config.action_space))
+    best = policy_meta.get("best_eval_success")
+    result = dict(
+        name=spec.name, preset=spec.preset, action_space=spec.action_space, enemy_accel=spec.enemy_accel,
+        enemy_accel_max=spec.enemy_accel_max, seed=spec.seed,
+        env_steps=int(final_meta["env_steps"]), updates=int(final_meta["updates"]), chunks=int(final_meta["chunk"]),
+        final_checkpoint=final_path.name, final_sha256=final_meta["payload_sha256"],
+        policy=policy_path.name, policy_sha256=policy_meta["payload_sha256"],
+        best_eval_success=None if best is None else float(best[0]),
+        best_chunk=None if best is None else policy_meta["best_chunk"][0],
+        cells=cells,
+    )
+    return json.loads(json.dumps(result))  # plain JSON types: equal to what result.json reads back
+
+
+# --------------------------------------------------------------------------------------------- backends
+
+
+def _task(spec: RunSpec, out_dir: str):
+    """One run as a (Ray) task: ``("ok", result, info)``; a bad configuration is ``("error", message, info)``, not
+    retried; any other exception (or the worker's death) propagates, so that Ray retries the task."""
+    t0 = time.perf_counter()
+    skipped = read_done(Path(out_dir) / spec.name) is not None
+    warn = lambda m: print(f"packhunt sweep: warning: {m}", flush=True)  # noqa: E731
+    try:
+        result = run_one(spec, out_dir, warn)
+        status = "ok"
+    except ConfigError as err:
+        result, status = str(err), "error"
+    attempts = _read_json(Path(out_dir) / spec.name / ATTEMPTS) or []
+    info = dict(host=socket.gethostname(), pid=os.getpid(), wall_s=round(time.perf_counter() - t0, 3),
+                attempts=len(attempts), skipped=skipped)
+    return status, result, info
+
+
+def worker_env(extra: dict | None = None) -> dict[str, str]:
+    """The environment variables of Ray workers: the driver's JAX_/XLA_/TF_CPP_/PACKHUNT_ ones (so that their
+    numerics match the driver's), JAX_PLATFORMS=cpu unless the driver sets it, then ``extra``."""
+    env = {k: v for k, v in os.environ.items() if k.startswith(FORWARDED_ENV_PREFIXES)}
+    env.setdefault("JAX_PLATFORMS", "cpu")
+    env.update({str(k): str(v) for k, v in (extra or {}).items()})
+    return env
+
+
+def run_sweep(config: SweepConfig, out, backend: str = "local", address: str | None = None,
+              echo: Callable[[str], None] = print, warn: Callable[[str], None] | None = None) -> dict:
+    """Run every run of the grid not yet done in ``out``; write ``out/sweep.json``.
+
+    Returns ``{"runs": {name: result}, "failed": {name: message}, "info": {name: {...}}, "wall_s": s}``:
+    ``runs`` is what compares equal between backends; ``info`` holds attempts, host and wall-clock times.
+    """
+    if backend not in ("local", "ray"):
+        raise ConfigError(f"--backend {backend!r} is not known; allowed: 'local' or 'ray'")
+    if address is not None and backend != "ray":
+        raise ConfigError("--address is for --backend ray")
+    warn = warn or (lambda m: echo(f"warning: {m}"))
+    started = time.perf_counter()
+    out = Path(out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    specs = expand(config)
+    if config.compile_cache and not Path(config.compile_cache).expanduser().is_absolute():
+        cache = str(out / config.compile_cache)
+    else:
+        cache = str(Path(config.compile_cache).expanduser()) if config.compile_cache else None
+    specs = [dataclasses.replace(s, compile_cache=cache) for s in specs]
+    runs, failed, info = {}, {}, {}
+    todo = []
+    for spec in specs:
+        done = read_done(out / spec.name)
+        if done is not None:
+            runs[spec.name] = done
+            info[spec.name] = dict(skipped=True, attempts=len(_read_json(out / spec.name / ATTEMPTS) or []))
+        else:
+            todo.append(spec)
+    echo(f"sweep: {len(specs)} runs, {len(specs) - len(todo)} done already, {len(todo)} to run ({backend} backend)")
+    if backend == "local":
+        _run_local(todo, out, config.retries, runs, failed, info, echo, warn)
+    else:
+        _run_ray(todo, out, config, address, runs, failed, info, echo)
+    wall = time.perf_counter() - started
+    order = [s.name for s in specs]
+    summary = dict(
+        backend=backend, address=address, source=config.source, config=config.to_dict(), wall_s=round(wall, 3),
+        runs=[dict(name=n, status="done" if n in runs else "failed", **info.get(n, {}),
+                   **({"result": runs[n]} if n in runs else {"error": failed.get(n)})) for n in order],
+    )
+    atomic_write_text(out / SUMMARY, json.dumps(summary, indent=1))
+    return dict(runs={n: runs[n] for n in order if n in runs}, failed={n: failed[n] for n in order if n in failed},
+                info={n: info.get(n, {}) for n in order}, wall_s=wall)
+
+
+def _run_local(todo, out, retries, runs, failed, info, echo, warn):
+    for i, spec in enumerate(todo):
+        t0 = time.perf_counter()
+        for attempt in range(retries + 1):
+            try:
+                runs[spec.name] = run_one(spec, out, warn)
+                break
+            except ConfigError as err:  # a retry cannot help
+                failed[spec.name] = str(err)
+                break
+            except Exception as err:  # noqa: BLE001 - the next attempt resumes from the checkpoint
+                msg = f"{type(err).__name__}: {err}"
+                if attempt == retries:
+                    failed[spec.name] = msg
+                else:
+                    warn(f"{spec.name}: attempt {attempt + 1} failed ({msg}); retrying from its last checkpoint")
+        info[spec.name] = dict(skipped=False, attempts=len(_read_json(out / spec.name / ATTEMPTS) or []),
+                               host=socket.gethostname(), wall_s=round(time.perf_counter() - t0, 3))
+        echo(_progress_line(spec.name, i + 1, len(todo), runs.get(spec.name), failed.get(spec.name), info[spec.name]))
+
+
+def _run_ray(todo, out, config, address, runs, failed, info, echo):
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError("--backend ray needs Ray: pip install 'packhunt[ray]'") from None
+    owns = not ray.is_initialized()
+    if owns:
+        try:
+            with warnings.catch_warnings():
+                # Ray starts its processes by fork + exec, which JAX's fork warning cannot tell from a bare fork
+                warnings.filterwarnings("ignore", message=r"os\.fork\(\) was called", category=RuntimeWarning)
+                if address is None:
+                    ray.init(include_dashboard=False)
+                else:
+                    ray.init(address=address)
+        except ConnectionError as err:
+            raise ConfigError(f"--address {address}: no Ray cluster there ({_first_line(err)})") from None
+    try:
+        runtime_env = dict(config.runtime_env or {})
+        runtime_env["env_vars"] = worker_env(runtime_env.get("env_vars"))
+        remote = ray.remote(_task)
+        options = dict(num_cpus=config.num_cpus, max_retries=config.retries, retry_exceptions=True,
+                       runtime_env=runtime_env)
+        # one task a run, named after it (Ray's logs and `ray list tasks` show the name)
+        pending = {remote.options(name=spec.name, **options).remote(spec, str(out)): spec for spec in todo}
+        t0 = time.perf_counter()
+        k = 0
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            spec = pending.pop(ready[0])
+            k += 1
+            try:
+                status, result, task_info = ray.get(ready[0])
+            except ray.exceptions.RayError as err:
+                status, result = "error", _one_line(err)
+                task_info = dict(attempts=len(_read_json(out / spec.name / ATTEMPTS) or []))
+            task_info.update(finished_s=round(time.perf_counter() - t0, 3), skipped=task_info.get("skipped", False))
+            info[spec.name] = task_info
+            if status == "ok":
+                runs[spec.name] = result
+                if read_done(out / spec.name) is None:  # no shared filesystem: keep the result on the driver too
+                    write_outputs(out / spec.name, result)
+            else:
+                failed[spec.name] = result
+            echo(_progress_line(spec.name, k, len(todo), runs.get(spec.name), failed.get(spec.name), task_info))
+    finally:
+        if owns:
+            ray.shutdown()
+
+
+def _first_line(err) -> str:
+    lines = [ln for ln in str(err).splitlines() if ln.strip()]
+    return lines[0] if lines else type(err).__name__
+
+
+def _one_line(err) -> str:
+    cause = getattr(err, "cause", None)
+    if cause is not None and not isinstance(cause, type(err)):
+        return f"{type(cause).__name__}: {str(cause).splitlines()[0] if str(cause) else ''}"
+    lines = [ln for ln in str(err).splitlines() if ln.strip()]
+    return f"{type(err).__name__}: {lines[-1] if lines else ''}"
+
+
+def _progress_line(name, k, n, result, error, info) -> str:
+    tries = info.get("attempts", 1)
+    where = f" on {info['host']}" if info.get("host") else ""
+    if result is None:
+        return f"[{k}/{n}] {name}: FAILED after {tries} attempt(s){where}: {error}"
+    cells = ", ".join(f"{c['mode'][0]}{c['groups']}@{c['enemy_max_accel']:g} {c['success_rate']:.0%}" for c in result["cells"])
+    return f"[{k}/{n}] {name}: {result['env_steps']} env-steps, {tries} attempt(s), {info.get('wall_s', 0):.0f} s{where}; {cells}"
+
+
+def print_table(summary: dict, file=None) -> None:
+    """The sweep's results: one row a run, one success column per evaluation cell."""
+    from rich.console import Console
+    from rich.table import Table
+
+    names = list(summary["info"])
+    cols = []
+    for result in summary["runs"].values():
+        for c in result["cells"]:
+            key = (c["mode"], c["groups"], c["enemy_max_accel"])
+            if key not in cols:
+                cols.append(key)
+    table = Table(title=f"sweep: {len(summary['runs'])} of {len(names)} runs done")
+    for col in ("run", "env-steps", "attempts", "wall s", "held-out"):
+        table.add_column(col)
+    for mode, g, a in cols:
+        table.add_column(f"{mode} {g}g a={a:g}")
+    for name in names:
+        info = summary["info"][name]
+        wall = "done before" if info.get("skipped") else f"{info.get('wall_s', 0):.0f}"
+        if name not in summary["runs"]:
+            table.add_row(name, "-", str(info.get("attempts", "-")), wall, "FAILED", *["-"] * len(cols))
+            continue
+        r = summary["runs"][name]
+        by = {(c["mode"], c["groups"], c["enemy_max_accel"]): c["success_rate"] for c in r["cells"]}
+        held = "-" if r["best_eval_success"] is None else f"{r['best_eval_success']:.0%}"
+        table.add_row(name, str(r["env_steps"]), str(info.get("attempts", "-")), wall, held,
+                      *[f"{by[k]:.1%}" if k in by else "-" for k in cols])
+    console = Console(file=file)
+    if not console.is_terminal:  # a log file: no wrapping at 80 columns
+        console = Console(file=file, width=max(120, 40 + 16 * len(cols)))
+    console.print(table)

@@ -1,0 +1,307 @@
+"""The PettingZoo wrapper: PettingZoo's own API and seed tests, spaces that hold every reachable
+observation (random play, hand-built extreme layouts, a policy flying to the corners), rendering,
+the swarm's ignored backup actions, episode ends and parameter errors."""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test, parallel_seed_test
+
+from packhunt import ConfigError
+from packhunt.pettingzoo import RELATIVE_MARGIN, observation_bounds, parallel_env
+
+CONFIGS = [("group", "bio"), ("group", "original"), ("swarm", "bio"), ("swarm", "original")]
+RANDOM_STEPS_PER_CONFIG = 2_500  # 10,000 over the four configs
+# matplotlib's tab10 colours of groups 1-3 and the enemy's red (see viz.plots).
+GROUP_RGB = [(31, 119, 180), (44, 160, 44), (255, 127, 14)]
+ENEMY_RGB = (214, 39, 40)
+
+
+@functools.cache
+def shared_env(scenario, action_space, **params):
+    """One env per config for the tests that only reset and step it (compiled programs are shared anyway)."""
+    return parallel_env(scenario, action_space=action_space, **params)
+
+
+def action_id(env, name):
+    return env.core.action_names.index(name)
+
+
+def assert_obs_in_spaces(env, observations):
+    for agent, obs in observations.items():
+        space = env.observation_space(agent)
+        assert space.contains(obs), (agent, obs, space.high)
+
+
+# -- PettingZoo's checks ------------------------------------------------------------------------
+@pytest.mark.filterwarnings("error")
+@pytest.mark.parametrize("scenario, action_space", CONFIGS)
+def test_pettingzoo_api_and_seed_tests(scenario, action_space):
+    parallel_api_test(parallel_env(scenario, action_space=action_space), num_cycles=30)
+    parallel_seed_test(lambda: parallel_env(scenario, action_space=action_space))
+
+
+@pytest.mark.filterwarnings("error")
+def test_pettingzoo_api_test_through_episode_ends():
+    """t_max = 2 s is 10 steps: the API test sees every agent truncated and removed, twice."""
+    parallel_api_test(parallel_env("group", action_space="original", t_max=2.0), num_cycles=25)
+
+
+def test_same_seed_same_episode_and_unseeded_resets_follow_the_seed():
+    """Two envs reset with one seed (then unseeded) step alike; another seed differs."""
+    env_a, env_b = parallel_env("swarm"), parallel_env("swarm")
+    for env in (env_a, env_b):
+        env.reset(seed=3)
+    for seed in (None, None):
+        obs_a, _ = env_a.reset(seed=seed)
+        obs_b, _ = env_b.reset(seed=seed)
+        rng = np.random.default_rng(0)
+        for _ in range(20):
+            actions = {agent: int(rng.integers(9)) for agent in env_a.agents}
+            out_a, out_b = env_a.step(actions), env_b.step(actions)
+            for dict_a, dict_b in zip(out_a, out_b):
+                assert dict_a.keys() == dict_b.keys()
+                for agent in dict_a:
+                    np.testing.assert_array_equal(dict_a[agent], dict_b[agent])
+        np.testing.assert_array_equal(env_a.state(), env_b.state())
+    first, _ = env_a.reset(seed=3)
+    other, _ = env_a.reset(seed=4)
+    assert not np.array_equal(first["uav_0"], other["uav_0"])
+    # reset(seed=s) is the core's reset(PRNGKey(s)) (run here op by op, hence the tolerance).
+    core_obs = env_a.core.reset(jax.random.PRNGKey(3), env_a.params)[0]
+    np.testing.assert_allclose(np.stack([first[a] for a in env_a.possible_agents]), core_obs, atol=1e-4)
+
+
+# -- spaces -------------------------------------------------------------------------------------
+@pytest.mark.parametrize("scenario, action_space", CONFIGS)
+def test_spaces_are_fixed_objects_with_finite_bounds(scenario, action_space):
+    env = shared_env(scenario, action_space)
+    k = 12 if scenario == "swarm" else 4
+    assert env.possible_agents == [f"uav_{i}" for i in range(k)]
+    for agent in env.possible_agents:
+        obs_space, act_space = env.observation_space(agent), env.action_space(agent)
+        assert obs_space is env.observation_space(agent) and act_space is env.action_space(agent)
+        assert obs_space.shape == (12,) and obs_space.dtype == np.float32
+        assert np.all(np.isfinite(obs_space.low)) and np.all(obs_space.high > 0)
+        assert act_space.n == (9 if action_space == "bio" else 5)
+    length = 175.0 if scenario == "swarm" else 100.0
+    # Field 100 (or 175) x 100 m; v_max = 0.3 / 0.3 = 1 m/s, v_max^enemy = 0.45 / 0.3 = 1.5 m/s.
+    expected = np.array([length, 100.0, 2.5, 2.5] + [length, 100.0] * 4) * (1 + RELATIVE_MARGIN)
+    np.testing.assert_allclose(env.observation_space("uav_0").high, expected, rtol=1e-6)
+    assert env.state_space.shape == (23 * (k // 4),)
+
+
+@pytest.mark.parametrize("scenario, action_space", CONFIGS)
+def test_random_play_stays_in_the_spaces(scenario, action_space):
+    """2,500 random steps per config (10,000 in all), episodes restarting as they end."""
+    env = shared_env(scenario, action_space)
+    for i, agent in enumerate(env.possible_agents):
+        env.action_space(agent).seed(100 + i)
+    observations, _ = env.reset(seed=11)
+    episodes = 1
+    for step in range(RANDOM_STEPS_PER_CONFIG):
+        if not env.agents:
+            observations, _ = env.reset()
+            episodes += 1
+        assert_obs_in_spaces(env, observations)
+        actions = {agent: env.action_space(agent).sample() for agent in env.agents}
+        observations, rewards, terminations, truncations, infos = env.step(actions)
+        assert all(type(r) is float and np.isfinite(r) for r in rewards.values())
+        assert all(type(t) is bool for t in (*terminations.values(), *truncations.values()))
+        if step % 25 == 0 or not env.agents:
+            assert env.state_space.contains(env.state())
+    assert_obs_in_spaces(env, observations)
+    assert episodes >= 2  # some episodes ended and were restarted
+
+
+def corner_layout(length, width, v_max, v_max_enemy, axis):
+    """The UAVs in the four corners, the enemy and the base in the far one: every observed position
+    difference reaches the field's side; the UAVs fly at full speed against the enemy along ``axis``."""
+    direction = np.eye(2)[axis]
+    return {
+        "base": [length, width],
+        "uav_pos": [[0.0, 0.0], [length, width], [0.0, width], [length, 0.0]],
+        "uav_vel": [list(-v_max * direction), list(v_max * direction), list(-v_max * direction), [0.0, 0.0]],
+        "enemy_pos": [length, width],
+        "enemy_vel": list(v_max_enemy * direction),
+    }
+
+
+def test_extreme_layouts_reach_the_bounds_and_stay_inside():
+    env = shared_env("group", "original")
+    params = env.params
+    bounds = env.observation_space("uav_0").high
+    largest = np.zeros(12)
+    for axis in (0, 1):
+        layout = corner_layout(100.0, 100.0, float(params.max_speed), float(params.enemy_max_speed), axis)
+        observations, _ = env.reset(options={"layout": layout})
+        assert_obs_in_spaces(env, observations)
+        largest = np.maximum(largest, np.abs(np.stack(list(observations.values()))).max(axis=0))
+        # Every UAV pushes on out through its walls.
+        push = {"uav_0": "left", "uav_1": "right", "uav_2": "up", "uav_3": "down"}
+        for _ in range(3):
+            observations, *_ = env.step({agent: action_id(env, name) for agent, name in push.items()
+                                         if agent in env.agents})
+            assert_obs_in_spaces(env, observations)
+            if not env.agents:
+                break
+    # The bounds are tight: every component reaches its bound (less the margin) in these layouts.
+    np.testing.assert_allclose(largest, bounds / (1 + RELATIVE_MARGIN), rtol=1e-5)
+
+
+def toward(env, position, corner):
+    """The original action that thrusts (at max_accel) along the axis with more of the way to ``corner``
+    left; in the corner, on into its wall."""
+    gap = np.asarray(corner) - position
+    axis = int(np.argmax(np.abs(gap)))
+    positive = gap[axis] > 0 if gap[axis] != 0 else corner[axis] > 0
+    return action_id(env, (("left", "right"), ("down", "up"))[axis][int(positive)])
+
+
+def test_flying_to_the_corners_at_full_thrust_stays_inside():
+    """uav_0 and uav_1 fly to (0, 0), uav_2 and uav_3 to (L, W) at full thrust (v_max = 2 m/s) and
+    push on into the walls there; a slow enemy keeps the episode going."""
+    env = shared_env("group", "original", max_accel=0.6, enemy_max_accel=0.05)
+    observations, _ = env.reset(seed=5)
+    corners = [(0.0, 0.0)] * 2 + [(100.0, 100.0)] * 2
+    fastest = 0.0
+    for _ in range(400):
+        positions, velocities = env.state()[:8].reshape(4, 2), env.state()[8:16].reshape(4, 2)
+        fastest = max(fastest, float(np.linalg.norm(velocities, axis=1).max()))
+        actions = {agent: toward(env, positions[i], corners[i]) for i, agent in enumerate(env.possible_agents)}
+        observations, *_ = env.step(actions)
+        assert_obs_in_spaces(env, observations)
+        assert env.agents, "the slow enemy should not reach the base"
+    assert fastest > 0.99 * 2.0
+    # uav_0's 2nd and 3rd mates (uav_2, uav_3; obs 8:12) are a field's length and width away.
+    np.testing.assert_array_equal(observations["uav_0"][6:12], [0.0, 0.0, 100.0, 100.0, 100.0, 100.0])
+
+
+def test_starts_outside_the_field_are_covered():
+    """With base_y < enemy_y_noise the enemy can start below the field; the spaces allow for it."""
+    overrides = {"base_y": 12.0, "enemy_y_noise": 20.0, "uav_spacing": 2.0, "uav_noise": 1.0}
+    env = shared_env("group", "bio", **overrides)
+    assert env.observation_space("uav_0").high[1] > 100.0 * (1 + RELATIVE_MARGIN)
+    below = 0
+    for seed in range(12):
+        observations, _ = env.reset(seed=seed)
+        assert_obs_in_spaces(env, observations)
+        below += bool(env.state()[17] < 0)  # the enemy's y
+    assert below > 0
+
+
+def test_observation_bounds_follow_the_params():
+    env = parallel_env("group", max_accel=0.6, drag=0.2, enemy_max_accel=0.2, field_length=80.0)
+    high = env.observation_space("uav_0").high
+    np.testing.assert_allclose(high[:4], np.array([80.0, 100.0, 4.0, 4.0]) * (1 + RELATIVE_MARGIN), rtol=1e-6)
+    np.testing.assert_allclose(high, observation_bounds(env.params, "group", 1))
+
+
+# -- steps, roles, episode ends ---------------------------------------------------------------------
+def test_backup_uavs_actions_are_ignored():
+    env = shared_env("swarm", "bio")
+    _, infos = env.reset(seed=0)
+    attack_group = infos["uav_0"]["attack_group"]
+    backups = [a for a in env.possible_agents if infos[a]["is_backup"]]
+    attackers = [a for a in env.possible_agents if not infos[a]["is_backup"]]
+    assert attack_group == 2 and backups == [f"uav_{i}" for i in range(8)] and len(attackers) == 4
+    approach, retreat = action_id(env, "approach"), action_id(env, "retreat")
+
+    def after_one_step(changed):
+        env.reset(seed=0)
+        actions = dict.fromkeys(env.possible_agents, approach)
+        actions.update(dict.fromkeys(changed, retreat))
+        observations, _, _, _, infos = env.step(actions)
+        return env.state(), observations, infos
+
+    reference, ref_obs, step_infos = after_one_step([])
+    changed_backups, backup_obs, _ = after_one_step(backups)
+    np.testing.assert_array_equal(changed_backups, reference)
+    for agent in env.possible_agents:
+        np.testing.assert_array_equal(backup_obs[agent], ref_obs[agent])
+    assert all(step_infos[a]["is_backup"] for a in backups)
+    assert not any(step_infos[a]["is_backup"] for a in attackers)
+    changed_attacker, _, _ = after_one_step(attackers[:1])
+    assert not np.array_equal(changed_attacker, reference)
+
+
+def test_missing_agents_take_the_void_action_and_bad_actions_raise():
+    env = shared_env("group", "bio")
+    env.reset(seed=2)
+    partial = env.step({"uav_1": action_id(env, "approach")})[0]
+    env.reset(seed=2)
+    explicit = env.step({"uav_0": action_id(env, "void"), "uav_1": action_id(env, "approach"),
+                         "uav_2": action_id(env, "void"), "uav_3": action_id(env, "void")})[0]
+    for agent in env.possible_agents:
+        np.testing.assert_array_equal(partial[agent], explicit[agent])
+    with pytest.raises(ValueError, match="uav_0"):
+        env.step({"uav_0": 9})
+    with pytest.raises(ValueError, match="uav_7"):
+        env.step({"uav_7": 0})
+
+
+def test_timeout_truncates_every_agent_and_ends_the_episode():
+    env = shared_env("group", "original", t_max=2.0)
+    env.reset(seed=0)
+    for _ in range(10):
+        _, _, terminations, truncations, infos = env.step({})
+    assert env.agents == []
+    assert all(truncations.values()) and not any(terminations.values()) and len(truncations) == 4
+    assert {info["outcome"] for info in infos.values()} == {"timeout"}
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step({})
+
+
+def test_exposure_terminates_every_agent():
+    env = shared_env("group", "original")
+    layout = {"base": [10.0, 50.0], "uav_pos": [[90.0, 10.0], [90.0, 20.0], [95.0, 10.0], [95.0, 20.0]],
+              "enemy_pos": [15.1, 50.0], "enemy_vel": [-1.0, 0.0]}
+    _, infos = env.reset(options={"layout": layout})
+    assert "outcome" not in infos["uav_0"]
+    _, _, terminations, truncations, infos = env.step({})
+    assert all(terminations.values()) and not any(truncations.values())
+    assert infos["uav_3"]["outcome"] == "exposed" and env.agents == []
+
+
+# -- render, state, errors ------------------------------------------------------------------------
+@pytest.mark.parametrize("scenario", ["group", "swarm"])
+def test_render_rgb_array_draws_the_field(scenario):
+    env = parallel_env(scenario, render_mode="rgb_array")
+    env.reset(seed=0)
+    for _ in range(20):
+        env.step({agent: 0 for agent in env.agents})
+    frame = env.render()
+    env.close()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3 and min(frame.shape[:2]) > 200
+    colours = {tuple(c) for c in frame.reshape(-1, 3)}
+    assert len(colours) > 20
+    groups = 3 if scenario == "swarm" else 1
+    for rgb in GROUP_RGB[:groups] + [ENEMY_RGB]:
+        assert rgb in colours, rgb
+
+
+def test_render_without_a_mode_warns_and_returns_none():
+    env = shared_env("group", "bio")
+    env.reset(seed=0)
+    with pytest.warns(UserWarning, match="render mode"):
+        assert env.render() is None
+
+
+@pytest.mark.parametrize(
+    "kwargs, field",
+    [
+        ({"drag": -1.0}, "drag"),
+        ({"enemy_max_accel": 0.0}, "enemy_max_accel"),
+        ({"no_such_param": 1.0}, "no_such_param"),
+        ({"scenario": "group", "groups": 2}, "groups"),
+        ({"action_space": "joystick"}, "action_space"),
+        ({"render_mode": "ansi"}, "render_mode"),
+    ],
+)
+def test_bad_parameters_raise_config_error_naming_the_field(kwargs, field):
+    with pytest.raises(ConfigError, match=field):
+        parallel_env(**kwargs)
