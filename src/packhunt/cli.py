@@ -66,8 +66,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     tr = sub.add_parser(
         "train",
-        help="train a MAPPO policy on one group of 4",
-        description="Train MAPPO (shared actor on local observations, centralised critic) on one group of 4.",
+        help="train a MAPPO policy on one group of 4 (or, --param groups=G, on a whole swarm)",
+        description="Train MAPPO (shared actor on local observations, centralised critic) on one group of 4, or with "
+                    "--param groups=G directly on a swarm of 4G UAVs without grouping (the ablation of §3.2).",
         epilog="training parameters for --param NAME=VALUE:\n" + help_text(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
