@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 PIP := $(BIN)/python -m pip
 PYTEST_WORKERS ?= 2
 
-.PHONY: venv test reproduce demo bench-env bench-train baselines train-curves train-check ablation-reward ablation-grouping clean
+.PHONY: venv test test-all reproduce demo bench-env bench-train baselines train-curves train-check ablation-reward ablation-grouping clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -16,7 +16,12 @@ $(STAMP): pyproject.toml constraints.txt
 
 venv: $(STAMP)
 
+# The fast default run: every test but those marked slow (over about 10 s alone).
 test: $(STAMP)
+	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) --dist loadgroup -m "not slow" tests
+
+# Every test, the slow ones included (what CI runs).
+test-all: $(STAMP)
 	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) --dist loadgroup tests
 
 # The main job: Tables 3-5 and Figures 17-23 from the shipped checkpoints, ours beside the paper's -> results/REPORT.md.

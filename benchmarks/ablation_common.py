@@ -9,7 +9,7 @@ from pathlib import Path
 
 import jax
 
-from packhunt.cli import load_actor
+from packhunt.policy import load_actor
 from packhunt.evaluate import actor_policy, run_episodes, summarize_results
 from packhunt.train.runner import train
 

@@ -32,6 +32,8 @@ from ablation_common import train_and_evaluate
 from packhunt.env import make
 from packhunt.io import atomic_write_text
 from packhunt.train.config import make_config
+from packhunt.params import UAVS_PER_GROUP
+from packhunt.results import format_cell
 
 BUDGET = dict(num_envs=256, clone_rounds=6, clone_steps=300, warmup_chunks=1, eval_every=1, eval_episodes=128)
 
@@ -46,10 +48,9 @@ def markdown(results: dict) -> str:
              f"{results['target']:.0%} after | training wall time | PPO env-steps/s (first chunk compiles) |", "|---:|---|---:|---:|---:|---:|---:|"]
     for run in results["runs"]:
         for cell in run["cells"]:
-            lo, hi = cell["ci95"]
             first = "never" if cell["first_at_s"] is None else f"{cell['first_at_s']:.0f} s"
-            lines.append(f"| {4 * run['groups']} | {run['method']} | {cell['seed']} | {cell['success_rate']:.1%} "
-                         f"[{lo:.1%}, {hi:.1%}] | {first} | {cell['train_s']:.0f} s | {cell['env_steps_per_s']:,.0f} |")
+            lines.append(f"| {UAVS_PER_GROUP * run['groups']} | {run['method']} | {cell['seed']} | {format_cell(cell)} "
+                         f"| {first} | {cell['train_s']:.0f} s | {cell['env_steps_per_s']:,.0f} |")
     return "\n".join(lines) + "\n"
 
 

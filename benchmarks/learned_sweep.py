@@ -20,11 +20,12 @@ import jax
 import numpy as np
 
 import packhunt
-from packhunt.cli import load_actor
-from packhunt.evaluate import actor_policy, sweep_episodes, wilson_interval
+from packhunt.evaluate import actor_policy, run_episodes_grid, wilson_interval
 from packhunt.io import atomic_write_text
 from packhunt.policies import get_policy
 from packhunt.sim.outcome import Outcome
+from packhunt.policy import load_actor
+from packhunt.results import format_cell
 
 
 def _cells(outcome, accels, episodes, **labels):
@@ -60,7 +61,7 @@ def main() -> None:
 
     def run(env, params, policy, **labels):
         t0 = time.perf_counter()
-        f = jax.jit(lambda p, k: sweep_episodes(env, p, policy, k, args.episodes, "enemy_max_accel", accels))
+        f = jax.jit(lambda p, k: run_episodes_grid(env, p, policy, k, args.episodes, "enemy_max_accel", accels))
         outcome = np.asarray(f(params, key).outcome)
         rows.extend(_cells(outcome, accels, args.episodes, **labels))
         print(f"{labels['label']:34s} " + " ".join(f"{r['success_rate']:.3f}" for r in rows[-len(accels):])
@@ -104,7 +105,7 @@ def write_table(rows, accels, args) -> None:
     for label in dict.fromkeys(_label(r) for r in rows):
         cells = [r for r in rows if _label(r) == label]
         lines.append(f"| {label} | " + " | ".join(
-            f"{c['success_rate']:.1%} [{c['ci95'][0]:.1%}, {c['ci95'][1]:.1%}]" for c in cells) + " |")
+            format_cell(c) for c in cells) + " |")
     table = "\n".join(lines)
     print("\n" + table)
     out = Path(args.out)

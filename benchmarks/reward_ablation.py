@@ -23,6 +23,7 @@ from ablation_common import train_and_evaluate
 from packhunt.env import make
 from packhunt.io import atomic_write_text
 from packhunt.train.config import make_config
+from packhunt.results import format_cell
 
 REWARDS = ("dense", "sparse")
 
@@ -33,10 +34,9 @@ def markdown(results: dict) -> str:
     for reward in REWARDS:
         r = results[reward]
         for cell, best in zip(r["cells"], r["best_held_out"]):
-            lo, hi = cell["ci95"]
             first = "never" if cell["first_at_s"] is None else f"{cell['first_at_s']:.0f} s"
             n, split = cell["episodes"], cell["outcomes"]
-            lines.append(f"| {reward} | {cell['seed']} | {cell['success_rate']:.1%} [{lo:.1%}, {hi:.1%}] | "
+            lines.append(f"| {reward} | {cell['seed']} | {format_cell(cell)} | "
                          f"{split['exposed'] / n:.1%} | {split['timeout'] / n:.1%} | {best:.1%} | {first} |")
     return "\n".join(lines) + "\n"
 
@@ -54,7 +54,7 @@ def main() -> int:
                    enemy_accel=0.45, teacher="none", command=" ".join(["benchmarks/reward_ablation.py"] + sys.argv[1:]))
     for reward in REWARDS:
         config = make_config("fast", teacher="none", reward=reward, num_seeds=args.seeds, total_steps=args.total_steps)
-        env, params = make("group", action_space=config.action_space, enemy_max_accel=config.enemy_accel)
+        env, params = make("group", action_space=config.action_space, enemy_max_accel=config.enemy_max_accel)
         results[reward] = r = train_and_evaluate(config, Path(args.runs) / reward, env, params, args.episodes, args.target)
         print(f"{reward}: trained {r['train_s']:.0f} s; success " + ", ".join(f"{c['success_rate']:.1%}" for c in r["cells"]),
               flush=True)

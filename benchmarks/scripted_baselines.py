@@ -19,10 +19,11 @@ import numpy as np
 
 import packhunt
 import packhunt.policies
-from packhunt.evaluate import sweep_episodes, wilson_interval
+from packhunt.evaluate import run_episodes_grid, wilson_interval
 from packhunt.io import atomic_write_text
 from packhunt.policies import policy_names
 from packhunt.sim.outcome import Outcome
+from packhunt.results import format_cell
 
 
 def main() -> None:
@@ -46,7 +47,7 @@ def main() -> None:
             ]
             for name in names:
                 policy = packhunt.policies.get_policy(name, env)
-                run = jax.jit(lambda p, k, policy=policy: sweep_episodes(env, p, policy, k, args.episodes, "enemy_max_accel", accels))
+                run = jax.jit(lambda p, k, policy=policy: run_episodes_grid(env, p, policy, k, args.episodes, "enemy_max_accel", accels))
                 t0 = time.perf_counter()
                 res = run(params, jax.random.PRNGKey(args.seed))
                 outcome = np.asarray(res.outcome)
@@ -75,7 +76,7 @@ def main() -> None:
         cells = [r for r in rows if (r["scenario"], r["policy"], r["action_space"]) == key]
         label = key[1] if key[1] == "heuristic" or key[1].startswith("constant:") else f"{key[1]} ({key[2]})"
         lines.append(f"| {key[0]} | {label} | " + " | ".join(
-            f"{c['success_rate']:.1%} [{c['ci95'][0]:.1%}, {c['ci95'][1]:.1%}]" for c in cells) + " |")
+            format_cell(c) for c in cells) + " |")
     table = "\n".join(lines)
     print("\n" + table)
     if args.out:

@@ -26,7 +26,7 @@ from packhunt.train.mappo import Trainer
 
 
 def label_frequencies(num_envs: int, steps: int, seed: int) -> np.ndarray:
-    trainer = Trainer(make_config("fast", layout="mixed", enemy_accel_max=0.9, num_envs=num_envs))
+    trainer = Trainer(make_config("fast", layout="mixed", enemy_max_accel_high=0.9, num_envs=num_envs))
     env, params, axes = trainer.env, trainer.rollout_params, trainer.params_axes
 
     @jax.jit

@@ -39,7 +39,7 @@ def main() -> None:
         result = train(config, out, progress=False, time_limit_s=60 * args.minutes)
         trainer, runner = result["trainer"], result["runner"]
         actor_params = jax.tree_util.tree_map(lambda x: x[0], runner.params["actor"])
-        env, params = make("group", action_space=space, enemy_max_accel=config.enemy_accel)
+        env, params = make("group", action_space=space, enemy_max_accel=config.enemy_max_accel)
         policy = actor_policy(trainer.actor.apply, actor_params, env, "greedy")
         res = jax.jit(lambda p, k: run_episodes(env, p, policy, k, args.episodes))(params, jax.random.PRNGKey(10_000))
         summary[space] = dict(summarize_results(res.outcome, res.steps, env.config.dt),

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import jax
 
-from packhunt.cli import load_actor
+from packhunt.policy import load_actor
 from packhunt.env import make
 from packhunt.evaluate import actor_policy, run_episodes, summarize_results
 from packhunt.train.config import coerce, make_config
@@ -44,7 +44,7 @@ def main() -> int:
     result = train(config, out, progress=sys.stdout.isatty())
     t_train = time.perf_counter() - t0
     logits_fn, actor_params, _ = load_actor(out, 0)
-    env, params = make("group", action_space=args.action_space, enemy_max_accel=config.enemy_accel)
+    env, params = make("group", action_space=args.action_space, enemy_max_accel=config.enemy_max_accel)
     summary = {}
     for mode in ("greedy", "sampled"):
         policy = actor_policy(logits_fn, actor_params, env, mode)

@@ -36,6 +36,7 @@ def test_simulate_steps_and_params(capsys):
     assert np.asarray(res["final"]["uav_pos"]).shape == (12, 2)
 
 
+@pytest.mark.slow
 def test_simulate_trajectory_and_init(capsys, tmp_path):
     init = {"base": [10, 50], "uav_pos": [[30, 40], [30, 45], [30, 55], [30, 60]], "uav_vel": [[0.5, 0]] * 4,
             "enemy_pos": [60, 50], "enemy_vel": [-1, 0]}
@@ -57,6 +58,7 @@ def test_simulate_trajectory_and_init(capsys, tmp_path):
     assert not list(tmp_path.glob(".traj.npz*"))  # no temporary file left behind
 
 
+@pytest.mark.slow
 def test_simulate_same_seed_same_result(capsys):
     a = run(capsys, "simulate", "--policy", "random", "--seed", "3", "--steps", "50", "--json")[1]
     b = run(capsys, "simulate", "--policy", "random", "--seed", "3", "--steps", "50", "--json")[1]
@@ -114,6 +116,7 @@ def test_console_script_exit_code_and_stderr():
     assert "drag = -1.0 is out of range" in proc.stderr and "Traceback" not in proc.stderr
 
 
+@pytest.mark.slow
 def test_plot_and_animate_from_the_cli(capsys, tmp_path):
     rc, _, _ = run(capsys, "simulate", "--scenario", "swarm", "--steps", "40", "--plot", str(tmp_path / "t.png"),
                    "--curves", str(tmp_path / "c.png"), "--animate", str(tmp_path / "a.gif"))
@@ -121,3 +124,13 @@ def test_plot_and_animate_from_the_cli(capsys, tmp_path):
     assert (tmp_path / "t.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (tmp_path / "c.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (tmp_path / "a.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+
+
+def test_eval_table_is_not_cut_when_stdout_is_not_a_terminal(capsys):
+    # capsys is not a terminal, like `packhunt eval ... | tee log`: rich would cut the table to 80 columns
+    # ("succ…"); the full header must come through.
+    rc, out, _ = run(capsys, "eval", "--policy", "constant:approach", "--episodes", "2", "--enemy-accel", "0.45")
+    assert rc == 0
+    header = next(line for line in out.splitlines() if "mode" in line)
+    assert "success" in header and "median t [s]" in header and "…" not in out
+    assert len(header) > 80

@@ -152,6 +152,7 @@ def void(env):
 
 # -- (a) determinism ---------------------------------------------------------------------------------
 @pytest.mark.parametrize("scenario", ["group", "swarm"])
+@pytest.mark.slow
 def test_same_key_same_trajectory(scenario):
     _, params = env_and_params(scenario)
     batched, _ = rollouts(scenario)
@@ -185,6 +186,7 @@ def close_layout():
     }
 
 
+@pytest.mark.slow
 def test_jit_matches_disable_jit():
     env, params = env_and_params("group")
     policy = get_policy("heuristic", env)
@@ -220,6 +222,7 @@ def test_jit_matches_disable_jit():
 
 # -- (c) vmap over states ----------------------------------------------------------------------------
 @pytest.mark.parametrize("scenario", ["group", "swarm"])
+@pytest.mark.slow
 def test_vmap_batch_equals_single_runs(scenario):
     _, params = env_and_params(scenario)
     batched, single = rollouts(scenario)
@@ -234,6 +237,7 @@ def test_vmap_batch_equals_single_runs(scenario):
 
 # -- (d) vmap over params ----------------------------------------------------------------------------
 @pytest.mark.parametrize("scenario", ["group", "swarm"])
+@pytest.mark.slow
 def test_vmap_over_params_equals_single_runs(scenario):
     """A batch over enemy_max_accel = [0.45, 0.6, 0.75, 0.9] (each value from two start states)."""
     env, params = env_and_params(scenario)
@@ -256,6 +260,7 @@ def test_vmap_over_params_equals_single_runs(scenario):
 
 
 # -- (e) AutoResetWrapper ----------------------------------------------------------------------------
+@pytest.mark.slow
 def test_auto_reset_wrapper():
     env, params = env_and_params("group", 2.0)
     assert env.max_steps == 10

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 import packhunt
-from packhunt.cli import main, parse_values
-from packhunt.evaluate import evaluate_grid, run_episodes, sweep_episodes
+from packhunt.cli import main
+from packhunt.results import parse_values
+from packhunt.evaluate import evaluate_grid, run_episodes, run_episodes_grid
 from packhunt.params import ConfigError
 from packhunt.policies import get_policy
 
@@ -23,6 +24,7 @@ def _run(env, params, policy, n, lanes=None, seed=0):
     return np.asarray(res.outcome), np.asarray(res.steps)
 
 
+@pytest.mark.slow
 def test_lanes_do_not_change_any_episode():
     # 24 episodes through 24 and 5 lanes: episode i's layout and keys depend on i alone, so every
     # outcome and length is the same (formation has no matrix products to round differently). Episode 3,
@@ -42,11 +44,12 @@ def test_lanes_do_not_change_any_episode():
 
 
 @pytest.mark.parametrize("scenario,groups", [("group", 1), ("swarm", 3)])
+@pytest.mark.slow
 def test_grid_equals_cells_run_one_by_one(scenario, groups):
     env, params = packhunt.make(scenario, groups=groups)
     policy = get_policy("formation", env)
     accels = [0.45, 0.8]
-    grid = sweep_episodes(env, params, policy, jax.random.PRNGKey(1), 16, "enemy_max_accel", accels)
+    grid = run_episodes_grid(env, params, policy, jax.random.PRNGKey(1), 16, "enemy_max_accel", accels)
     for i, a in enumerate(accels):  # one compiled program for both cells (params are an argument)
         one = _run(env, params.replace(enemy_max_accel=a), policy, 16, seed=1)
         assert np.array_equal(np.asarray(grid.outcome[i]), one[0])
@@ -59,6 +62,7 @@ def test_grid_equals_cells_run_one_by_one(scenario, groups):
             assert same.sum() >= 14 and np.all(np.abs(np.asarray(grid.steps[i]) - one[1]) <= 5)
 
 
+@pytest.mark.slow
 def test_evaluate_grid_cells_are_labelled_and_consistent():
     env, params = packhunt.make("group")
     cells = evaluate_grid(env, params, get_policy("constant:approach", env), 0, 20, [0.45, 0.6])
@@ -81,6 +85,7 @@ def test_parse_values():
         parse_values("0,3", "--groups", int, low=1)
 
 
+@pytest.mark.slow
 def test_cli_grid_writes_csv_json_markdown(tmp_path, capsys):
     out = tmp_path / "grid"
     argv = ["eval", "--policy", "formation", "--enemy-accel", "0.45:0.55:0.05", "--groups", "1,2", "--episodes", "8",

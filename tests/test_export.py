@@ -15,7 +15,7 @@ ort = pytest.importorskip("onnxruntime")
 
 import packhunt  # noqa: E402
 from packhunt.actions import ACTION_NAMES  # noqa: E402
-from packhunt.cli import load_actor  # noqa: E402
+from packhunt.policy import load_actor  # noqa: E402
 from packhunt.evaluate import actor_policy  # noqa: E402
 from packhunt.export import actor_to_onnx, export_checkpoint  # noqa: E402
 from packhunt.params import ConfigError  # noqa: E402
@@ -73,6 +73,7 @@ def exported(tmp_path_factory):
 
 
 @pytest.mark.parametrize("name", ["bio", "original"])
+@pytest.mark.slow
 def test_onnx_matches_jax_on_rollout_observations(observations, exported, name):
     path, info = exported[name]
     logits_fn, actor_params, config = load_actor(CKPT / name)

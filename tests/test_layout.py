@@ -85,6 +85,7 @@ def test_load_layout_errors(tmp_path, obj, text, needle):
         load_layout(write(tmp_path, obj, text), 4, params)
 
 
+@pytest.mark.slow
 def test_pursuit_layout_covers_the_swarm_states():
     # pursuit_prob 1 in the 175 m swarm field: the enemy between base_x + 20 = 30 m and L - 5 = 170 m, moving at
     # most v_max^enemy = 0.45 / 0.3 = 1.5 m/s; the group within 60 m + 15 m (half its line) + 2 m noise of the enemy,
@@ -103,6 +104,7 @@ def test_pursuit_layout_covers_the_swarm_states():
     assert dist.max() <= 60.0 + 17.0 and dist.min() < 15.0  # some start within 15 m of the enemy
 
 
+@pytest.mark.slow
 def test_pursuit_prob_zero_keeps_the_papers_episodes():
     # The paper's layout draws from the reset key itself: pursuit_prob 0 gives random_layout's episode exactly,
     # and pursuit_prob 0.5 mixes both.

@@ -305,3 +305,4 @@ def test_render_without_a_mode_warns_and_returns_none():
 def test_bad_parameters_raise_config_error_naming_the_field(kwargs, field):
     with pytest.raises(ConfigError, match=field):
         parallel_env(**kwargs)
+

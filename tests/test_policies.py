@@ -104,6 +104,7 @@ def test_formation_pd_pull_and_capture_switch():
 
 
 @pytest.mark.parametrize("space", ["bio", "original"])
+@pytest.mark.slow
 def test_formation_beats_the_heuristic_and_approach(space):
     from packhunt.evaluate import run_episodes
 

@@ -30,6 +30,7 @@ def test_report_config_rejects_bad_values(tmp_path):
         ReportConfig(scale_groups=(1, 3)).validate()
 
 
+@pytest.mark.slow
 def test_report_on_a_tiny_grid(tmp_path):
     # The training ablations' committed tables go in as they are; one is missing here, so the report says how to
     # make it.
@@ -37,8 +38,8 @@ def test_report_on_a_tiny_grid(tmp_path):
     ablations.mkdir()
     (ablations / "reward.md").write_text("| reward | seed |\n|---|---|\n| sparse | 7 |\n")
     (ablations / "reward.json").write_text('{"command": "benchmarks/reward_ablation.py --seeds 1"}')
-    cfg = ReportConfig(out=str(tmp_path / "r"), episodes=6, accels=(0.45, 0.9), scale_groups=(2,), scale_accels=(0.75,),
-                       scale_episodes=3, demo_seeds=1, gif_frames=6, baselines=("heuristic",), ablations=str(ablations))
+    cfg = ReportConfig(out=str(tmp_path / "r"), episodes=6, enemy_max_accels=(0.45, 0.9), scale_groups=(2,),
+                       scale_enemy_max_accels=(0.75,), scale_episodes=3, demo_seeds=1, gif_frames=6, baselines=("heuristic",), ablations=str(ablations))
     lines = []
     path = build_report(cfg, echo=lines.append, command="test")
     text = path.read_text()

@@ -84,7 +84,7 @@ def test_example_parses_and_expands_in_a_fixed_order():
     assert names[:4] == ["bio-fast-a0.45-s0", "bio-fast-a0.45-s1", "bio-fast-a0.45-0.9-s0", "bio-fast-a0.45-0.9-s1"]
     spec = expand(config)[2]
     train = spec.train_config()
-    assert (train.action_space, train.enemy_accel, train.enemy_accel_max, train.seed) == ("bio", 0.45, 0.9, 0)
+    assert (train.action_space, train.enemy_max_accel, train.enemy_max_accel_high, train.seed) == ("bio", 0.45, 0.9, 0)
     assert train.total_steps == 100000 and config.eval.groups == (1, 3) and config.retries == 2
     tiny = expand(load_config(ROOT / "examples" / "sweep-tiny.toml"))  # the timings' sweep of docs/cluster.md
     assert [s.name for s in tiny] == [f"bio-fast-a0.45-s{i}" for i in range(4)]
@@ -154,6 +154,7 @@ def test_worker_env_forwards_the_numerics_settings(monkeypatch):
 # ------------------------------------------------------------------------------------------- running it
 
 
+@pytest.mark.slow
 def test_local_backend_writes_each_run_folder(local):
     out, summary = local
     assert list(summary["runs"]) == NAMES and not summary["failed"]
@@ -176,6 +177,7 @@ def test_local_backend_writes_each_run_folder(local):
     assert sweep["runs"][0]["result"] == summary["runs"][NAMES[0]]
 
 
+@pytest.mark.slow
 def test_done_runs_are_skipped_and_the_cli_prints_the_table(local, tiny, capsys):
     out, summary = local
     t0 = time.perf_counter()
@@ -188,6 +190,7 @@ def test_done_runs_are_skipped_and_the_cli_prints_the_table(local, tiny, capsys)
     assert {r["name"]: r["result"] for r in sweep["runs"]} == summary["runs"]
 
 
+@pytest.mark.slow
 def test_a_folder_of_another_configuration_fails_without_retries(local, tiny, tmp_path):
     # same run name, another lr: the checkpoints do not fit; the run fails at once (no retry), the others run on
     import shutil
@@ -202,6 +205,7 @@ def test_a_folder_of_another_configuration_fails_without_retries(local, tiny, tm
     assert json.loads((out / "sweep.json").read_text())["runs"][0]["status"] == "failed"
 
 
+@pytest.mark.slow
 def test_ray_backend_equals_local_and_retries_a_killed_run_from_its_checkpoint(local, tiny, ray_cluster, tmp_path):
     out = tmp_path / "ray"
     victim = out / NAMES[1]
@@ -240,6 +244,7 @@ def test_ray_backend_equals_local_and_retries_a_killed_run_from_its_checkpoint(l
     assert summary["info"][NAMES[1]]["attempts"] == 2 and summary["info"][NAMES[0]]["attempts"] == 1
 
 
+@pytest.mark.slow
 def test_run_one_reads_a_done_folder_back(local):
     out, summary = local
     spec = expand(load_config(out.parent / "tiny.toml"))[0]

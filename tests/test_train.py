@@ -60,6 +60,7 @@ def test_gae_by_hand():
     np.testing.assert_allclose(gae(r, v, b, term, term, 0.5, 0.5)[0][:, 0], [0.5, 0.0])
 
 
+@pytest.mark.slow
 def test_losses_finite_on_random_batches():
     key = jax.random.PRNGKey(0)
     actor, critic = Actor(9, 32, 2), Critic(32, 2)
@@ -80,6 +81,7 @@ def test_losses_finite_on_random_batches():
         assert 0 < float(info.entropy) <= np.log(9) + 1e-5
 
 
+@pytest.mark.slow
 def test_tiny_run_end_to_end_no_recompilation(tmp_path):
     config = make_config("fast", **TINY)
     res = train(config, tmp_path / "run", progress=False)
@@ -103,8 +105,9 @@ def test_tiny_run_end_to_end_no_recompilation(tmp_path):
     assert list((tmp_path / "run" / "tb").iterdir())  # TensorBoard event files
 
 
+@pytest.mark.slow
 def test_best_checkpoint_holds_each_seeds_best_policy(tmp_path):
-    from packhunt.cli import load_actor
+    from packhunt.policy import load_actor
 
     config = make_config("fast", **dict(TINY, num_seeds=2))
     res = train(config, tmp_path / "run", progress=False)
@@ -127,6 +130,7 @@ def test_best_checkpoint_holds_each_seeds_best_policy(tmp_path):
         assert float(time_s[0]) == pytest.approx(meta["best_eval_time_s"][seed], rel=1e-6) or not np.isfinite(time_s[0])
 
 
+@pytest.mark.slow
 def test_cloning_and_pull_losses_by_hand():
     from packhunt.train.losses import imitation_loss
 
@@ -154,6 +158,7 @@ def test_cloning_and_pull_losses_by_hand():
     assert 0.0 <= float(info.agreement) <= 1.0
 
 
+@pytest.mark.slow
 def test_truncated_and_foreign_checkpoints(tmp_path, capsys):
     config = make_config("fast", **TINY)
     run = tmp_path / "run"
@@ -187,6 +192,7 @@ def _payload(folder):
     return checkpoint.read_header(checkpoint.list_checkpoints(folder)[0])[1]
 
 
+@pytest.mark.slow
 def test_kill_and_resume_is_bit_identical(tmp_path):
     # The runs share the session's compilation cache (tests/conftest.py): the tiny run's programs compile once.
     env = dict(os.environ)
@@ -219,6 +225,7 @@ def test_kill_and_resume_is_bit_identical(tmp_path):
     assert _payload(killed) == reference
 
 
+@pytest.mark.slow
 def test_eval_scripted_policy_is_reproducible(capsys):
     outs = []
     for _ in range(2):
@@ -230,6 +237,7 @@ def test_eval_scripted_policy_is_reproducible(capsys):
     assert lo <= outs[0]["success_rate"] <= hi and outs[0]["episodes"] == 64
 
 
+@pytest.mark.slow
 def test_eval_checkpoint_both_modes(tmp_path, capsys):
     train(make_config("fast", **TINY), tmp_path / "run", progress=False)
     assert main(["eval", "--checkpoint", str(tmp_path / "run"), "--episodes", "16", "--scenario", "swarm", "--json"]) == 0
@@ -273,6 +281,7 @@ def test_wilson_interval_by_hand():
     assert wilson_interval(1000, 1000)[1] == 1.0
 
 
+@pytest.mark.slow
 def test_dagger_warm_start_learns_to_intercept(tmp_path):
     # A learning test that must beat a threshold: half a minute of DAgger of the formation teacher
     # (5 rounds of 32 envs x 256 steps, each rollout a whole episode), no PPO, then the greedy actor on
@@ -289,6 +298,7 @@ def test_dagger_warm_start_learns_to_intercept(tmp_path):
 
 
 @pytest.mark.parametrize("space", ["bio", "original"])
+@pytest.mark.slow
 def test_shipped_checkpoints_evaluate_on_a_fresh_clone(space, capsys):
     # checkpoints/<space> is committed: eval reads its best.ckpt without any training. 1000 episodes give
     # >= 99.9% (bio) and 100% (original) greedy (docs/training.md); 64 here must give at least 62.
@@ -300,6 +310,7 @@ def test_shipped_checkpoints_evaluate_on_a_fresh_clone(space, capsys):
     assert res["action_space"] == space and res["outcomes"]["success"] >= 62, res
 
 
+@pytest.mark.slow
 def test_enemy_acceleration_spread_over_the_envs(tmp_path):
     # enemy_accel_max = 0.9 with 8 envs: a_max = 0.45 + k * (0.45 / 7), k = 0..7, one per env;
     # the held-out evaluation keeps the paper's 0.45.
@@ -313,6 +324,7 @@ def test_enemy_acceleration_spread_over_the_envs(tmp_path):
         make_config("fast", enemy_accel_max=0.3)
 
 
+@pytest.mark.slow
 def test_mixed_layout_and_swarm_evaluation(tmp_path):
     # layout=mixed trains in the 3-group swarm's 175 m field with half the episodes in the pursuit layout;
     # eval_scenario=swarm with two a_max scores best.ckpt on the swarm of 12 at both.
@@ -345,6 +357,7 @@ def test_sparse_reward_keeps_only_the_success_term():
         make_config("fast", reward="shaped")
 
 
+@pytest.mark.slow
 def test_direct_training_on_a_swarm_without_grouping(tmp_path):
     # groups=2: one policy on all 8 UAVs at once (the ablation of grouping). The critic reads both groups'
     # states (2 x 23 = 46 inputs) and gives 8 values; the held-out evaluation is the same swarm without grouping.

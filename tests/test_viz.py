@@ -78,6 +78,7 @@ def test_plot_trajectory_custom_title_and_dt(swarm, tmp_path):
     _assert_drawn(_rgb(_only(tmp_path, "a.png")))
 
 
+@pytest.mark.slow
 def test_plot_state_curves(swarm, group, tmp_path):
     env, params, traj = swarm
     plot_state_curves(traj, env.n_groups, tmp_path / "curves.png")

@@ -13,7 +13,6 @@ from packhunt.env import AutoResetWrapper, PackHuntEnv, make
 from packhunt.params import ConfigError, EnvConfig, EnvParams
 from packhunt.sim.outcome import Outcome
 from packhunt.sim.state import EnvState
-
-__version__ = "0.1.0"
+from packhunt.version import __version__
 
 __all__ = ["AutoResetWrapper", "ConfigError", "EnvConfig", "EnvParams", "EnvState", "Outcome", "PackHuntEnv", "make"]

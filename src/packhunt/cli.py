@@ -6,10 +6,27 @@ import argparse
 import io
 import json
 import sys
+from pathlib import Path
 
+import jax
 import numpy as np
 
-from packhunt.params import ConfigError, EnvParams, field_docs, param_names
+from packhunt import policy, results
+from packhunt.env import make
+from packhunt.evaluate import evaluate_grid, simulate
+from packhunt.export import export_checkpoint
+from packhunt.io import atomic_write_bytes
+from packhunt.params import ACTION_SPACES, MODES, SCENARIOS, ConfigError, EnvParams, field_docs, param_names
+from packhunt.policies import get_policy
+from packhunt.report import ReportConfig, build_report
+from packhunt.results import parse_values
+from packhunt.sim.layout import load_layout
+from packhunt.sim.outcome import OUTCOME_NAMES
+from packhunt.sweep import load_config, print_table, run_sweep
+from packhunt.train.config import PRESETS, coerce, help_text, make_config
+from packhunt.train.runner import train
+from packhunt.viz.animate import animate_trajectory
+from packhunt.viz.plots import plot_state_curves, plot_trajectory
 
 
 class _Parser(argparse.ArgumentParser):
@@ -38,7 +55,12 @@ def _parse_overrides(items: list[str] | None) -> dict[str, str]:
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="packhunt", description="UAV-swarm attack-defense confrontation (Wang et al. 2023) in JAX.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for add in (_add_simulate, _add_train, _add_eval, _add_reproduce, _add_sweep, _add_export):
+        add(sub)
+    return parser
 
+
+def _add_simulate(sub) -> None:
     sim = sub.add_parser(
         "simulate",
         help="run one episode with a scripted policy",
@@ -46,9 +68,9 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=_param_help(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    sim.add_argument("--scenario", choices=["group", "swarm"], default="group", help="one group of 4, or a swarm of groups in zones")
+    sim.add_argument("--scenario", choices=SCENARIOS, default="group", help="one group of 4, or a swarm of groups in zones")
     sim.add_argument("--groups", type=int, default=None, help="number of groups of 4 (swarm; default 3)")
-    sim.add_argument("--action-space", choices=["bio", "original"], default="bio", help="bio-inspired (9) or original (5) actions")
+    sim.add_argument("--action-space", choices=ACTION_SPACES, default="bio", help="bio-inspired (9) or original (5) actions")
     sim.add_argument("--policy", default="heuristic", help="formation, heuristic, random, or constant:<action> (default heuristic)")
     sim.add_argument("--enemy-accel", type=float, default=0.45, help="enemy's maximum acceleration [m/s^2] (default 0.45)")
     sim.add_argument("--seed", type=int, default=0, help="PRNG seed of the layout and the policy (default 0)")
@@ -62,8 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     sim.set_defaults(func=cmd_simulate)
 
-    from packhunt.train.config import help_text
 
+def _add_train(sub) -> None:
     tr = sub.add_parser(
         "train",
         help="train a MAPPO policy on one group of 4 (or, --param groups=G, on a whole swarm)",
@@ -72,8 +94,8 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="training parameters for --param NAME=VALUE:\n" + help_text(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    tr.add_argument("--preset", choices=["fast", "paper"], default="fast", help="fast (2-core CPU) or paper (Table 2)")
-    tr.add_argument("--action-space", choices=["bio", "original"], default="bio", help="bio-inspired (9) or original (5)")
+    tr.add_argument("--preset", choices=list(PRESETS), default="fast", help="fast (2-core CPU) or paper (Table 2)")
+    tr.add_argument("--action-space", choices=ACTION_SPACES, default="bio", help="bio-inspired (9) or original (5)")
     tr.add_argument("--enemy-accel", type=float, default=0.45, help="enemy's maximum acceleration [m/s^2] (default 0.45)")
     tr.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
     tr.add_argument("--out", required=True, metavar="runs/NAME", help="run folder: metrics.csv, tb/, checkpoints")
@@ -83,6 +105,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--no-progress", action="store_true", help="no progress bar")
     tr.set_defaults(func=cmd_train)
 
+
+def _add_eval(sub) -> None:
     ev = sub.add_parser(
         "eval",
         help="evaluate a checkpoint or a scripted policy over many episodes",
@@ -93,8 +117,8 @@ def build_parser() -> argparse.ArgumentParser:
     who = ev.add_mutually_exclusive_group(required=True)
     who.add_argument("--checkpoint", metavar="PATH", help="a checkpoint file, or a run folder (its latest valid one)")
     who.add_argument("--policy", help="a scripted policy: formation, heuristic, random, constant:<action>")
-    ev.add_argument("--action-space", choices=["bio", "original"], default="bio", help="for --policy (default bio)")
-    ev.add_argument("--scenario", choices=["group", "swarm"], default=None,
+    ev.add_argument("--action-space", choices=ACTION_SPACES, default="bio", help="for --policy (default bio)")
+    ev.add_argument("--scenario", choices=SCENARIOS, default=None,
                     help="one group of 4, or a swarm (default: group for 1 group, swarm for more)")
     ev.add_argument("--groups", default=None, metavar="G[,G...]",
                     help="number of groups of 4, or a list (e.g. 1,3,6); default 1 (group) or 3 (swarm)")
@@ -103,12 +127,14 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", metavar="DIR", help="write eval.csv, eval.json and eval.md of every cell to DIR")
     ev.add_argument("--episodes", type=int, default=1000, help="fresh episodes (default 1000)")
     ev.add_argument("--seed", type=int, default=0, help="PRNG seed of the episodes (default 0)")
-    ev.add_argument("--mode", choices=["greedy", "sampled", "both"], default="both", help="action selection of a checkpoint")
+    ev.add_argument("--mode", choices=[*MODES, "both"], default="both", help="action selection of a checkpoint")
     ev.add_argument("--seed-index", type=int, default=0, help="which of a multi-seed run's policies (default 0)")
     ev.add_argument("--param", action="append", metavar="NAME=VALUE", help="override an environment parameter")
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.set_defaults(func=cmd_eval)
 
+
+def _add_reproduce(sub) -> None:
     rp = sub.add_parser(
         "reproduce",
         help="write results/REPORT.md: Tables 3-5 and Figures 17-23, ours beside the paper's",
@@ -122,6 +148,8 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--train-steps", type=int, default=1_000_000, help="PPO env-steps of each --train run (default 1M)")
     rp.set_defaults(func=cmd_reproduce)
 
+
+def _add_sweep(sub) -> None:
     sw = sub.add_parser(
         "sweep",
         help="train and evaluate a grid of runs (seeds x action spaces x enemy accelerations x presets)",
@@ -136,6 +164,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="Ray cluster to join (default: start a local one); needs --backend ray")
     sw.set_defaults(func=cmd_sweep)
 
+
+def _add_export(sub) -> None:
     xp = sub.add_parser(
         "export",
         help="write a checkpoint's actor as an ONNX model (obs [batch, 12] -> logits, action)",
@@ -146,33 +176,27 @@ def build_parser() -> argparse.ArgumentParser:
     xp.add_argument("--out", required=True, metavar="OUT.onnx", help="the ONNX file to write (atomically)")
     xp.add_argument("--seed-index", type=int, default=0, help="which of a multi-seed run's policies (default 0)")
     xp.set_defaults(func=cmd_export)
-    return parser
+
+
+def _warner(command: str):
+    """A ``warn(message)`` that prints ``packhunt COMMAND: warning: ...`` on stderr."""
+    return lambda message: print(f"packhunt {command}: warning: {message}", file=sys.stderr, flush=True)
 
 
 def cmd_export(args) -> int:
-    from packhunt.export import export_checkpoint
-
-    info = export_checkpoint(args.checkpoint, args.out, args.seed_index,
-                             lambda m: print(f"packhunt export: warning: {m}", file=sys.stderr))
+    info = export_checkpoint(args.checkpoint, args.out, args.seed_index, _warner("export"))
     print(f"wrote {info['path']} ({info['bytes']} bytes): {info['action_space']} actor of {info['checkpoint']} "
           f"seed index {info['seed_index']}, {info['n_actions']} actions, hidden layers {info['hidden']}")
     return 0
 
 
 def cmd_train(args) -> int:
-    from packhunt.train.config import coerce, make_config
-    from packhunt.train.runner import train
-
     overrides = {name: coerce(name, value) for name, value in _parse_overrides(args.param).items()}
-    overrides.update(action_space=args.action_space, enemy_accel=args.enemy_accel, seed=args.seed)
+    overrides.update(action_space=args.action_space, enemy_max_accel=args.enemy_accel, seed=args.seed)
     if args.total_steps is not None:
         overrides["total_steps"] = args.total_steps
     config = make_config(args.preset, **overrides)
-
-    def warn(msg):
-        print(f"packhunt train: warning: {msg}", file=sys.stderr)
-
-    result = train(config, args.out, resume=args.resume, progress=not args.no_progress, warn=warn)
+    result = train(config, args.out, resume=args.resume, progress=not args.no_progress, warn=_warner("train"))
     last = [r for r in result["rows"] if int(r["chunk"]) == int(result["rows"][-1]["chunk"])] if result["rows"] else []
     for row in last:
         print(f"seed {row['seed']}: {row['env_steps']} env-steps, success {float(row['success_rate']):.1%} over the last "
@@ -184,58 +208,23 @@ def cmd_train(args) -> int:
     return 0
 
 
-def load_actor(path, seed_index: int = 0, warn=None):
-    """``(logits_fn, actor_params, train_config)`` of a checkpoint file or run folder."""
-    import jax
-    from flax import serialization
-
-    from packhunt.actions import ACTION_NAMES
-    from packhunt.train import checkpoint
-    from packhunt.train.config import TrainConfig
-    from packhunt.train.networks import Actor
-
-    path = checkpoint.resolve(path, warn)
-    meta, payload = checkpoint.read_header(path)
-    config = TrainConfig(**meta["config"])
-    raw = serialization.msgpack_restore(payload)
-    if not 0 <= seed_index < config.num_seeds:
-        raise ConfigError(f"--seed-index {seed_index} is out of range; allowed: 0 to {config.num_seeds - 1}")
-    actor_params = jax.tree_util.tree_map(lambda x: x[seed_index], raw["params"]["actor"])
-    actor = Actor(len(ACTION_NAMES[config.action_space]), config.hidden, config.layers)
-    return actor.apply, actor_params, config
-
-
-def parse_values(text: str, name: str, kind=float, low=None) -> list:
-    """``"0.45"``, ``"0.45,0.6"`` or an inclusive range ``"0.45:0.9:0.05"`` as a list; :class:`ConfigError` if bad."""
-    text = str(text).strip()
-    try:
-        if ":" in text:
-            if kind is not float:
-                raise ValueError
-            start, stop, step = (float(x) for x in text.split(":"))
-            if step <= 0 or stop < start:
-                raise ConfigError(f"{name} {text!r} is out of range; allowed: START:STOP:STEP with STEP > 0 and STOP >= START")
-            count = int(np.floor((stop - start) / step + 1e-9)) + 1
-            values = [round(start + i * step, 10) for i in range(count)]
+def _eval_grids(args, learned, accels, groups, space, modes):
+    """``[(scenario, env, params, {mode: policy})]`` of every swarm size, all built (and so checked) before
+    anything compiles: the policies of the trained policy ``learned``, or of ``args.policy`` if it is None."""
+    overrides = _parse_overrides(args.param)
+    grids = []
+    for g in groups:
+        scenario = args.scenario or ("group" if g == 1 else "swarm")
+        env, params = make(scenario, groups=g, action_space=space, **{"enemy_max_accel": accels[0], **overrides})
+        if learned is None:
+            policies = {m: get_policy(args.policy, env) for m in modes}
         else:
-            values = [kind(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        what = "integers, e.g. 1,3,6" if kind is int else "numbers: A, A,B,... or START:STOP:STEP"
-        raise ConfigError(f"{name} {text!r} is malformed; expected {what}") from None
-    if not values or len(values) > 1000:
-        raise ConfigError(f"{name} {text!r} gives {len(values)} values; allowed: 1 to 1000")
-    if low is not None and min(values) < low:
-        raise ConfigError(f"{name} {text!r} holds {min(values):g}, out of range; allowed: >= {low:g}")
-    if kind is float and min(values) <= 0:
-        raise ConfigError(f"{name} {text!r} holds {min(values):g}, out of range; allowed: > 0")
-    return values
+            policies = {m: learned.policy(env, m) for m in modes}
+        grids.append((scenario, env, params, policies))
+    return grids
 
 
 def cmd_eval(args) -> int:
-    from packhunt.env import make
-    from packhunt.evaluate import evaluate_grid
-    from packhunt.policies import get_policy
-
     if args.episodes < 1:
         raise ConfigError(f"--episodes {args.episodes} is out of range; allowed: >= 1")
     accels = parse_values(args.enemy_accel, "--enemy-accel")
@@ -243,115 +232,37 @@ def cmd_eval(args) -> int:
     groups = parse_values(args.groups or default_groups, "--groups", int, low=1)
     if args.scenario == "group" and any(g != 1 for g in groups):
         raise ConfigError(f"--groups {args.groups} is out of range for the group scenario; allowed: 1")
-    overrides = _parse_overrides(args.param)
-    if args.checkpoint:
-        logits_fn, actor_params, train_config = load_actor(
-            args.checkpoint, args.seed_index, lambda m: print(f"packhunt eval: warning: {m}", file=sys.stderr))
-        space, label = train_config.action_space, str(args.checkpoint)
-        modes = ["greedy", "sampled"] if args.mode == "both" else [args.mode]
-        actor = (logits_fn, actor_params)
+    learned = policy.load(args.checkpoint, args.seed_index, _warner("eval")) if args.checkpoint else None
+    if learned is not None:
+        space, label = learned.config.action_space, str(args.checkpoint)
+        modes = list(MODES) if args.mode == "both" else [args.mode]
     else:
-        space, label, modes, actor = args.action_space, args.policy, ["scripted"], None
-    envs = []
-    for g in groups:  # build and check every env before anything compiles
-        scenario = args.scenario or ("group" if g == 1 else "swarm")
-        env, params = make(scenario, groups=g, action_space=space, **{"enemy_max_accel": accels[0], **overrides})
-        policies = {m: get_policy(args.policy, env) for m in modes} if actor is None else None
-        envs.append((scenario, env, params, policies))
+        space, label, modes = args.action_space, args.policy, ["scripted"]
     cells = []
-    for scenario, env, params, policies in envs:
+    for scenario, env, params, policies in _eval_grids(args, learned, accels, groups, space, modes):
         for mode in modes:
-            if actor is None:
-                policy = policies[mode]
-            else:
-                from packhunt.evaluate import actor_policy
-
-                policy = actor_policy(actor[0], actor[1], env, mode)
-            for cell in evaluate_grid(env, params, policy, args.seed, args.episodes, accels):
+            for cell in evaluate_grid(env, params, policies[mode], args.seed, args.episodes, accels):
                 cells.append(dict(cell, policy=label, mode=mode, scenario=scenario, action_space=space))
     if args.out:
-        write_cells(args.out, cells, f"packhunt eval {' '.join(sys.argv[2:])}".strip())
-    if args.json:
-        if len(cells) == len(modes):  # one cell: the summary of the first mode, all modes under "modes"
-            summary = dict(cells[0])
-            if len(modes) > 1:
-                summary["modes"] = {c["mode"]: c for c in cells}
-            print(json.dumps(summary))
-        else:
-            print(json.dumps({"cells": cells}))
+        results.write_cells(args.out, cells, f"packhunt eval {' '.join(sys.argv[2:])}".strip())
+    if not args.json:
+        results.print_cells(cells, f"{label}: {args.episodes} episodes a cell, seed {args.seed}")
+    elif len(cells) == len(modes):  # one cell: the summary of the first mode, all modes under "modes"
+        summary = dict(cells[0])
+        if len(modes) > 1:
+            summary["modes"] = {c["mode"]: c for c in cells}
+        print(json.dumps(summary))
     else:
-        _print_cells(cells, label, args)
+        print(json.dumps({"cells": cells}))
     return 0
 
 
-CELL_COLUMNS = ("policy", "mode", "scenario", "groups", "uavs", "action_space", "enemy_max_accel", "accel_ratio", "episodes",
-                "seed", "success_rate", "ci95_low", "ci95_high", "success", "exposed", "timeout", "running",
-                "mean_time_s", "median_time_s")
-
-
-def _flat(cell) -> dict:
-    row = {k: cell.get(k) for k in CELL_COLUMNS}
-    row["ci95_low"], row["ci95_high"] = cell["ci95"]
-    for k in ("success", "exposed", "timeout", "running"):
-        row[k] = cell["outcomes"][k]
-    return row
-
-
-def cells_markdown(cells) -> str:
-    lines = ["| policy | mode | groups | enemy a_max [m/s²] | ratio | success | 95% CI | exposed | timeout | mean t [s] |",
-             "|---|---|---:|---:|---:|---:|---|---:|---:|---:|"]
-    for c in cells:
-        n = c["episodes"]
-        t = "-" if c["mean_time_s"] is None else f"{c['mean_time_s']:.1f}"
-        lines.append(f"| {c['policy']} | {c['mode']} | {c['groups']} | {c['enemy_max_accel']:.2f} | {c['accel_ratio']:.2f} | "
-                     f"{c['success_rate']:.1%} | [{c['ci95'][0]:.1%}, {c['ci95'][1]:.1%}] | "
-                     f"{c['outcomes']['exposed'] / n:.1%} | {c['outcomes']['timeout'] / n:.1%} | {t} |")
-    return "\n".join(lines) + "\n"
-
-
-def write_cells(folder, cells, command: str) -> None:
-    """``eval.csv``, ``eval.json`` and ``eval.md`` of the cells, each written atomically."""
-    import csv
-    from pathlib import Path
-
-    from packhunt.io import atomic_write_text
-
-    folder = Path(folder)
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=CELL_COLUMNS)
-    writer.writeheader()
-    for c in cells:
-        writer.writerow(_flat(c))
-    atomic_write_text(folder / "eval.csv", buf.getvalue())
-    atomic_write_text(folder / "eval.json", json.dumps({"command": command, "cells": cells}, indent=1))
-    atomic_write_text(folder / "eval.md", f"`{command}`\n\n" + cells_markdown(cells))
-
-
-def _print_cells(cells, label, args) -> None:
-    from rich.console import Console
-    from rich.table import Table
-
-    table = Table(title=f"{label}: {args.episodes} episodes a cell, seed {args.seed}")
-    for col in ("mode", "UAVs", "enemy a_max", "ratio", "success", "95% CI", "exposed", "timeout", "mean t [s]", "median t [s]"):
-        table.add_column(col)
-    fmt = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
-    for r in cells:
-        n = r["episodes"]
-        table.add_row(r["mode"], str(r["uavs"]), f"{r['enemy_max_accel']:g}", f"{r['accel_ratio']:.2f}", f"{r['success_rate']:.1%}",
-                      f"[{r['ci95'][0]:.1%}, {r['ci95'][1]:.1%}]", f"{r['outcomes']['exposed'] / n:.1%}",
-                      f"{r['outcomes']['timeout'] / n:.1%}", fmt(r["mean_time_s"]), fmt(r["median_time_s"]))
-    Console().print(table)
-
-
 def cmd_sweep(args) -> int:
-    from packhunt.sweep import load_config, print_table, run_sweep
-
     if args.address is not None and args.backend != "ray":
         raise ConfigError("--address is for --backend ray")
     config = load_config(args.config)
     summary = run_sweep(config, args.out, backend=args.backend, address=args.address,
-                        echo=lambda m: print(m, flush=True),
-                        warn=lambda m: print(f"packhunt sweep: warning: {m}", file=sys.stderr, flush=True))
+                        echo=lambda m: print(m, flush=True), warn=_warner("sweep"))
     print_table(summary)
     print(f"wrote {args.out}/sweep.json ({summary['wall_s']:.0f} s)")
     if summary["failed"]:
@@ -362,19 +273,12 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
-    from pathlib import Path
-
-    from packhunt.report import ReportConfig, build_report
-
     for name in ("episodes", "scale_episodes", "train_steps"):
         if getattr(args, name) < 1:
             raise ConfigError(f"--{name.replace('_', '-')} {getattr(args, name)} is out of range; allowed: >= 1")
     folders = {}
     if args.train:
-        from packhunt.train.config import make_config
-        from packhunt.train.runner import train
-
-        for space in ("bio", "original"):
+        for space in ACTION_SPACES:
             folder = Path(args.out) / "train" / space
             config = make_config("fast", action_space=space, num_seeds=3, seed=0, total_steps=args.train_steps)
             print(f"training {space} (3 seeds, {args.train_steps} PPO env-steps) into {folder}", flush=True)
@@ -388,49 +292,50 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_simulate(args) -> int:
-    import jax
-
-    from packhunt.env import make
-    from packhunt.evaluate import simulate
-    from packhunt.policies import get_policy
-    from packhunt.sim.layout import load_layout
-    from packhunt.sim.outcome import OUTCOME_NAMES
-
     overrides = {"enemy_max_accel": args.enemy_accel, **_parse_overrides(args.param)}
     if args.groups is not None and args.scenario == "group" and args.groups != 1:
         raise ConfigError(f"--groups {args.groups} is out of range for the group scenario; allowed: 1")
     env, params = make(args.scenario, groups=args.groups, action_space=args.action_space, **overrides)
     if args.steps is not None and args.steps < 1:
         raise ConfigError(f"--steps {args.steps} is out of range; allowed: >= 1")
-    policy = get_policy(args.policy, env)
+    scripted = get_policy(args.policy, env)
     key_layout, key_run = jax.random.split(jax.random.PRNGKey(args.seed))
     if args.init:
         _, state = env.reset_to(load_layout(args.init, env.n_uavs, params), params)
     else:
         _, state = env.reset(key_layout, params)
     n_steps = env.max_steps if args.steps is None else min(args.steps, env.max_steps)
-    traj = simulate(env, params, policy, key_run, state, n_steps)
-    dt = env.config.dt
+    traj = simulate(env, params, scripted, key_run, state, n_steps)
+    _write_episode_files(args, traj, state, env, params)
+    summary = _episode_summary(args, traj, env, params)
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        results.console().print(
+            f"[bold]{summary['outcome']}[/bold] after {traj.steps} steps ({summary['time_s']:.1f} s): "
+            f"{args.scenario} of {env.n_uavs} UAVs, policy {args.policy}, enemy a_max {summary['enemy_max_accel']:g} m/s², seed {args.seed}"
+        )
+    return 0
 
+
+def _write_episode_files(args, traj, state, env, params) -> None:
+    """What ``simulate`` was asked to write: the arrays, the trajectory plot, the curves, the GIF."""
+    dt, base = env.config.dt, np.asarray(state.base)
     if args.trajectory:
         _save_trajectory(args.trajectory, traj, state, dt)
     if args.plot:
-        from packhunt.viz.plots import plot_trajectory
-
-        plot_trajectory(traj, params, env.n_groups, args.plot, dt=dt, base=np.asarray(state.base))
+        plot_trajectory(traj, params, env.n_groups, args.plot, dt=dt, base=base)
     if args.curves:
-        from packhunt.viz.plots import plot_state_curves
-
         plot_state_curves(traj, env.n_groups, args.curves, dt=dt, attack_range=float(params.attack_range))
     if args.animate:
-        from packhunt.viz.animate import animate_trajectory
+        animate_trajectory(traj, params, env.n_groups, args.animate, dt=dt, base=base)
 
-        animate_trajectory(traj, params, env.n_groups, args.animate, dt=dt, base=np.asarray(state.base))
 
-    summary = {
+def _episode_summary(args, traj, env, params) -> dict:
+    return {
         "outcome": OUTCOME_NAMES[traj.outcome],
         "steps": traj.steps,
-        "time_s": round(traj.steps * dt, 6),
+        "time_s": round(traj.steps * env.config.dt, 6),
         "scenario": args.scenario,
         "groups": env.n_groups,
         "action_space": args.action_space,
@@ -444,21 +349,9 @@ def cmd_simulate(args) -> int:
             "enemy_vel": traj.enemy_vel[-1].tolist(),
         },
     }
-    if args.json:
-        print(json.dumps(summary))
-    else:
-        from rich.console import Console
-
-        Console().print(
-            f"[bold]{summary['outcome']}[/bold] after {traj.steps} steps ({summary['time_s']:.1f} s): "
-            f"{args.scenario} of {env.n_uavs} UAVs, policy {args.policy}, enemy a_max {summary['enemy_max_accel']:g} m/s², seed {args.seed}"
-        )
-    return 0
 
 
 def _save_trajectory(path, traj, state, dt):
-    from packhunt.io import atomic_path
-
     buf = io.BytesIO()
     np.savez(
         buf,
@@ -473,8 +366,7 @@ def _save_trajectory(path, traj, state, dt):
         dt=np.float64(dt),
         outcome=np.int32(traj.outcome),
     )
-    with atomic_path(path) as tmp:
-        tmp.write_bytes(buf.getvalue())
+    atomic_write_bytes(path, buf.getvalue())
 
 
 def main(argv: list[str] | None = None) -> int:

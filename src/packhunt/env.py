@@ -16,7 +16,7 @@ import jax.numpy as jnp
 
 from packhunt import actions as actions_lib
 from packhunt import observe, reward, swarm
-from packhunt.params import ConfigError, EnvConfig, EnvParams, apply_overrides, default_params, validate_params
+from packhunt.params import UAVS_PER_GROUP, ConfigError, EnvConfig, EnvParams, apply_overrides, default_params, validate_params
 from packhunt.sim import dynamics, enemy, outcome
 from packhunt.sim.layout import check_layout, reset_layout
 from packhunt.sim.outcome import Outcome
@@ -81,8 +81,7 @@ class PackHuntEnv:
         """One decision step of ``dt``; the world is deterministic, ``key`` is kept for the API."""
         del key
         cfg = self.config
-        attacker = swarm.attack_group(state.enemy_pos[0], params.field_length, self.n_groups)
-        is_backup = (jnp.arange(self.n_groups) != attacker) & cfg.grouping
+        attacker, is_backup, uav_is_backup = swarm.roles(state.enemy_pos[0], params.field_length, self.n_groups, cfg.grouping)
 
         # Every control comes from the state before the step.
         policy_accel = actions_lib.controls(
@@ -93,8 +92,7 @@ class PackHuntEnv:
         pd_accel, pd_error = swarm.pd_control(
             centers, target, state.pd_prev_error, state.was_backup, params.pd_kp, params.pd_kd, params.max_accel, cfg.dt
         )
-        uav_is_backup = jnp.repeat(is_backup, 4)
-        uav_accel = jnp.where(uav_is_backup[:, None], jnp.repeat(pd_accel, 4, axis=0), policy_accel)
+        uav_accel = jnp.where(uav_is_backup[:, None], jnp.repeat(pd_accel, UAVS_PER_GROUP, axis=0), policy_accel)
         enemy_accel = enemy.enemy_control(
             state.base, state.enemy_pos, state.uav_pos, params.enemy_max_accel, params.detect_range
         )

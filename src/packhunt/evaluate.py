@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from packhunt import observe
+from packhunt import observe, swarm
+from packhunt.params import MODES, UAVS_PER_GROUP, ConfigError, batch_axes
 from packhunt.sim.outcome import Outcome
 
 
@@ -39,8 +39,6 @@ def run_episodes(env, params, policy, key, n_episodes: int, lanes: int | None = 
     runs it does not matter (bit for bit for a policy without matrix products; a network's products
     may round differently at another batch shape).
     """
-    from packhunt.params import ConfigError
-
     lanes = default_lanes(n_episodes) if lanes is None else int(lanes)
     if not 1 <= lanes <= n_episodes:
         raise ConfigError(f"lanes = {lanes} is out of range; allowed: 1 to n_episodes = {n_episodes}")
@@ -164,13 +162,12 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
     return (float(low), float(high))
 
 
-def sweep_episodes(env, params, policy, key, n_episodes: int, field: str, values, lanes: int | None = None) -> EpisodeResults:
+def run_episodes_grid(env, params, policy, key, n_episodes: int, field: str, values,
+                      lanes: int | None = None) -> EpisodeResults:
     """``run_episodes`` for every value of one parameter as one vmapped program: results ``[len(values), n]``.
 
     Every cell uses the same episode keys (common random numbers), so cells differ only by the parameter.
     """
-    from packhunt.params import batch_axes
-
     batched = params.replace(**{field: jnp.asarray(values, jnp.float32)})
     axes = batch_axes(params, field)
     return jax.vmap(lambda p: run_episodes(env, p, policy, key, n_episodes, lanes), in_axes=(axes,))(batched)
@@ -184,13 +181,8 @@ def actor_policy(logits_fn, actor_params, env, mode: str = "greedy"):
     backup UAVs' actions, which are set to 0), so the network's cost does not grow with the swarm;
     without grouping (``env.config.grouping`` False) every UAV runs it.
     """
-    if mode not in ("greedy", "sampled"):
-        from packhunt.params import ConfigError
-
+    if mode not in MODES:
         raise ConfigError(f"mode = {mode!r} is not known; allowed: 'greedy' or 'sampled'")
-    from packhunt import swarm
-    from packhunt.params import UAVS_PER_GROUP
-
     n_groups = env.n_groups
 
     def choose(key, obs):
@@ -233,37 +225,21 @@ def summarize_results(outcome, steps, dt: float) -> dict:
     }
 
 
-def evaluate_grid(env, params, policy, seed: int, n_episodes: int, accels, lanes: int | None = None) -> list[dict]:
-    """Every enemy a_max of ``accels`` as one jitted, vmapped program (the same episodes in each cell):
-    one summary per cell (see :func:`summarize_results`) with its labels."""
-    accels = [float(a) for a in accels]
-    run = jax.jit(lambda p, k: sweep_episodes(env, p, policy, k, n_episodes, "enemy_max_accel", accels, lanes))
-    return _cells(env, params, run(params, jax.random.PRNGKey(seed)), accels, seed)
+def evaluate_grid(env, params, policy, seed: int, n_episodes: int, enemy_max_accels, lanes: int | None = None) -> list[dict]:
+    """Every enemy a_max of ``enemy_max_accels`` as one jitted, vmapped program (the same episodes in each
+    cell): one summary per cell (see :func:`grid_cells`)."""
+    accels = [float(a) for a in enemy_max_accels]
+    run = jax.jit(lambda p, k: run_episodes_grid(env, p, policy, k, n_episodes, "enemy_max_accel", accels, lanes))
+    return grid_cells(env, params, run(params, jax.random.PRNGKey(seed)), accels, seed)
 
 
-@functools.partial(jax.jit, static_argnames=("env", "actor_spec", "mode", "n_episodes", "lanes"))
-def _actor_sweep(params, key, actor_params, accels, *, env, actor_spec, mode, n_episodes, lanes):
-    from packhunt.train.networks import Actor
-
-    policy = actor_policy(Actor(*actor_spec).apply, actor_params, env, mode)
-    return sweep_episodes(env, params, policy, key, n_episodes, "enemy_max_accel", accels, lanes)
-
-
-def evaluate_actor_grid(env, params, actor_spec, actor_params, mode: str, seed: int, n_episodes: int, accels,
-                        lanes: int | None = None) -> list[dict]:
-    """:func:`evaluate_grid` for an actor ``Actor(*actor_spec)`` whose parameters are an argument of the
-    compiled program, so every checkpoint of one architecture (seeds, runs) shares one compilation."""
-    accels = [float(a) for a in accels]
-    result = _actor_sweep(params, jax.random.PRNGKey(seed), actor_params, jnp.asarray(accels, jnp.float32), env=env,
-                          actor_spec=tuple(actor_spec), mode=mode, n_episodes=n_episodes, lanes=lanes)
-    return _cells(env, params, result, accels, seed)
-
-
-def _cells(env, params, result, accels, seed) -> list[dict]:
+def grid_cells(env, params, result: EpisodeResults, enemy_max_accels, seed: int) -> list[dict]:
+    """One summary (:func:`summarize_results`) per enemy a_max of a ``[len(enemy_max_accels), n]`` grid of results,
+    labelled with the swarm's size, the acceleration and its ratio to ours, the episode seed and t_max."""
     outcome, steps = np.asarray(result.outcome), np.asarray(result.steps)
     max_accel = float(params.max_accel)
     cells = []
-    for i, accel in enumerate(accels):
+    for i, accel in enumerate(enemy_max_accels):
         cell = summarize_results(outcome[i], steps[i], env.config.dt)
         cells.append(dict(cell, groups=env.n_groups, uavs=env.n_uavs, enemy_max_accel=accel,
                           accel_ratio=round(accel / max_accel, 4), seed=seed, t_max=env.config.t_max))

@@ -20,8 +20,17 @@ import re
 from pathlib import Path
 
 import numpy as np
+import onnx
+from onnx import TensorProto, helper, numpy_helper
 
+from packhunt import policy
+from packhunt.actions import ACTION_NAMES
+from packhunt.io import atomic_write_bytes
+from packhunt.observe import OBS_SIZE
 from packhunt.params import ConfigError
+from packhunt.train import checkpoint
+from packhunt.train.networks import OBS_SCALE
+from packhunt.version import __version__
 
 OPSET = 17  # onnxruntime >= 1.14 runs it
 IR_VERSION = 8  # the IR of opset 17 (onnx 1.12 and later read it; onnxruntime accepts up to its own maximum)
@@ -66,19 +75,13 @@ def actor_layers(actor_params) -> list[tuple[np.ndarray, np.ndarray]]:
     return layers
 
 
-def actor_to_onnx(actor_params, n_actions: int | None = None, metadata: dict | None = None) -> "onnx.ModelProto":  # noqa: F821
+def actor_to_onnx(actor_params, n_actions: int | None = None, metadata: dict | None = None) -> onnx.ModelProto:
     """The actor as a checked ONNX model: input ``obs`` float32 ``[batch, 12]``, outputs ``logits``
     float32 ``[batch, n_actions]`` and ``action`` int64 ``[batch]`` (the greedy action).
 
     ``n_actions`` (optional) is checked against the last layer; ``metadata`` goes into
     ``metadata_props`` (values as strings) next to the observation layout.
     """
-    import onnx
-    from onnx import TensorProto, helper, numpy_helper
-
-    from packhunt.observe import OBS_SIZE
-    from packhunt.train.networks import OBS_SCALE
-
     layers = actor_layers(actor_params)
     if layers[0][0].shape[0] != OBS_SIZE:
         raise ConfigError(f"actor input has {layers[0][0].shape[0]} features; expected {OBS_SIZE} (eq. 40)")
@@ -108,8 +111,6 @@ def actor_to_onnx(actor_params, n_actions: int | None = None, metadata: dict | N
          helper.make_tensor_value_info("action", TensorProto.INT64, ["batch"])],
         initializer=inits,
     )
-    from packhunt import __version__
-
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="packhunt",
                               producer_version=__version__, doc_string="packhunt actor: obs [batch, 12] -> logits, greedy action")
     model.ir_version = IR_VERSION
@@ -129,17 +130,13 @@ def export_checkpoint(checkpoint_path, out_path, seed_index: int = 0, warn=None)
 
     A missing or unreadable checkpoint or an out-of-range ``seed_index`` raises :class:`ConfigError`.
     """
-    from packhunt.actions import ACTION_NAMES
-    from packhunt.cli import load_actor
-    from packhunt.io import atomic_write_bytes
-    from packhunt.train import checkpoint
-
     if not Path(checkpoint_path).exists():
         raise ConfigError(f"checkpoint {checkpoint_path}: no such file or folder")
     if Path(out_path).is_dir():
         raise ConfigError(f"--out {out_path} is a folder; expected a file name, e.g. {Path(out_path) / 'policy.onnx'}")
     source = checkpoint.resolve(checkpoint_path, warn)
-    _, actor_params, config = load_actor(source, seed_index, warn)
+    learned = policy.load(source, seed_index, warn)
+    actor_params, config = learned.actor_params, learned.config
     names = ACTION_NAMES[config.action_space]
     model = actor_to_onnx(actor_params, len(names), {
         "action_space": config.action_space,

@@ -1,8 +1,9 @@
-"""Atomic file writes: a file is either absent or complete, never half-written."""
+"""Atomic file writes (a file is either absent or complete, never half-written) and the one CSV reader."""
 
 from __future__ import annotations
 
 import contextlib
+import csv
 import os
 import tempfile
 from pathlib import Path
@@ -43,3 +44,17 @@ def atomic_write_bytes(path, data: bytes) -> None:
 
 def atomic_write_text(path, text: str) -> None:
     atomic_write_bytes(path, text.encode())
+
+
+def read_csv_rows(path, *, missing_ok: bool = False) -> list[dict[str, str]]:
+    """The rows of the CSV file ``path`` (e.g. a run's ``metrics.csv``) as ``{column: text}`` dicts, in order.
+
+    A missing file raises ``FileNotFoundError``, or is ``[]`` with ``missing_ok``.
+    """
+    try:
+        with open(path, newline="") as f:
+            return list(csv.DictReader(f))
+    except FileNotFoundError:
+        if missing_ok:
+            return []
+        raise

@@ -15,8 +15,11 @@ the allowed range.
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import inspect
 import math
+import textwrap
 from typing import Any
 
 import numpy as np
@@ -25,6 +28,9 @@ from flax import struct
 SQRT2_MINUS_1 = math.sqrt(2.0) - 1.0
 PRINTED_LJ_CONSTANT = 2.0 * math.sqrt(2.0) - 1.0
 UAVS_PER_GROUP = 4
+ACTION_SPACES = ("bio", "original")  # the 9 bio-inspired actions, the 5 original ones (§3.3.1, §4.2)
+SCENARIOS = ("group", "swarm")  # one group of 4 (Table 4), groups of 4 in zones (Table 5)
+MODES = ("greedy", "sampled")  # how a learned policy picks its action: argmax, or a draw from its distribution
 ZONE_LENGTH = 175.0 / 3.0  # m, one zone of the paper's 175 m field of 3 groups
 
 
@@ -104,10 +110,6 @@ class EnvParams:
 
 def field_docs(cls: type) -> dict[str, str]:
     """The docstring under each dataclass field, for ``--help`` and error messages."""
-    import ast
-    import inspect
-    import textwrap
-
     tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
     body = tree.body[0].body  # type: ignore[attr-defined]
     docs: dict[str, str] = {}
@@ -229,9 +231,9 @@ class EnvConfig:
         return 9 if self.action_space == "bio" else 5
 
     def validate(self) -> "EnvConfig":
-        if self.scenario not in ("group", "swarm"):
+        if self.scenario not in SCENARIOS:
             raise ConfigError(f"scenario = {self.scenario!r} is not known; allowed: 'group' or 'swarm'")
-        if self.action_space not in ("bio", "original"):
+        if self.action_space not in ACTION_SPACES:
             raise ConfigError(f"action_space = {self.action_space!r} is not known; allowed: 'bio' or 'original'")
         if isinstance(self.groups, bool) or not isinstance(self.groups, (int, np.integer)) or self.groups < 1:
             raise ConfigError(f"groups = {self.groups!r} is out of range; allowed: an integer >= 1")

@@ -5,7 +5,7 @@
 ``observations, rewards, terminations, truncations, infos = env.step({"uav_0": 3, ...})``.
 
 Agents are ``uav_0 .. uav_{k-1}`` (``k = 4 G``; UAVs ``4g .. 4g+3`` form group ``g``). Each observation
-is eq. (40) as ``np.float32 [12]`` in raw metres and m/s, each action an id of the env's action space
+is eq. (40) as ``np.float32 [obs_size]`` (12 values) in raw metres and m/s, each action an id of the env's action space
 (9 bio-inspired or 5 original actions), each reward a Python float. Every UAV ends together, so at the
 end of an episode every agent is terminated (success or exposure) or truncated (timeout) and
 ``agents`` becomes empty.
@@ -26,7 +26,6 @@ import numpy as np
 from gymnasium import spaces
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.patches import Circle
 from pettingzoo import ParallelEnv
 
 from packhunt import swarm
@@ -41,6 +40,8 @@ from packhunt.viz import plots
 # ~1e-7 relative; the spaces are widened by far more than that.
 RELATIVE_MARGIN = 1e-4
 RENDER_DPI = 80
+# The head of _pack's int array: terminated, truncated, the outcome, the attack group.
+_N_FLAGS = 4
 
 
 # -- spaces -----------------------------------------------------------------------------------
@@ -92,7 +93,7 @@ def speed_limits(params: EnvParams) -> tuple[float, float]:
 
 
 def observation_bounds(params: EnvParams, scenario: str, groups: int) -> np.ndarray:
-    """``[12]`` float32, the largest ``|value|`` of each observation component (margin included).
+    """``[obs_size]`` float32, the largest ``|value|`` of each observation component (margin included).
 
     Eq. (40) holds differences only: the enemy's, the base's and the three mates' positions
     relative to the UAV, and the enemy's velocity relative to the UAV's. A difference of two points
@@ -104,14 +105,14 @@ def observation_bounds(params: EnvParams, scenario: str, groups: int) -> np.ndar
     extent = high - low  # [2]: x, y
     v_max, v_max_enemy = speed_limits(params)
     relative_speed = v_max + v_max_enemy
-    # [enemy_rel (2), enemy_vel_rel (2), base_rel (2), mates (6)], each pair (x, y).
-    bounds = np.concatenate([extent, [relative_speed, relative_speed], extent, np.tile(extent, 3)])
+    # [enemy_rel (2), enemy_vel_rel (2), base_rel (2), mates (2 each)], each pair (x, y).
+    bounds = np.concatenate([extent, [relative_speed, relative_speed], extent, np.tile(extent, UAVS_PER_GROUP - 1)])
     return (bounds * (1.0 + RELATIVE_MARGIN)).astype(np.float32)
 
 
 def state_bounds(params: EnvParams, scenario: str, groups: int, max_steps: int, dt: float,
                  t_max: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(low, high)`` of the critic's global state flattened, ``[G * 23]`` float32 each.
+    """``(low, high)`` of the critic's global state flattened, ``[G * global_state_size]`` float32 each.
 
     Per group (see :func:`~packhunt.observe.global_state`): four positions and four velocities, the
     enemy's position and velocity, the base, and ``t / t_max = step dt / t_max`` with
@@ -134,12 +135,11 @@ def state_bounds(params: EnvParams, scenario: str, groups: int, max_steps: int, 
 def _pack(core: PackHuntEnv, state: EnvState, params: EnvParams, obs, reward, terminated, truncated):
     """What the wrapper hands out, in two arrays (one transfer each, not seven).
 
-    ``floats [k, 13]``: the observation and the reward of each UAV. ``ints [4 + k]``: terminated,
-    truncated, the outcome, the attack group, then whether each UAV is a backup. The roles are those
-    the next step gives, from the enemy's x in ``state``.
+    ``floats [k, obs_size + 1]``: the observation and the reward of each UAV. ``ints [_N_FLAGS + k]``:
+    terminated, truncated, the outcome, the attack group, then whether each UAV is a backup. The roles
+    are those the next step gives, from the enemy's x in ``state``.
     """
-    attacker = swarm.attack_group(state.enemy_pos[0], params.field_length, core.n_groups)
-    is_backup = jnp.repeat((jnp.arange(core.n_groups) != attacker) & core.config.grouping, UAVS_PER_GROUP)
+    attacker, _, is_backup = swarm.roles(state.enemy_pos[0], params.field_length, core.n_groups, core.config.grouping)
     floats = jnp.concatenate([obs, jnp.reshape(reward, (-1, 1))], axis=1).astype(jnp.float32)
     flags = jnp.stack([terminated, truncated, state.outcome, attacker]).astype(jnp.int32)
     return floats, jnp.concatenate([flags, is_backup.astype(jnp.int32)])
@@ -149,7 +149,7 @@ def _unpack(packed) -> dict:
     floats, ints = jax.device_get(packed)
     return {"obs": np.array(floats[:, :-1]), "reward": floats[:, -1], "terminated": bool(ints[0]),
             "truncated": bool(ints[1]), "outcome": int(ints[2]), "attack_group": int(ints[3]),
-            "is_backup": ints[4:].astype(bool)}
+            "is_backup": ints[_N_FLAGS:].astype(bool)}
 
 
 # Layouts depend only on the scenario and the number of groups, so the action spaces, dt and t_max
@@ -179,7 +179,7 @@ def _compiled_step(core: PackHuntEnv):
     """``(step, global_state)`` jitted for ``core``'s config (equal configs share them).
 
     * ``step(key, state, actions [k], params) -> (key, state, packed)`` with ``packed`` from :func:`_pack`;
-    * ``global_state(state) -> [G * 23]``.
+    * ``global_state(state) -> [G * global_state_size]``.
     """
 
     def step(key, state, actions, params):
@@ -197,10 +197,10 @@ def _compiled_step(core: PackHuntEnv):
 class PackHuntParallelEnv(ParallelEnv):
     """The attack-defense world for PettingZoo; every UAV is an agent.
 
-    Spaces: ``observation_space(agent)`` is a ``Box`` of shape ``(12,)`` float32 with finite bounds
+    Spaces: ``observation_space(agent)`` is a ``Box`` of shape ``(obs_size,)`` float32 with finite bounds
     that hold in every reachable state (:func:`observation_bounds`), ``action_space(agent)`` a
     ``Discrete(9)`` (bio) or ``Discrete(5)`` (original); ``state()`` is the critic's input of every
-    group flattened, ``[G * 23]``, in ``state_space``.
+    group flattened, ``[G * global_state_size]``, in ``state_space``.
 
     Actions: an agent missing from the dict of :meth:`step` takes the ``void`` action (no thrust);
     an unknown agent or an id outside the action space raises ``ValueError``.
@@ -235,14 +235,18 @@ class PackHuntParallelEnv(ParallelEnv):
         low, high = state_bounds(env_params, config.scenario, config.groups, config.max_steps, config.dt, config.t_max)
         self.state_space = spaces.Box(low, high, dtype=np.float32)
         self._void_action = ACTION_NAMES[config.action_space].index("void")
-        self._reset_fn, self._describe_fn = _compiled_reset(config.scenario, config.groups, config.grouping)
-        self._step_fn, self._global_state_fn = _compiled_step(self.core)
+        self._compile()
         self._rng = np.random.default_rng()
         self._state: EnvState | None = None
         self._key = None
         self._outcome: int | None = None
         self._history: list[tuple[Any, Any]] = []  # (uav_pos [k, 2], enemy_pos [2]) per step, for render
         self._figure = None
+
+    def _compile(self) -> None:
+        config = self.core.config
+        self._reset_fn, self._describe_fn = _compiled_reset(config.scenario, config.groups, config.grouping)
+        self._step_fn, self._global_state_fn = _compiled_step(self.core)
 
     def observation_space(self, agent: str) -> spaces.Box:
         return self.observation_spaces[agent]
@@ -300,7 +304,7 @@ class PackHuntParallelEnv(ParallelEnv):
         return observations, rewards, terminations, truncations, infos
 
     def state(self) -> np.ndarray:
-        """The critic's global state of every group, flattened: ``[G * 23]`` float32."""
+        """The critic's global state of every group, flattened: ``[G * global_state_size]`` float32."""
         if self._state is None:
             raise RuntimeError("call reset() first")
         return np.array(self._global_state_fn(self._state), dtype=np.float32)
@@ -320,7 +324,7 @@ class PackHuntParallelEnv(ParallelEnv):
         return ids
 
     def _per_agent_obs(self, obs: np.ndarray) -> dict[str, np.ndarray]:
-        """``obs [k, 12]`` (a writable copy) as one row per agent."""
+        """``obs [k, obs_size]`` (a writable copy) as one row per agent."""
         return {agent: obs[i] for i, agent in enumerate(self.possible_agents)}
 
     def _infos(self, host: dict) -> dict[str, dict]:
@@ -341,18 +345,14 @@ class PackHuntParallelEnv(ParallelEnv):
         figure = self._render_figure()
         self._draw(figure)
         if self.render_mode == "human":
-            import matplotlib.pyplot as plt
-
-            plt.pause(1e-3)
+            _pyplot().pause(1e-3)
             return None
         figure.canvas.draw()
         return np.array(figure.canvas.buffer_rgba())[..., :3]
 
     def close(self):
         if self._figure is not None and self.render_mode == "human":
-            import matplotlib.pyplot as plt
-
-            plt.close(self._figure)
+            _pyplot().close(self._figure)
         self._figure = None
 
     def _render_figure(self):
@@ -360,42 +360,30 @@ class PackHuntParallelEnv(ParallelEnv):
             geo = plots.field_geometry(self.params)
             size = plots.figure_size(geo["length"], geo["width"])
             if self.render_mode == "human":
-                import matplotlib.pyplot as plt
-
-                self._figure = plt.figure(figsize=size, dpi=RENDER_DPI)
+                self._figure = _pyplot().figure(figsize=size, dpi=RENDER_DPI)
             else:
                 self._figure = Figure(figsize=size, dpi=RENDER_DPI)
                 FigureCanvasAgg(self._figure)
         return self._figure
 
     def _draw(self, figure) -> None:
-        """The episode so far on ``figure``, drawn like :func:`packhunt.viz.plots.plot_trajectory`."""
+        """The episode so far on ``figure``, by :func:`packhunt.viz.plots.draw_trajectory`."""
         uav = np.stack([np.asarray(u) for u, _ in self._history]).astype(float)  # [T+1, k, 2]
         enemy = np.stack([np.asarray(e) for _, e in self._history]).astype(float)  # [T+1, 2]
         geo = plots.field_geometry(self.params, np.asarray(self._state.base))
-        n_groups = self.core.n_groups
-        figure.clear()
-        ax = figure.add_subplot(1, 1, 1)
-        plots.draw_background(ax, geo, n_groups)
-        for i in range(uav.shape[1]):
-            color = plots.group_color(i // UAVS_PER_GROUP)
-            ax.plot(uav[:, i, 0], uav[:, i, 1], color=color, linewidth=1.3, alpha=0.9, zorder=3)
-            ax.plot(*uav[0, i], marker="s", markersize=7, color=color, markerfacecolor="white", markeredgewidth=1.5,
-                    zorder=4)
-            ax.plot(*uav[-1, i], marker="s", markersize=7, color=color, markeredgecolor="black", markeredgewidth=0.6,
-                    zorder=6)
-        ax.plot(enemy[:, 0], enemy[:, 1], color=plots.ENEMY_COLOR, linewidth=1.6, zorder=3)
-        ax.plot(*enemy[0], marker="o", markersize=8, color=plots.ENEMY_COLOR, markerfacecolor="white",
-                markeredgewidth=1.8, zorder=4)
-        ax.plot(*enemy[-1], marker="o", markersize=8, color=plots.ENEMY_COLOR, markeredgecolor="black",
-                markeredgewidth=0.6, zorder=6)
-        ax.add_patch(Circle(enemy[-1], geo["attack_range"], fill=False, edgecolor=plots.ENEMY_COLOR, linestyle="--",
-                            linewidth=1.2, zorder=4))
         status = "running" if self._outcome is None else OUTCOME_NAMES[self._outcome]
-        ax.set_title(f"{status}, t = {int(self._state.step) * self.core.config.dt:.1f} s")
-        ax.legend(handles=plots.legend_handles(n_groups), loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9,
-                  frameon=False)
-        figure.tight_layout()
+        figure.clear()
+        plots.draw_trajectory(figure.add_subplot(1, 1, 1), uav, enemy, geo, self.core.n_groups,
+                              f"{status}, t = {int(self._state.step) * self.core.config.dt:.1f} s")
+
+
+def _pyplot():
+    """matplotlib's pyplot, for ``render_mode="human"`` only."""
+    # Imported here on purpose: pyplot is optional (the window of the human mode) and importing it sets up
+    # pyplot's global state (backend, figure registry), which every other use of the package avoids.
+    import matplotlib.pyplot as plt
+
+    return plt
 
 
 def parallel_env(scenario: str = "group", groups: int | None = None, action_space: str = "bio",

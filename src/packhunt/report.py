@@ -13,13 +13,21 @@ import time
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
-from packhunt.actions import ACTION_NAMES
-from packhunt.evaluate import actor_policy, evaluate_actor_grid, evaluate_grid, simulate
-from packhunt.io import atomic_write_text
-from packhunt.params import ConfigError
+from packhunt import policy
+from packhunt.env import make
+from packhunt.evaluate import evaluate_grid, simulate, summarize_results
+from packhunt.io import atomic_write_text, read_csv_rows
+from packhunt.params import ACTION_SPACES, UAVS_PER_GROUP, ConfigError
+from packhunt.policies import get_policy
+from packhunt.results import format_cell, outcome_share, pct, seconds
 from packhunt.sim.outcome import OUTCOME_NAMES, Outcome
+from packhunt.viz.animate import animate_trajectory
+from packhunt.viz.plots import plot_state_curves, plot_trajectory
+from packhunt.viz.success import Curve, plot_scale, plot_success_vs_ratio
+from packhunt.viz.training import plot_figure17
 
 PAPER_ACCELS = (0.45, 0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9)
 PAPER_TABLE3 = {"original": 0.89, "bio": 0.97}  # final success after 45,000 training episodes
@@ -46,11 +54,11 @@ class ReportConfig:
     beyond: str = "checkpoints/bio-swarm"
     """run folder of the beyond-the-paper policy (randomised layout and enemy a_max during training); its seed with
     the best held-out score of its own training run is used."""
-    accels: tuple = PAPER_ACCELS
+    enemy_max_accels: tuple = PAPER_ACCELS
     """enemy a_max of Tables 4 and 5 [m/s^2]."""
     scale_groups: tuple = (2, 3, 4, 6, 8, 12)
     """swarm sizes of the scale study, in groups of 4."""
-    scale_accels: tuple = (0.6, 0.75, 0.9)
+    scale_enemy_max_accels: tuple = (0.6, 0.75, 0.9)
     """enemy a_max of the scale study and of the backup ablation [m/s^2]."""
     scale_episodes: int = 100
     """episodes per cell of the scale study."""
@@ -69,8 +77,9 @@ class ReportConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ConfigError(f"{name} = {value!r} is out of range; allowed: an integer >= 1")
-        if not self.accels or min(self.accels) <= 0 or not self.scale_accels or min(self.scale_accels) <= 0:
-            raise ConfigError("accels and scale_accels must be non-empty lists of numbers > 0")
+        for name in ("enemy_max_accels", "scale_enemy_max_accels"):
+            if not getattr(self, name) or min(getattr(self, name)) <= 0:
+                raise ConfigError(f"{name} = {getattr(self, name)!r} is out of range; allowed: a non-empty list of numbers > 0")
         if not self.scale_groups or min(self.scale_groups) < 2:
             raise ConfigError(f"scale_groups = {self.scale_groups} is out of range; allowed: integers >= 2")
         for name in ("bio", "original", "beyond"):
@@ -93,28 +102,9 @@ class _Stages:
         return result
 
 
-class _Learned:
-    """One seed of a run folder: its config, actor architecture and parameters."""
-
-    def __init__(self, folder, seed_index: int | None = 0):
-        from packhunt.cli import load_actor
-
-        if seed_index is None:  # the seed whose policy did best on the run's own held-out episodes
-            from packhunt.train import checkpoint
-
-            meta, _ = checkpoint.read_header(checkpoint.resolve(folder))
-            seed_index = int(np.argmax(meta.get("best_eval_success", [0.0])))
-        self.seed_index = seed_index
-        _, self.actor_params, self.config = load_actor(folder, seed_index)
-        self.spec = (len(ACTION_NAMES[self.config.action_space]), self.config.hidden, self.config.layers)
-
-    def grid(self, env, params, cfg, accels, episodes=None):
-        return evaluate_actor_grid(env, params, self.spec, self.actor_params, "greedy", cfg.seed, episodes or cfg.episodes, accels)
-
-    def policy(self, env):
-        from packhunt.train.networks import Actor
-
-        return actor_policy(Actor(*self.spec).apply, self.actor_params, env, "greedy")
+def _greedy_grid(learned: policy.TrainedPolicy, env, params, cfg: ReportConfig, enemy_max_accels, episodes=None):
+    """The report's cells of a learned policy: greedy, on the report's episodes."""
+    return learned.grid(env, params, "greedy", cfg.seed, episodes or cfg.episodes, enemy_max_accels)
 
 
 def scale_t_max(groups: int, base_t_max: float = 500.0) -> float:
@@ -125,67 +115,57 @@ def scale_t_max(groups: int, base_t_max: float = 500.0) -> float:
 # -- stages ---------------------------------------------------------------------------------------
 def table3(cfg: ReportConfig):
     """Final training success of both spaces (their logs) and a fresh greedy evaluation of every seed at 0.45."""
-    import packhunt
-    from packhunt.viz.training import _read_rows
-
     rows = []
     for space, folder in (("original", cfg.original), ("bio", cfg.bio)):
-        config = _Learned(folder).config
-        metrics = _read_rows(Path(folder) / "metrics.csv")
-        ppo = [r for r in metrics if r.get("phase", "ppo") == "ppo"]
+        config = policy.load(folder).config
+        ppo = [r for r in read_csv_rows(Path(folder) / "metrics.csv") if r.get("phase", "ppo") == "ppo"]
         last_chunk = max(int(r["chunk"]) for r in ppo)
         last = [r for r in ppo if int(r["chunk"]) == last_chunk]
         episodes = sum(int(r["episodes"]) for r in last)
         logged = sum(float(r["success_rate"]) * int(r["episodes"]) for r in last) / max(episodes, 1)
-        env, params = packhunt.make("group", action_space=config.action_space)
+        env, params = make("group", action_space=config.action_space)
         fresh = []
         for i in range(config.num_seeds):
-            cell = _Learned(folder, i).grid(env, params, cfg, [0.45])[0]
+            cell = _greedy_grid(policy.load(folder, i), env, params, cfg, [0.45])[0]
             fresh.append(dict(cell, seed_index=i, train_seed=config.seed + i))
         rows.append(dict(space=space, folder=str(folder), seeds=config.num_seeds, env_steps=int(last[0]["env_steps"]),
                          logged_success=logged, logged_episodes=episodes, fresh=fresh, paper=PAPER_TABLE3[space]))
     return rows
 
 
-def sweep(cfg: ReportConfig, scenario: str, groups: int):
-    """Every policy of Tables 4/5 over ``cfg.accels``: {label: [cells]}."""
-    import packhunt
-    from packhunt.policies import get_policy
-
+def success_vs_accel(cfg: ReportConfig, scenario: str, groups: int):
+    """Every policy of Tables 4/5 over ``cfg.enemy_max_accels``: {label: [cells]}."""
     out = {}
-    env, params = packhunt.make(scenario, groups=groups, action_space="bio")
+    env, params = make(scenario, groups=groups, action_space="bio")
     for label, folder, index in (("ours (paper layout, a_max 0.45)", cfg.bio, 0),
                                  ("ours, beyond (randomised layout and a_max)", cfg.beyond, None)):
-        learned = _Learned(folder, index)
-        space_env, space_params = packhunt.make(scenario, groups=groups, action_space=learned.config.action_space)
-        out[label] = learned.grid(space_env, space_params, cfg, cfg.accels)
+        learned = policy.load(folder, index)
+        space_env, space_params = make(scenario, groups=groups, action_space=learned.config.action_space)
+        out[label] = _greedy_grid(learned, space_env, space_params, cfg, cfg.enemy_max_accels)
     for name in cfg.baselines:
-        out[f"scripted {name}"] = evaluate_grid(env, params, get_policy(name, env), cfg.seed, cfg.episodes, cfg.accels)
+        out[f"scripted {name}"] = evaluate_grid(env, params, get_policy(name, env), cfg.seed, cfg.episodes,
+                                                cfg.enemy_max_accels)
     return out
 
 
 def scale_study(cfg: ReportConfig, folder: str):
     """Swarm success vs number of groups with the policy trained on 4, and the evaluation's cost per UAV-step."""
-    import jax.numpy as jnp
-
-    import packhunt
-    from packhunt.evaluate import _actor_sweep, summarize_results
-
-    learned = _Learned(folder, None)
+    learned = policy.load(folder, None)
+    accels = cfg.scale_enemy_max_accels
     rows = []
     for g in cfg.scale_groups:
-        env, params = packhunt.make("swarm", groups=g, action_space=learned.config.action_space, t_max=scale_t_max(g))
-        args = (params, jax.random.PRNGKey(cfg.seed), learned.actor_params, jnp.asarray(cfg.scale_accels, jnp.float32))
+        env, params = make("swarm", groups=g, action_space=learned.config.action_space, t_max=scale_t_max(g))
+        args = (params, jax.random.PRNGKey(cfg.seed), learned.actor_params, jnp.asarray(accels, jnp.float32))
         static = dict(env=env, actor_spec=learned.spec, mode="greedy", n_episodes=cfg.scale_episodes, lanes=None)
         t0 = time.perf_counter()
-        compiled = _actor_sweep.lower(*args, **static).compile()
+        compiled = policy.actor_episode_grid.lower(*args, **static).compile()
         compile_s = time.perf_counter() - t0
         t0 = time.perf_counter()
         result = jax.block_until_ready(compiled(*args))
         run_s = time.perf_counter() - t0
         outcome, steps = np.asarray(result.outcome), np.asarray(result.steps)
         uav_steps = float(steps.sum()) * env.n_uavs
-        for i, a in enumerate(cfg.scale_accels):
+        for i, a in enumerate(accels):
             cell = summarize_results(outcome[i], steps[i], env.config.dt)
             rows.append(dict(cell, groups=g, uavs=env.n_uavs, field_length=float(params.field_length),
                              t_max=env.config.t_max, enemy_max_accel=float(a), run_s=run_s, compile_s=compile_s,
@@ -197,145 +177,101 @@ def backup_ablation(cfg: ReportConfig, folder: str, table5=None):
     """The swarm of 12 with its backup groups under the PD controller (eqs 17-20) vs left where they start.
 
     The PD cells are Table 5's own where it has them (the same policy and episodes give the same results)."""
-    import packhunt
-
-    learned = _Learned(folder, None)
+    learned = policy.load(folder, None)
+    accels = cfg.scale_enemy_max_accels
     out = {}
     for label, gains in (("PD backups (eqs 17-20)", {}), ("static backups (k_p = k_d = 0)", dict(pd_kp=0.0, pd_kd=0.0))):
         known = {round(c["enemy_max_accel"], 4): c for c in (table5 or [])}
-        if not gains and all(round(a, 4) in known for a in cfg.scale_accels):
-            out[label] = [known[round(a, 4)] for a in cfg.scale_accels]
+        if not gains and all(round(a, 4) in known for a in accels):
+            out[label] = [known[round(a, 4)] for a in accels]
             continue
-        env, params = packhunt.make("swarm", groups=3, action_space=learned.config.action_space, **gains)
-        out[label] = learned.grid(env, params, cfg, cfg.scale_accels)
+        env, params = make("swarm", groups=3, action_space=learned.config.action_space, **gains)
+        out[label] = _greedy_grid(learned, env, params, cfg, accels)
     return out
 
 
-def demos(cfg: ReportConfig, out: Path, group_folder: str, swarm_folder: str):
-    """Figures 20-23 and the two GIFs; returns the facts the report checks against §4.3."""
-    import packhunt
-    from packhunt.viz.animate import animate_trajectory
-    from packhunt.viz.plots import plot_state_curves, plot_trajectory
+def _draw_episode(traj, state, env, params, out: Path, figures: tuple[str, str, str], cfg: ReportConfig) -> None:
+    """The trajectory figure, the curves figure and the GIF of one episode, named ``figures``."""
+    dt, base, groups = env.config.dt, np.asarray(state.base), env.n_groups
+    plot_trajectory(traj, params, groups, out / figures[0], dt=dt, base=base)
+    plot_state_curves(traj, groups, out / figures[1], dt=dt, attack_range=float(params.attack_range))
+    animate_trajectory(traj, params, groups, out / figures[2], dt=dt, max_frames=cfg.gif_frames, base=base)
 
-    facts = {}
-    learned = _Learned(group_folder)
-    env, params = packhunt.make("group", action_space=learned.config.action_space, enemy_max_accel=0.45)
+
+def _group_demo(cfg: ReportConfig, out: Path, folder: str) -> dict:
+    """Figures 20-21 and the group's GIF: the paper-faithful policy at a_max 0.45."""
+    learned = policy.load(folder)
+    env, params = make("group", action_space=learned.config.action_space, enemy_max_accel=0.45)
     key_layout, key_run = jax.random.split(jax.random.PRNGKey(cfg.seed))
     _, state = env.reset(key_layout, params)
     traj = simulate(env, params, learned.policy(env), key_run, state)
-    plot_trajectory(traj, params, 1, out / "fig20_group_trajectory.png", dt=env.config.dt, base=np.asarray(state.base))
-    plot_state_curves(traj, 1, out / "fig21_group_curves.png", dt=env.config.dt, attack_range=float(params.attack_range))
-    animate_trajectory(traj, params, 1, out / "group_episode.gif", dt=env.config.dt, max_frames=cfg.gif_frames,
-                       base=np.asarray(state.base))
-    facts["group"] = dict(seed=cfg.seed, outcome=OUTCOME_NAMES[traj.outcome], time_s=traj.steps * env.config.dt,
-                          surround=_surround(traj), paper_time_s=PAPER_GROUP_DEMO_TIME_S)
+    _draw_episode(traj, state, env, params, out, ("fig20_group_trajectory.png", "fig21_group_curves.png",
+                                                  "group_episode.gif"), cfg)
+    return dict(seed=cfg.seed, outcome=OUTCOME_NAMES[traj.outcome], time_s=traj.steps * env.config.dt,
+                surround=_surround(traj), paper_time_s=PAPER_GROUP_DEMO_TIME_S)
 
-    learned = _Learned(swarm_folder, None)
-    env, params = packhunt.make("swarm", groups=3, action_space=learned.config.action_space, enemy_max_accel=0.75)
-    policy = learned.policy(env)
+
+def _swarm_demo(cfg: ReportConfig, out: Path, folder: str) -> dict:
+    """Figures 22-23 and the swarm's GIF: the first seed where the enemy breaks through group 3 and group 2
+    intercepts, as in the paper (else the first seed searched)."""
+    learned = policy.load(folder, None)
+    env, params = make("swarm", groups=3, action_space=learned.config.action_space, enemy_max_accel=0.75)
+    chosen_policy = learned.policy(env)
     chosen, first = None, None
-    for seed in range(cfg.seed, cfg.seed + cfg.demo_seeds):  # the paper's demo: zone 3 breached, group 2 intercepts
+    for seed in range(cfg.seed, cfg.seed + cfg.demo_seeds):
         key_layout, key_run = jax.random.split(jax.random.PRNGKey(seed))
         _, state = env.reset(key_layout, params)
-        traj = simulate(env, params, policy, key_run, state)
+        traj = simulate(env, params, chosen_policy, key_run, state)
         first = first or (seed, state, traj)
         groups = list(dict.fromkeys(int(g) for g in traj.attack_group))
         if traj.outcome == Outcome.SUCCESS and groups[:2] == [2, 1] and int(traj.attack_group[-1]) == 1:
             chosen = (seed, state, traj)
             break
     seed, state, traj = chosen or first
-    plot_trajectory(traj, params, 3, out / "fig22_swarm_trajectory.png", dt=env.config.dt, base=np.asarray(state.base))
-    plot_state_curves(traj, 3, out / "fig23_swarm_curves.png", dt=env.config.dt, attack_range=float(params.attack_range))
-    animate_trajectory(traj, params, 3, out / "swarm_episode.gif", dt=env.config.dt, max_frames=cfg.gif_frames,
-                       base=np.asarray(state.base))
+    _draw_episode(traj, state, env, params, out, ("fig22_swarm_trajectory.png", "fig23_swarm_curves.png",
+                                                  "swarm_episode.gif"), cfg)
     handovers = [int(g) + 1 for g in dict.fromkeys(int(g) for g in traj.attack_group)]
-    facts["swarm"] = dict(seed=seed, outcome=OUTCOME_NAMES[traj.outcome], time_s=traj.steps * env.config.dt,
-                          attack_groups=handovers, found=chosen is not None, searched=cfg.demo_seeds,
-                          paper_time_s=PAPER_SWARM_DEMO_TIME_S)
-    return facts
+    return dict(seed=seed, outcome=OUTCOME_NAMES[traj.outcome], time_s=traj.steps * env.config.dt,
+                attack_groups=handovers, found=chosen is not None, searched=cfg.demo_seeds,
+                paper_time_s=PAPER_SWARM_DEMO_TIME_S)
+
+
+def demos(cfg: ReportConfig, out: Path, group_folder: str, swarm_folder: str):
+    """Figures 20-23 and the two GIFs; returns the facts the report checks against §4.3."""
+    return {"group": _group_demo(cfg, out, group_folder), "swarm": _swarm_demo(cfg, out, swarm_folder)}
 
 
 def _surround(traj) -> dict:
     """At the last step, the largest angular gap between the four UAVs seen from the enemy: < 180 degrees means
     they surround it (the paper's U-shaped closing formation ends as a ring)."""
-    rel = np.asarray(traj.uav_pos[-1][:4]) - np.asarray(traj.enemy_pos[-1])
+    rel = np.asarray(traj.uav_pos[-1][:UAVS_PER_GROUP]) - np.asarray(traj.enemy_pos[-1])
     angles = np.sort(np.degrees(np.arctan2(rel[:, 1], rel[:, 0])))
     gaps = np.diff(np.concatenate([angles, angles[:1] + 360.0]))
     return dict(max_gap_deg=float(gaps.max()), surrounded=bool(gaps.max() < 180.0))
 
 
-# -- figures 18/19 and the scale plot ------------------------------------------------------------------------
-def plot_success_vs_ratio(curves: dict, paper: dict, path, title: str, max_accel: float = 0.3) -> None:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    from packhunt.io import atomic_path
-
-    fig = Figure(figsize=(7.5, 4.8))
-    FigureCanvasAgg(fig)
-    ax = fig.subplots()
-    ratios = np.asarray(sorted(paper)) / max_accel
-    ax.plot(ratios, [100 * paper[a] for a in sorted(paper)], "k--s", lw=2.2, ms=7, mfc="white", label="paper", zorder=5)
-    for i, (label, cells) in enumerate(curves.items()):
-        r = np.asarray([c["enemy_max_accel"] for c in cells]) / max_accel
-        p = 100 * np.asarray([c["success_rate"] for c in cells])
-        lo = 100 * np.asarray([c["ci95"][0] for c in cells])
-        hi = 100 * np.asarray([c["ci95"][1] for c in cells])
-        style = "-o" if label.startswith("ours") else ":^"
-        ax.plot(r, p, style, color=f"C{i}", lw=1.6, ms=4, label=label)
-        ax.fill_between(r, lo, hi, color=f"C{i}", alpha=0.18, lw=0)
-    ax.set_xlabel("acceleration ratio a_max^enemy / a_max (ours 0.3 m/s²)")
-    ax.set_ylabel("success rate [%] (band: Wilson 95%)")
-    ax.set_ylim(-3, 103)
-    ax.grid(alpha=0.3)
-    ax.legend(loc="lower left", fontsize=8)
-    ax.set_title(title)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
+# -- figures 18/19 and the scale plot: cells to arrays ------------------------------------------------------
+def _curve(cells, x_key: str = "enemy_max_accel") -> Curve:
+    return Curve(np.asarray([c[x_key] for c in cells]), np.asarray([c["success_rate"] for c in cells]),
+                 np.asarray([c["ci95"][0] for c in cells]), np.asarray([c["ci95"][1] for c in cells]))
 
 
-def plot_scale(rows, path) -> None:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+def plot_table_figure(curves: dict, paper: dict, path, title: str) -> None:
+    """Figure 18 or 19 from a table's cells ``{label: [cells]}`` and the paper's ``{a_max: rate}``."""
+    accels = sorted(paper)
+    plot_success_vs_ratio({label: _curve(cells) for label, cells in curves.items()}, accels,
+                          [paper[a] for a in accels], path, title)
 
-    from packhunt.io import atomic_path
 
-    fig = Figure(figsize=(11, 4.2))
-    FigureCanvasAgg(fig)
-    ax, ax_cost = fig.subplots(1, 2)
-    for i, a in enumerate(sorted({r["enemy_max_accel"] for r in rows})):
-        mine = [r for r in rows if r["enemy_max_accel"] == a]
-        u = [r["uavs"] for r in mine]
-        ax.plot(u, [100 * r["success_rate"] for r in mine], "-o", color=f"C{i}", label=f"a_max^enemy {a:g} m/s²")
-        ax.fill_between(u, [100 * r["ci95"][0] for r in mine], [100 * r["ci95"][1] for r in mine], color=f"C{i}", alpha=0.18)
-    ax.set_xlabel("swarm size [UAVs] (groups of 4)")
-    ax.set_ylabel("success rate [%] (band: Wilson 95%)")
-    ax.set_ylim(-3, 103)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    ax.set_title("swarm success vs size (policy trained on 4)")
-    per_g = {r["uavs"]: r["ns_per_uav_step"] for r in rows}
-    ax_cost.plot(list(per_g), list(per_g.values()), "-o", color="k")
-    ax_cost.set_xlabel("swarm size [UAVs]")
-    ax_cost.set_ylabel("evaluation cost [ns per UAV-step]")
-    ax_cost.set_ylim(0, 1.15 * max(per_g.values()))
-    ax_cost.grid(alpha=0.3)
-    ax_cost.set_title("cost per UAV-step (all cells of a size, one program)")
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
+def plot_scale_figure(rows, path) -> None:
+    """The scale study's figure from its rows: success per enemy a_max against the size, and the cost."""
+    curves = {a: _curve([r for r in rows if r["enemy_max_accel"] == a], "uavs")
+              for a in sorted({r["enemy_max_accel"] for r in rows})}
+    per_size = {r["uavs"]: r["ns_per_uav_step"] for r in rows}
+    plot_scale(curves, list(per_size), list(per_size.values()), path)
 
 
 # -- the report ------------------------------------------------------------------------------------------------
-def _pct(x) -> str:
-    return "-" if x is None else f"{100 * x:.1f}%"
-
-
-def _cell(c) -> str:
-    return f"{_pct(c['success_rate'])} [{_pct(c['ci95'][0])}, {_pct(c['ci95'][1])}]"
-
-
 def _table_vs_paper(curves: dict, paper: dict) -> list[str]:
     labels = list(curves)
     lines = ["| enemy a_max [m/s²] | ratio | paper | " + " | ".join(labels) + " |",
@@ -347,8 +283,8 @@ def _table_vs_paper(curves: dict, paper: dict) -> list[str]:
         for label in labels:
             c = curves[label][i]
             diff = "" if ref is None else f" ({100 * (c['success_rate'] - ref):+.1f})"
-            cells.append(_cell(c) + diff)
-        lines.append(f"| {accel:.2f} | {accel / 0.3:.2f} | {_pct(ref)} | " + " | ".join(cells) + " |")
+            cells.append(format_cell(c) + diff)
+        lines.append(f"| {accel:.2f} | {accel / 0.3:.2f} | {pct(ref)} | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -360,9 +296,9 @@ def _targets(curves: dict, paper: dict, point: float, point_target: float, high=
         below = [a for a in by if a in paper and by[a] < (0.99 if paper[a] >= 1.0 else paper[a])]
         checks = [f"no row below the paper's: {'yes' if not below else 'no (' + ', '.join(f'{a:g}' for a in below) + ')'}"]
         if point in by:
-            checks.append(f"≥ {point_target:.0%} at {point:g}: {'yes' if by[point] >= point_target else 'no'} ({_pct(by[point])})")
+            checks.append(f"≥ {point_target:.0%} at {point:g}: {'yes' if by[point] >= point_target else 'no'} ({pct(by[point])})")
         if high and high[0] in by:
-            checks.append(f"≥ {high[1]:.0%} at {high[0]:g}: {'yes' if by[high[0]] >= high[1] else 'no'} ({_pct(by[high[0]])})")
+            checks.append(f"≥ {high[1]:.0%} at {high[0]:g}: {'yes' if by[high[0]] >= high[1] else 'no'} ({pct(by[high[0]])})")
         out.append(f"- **{label}**: " + "; ".join(checks))
     return out
 
@@ -385,8 +321,8 @@ def write_report(out: Path, cfg: ReportConfig, data: dict, times: dict, command:
         "|---|---:|---:|---|",
     ]
     for r in t3:
-        fresh = ", ".join(f"seed {f['train_seed']}: {_cell(f)}" for f in r["fresh"])
-        lines.append(f"| {r['space']} | {_pct(r['paper'])} | {_pct(r['logged_success'])} over {r['logged_episodes']} "
+        fresh = ", ".join(f"seed {f['train_seed']}: {format_cell(f)}" for f in r["fresh"])
+        lines.append(f"| {r['space']} | {pct(r['paper'])} | {pct(r['logged_success'])} over {r['logged_episodes']} "
                      f"sampled episodes, {r['seeds']} seeds, {r['env_steps'] / 1e6:.2f}M env-steps | {fresh} |")
     lines += ["", "The training log counts the training episodes of the last PPO chunk (sampled actions) of all seeds.", ""]
     lines += ["## Table 4: the attack group of 4 vs the enemy's a_max (Figure 18)", ""]
@@ -421,9 +357,9 @@ def _figure17_section(data) -> list[str]:
     slower = early["bio"] < early["original"]
     higher = end["bio"] > end["original"]
     lines.append(f"- bio-inspired slower early: {'yes' if slower else 'no'} (mean of the first quarter of the evaluations: "
-                 f"bio {_pct(early['bio'])}, original {_pct(early['original'])})")
+                 f"bio {pct(early['bio'])}, original {pct(early['original'])})")
     lines.append(f"- bio-inspired higher at the end: {'yes' if higher else 'no'} (mean of the last quarter: "
-                 f"bio {_pct(end['bio'])}, original {_pct(end['original'])})")
+                 f"bio {pct(end['bio'])}, original {pct(end['original'])})")
     lines += ["", "Both runs start from a scripted teacher (DAgger, shaded), so their early curves say little about "
               "exploration from scratch, which is what the paper's figure shows.", ""]
     return lines
@@ -458,11 +394,9 @@ def _scale_section(rows, cfg) -> list[str]:
              "| groups | UAVs | field [m] | t_max [s] | enemy a_max | success | exposed | timeout | mean t [s] | ns / UAV-step |",
              "|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|"]
     for r in rows:
-        n = r["episodes"]
-        t = "-" if r["mean_time_s"] is None else f"{r['mean_time_s']:.1f}"
         lines.append(f"| {r['groups']} | {r['uavs']} | {r['field_length']:.1f} | {r['t_max']:.0f} | {r['enemy_max_accel']:g} | "
-                     f"{_cell(r)} | {r['outcomes']['exposed'] / n:.1%} | {r['outcomes']['timeout'] / n:.1%} | {t} | "
-                     f"{r['ns_per_uav_step']:.0f} |")
+                     f"{format_cell(r)} | {outcome_share(r, 'exposed')} | {outcome_share(r, 'timeout')} | "
+                     f"{seconds(r['mean_time_s'])} | {r['ns_per_uav_step']:.0f} |")
     cost = {r["uavs"]: r["ns_per_uav_step"] for r in rows}
     if 12 in cost:
         ratios = {u: c / cost[12] for u, c in cost.items()}
@@ -479,12 +413,12 @@ def _ablation_section(data, cfg) -> list[str]:
     t3 = {r["space"]: r for r in data["table3"]}
     lines += ["**Bio-inspired vs original action space** (Table 3's claim; 3 training seeds each, fresh greedy episodes "
               "at 0.45, above): " + "; ".join(
-                  f"{s}: " + ", ".join(_pct(f["success_rate"]) for f in t3[s]["fresh"]) for s in ("bio", "original")) + ".", ""]
+                  f"{s}: " + ", ".join(pct(f["success_rate"]) for f in t3[s]["fresh"]) for s in ACTION_SPACES) + ".", ""]
     lines += ["**Backup groups under the PD controller vs static** (swarm of 12, the beyond-the-paper policy):", "",
-              "| backups | " + " | ".join(f"a_max {a:g}" for a in cfg.scale_accels) + " |",
-              "|---|" + "---|" * len(cfg.scale_accels)]
+              "| backups | " + " | ".join(f"a_max {a:g}" for a in cfg.scale_enemy_max_accels) + " |",
+              "|---|" + "---|" * len(cfg.scale_enemy_max_accels)]
     for label, cells in data["backups"].items():
-        lines.append(f"| {label} | " + " | ".join(_cell(c) for c in cells) + " |")
+        lines.append(f"| {label} | " + " | ".join(format_cell(c) for c in cells) + " |")
     lines += [""]
     for name, title, target in TRAINING_ABLATIONS:
         lines += _training_ablation(Path(cfg.ablations), name, title, target)
@@ -511,22 +445,20 @@ def _training_ablation(folder: Path, name: str, title: str, target: str) -> list
 
 def build_report(cfg: ReportConfig, echo=print, command: str = "packhunt reproduce") -> Path:
     """Run every stage and write ``cfg.out/REPORT.md``; returns its path."""
-    from packhunt.viz.training import plot_figure17
-
     cfg = cfg.validate()
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     stages = _Stages(echo)
     data = {}
     data["table3"] = stages.run("Table 3 (both spaces, every seed)", table3, cfg)
-    data["table4"] = stages.run("Table 4 (group sweep)", sweep, cfg, "group", 1)
-    data["table5"] = stages.run("Table 5 (swarm sweep)", sweep, cfg, "swarm", 3)
+    data["table4"] = stages.run("Table 4 (group sweep)", success_vs_accel, cfg, "group", 1)
+    data["table5"] = stages.run("Table 5 (swarm sweep)", success_vs_accel, cfg, "swarm", 3)
 
     def figures():
-        plot_success_vs_ratio(data["table4"], PAPER_TABLE4, out / "fig18_group_success.png",
-                              "Figure 18: attack group of 4 vs the enemy's acceleration")
-        plot_success_vs_ratio(data["table5"], PAPER_TABLE5, out / "fig19_swarm_success.png",
-                              "Figure 19: swarm of 12 (3 groups) vs the enemy's acceleration")
+        plot_table_figure(data["table4"], PAPER_TABLE4, out / "fig18_group_success.png",
+                          "Figure 18: attack group of 4 vs the enemy's acceleration")
+        plot_table_figure(data["table5"], PAPER_TABLE5, out / "fig19_swarm_success.png",
+                          "Figure 19: swarm of 12 (3 groups) vs the enemy's acceleration")
         runs = {"bio-inspired": Path(cfg.bio) / "metrics.csv", "original": Path(cfg.original) / "metrics.csv"}
         plot_figure17(runs, out / "fig17_training.png")
         data["figure17"] = _figure17_facts(runs)
@@ -534,7 +466,7 @@ def build_report(cfg: ReportConfig, echo=print, command: str = "packhunt reprodu
     stages.run("Figures 17-19", figures)
     data["demos"] = stages.run("Figures 20-23 and GIFs", demos, cfg, out, cfg.bio, cfg.beyond)
     data["scale"] = stages.run("scale study", scale_study, cfg, cfg.beyond)
-    stages.run("scale plot", plot_scale, data["scale"], out / "scale.png")
+    stages.run("scale plot", plot_scale_figure, data["scale"], out / "scale.png")
     beyond_cells = next(v for k, v in data["table5"].items() if k.startswith("ours, beyond"))
     data["backups"] = stages.run("backup ablation", backup_ablation, cfg, cfg.beyond, beyond_cells)
     path = write_report(out, cfg, data, stages.times, command)
@@ -543,12 +475,10 @@ def build_report(cfg: ReportConfig, echo=print, command: str = "packhunt reprodu
 
 
 def _figure17_facts(runs) -> dict:
-    from packhunt.viz.training import _read_rows
-
     early, end = {}, {}
     for label, csv_path in runs.items():
         key = "bio" if label.startswith("bio") else "original"
-        rows = [r for r in _read_rows(csv_path) if r.get("eval_success") not in (None, "", "nan")]
+        rows = [r for r in read_csv_rows(csv_path) if r.get("eval_success") not in (None, "", "nan")]
         chunks = sorted({int(r["chunk"]) for r in rows})
         quarter = max(1, len(chunks) // 4)
         mean_over = lambda cs: float(np.mean([float(r["eval_success"]) for r in rows if int(r["chunk"]) in cs]))  # noqa: E731

@@ -30,6 +30,18 @@ def attack_group(enemy_x, field_length, n_groups: int):
     return jnp.sum(jnp.asarray(enemy_x)[..., None] >= edges, axis=-1).astype(jnp.int32)
 
 
+def roles(enemy_x, field_length, n_groups: int, grouping=True):
+    """The attack group and the backup mask: ``(attacker [], group_is_backup [G], uav_is_backup [4G])``.
+
+    Every group but the attacker is a backup; without grouping (``grouping`` False, the direct-MAPPO
+    ablation) no group is. This is the one place the roles are computed: the env, the PettingZoo
+    wrapper, the learned policies and the animation all call it.
+    """
+    attacker = attack_group(enemy_x, field_length, n_groups)
+    group_is_backup = (jnp.arange(n_groups) != attacker[..., None]) & grouping
+    return attacker, group_is_backup, jnp.repeat(group_is_backup, UAVS_PER_GROUP, axis=-1)
+
+
 def group_centers(uav_pos):
     """Formation centre p_c of each group. ``[G, 2]``."""
     return jnp.mean(uav_pos.reshape(-1, UAVS_PER_GROUP, 2), axis=1)

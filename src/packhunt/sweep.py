@@ -7,12 +7,12 @@ that dies is retried (``sweep.retries`` times) and resumes from its latest valid
 makes bit-exact. A run's result holds no wall-clock values, so the two backends' results compare equal for
 the same seeds (on the same kind of CPU; see docs/cluster.md). ``DIR/sweep.json`` sums up every run.
 
-The TOML file::
+The TOML file (each key's rule is its field's metadata below, read by :mod:`packhunt.fields`)::
 
     [sweep]
     seeds = [0, 1]
     action_spaces = ["bio", "original"]
-    enemy_accel = [[0.45, 0.0], [0.45, 0.9]]   # [enemy_accel, enemy_accel_max] (0: no randomisation)
+    enemy_accel = [[0.45, 0.0], [0.45, 0.9]]   # [enemy_max_accel, enemy_max_accel_high] (0: no randomisation)
     presets = ["fast"]
     retries = 2
     compile_cache = "/tmp/packhunt-jax-cache" # optional: a persistent JAX compilation cache
@@ -25,6 +25,9 @@ The TOML file::
     [ray]                                      # optional: the Ray backend's task options
     num_cpus = 1
     runtime_env = {pip = ["packhunt"]}
+
+``[sweep] enemy_max_accel`` and ``[eval] enemy_max_accels`` (the Python API's names) are read as
+``enemy_accel`` and ``accels``, the keys ``sweep.json`` and ``spec.json`` write.
 """
 
 from __future__ import annotations
@@ -40,8 +43,18 @@ import warnings
 from pathlib import Path
 from typing import Any, Callable
 
+import jax
+from jax.experimental.compilation_cache import compilation_cache as cc
+from rich.table import Table
+
+from packhunt import policy, results
+from packhunt.env import make
+from packhunt.fields import FieldError, field, read_tables, to_table
 from packhunt.io import atomic_write_text
-from packhunt.params import ConfigError
+from packhunt.params import ACTION_SPACES, MODES, ConfigError
+from packhunt.train import checkpoint
+from packhunt.train.config import PRESETS, TrainConfig, coerce, current_name, make_config
+from packhunt.train.runner import train
 
 DONE = "DONE"
 RESULT = "result.json"
@@ -49,34 +62,55 @@ ATTEMPTS = "attempts.json"
 SPEC = "spec.json"
 SUMMARY = "sweep.json"
 
-# set by the grid, not by [train]
-_GRID_KEYS = {"seed": "sweep.seeds", "action_space": "sweep.action_spaces", "enemy_accel": "sweep.enemy_accel",
-              "enemy_accel_max": "sweep.enemy_accel", "preset": "sweep.presets",
+# TrainConfig fields set by the grid, not by [train] (legacy names map onto these), and the key that sets them
+_GRID_KEYS = {"seed": "sweep.seeds", "action_space": "sweep.action_spaces", "enemy_max_accel": "sweep.enemy_accel",
+              "enemy_max_accel_high": "sweep.enemy_accel", "preset": "sweep.presets",
               "num_seeds": "sweep.seeds (each run trains one seed)"}
-_TABLES = {
-    "sweep": ("seeds", "action_spaces", "enemy_accel", "presets", "retries", "compile_cache"),
-    "train": None,  # TrainConfig fields
-    "eval": ("episodes", "accels", "groups", "modes", "seed"),
-    "ray": ("num_cpus", "runtime_env"),
-}
 # environment variables the driver hands to Ray workers, so that their numerics match the local backend's
 FORWARDED_ENV_PREFIXES = ("JAX_", "XLA_", "TF_CPP_", "PACKHUNT_")
+ACCEL_PAIR = "A (> 0) or a pair [A, A_MAX] with A_MAX = 0 (no randomisation) or A_MAX >= A"
+
+
+def _is_number(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def _accel_pair_ok(x) -> bool:
+    """``A`` or ``[A, A_MAX]``: A > 0, A_MAX 0 (no randomisation) or >= A."""
+    pair = [x, 0.0] if _is_number(x) else x
+    return (isinstance(pair, list) and len(pair) == 2 and all(_is_number(v) for v in pair) and pair[0] > 0
+            and (pair[1] == 0 or pair[1] >= pair[0]))
+
+
+def _accel_pair(x) -> tuple[float, float]:
+    return (float(x), 0.0) if _is_number(x) else (float(x[0]), float(x[1]))
 
 
 @dataclasses.dataclass(frozen=True)
 class EvalSpec:
-    """The evaluation grid of each run's best policy (``best.ckpt``; its latest checkpoint without one)."""
+    """The evaluation grid of each run's best policy (``best.ckpt``; its latest checkpoint without one): [eval]."""
 
-    episodes: int = 200
+    episodes: int = field(200, int, ge=1, le=1_000_000)
     """fresh episodes a cell."""
-    accels: tuple[float, ...] = (0.45,)
-    """enemy a_max [m/s^2] of the cells (one vmapped program per group count)."""
-    groups: tuple[int, ...] = (1,)
+    enemy_max_accels: tuple[float, ...] = field((0.45,), float, gt=0, many=True, key="accels",
+                                                aliases=("enemy_max_accels",))
+    """enemy a_max [m/s^2] of the cells (one vmapped program per group count); TOML key ``accels``."""
+    groups: tuple[int, ...] = field((1,), int, ge=1, le=64, many=True)
     """groups of 4: 1 is the group scenario, more a swarm (the policy plays the attack group)."""
-    modes: tuple[str, ...] = ("greedy",)
+    modes: tuple[str, ...] = field(("greedy",), str, choices=MODES, many=True)
     """action selection: 'greedy' and/or 'sampled'."""
-    seed: int = 0
+    seed: int = field(0, int, ge=0)
     """PRNG seed of the evaluation episodes (the same episodes for every run)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RayOptions:
+    """The Ray backend's task options: [ray]."""
+
+    num_cpus: float = field(1.0, float, gt=0)
+    """CPUs Ray reserves for each run's task (how many run at once on a node)."""
+    runtime_env: dict | None = field(None, dict, allowed='a table, e.g. {pip = ["packhunt"]}')
+    """Ray runtime_env of the tasks (its env_vars are merged over the forwarded JAX_/XLA_ variables)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -86,50 +120,47 @@ class RunSpec:
     name: str
     preset: str
     action_space: str
-    enemy_accel: float
-    enemy_accel_max: float
+    enemy_max_accel: float
+    enemy_max_accel_high: float
     seed: int
     train: tuple[tuple[str, Any], ...] = ()
     eval: EvalSpec = EvalSpec()
     compile_cache: str | None = None
 
-    def train_config(self):
-        from packhunt.train.config import make_config
-
+    def train_config(self) -> TrainConfig:
         return make_config(self.preset, **dict(self.train), action_space=self.action_space, seed=self.seed,
-                           enemy_accel=self.enemy_accel, enemy_accel_max=self.enemy_accel_max)
+                           enemy_max_accel=self.enemy_max_accel, enemy_max_accel_high=self.enemy_max_accel_high)
 
 
 @dataclasses.dataclass(frozen=True)
 class SweepConfig:
-    seeds: tuple[int, ...] = (0,)
-    action_spaces: tuple[str, ...] = ("bio",)
-    enemy_accel: tuple[tuple[float, float], ...] = ((0.45, 0.0),)
-    """[enemy_accel, enemy_accel_max] pairs; enemy_accel_max 0 means no randomisation."""
-    presets: tuple[str, ...] = ("fast",)
-    train: tuple[tuple[str, Any], ...] = ()
-    """TrainConfig overrides shared by every run."""
-    eval: EvalSpec = EvalSpec()
-    retries: int = 2
+    """A sweep file: the grid and run options of [sweep] (the fields with a rule), [train], [eval], [ray]."""
+
+    seeds: tuple[int, ...] = field((0,), int, ge=0, many=True)
+    action_spaces: tuple[str, ...] = field(("bio",), str, choices=ACTION_SPACES, many=True)
+    enemy_max_accel: tuple[tuple[float, float], ...] = field(
+        ((0.45, 0.0),), None, check=_accel_pair_ok, convert=_accel_pair, allowed=ACCEL_PAIR, many=True,
+        key="enemy_accel", aliases=("enemy_max_accel",))
+    """[enemy_max_accel, enemy_max_accel_high] pairs (0: no randomisation); TOML key ``enemy_accel``."""
+    presets: tuple[str, ...] = field(("fast",), str, choices=tuple(PRESETS), many=True)
+    retries: int = field(2, int, ge=0, le=100)
     """attempts after the first of a run that dies (an exception, a killed worker); each resumes from its checkpoint."""
-    compile_cache: str | None = None
+    compile_cache: str | None = field(None, str, check=str.strip, allowed="a folder path")
     """a persistent JAX compilation cache shared by the runs of a node (relative paths: under --out)."""
-    num_cpus: float = 1.0
-    """CPUs Ray reserves for each run's task (how many run at once on a node)."""
-    runtime_env: dict | None = dataclasses.field(default=None, hash=False)
-    """Ray runtime_env of the tasks (its env_vars are merged over the forwarded JAX_/XLA_ variables)."""
+    train: tuple[tuple[str, Any], ...] = ()
+    """TrainConfig overrides shared by every run (current names, sorted)."""
+    eval: EvalSpec = EvalSpec()
+    ray: RayOptions = RayOptions()
     source: str = "sweep.toml"
 
     def to_dict(self) -> dict:
-        return {
-            "sweep": dict(seeds=list(self.seeds), action_spaces=list(self.action_spaces),
-                          enemy_accel=[list(p) for p in self.enemy_accel], presets=list(self.presets),
-                          retries=self.retries, compile_cache=self.compile_cache),
-            "train": dict(self.train),
-            "eval": dict(episodes=self.eval.episodes, accels=list(self.eval.accels), groups=list(self.eval.groups),
-                         modes=list(self.eval.modes), seed=self.eval.seed),
-            "ray": dict(num_cpus=self.num_cpus, runtime_env=self.runtime_env),
-        }
+        """The file's tables under their TOML keys (what ``sweep.json`` holds; :func:`parse_config` reads it)."""
+        return {"sweep": to_table(self), "train": dict(self.train), "eval": to_table(self.eval),
+                "ray": to_table(self.ray)}
+
+
+TABLES = {"sweep": SweepConfig, "train": None, "eval": EvalSpec, "ray": RayOptions}
+"""a sweep file's tables and the dataclass each fills ([train]: TrainConfig fields, see :func:`_train_table`)."""
 
 
 # --------------------------------------------------------------------------------------------- parsing
@@ -150,137 +181,57 @@ def load_config(path) -> SweepConfig:
 
 
 def parse_config(text: str | dict, source: str = "sweep.toml") -> SweepConfig:
-    if isinstance(text, str):
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as err:
-            raise ConfigError(f"{source}: not valid TOML ({err})") from None
-    else:
-        data = text
+    """A sweep file's text (or its parsed tables, e.g. ``sweep.json``'s ``config``) as a checked
+    :class:`SweepConfig`; every run's TrainConfig is checked too, before anything compiles.
+    :class:`ConfigError` ``"SOURCE: KEY = VALUE is out of range; allowed: ..."`` if anything is off."""
+    try:
+        data = tomllib.loads(text) if isinstance(text, str) else text
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"{source}: not valid TOML ({err})") from None
+    try:
+        tables = read_tables(data, TABLES, required={
+            "sweep": "it names the grid (seeds, action_spaces, enemy_accel, presets)"})
+        config = SweepConfig(**tables["sweep"], train=_train_table(tables["train"]),
+                             eval=EvalSpec(**tables["eval"]), ray=RayOptions(**tables["ray"]), source=source)
+        pair_key = "enemy_max_accel" if "enemy_max_accel" in data["sweep"] else "enemy_accel"
+        _check_runs(config, f"sweep.{pair_key}")
+    except (FieldError, ConfigError) as err:
+        raise ConfigError(f"{source}: {err}") from None
+    return config
 
-    def fail(msg):
-        raise ConfigError(f"{source}: {msg}")
 
-    for table, value in data.items():
-        if not isinstance(value, dict):
-            fail(f"{table} = {value!r} stands outside any table; allowed tables: {', '.join(f'[{t}]' for t in _TABLES)}")
-        if table not in _TABLES:
-            fail(f"[{table}] is not known; allowed tables: {', '.join(f'[{t}]' for t in _TABLES)}")
-    if "sweep" not in data:
-        fail("[sweep] is missing; it names the grid (seeds, action_spaces, enemy_accel, presets)")
-    for table, keys in _TABLES.items():
-        if keys is None:
-            continue
-        for key in data.get(table, {}):
-            if key not in keys:
-                hint = ""
-                for other, other_keys in _TABLES.items():
-                    if other_keys and key in other_keys and other != table:
-                        hint = f" ({key} belongs in [{other}])"
-                fail(f"{table}.{key} is not known; allowed: {', '.join(keys)}{hint}")
-    sw, ev, ray = data["sweep"], data.get("eval", {}), data.get("ray", {})
+def _train_table(table: dict) -> tuple[tuple[str, Any], ...]:
+    """A [train] table as TrainConfig overrides ``((name, value), ...)``: current names (legacy ones read as
+    them), sorted; each value checked as :func:`packhunt.train.config.coerce` does a TOML value."""
+    known = {f.name for f in dataclasses.fields(TrainConfig)}
+    out: dict[str, Any] = {}
+    written: dict[str, str] = {}
+    for key, value in sorted(table.items()):
+        name = current_name(key)
+        if name in _GRID_KEYS:
+            raise FieldError(f"train.{key} is set by the grid; use {_GRID_KEYS[name]}")
+        if name not in known:
+            raise FieldError(f"train.{key} is not a training parameter; allowed: "
+                             f"{', '.join(sorted(known - set(_GRID_KEYS)))}")
+        if name in out:
+            raise FieldError(f"train.{written[name]} and train.{key} are one parameter ({name}); give one of them")
+        written[name] = key
+        out[name] = coerce(name, value, text=False, label=f"train.{key}")
+    return tuple(sorted(out.items()))
 
-    def is_int(x):
-        return isinstance(x, int) and not isinstance(x, bool)
 
-    def is_num(x):
-        return isinstance(x, (int, float)) and not isinstance(x, bool)
-
-    def values(table, key, default, check, allowed, one=None):
-        """A non-empty list of distinct values each passing ``check`` (a bare value counts as a list of one)."""
-        raw = data.get(table, {}).get(key, default)
-        items = raw if isinstance(raw, list) else [raw]
-        if not items:
-            fail(f"{table}.{key} = [] is empty; allowed: a list of {allowed}")
-        for i, x in enumerate(items):
-            if not check(x):
-                fail(f"{table}.{key}[{i}] = {x!r} is out of range; allowed: {allowed}")
-        items = [one(x) for x in items] if one else items
-        seen = set()
-        for x in items:
-            if x in seen:
-                fail(f"{table}.{key} holds {x!r} twice; allowed: distinct values")
-            seen.add(x)
-        return tuple(items)
-
-    from packhunt.train.config import PRESETS
-
-    seeds = values("sweep", "seeds", [0], lambda x: is_int(x) and x >= 0, "integers >= 0")
-    spaces = values("sweep", "action_spaces", ["bio"], lambda x: x in ("bio", "original"), "'bio' or 'original'")
-    presets = values("sweep", "presets", ["fast"], lambda x: x in PRESETS, " or ".join(repr(p) for p in PRESETS))
-
-    def accel_pair(x):
-        if is_num(x):
-            x = [x, 0.0]
-        return (isinstance(x, list) and len(x) == 2 and all(is_num(v) for v in x) and x[0] > 0
-                and (x[1] == 0 or x[1] >= x[0]))
-
-    pairs = values("sweep", "enemy_accel", [[0.45, 0.0]], accel_pair,
-                   "A (> 0) or a pair [A, A_MAX] with A_MAX = 0 (no randomisation) or A_MAX >= A",
-                   one=lambda x: (float(x), 0.0) if is_num(x) else (float(x[0]), float(x[1])))
-    retries = sw.get("retries", 2)
-    if not (is_int(retries) and 0 <= retries <= 100):
-        fail(f"sweep.retries = {retries!r} is out of range; allowed: an integer from 0 to 100")
-    cache = sw.get("compile_cache")
-    if cache is not None and not (isinstance(cache, str) and cache.strip()):
-        fail(f"sweep.compile_cache = {cache!r} is out of range; allowed: a folder path")
-
-    episodes = ev.get("episodes", 200)
-    if not (is_int(episodes) and 1 <= episodes <= 1_000_000):
-        fail(f"eval.episodes = {episodes!r} is out of range; allowed: an integer from 1 to 1000000")
-    accels = values("eval", "accels", [0.45], lambda x: is_num(x) and x > 0, "numbers > 0", one=float)
-    groups = values("eval", "groups", [1], lambda x: is_int(x) and 1 <= x <= 64, "integers from 1 to 64")
-    modes = values("eval", "modes", ["greedy"], lambda x: x in ("greedy", "sampled"), "'greedy' or 'sampled'")
-    eval_seed = ev.get("seed", 0)
-    if not (is_int(eval_seed) and eval_seed >= 0):
-        fail(f"eval.seed = {eval_seed!r} is out of range; allowed: an integer >= 0")
-
-    num_cpus = ray.get("num_cpus", 1)
-    if not (is_num(num_cpus) and num_cpus > 0):
-        fail(f"ray.num_cpus = {num_cpus!r} is out of range; allowed: a number > 0")
-    runtime_env = ray.get("runtime_env")
-    if runtime_env is not None and not isinstance(runtime_env, dict):
-        fail(f"ray.runtime_env = {runtime_env!r} is out of range; allowed: a table, e.g. {{pip = [\"packhunt\"]}}")
-
-    train = _train_overrides(data.get("train", {}), fail)
-    config = SweepConfig(seeds=seeds, action_spaces=spaces, enemy_accel=pairs, presets=presets, train=train,
-                         eval=EvalSpec(episodes=episodes, accels=accels, groups=groups, modes=modes, seed=eval_seed),
-                         retries=retries, compile_cache=cache, num_cpus=float(num_cpus), runtime_env=runtime_env,
-                         source=source)
+def _check_runs(config: SweepConfig, pair_key: str) -> None:
+    """Distinct run names, and every run's TrainConfig valid (:class:`FieldError` naming the run)."""
     specs = expand(config)
     names = [s.name for s in specs]
     if len(set(names)) != len(names):
         dup = next(n for n in names if names.count(n) > 1)
-        fail(f"two runs are both named {dup!r}; make sweep.enemy_accel's values differ in their first 6 digits")
-    for spec in specs:  # every run's TrainConfig is checked before anything compiles
+        raise FieldError(f"two runs are both named {dup!r}; make {pair_key}'s values differ in their first 6 digits")
+    for spec in specs:
         try:
             spec.train_config()
         except ConfigError as err:
-            fail(f"run {spec.name}: {err}")
-    return config
-
-
-def _train_overrides(table: dict, fail) -> tuple[tuple[str, Any], ...]:
-    from packhunt.train.config import TrainConfig
-
-    fields = {f.name: f for f in dataclasses.fields(TrainConfig)}
-    out = []
-    for key, value in sorted(table.items()):
-        if key in _GRID_KEYS:
-            fail(f"train.{key} is set by the grid; use {_GRID_KEYS[key]}")
-        if key not in fields:
-            fail(f"train.{key} is not a training parameter; allowed: "
-                 f"{', '.join(sorted(set(fields) - set(_GRID_KEYS)))}")
-        kind = type(fields[key].default)
-        ok = {bool: lambda v: isinstance(v, bool),
-              int: lambda v: isinstance(v, int) and not isinstance(v, bool),
-              float: lambda v: isinstance(v, (int, float)) and not isinstance(v, bool),
-              str: lambda v: isinstance(v, str)}[kind](value)
-        if not ok:
-            what = {bool: "true or false", int: "an integer", float: "a number", str: "a string"}[kind]
-            fail(f"train.{key} = {value!r} is out of range; allowed: {what}")
-        out.append((key, float(value) if kind is float else value))
-    return tuple(out)
+            raise FieldError(f"run {spec.name}: {err}") from None
 
 
 def run_name(preset: str, action_space: str, accel: float, accel_max: float, seed: int) -> str:
@@ -292,12 +243,12 @@ def run_name(preset: str, action_space: str, accel: float, accel_max: float, see
 def expand(config: SweepConfig) -> list[RunSpec]:
     """The grid's runs in a fixed order: presets, action spaces, acceleration ranges, then seeds."""
     return [
-        RunSpec(name=run_name(preset, space, a, a_max, seed), preset=preset, action_space=space, enemy_accel=a,
-                enemy_accel_max=a_max, seed=seed, train=config.train, eval=config.eval,
+        RunSpec(name=run_name(preset, space, a, a_high, seed), preset=preset, action_space=space, enemy_max_accel=a,
+                enemy_max_accel_high=a_high, seed=seed, train=config.train, eval=config.eval,
                 compile_cache=config.compile_cache)
         for preset in config.presets
         for space in config.action_spaces
-        for a, a_max in config.enemy_accel
+        for a, a_high in config.enemy_max_accel
         for seed in config.seeds
     ]
 
@@ -311,9 +262,6 @@ def compile_cache(path: str | None):
     if not path:
         yield
         return
-    import jax
-    from jax.experimental.compilation_cache import compilation_cache as cc
-
     names = ("jax_compilation_cache_dir", "jax_persistent_cache_min_compile_time_secs",
              "jax_persistent_cache_min_entry_size_bytes")
     old = {name: getattr(jax.config, name) for name in names}
@@ -361,10 +309,8 @@ def _log_attempt(folder: Path, entry: dict, update: bool = False) -> int:
 
 def write_outputs(folder, result: dict) -> None:
     """``eval.csv/json/md`` and ``result.json`` of a run, then the ``DONE`` marker (each file atomic)."""
-    from packhunt.cli import write_cells
-
     folder = Path(folder)
-    write_cells(folder, result["cells"], f"packhunt sweep (run {result['name']})")
+    results.write_cells(folder, result["cells"], f"packhunt sweep (run {result['name']})")
     atomic_write_text(folder / RESULT, json.dumps(result, indent=1))
     atomic_write_text(folder / DONE, f"{result['name']}\n")
 
@@ -382,9 +328,6 @@ def run_one(spec: RunSpec, out_dir, warn: Callable[[str], None] | None = None) -
     warn = warn or (lambda msg: None)
     config = spec.train_config()
     folder.mkdir(parents=True, exist_ok=True)
-    from packhunt.train import checkpoint
-    from packhunt.train.runner import train
-
     resumed = None
     if checkpoint.list_checkpoints(folder):
         try:
@@ -396,7 +339,7 @@ def run_one(spec: RunSpec, out_dir, warn: Callable[[str], None] | None = None) -
     _log_attempt(folder, dict(host=socket.gethostname(), pid=os.getpid(), started=time.time(), resumed_from=resumed,
                               status="running"))
     atomic_write_text(folder / SPEC, json.dumps(
-        dict(name=spec.name, train_config=checkpoint.config_dict(config), eval=dataclasses.asdict(spec.eval)), indent=1))
+        dict(name=spec.name, train_config=checkpoint.config_dict(config), eval=to_table(spec.eval)), indent=1))
     cache = spec.compile_cache
     if cache and not Path(cache).is_absolute():
         cache = str(Path(out_dir) / cache)
@@ -413,31 +356,24 @@ def run_one(spec: RunSpec, out_dir, warn: Callable[[str], None] | None = None) -
     return result
 
 
-def _evaluate(spec: RunSpec, config, folder: Path, warn) -> dict:
-    from packhunt.actions import ACTION_NAMES
-    from packhunt.cli import load_actor
-    from packhunt.env import make
-    from packhunt.evaluate import evaluate_actor_grid
-    from packhunt.train import checkpoint
-
+def _evaluate(spec: RunSpec, config: TrainConfig, folder: Path, warn) -> dict:
     final_path = checkpoint.latest_valid(folder)
     final_meta, _ = checkpoint.read_header(final_path)
     policy_path = checkpoint.resolve(folder, lambda m: warn(f"{spec.name}: {m}"))
     policy_meta, _ = checkpoint.read_header(policy_path)
-    _, actor_params, _ = load_actor(policy_path)
-    actor_spec = (len(ACTION_NAMES[config.action_space]), config.hidden, config.layers)
+    learned = policy.load(policy_path)
     ev = spec.eval
     cells = []
     for g in ev.groups:
         scenario = "group" if g == 1 else "swarm"
-        env, params = make(scenario, groups=g, action_space=config.action_space, enemy_max_accel=ev.accels[0])
+        env, params = make(scenario, groups=g, action_space=config.action_space, enemy_max_accel=ev.enemy_max_accels[0])
         for mode in ev.modes:
-            for cell in evaluate_actor_grid(env, params, actor_spec, actor_params, mode, ev.seed, ev.episodes, ev.accels):
+            for cell in learned.grid(env, params, mode, ev.seed, ev.episodes, ev.enemy_max_accels):
                 cells.append(dict(cell, policy=spec.name, mode=mode, scenario=scenario, action_space=config.action_space))
     best = policy_meta.get("best_eval_success")
     result = dict(
-        name=spec.name, preset=spec.preset, action_space=spec.action_space, enemy_accel=spec.enemy_accel,
-        enemy_accel_max=spec.enemy_accel_max, seed=spec.seed,
+        name=spec.name, preset=spec.preset, action_space=spec.action_space, enemy_accel=spec.enemy_max_accel,
+        enemy_accel_max=spec.enemy_max_accel_high, seed=spec.seed,
         env_steps=int(final_meta["env_steps"]), updates=int(final_meta["updates"]), chunks=int(final_meta["chunk"]),
         final_checkpoint=final_path.name, final_sha256=final_meta["payload_sha256"],
         policy=policy_path.name, policy_sha256=policy_meta["payload_sha256"],
@@ -547,7 +483,7 @@ def _run_local(todo, out, retries, runs, failed, info, echo, warn):
 
 def _run_ray(todo, out, config, address, runs, failed, info, echo):
     try:
-        import ray
+        import ray  # optional (packhunt[ray]) and slow to import: only for --backend ray
     except ImportError:
         raise ConfigError("--backend ray needs Ray: pip install 'packhunt[ray]'") from None
     owns = not ray.is_initialized()
@@ -563,10 +499,10 @@ def _run_ray(todo, out, config, address, runs, failed, info, echo):
         except ConnectionError as err:
             raise ConfigError(f"--address {address}: no Ray cluster there ({_first_line(err)})") from None
     try:
-        runtime_env = dict(config.runtime_env or {})
+        runtime_env = dict(config.ray.runtime_env or {})
         runtime_env["env_vars"] = worker_env(runtime_env.get("env_vars"))
         remote = ray.remote(_task)
-        options = dict(num_cpus=config.num_cpus, max_retries=config.retries, retry_exceptions=True,
+        options = dict(num_cpus=config.ray.num_cpus, max_retries=config.retries, retry_exceptions=True,
                        runtime_env=runtime_env)
         # one task a run, named after it (Ray's logs and `ray list tasks` show the name)
         pending = {remote.options(name=spec.name, **options).remote(spec, str(out)): spec for spec in todo}
@@ -618,10 +554,7 @@ def _progress_line(name, k, n, result, error, info) -> str:
 
 
 def print_table(summary: dict, file=None) -> None:
-    """The sweep's results: one row a run, one success column per evaluation cell."""
-    from rich.console import Console
-    from rich.table import Table
-
+    """The sweep's results: one row a run, one success column per evaluation cell (full width in a log file)."""
     names = list(summary["info"])
     cols = []
     for result in summary["runs"].values():
@@ -645,7 +578,4 @@ def print_table(summary: dict, file=None) -> None:
         held = "-" if r["best_eval_success"] is None else f"{r['best_eval_success']:.0%}"
         table.add_row(name, str(r["env_steps"]), str(info.get("attempts", "-")), wall, held,
                       *[f"{by[k]:.1%}" if k in by else "-" for k in cols])
-    console = Console(file=file)
-    if not console.is_terminal:  # a log file: no wrapping at 80 columns
-        console = Console(file=file, width=max(120, 40 + 16 * len(cols)))
-    console.print(table)
+    results.console(file).print(table)

@@ -20,6 +20,7 @@ from flax import serialization
 
 from packhunt.io import atomic_write_bytes
 from packhunt.params import ConfigError
+from packhunt.version import __version__
 
 MAGIC = b"PACKHUNT-CKPT\n"
 FORMAT = 1
@@ -36,8 +37,6 @@ def checkpoint_name(update: int) -> str:
 
 
 def save(path, runner, header: dict[str, Any]) -> Path:
-    from packhunt import __version__
-
     payload = serialization.to_bytes(runner)
     meta = dict(header, format=FORMAT, version=__version__, payload_bytes=len(payload),
                 payload_sha256=hashlib.sha256(payload).hexdigest())

@@ -5,6 +5,8 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from packhunt.fields import FieldError, kind_of
+from packhunt.fields import coerce as coerce_value
 from packhunt.params import UAVS_PER_GROUP, ConfigError, field_docs
 
 
@@ -16,11 +18,11 @@ class TrainConfig:
     """the preset these values started from ('fast' or 'paper')."""
     action_space: str = "bio"
     """'bio' (9 bio-inspired actions) or 'original' (up, down, left, right, void)."""
-    enemy_accel: float = 0.45
-    """enemy's maximum acceleration during training [m/s^2]."""
-    enemy_accel_max: float = 0.0
-    """if above enemy_accel: the envs' enemy a_max spread evenly over [enemy_accel, enemy_accel_max] (domain
-    randomisation); the held-out evaluation stays at eval_accels."""
+    enemy_max_accel: float = 0.45
+    """enemy's maximum acceleration a_max^enemy during training [m/s^2] (was enemy_accel)."""
+    enemy_max_accel_high: float = 0.0
+    """if above enemy_max_accel: the envs' enemy a_max spread evenly over [enemy_max_accel, enemy_max_accel_high]
+    (domain randomisation); the held-out evaluation stays at eval_enemy_max_accels (was enemy_accel_max)."""
     layout: str = "paper"
     """training episodes' start: 'paper' (the paper's group layout) or 'mixed' (half of them the randomised pursuit
     layout, in the 3-group swarm's 175 m field: the base up to 160 m away, the enemy close and moving, the group
@@ -38,8 +40,9 @@ class TrainConfig:
     the attack group)."""
     eval_groups: int = 3
     """groups of the swarm of the held-out evaluation (eval_scenario 'swarm')."""
-    eval_accels: str = ""
-    """comma-separated enemy a_max [m/s^2] of the held-out evaluation, scored by their mean success ('' = enemy_accel)."""
+    eval_enemy_max_accels: str = ""
+    """comma-separated enemy a_max [m/s^2] of the held-out evaluation, scored by their mean success
+    ('' = enemy_max_accel; was eval_accels)."""
     seed: int = 0
     """PRNG seed of the networks, the episodes and the sampling."""
     num_seeds: int = 1
@@ -76,6 +79,10 @@ class TrainConfig:
     """units per hidden layer, actor and critic."""
     layers: int = 2
     """hidden layers, actor and critic."""
+    obs_stack: int = 1
+    """observations of eq. (40) the actor sees, stacked newest first (12 obs_stack inputs; at a reset the first one
+    repeated): 1 = eq. (40) alone, the paper's actor. The critic keeps the global state. Default 1 for now; the
+    flagship's is chosen by evidence (issue 13). A checkpoint written before it existed loads as 1."""
     teacher: str = "formation"
     """scripted policy of the warm start and of the pull: 'formation', 'heuristic' (bio only) or 'none' (from scratch: no cloning, no pull)."""
     clone_rounds: int = 12
@@ -107,11 +114,11 @@ class TrainConfig:
     """chunks between periodic checkpoints (a final one is always written)."""
 
     @property
-    def eval_accel_values(self) -> tuple[float, ...]:
+    def eval_enemy_max_accel_values(self) -> tuple[float, ...]:
         """The enemy a_max of the held-out evaluation."""
-        if not self.eval_accels.strip():
-            return (float(self.enemy_accel),)
-        return tuple(float(x) for x in self.eval_accels.split(","))
+        if not self.eval_enemy_max_accels.strip():
+            return (float(self.enemy_max_accel),)
+        return tuple(float(x) for x in self.eval_enemy_max_accels.split(","))
 
     @property
     def steps_per_update(self) -> int:
@@ -151,11 +158,11 @@ class TrainConfig:
 
         need(self.preset in PRESETS, "preset", " or ".join(PRESETS))
         need(self.action_space in ("bio", "original"), "action_space", "'bio' or 'original'")
-        need(self.enemy_accel > 0, "enemy_accel", "> 0")
-        need(self.enemy_accel_max == 0 or self.enemy_accel_max >= self.enemy_accel, "enemy_accel_max",
-             f"0 (off) or >= enemy_accel = {self.enemy_accel:g}")
+        need(self.enemy_max_accel > 0, "enemy_max_accel", "> 0")
+        need(self.enemy_max_accel_high == 0 or self.enemy_max_accel_high >= self.enemy_max_accel, "enemy_max_accel_high",
+             f"0 (off) or >= enemy_max_accel = {self.enemy_max_accel:g}")
         for name in ("num_seeds", "total_steps", "num_envs", "rollout_len", "num_epochs", "num_minibatches",
-                     "hidden", "layers", "updates_per_chunk", "checkpoint_every", "groups", "eval_groups"):
+                     "hidden", "layers", "updates_per_chunk", "checkpoint_every", "groups", "eval_groups", "obs_stack"):
             need(isinstance(getattr(self, name), int) and getattr(self, name) >= 1, name, "an integer >= 1")
         need(self.seed >= 0, "seed", ">= 0")
         need(self.layout in ("paper", "mixed"), "layout", "'paper' or 'mixed'")
@@ -163,10 +170,10 @@ class TrainConfig:
         need(self.groups == 1 or self.layout == "paper", "groups", "1 with layout 'mixed' (the pursuit layout is for one group)")
         need(self.eval_scenario in ("group", "swarm"), "eval_scenario", "'group' or 'swarm'")
         try:
-            accels = self.eval_accel_values
+            accels = self.eval_enemy_max_accel_values
         except ValueError:
             accels = (-1.0,)
-        need(all(a > 0 for a in accels), "eval_accels", "'' or comma-separated numbers > 0, e.g. 0.45,0.75,0.9")
+        need(all(a > 0 for a in accels), "eval_enemy_max_accels", "'' or comma-separated numbers > 0, e.g. 0.45,0.75,0.9")
         need(self.teacher in TEACHERS, "teacher", " or ".join(repr(t) for t in TEACHERS))
         need(not (self.teacher == "heuristic" and self.action_space != "bio"), "teacher",
              "'formation' or 'none' for the original action space")
@@ -204,7 +211,48 @@ PRESETS: dict[str, dict[str, Any]] = {
 }
 
 
+# Names a field had before the Python API took one name per concept: stored checkpoint configs,
+# --param NAME=VALUE and sweep files still say them, and they mean the new field.
+LEGACY_NAMES = {"enemy_accel": "enemy_max_accel", "enemy_accel_max": "enemy_max_accel_high",
+                "eval_accels": "eval_enemy_max_accels"}
+
+
+def current_name(name: str) -> str:
+    """The field a (possibly legacy) training-parameter name means."""
+    return LEGACY_NAMES.get(name, name)
+
+
+def renamed(values: dict) -> dict:
+    """``values`` with legacy names replaced by the current ones (a name given twice is an error)."""
+    out = {}
+    for name, value in values.items():
+        new = current_name(name)
+        if new in out:
+            raise ConfigError(f"training parameter {new!r} is given twice (once as {name!r}, its old name)")
+        out[new] = value
+    return out
+
+
+def from_dict(values: dict) -> TrainConfig:
+    """The TrainConfig of a stored config dict (a checkpoint's header): legacy names mapped, fields added
+    since it was written at their defaults."""
+    return TrainConfig(**renamed(values))
+
+
 def make_config(preset: str = "fast", **overrides: Any) -> TrainConfig:
+    """The preset's TrainConfig with ``overrides`` (legacy names accepted), validated. An error about a value that
+    was given under a legacy name names it as it was given."""
+    legacy = {current_name(k): k for k in overrides if current_name(k) != k}
+    try:
+        return _make_config(preset, renamed(overrides))
+    except ConfigError as err:
+        field = str(err).split(" = ", 1)[0]
+        if field not in legacy:
+            raise
+        raise ConfigError(f"{legacy[field]}{str(err)[len(field):]} ({legacy[field]} is now {field})") from None
+
+
+def _make_config(preset: str, overrides: dict[str, Any]) -> TrainConfig:
     if preset not in PRESETS:
         raise ConfigError(f"preset = {preset!r} is not known; allowed: {', '.join(PRESETS)}")
     known = {f.name for f in dataclasses.fields(TrainConfig)}
@@ -214,25 +262,18 @@ def make_config(preset: str = "fast", **overrides: Any) -> TrainConfig:
     return TrainConfig(preset=preset, **{**PRESETS[preset], **overrides}).validate()
 
 
-def coerce(name: str, text: str) -> Any:
-    """Parse a ``--param NAME=VALUE`` string into the field's type."""
+def coerce(name: str, value: Any, text: bool = True, label: str | None = None) -> Any:
+    """A training parameter's value in its field's type (:func:`packhunt.fields.coerce`): a ``--param NAME=VALUE``
+    string parsed (``text``), or a typed value, a sweep's ``[train]`` table's, checked (``text=False``).
+    ``label`` names the value in messages (default: the parameter's current name)."""
     fields = {f.name: f for f in dataclasses.fields(TrainConfig)}
+    name = current_name(name)
     if name not in fields:
         raise ConfigError(f"training parameter {name!r} is not known; allowed: {', '.join(sorted(fields))}")
-    field = fields[name]
-    kind = type(field.default)
     try:
-        if kind is bool:
-            if text.lower() in ("1", "true", "yes", "on"):
-                return True
-            if text.lower() in ("0", "false", "no", "off"):
-                return False
-            raise ValueError
-        if kind is int:
-            return int(float(text)) if float(text).is_integer() else int(text)
-        return kind(text)
-    except ValueError:
-        raise ConfigError(f"{name} = {text!r} is not a valid {kind.__name__}") from None
+        return coerce_value(value, kind_of(fields[name]), label or name, text=text)
+    except FieldError as err:
+        raise ConfigError(str(err)) from None
 
 
 def help_text() -> str:

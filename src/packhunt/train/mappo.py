@@ -15,6 +15,7 @@ import optax
 
 from packhunt.env import AutoResetWrapper, make
 from packhunt.evaluate import actor_policy, run_episodes
+from packhunt.observe import OBS_SIZE
 from packhunt.params import ZONE_LENGTH, batch_axes
 from packhunt.policies import get_policy
 from packhunt.reward import TERMS
@@ -80,16 +81,16 @@ class Trainer:
         reward = SPARSE_REWARD if config.reward == "sparse" else {}
         if config.groups > 1:  # the ablation of grouping: one policy on the whole swarm
             env, params = make("swarm", groups=config.groups, grouping=False, action_space=config.action_space,
-                               enemy_max_accel=config.enemy_accel, **reward)
+                               enemy_max_accel=config.enemy_max_accel, **reward)
         else:
-            env, params = make("group", action_space=config.action_space, enemy_max_accel=config.enemy_accel,
+            env, params = make("group", action_space=config.action_space, enemy_max_accel=config.enemy_max_accel,
                                **layout, **reward)
         self.env, self.env_params = AutoResetWrapper(env), params
-        # The rollout's params, one row per env: with enemy_accel_max, the enemy's a_max spreads evenly over
-        # [enemy_accel, enemy_accel_max] across the envs (domain randomisation); the held-out evaluation stays at
-        # enemy_accel.
-        if config.enemy_accel_max > config.enemy_accel:
-            spread = jnp.linspace(config.enemy_accel, config.enemy_accel_max, config.num_envs, dtype=jnp.float32)
+        # The rollout's params, one row per env: with enemy_max_accel_high, the enemy's a_max spreads evenly over
+        # [enemy_max_accel, enemy_max_accel_high] across the envs (domain randomisation); the held-out evaluation stays at
+        # enemy_max_accel.
+        if config.enemy_max_accel_high > config.enemy_max_accel:
+            spread = jnp.linspace(config.enemy_max_accel, config.enemy_max_accel_high, config.num_envs, dtype=jnp.float32)
             self.rollout_params, self.params_axes = params.replace(enemy_max_accel=spread), batch_axes(params, "enemy_max_accel")
         else:
             self.rollout_params, self.params_axes = params, None
@@ -98,7 +99,7 @@ class Trainer:
         else:
             groups = config.eval_groups if config.eval_scenario == "swarm" else 1
             self.eval_env, eval_params = make(config.eval_scenario, groups=groups, action_space=config.action_space)
-        self.eval_params = eval_params.replace(enemy_max_accel=jnp.asarray(config.eval_accel_values, jnp.float32))
+        self.eval_params = eval_params.replace(enemy_max_accel=jnp.asarray(config.eval_enemy_max_accel_values, jnp.float32))
         self.teacher = None if config.teacher == "none" else get_policy(config.teacher, env)
         self.actor = Actor(env.n_actions, config.hidden, config.layers)
         self.critic = Critic(config.hidden, config.layers, config.groups)
@@ -125,7 +126,7 @@ class Trainer:
         cfg = self.config
         k_actor, k_critic, k_env, key = jax.random.split(key, 4)
         params = {
-            "actor": self.actor.init(k_actor, jnp.zeros((1, 12))),
+            "actor": self.actor.init(k_actor, jnp.zeros((1, OBS_SIZE))),
             "critic": self.critic.init(k_critic, jnp.zeros((1, self.env.global_state_size * cfg.groups))),
         }
         obs, env_state = jax.vmap(self.env.reset, in_axes=(0, self.params_axes))(
@@ -265,7 +266,7 @@ class Trainer:
         return jax.random.PRNGKey(2_000_003 + self.config.seed)
 
     def _evaluate_seeds(self, runner: RunnerState, key):
-        """Each seed's greedy actor on ``eval_episodes`` fresh episodes at each of ``eval_accels`` (in
+        """Each seed's greedy actor on ``eval_episodes`` fresh episodes at each of ``eval_enemy_max_accels`` (in
         ``eval_scenario``): ``(success rate, mean interception time [s])`` over all of them, each ``[num_seeds]``;
         the time is ``inf`` without a success."""
         axes = batch_axes(self.eval_params, "enemy_max_accel")

@@ -6,17 +6,19 @@ import csv
 import io
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import jax
 import numpy as np
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from packhunt.io import atomic_write_text
+from packhunt.io import atomic_write_text, read_csv_rows
 from packhunt.params import ConfigError
 from packhunt.reward import TERMS
 from packhunt.train import checkpoint
-from packhunt.train.config import TrainConfig
-from packhunt.train.mappo import Metrics, Trainer
+from packhunt.train.clone import Cloner
+from packhunt.train.config import TrainConfig, from_dict
+from packhunt.train.mappo import Metrics, RunnerState, Trainer
 
 METRIC_FIELDS = (
     ["seed", "phase", "chunk", "updates", "env_steps", "wall_s", "env_steps_per_s", "episodes", "success_rate", "exposed_rate",
@@ -27,6 +29,7 @@ METRIC_FIELDS = (
 )
 BEST = checkpoint.BEST
 CLONE = "clone.ckpt"
+METRICS = "metrics.csv"
 
 
 def summarize(metrics: Metrics, seed: int, chunk: int, updates: int, env_steps: int, wall_s: float, rate: float) -> dict:
@@ -51,21 +54,6 @@ def summarize(metrics: Metrics, seed: int, chunk: int, updates: int, env_steps: 
     return row
 
 
-def _write_csv(path: Path, rows: list[dict]) -> None:
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=METRIC_FIELDS)
-    writer.writeheader()
-    writer.writerows(rows)
-    atomic_write_text(path, buf.getvalue())
-
-
-def _read_csv(path: Path, up_to_chunk: int) -> list[dict]:
-    if not path.exists():
-        return []
-    with open(path, newline="") as f:
-        return [r for r in csv.DictReader(f) if int(r["chunk"]) < up_to_chunk]
-
-
 def _clone_row(metrics, seed: int, round_: int, rounds: int, env_steps: int, wall_s: float, rate: float,
                score: float) -> dict:
     """A metrics row of one DAgger round (``chunk`` counts up to -1 before PPO's chunk 0)."""
@@ -76,26 +64,160 @@ def _clone_row(metrics, seed: int, round_: int, rounds: int, env_steps: int, wal
     return row
 
 
-class _TensorBoard:
-    def __init__(self, folder: Path):
+class _Start(NamedTuple):
+    """Where a run starts: its runner, first chunk, wall-clock so far and metrics rows so far."""
+
+    runner: RunnerState
+    chunk: int
+    elapsed: float
+    rows: list[dict]
+    resumed: bool  # from a checkpoint of the run folder
+
+
+class BestTracker:
+    """Each seed's best greedy policy so far on the held-out episodes, kept in ``path`` (``best.ckpt``).
+
+    The best is the highest success rate, ties broken by the shorter mean interception time. The
+    runner state holds each seed's slice from the chunk where that seed did best.
+    """
+
+    def __init__(self, path: Path, num_seeds: int, eval_episodes: int):
+        self.path, self.eval_episodes = path, eval_episodes
+        self.runner = None
+        self.score = np.full(num_seeds, -1.0)
+        self.time = np.full(num_seeds, np.inf)
+        self.chunk: list = [None] * num_seeds
+
+    @property
+    def saved(self) -> Path | None:
+        """``path`` once a best policy has been written (or restored), else None."""
+        return self.path if self.runner is not None else None
+
+    def restore(self, template, warn: Callable[[str], None]) -> None:
+        """Go on from an existing ``path`` (shaped like ``template``); an unreadable one is tracked afresh."""
+        if not self.path.exists():
+            return
         try:
+            self.runner, meta = checkpoint.restore(self.path, template)
+            self.score = np.asarray(meta["best_eval_success"], float)
+            self.time = np.asarray(meta["best_eval_time_s"], float)
+            self.chunk = list(meta["best_chunk"])
+        except (checkpoint.CheckpointError, KeyError):
+            warn(f"{self.path}: unreadable; the best policy is tracked afresh")
+
+    def update(self, runner, evaluation, chunk: int, header: dict) -> None:
+        """Take each seed of ``runner`` that beats its best (``evaluation``: ``(success [S], time [S])``)
+        and write ``path`` if any did; ``chunk`` is recorded as the seed's best chunk."""
+        scores, times = evaluation
+        better = (scores > self.score) | ((scores == self.score) & (times < self.time))
+        if not np.any(better):
+            return
+        self.runner = _merge_seeds(self.runner, runner, better)
+        self.score = np.where(better, scores, self.score)
+        self.time = np.where(better, times, self.time)
+        self.chunk = [chunk if b else c for b, c in zip(better, self.chunk)]
+        checkpoint.save(self.path, self.runner, dict(
+            header, best_eval_success=self.score.tolist(), best_eval_time_s=self.time.tolist(),
+            best_chunk=self.chunk, eval_episodes=self.eval_episodes))
+
+
+class MetricsCsv:
+    """The run's ``metrics.csv``: every row so far, rewritten atomically as rows come."""
+
+    def __init__(self, path: Path, rows: list[dict]):
+        self.path, self.rows = path, rows
+
+    def add(self, rows: list[dict]) -> None:
+        self.rows += rows
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=METRIC_FIELDS)
+        writer.writeheader()
+        writer.writerows(self.rows)
+        atomic_write_text(self.path, buf.getvalue())
+
+
+class _TensorBoard:
+    """The PPO rows as TensorBoard scalars under ``folder/tb``, if tensorboardX imports."""
+
+    def __init__(self, folder: Path):
+        try:  # optional at run time, and slow to import: metrics.csv has everything
             from tensorboardX import SummaryWriter
-        except ImportError:  # optional: metrics.csv has everything
+        except ImportError:
             self.writer = None
             return
         self.writer = SummaryWriter(str(folder / "tb"))
 
-    def log(self, row: dict) -> None:
+    def log(self, rows: list[dict]) -> None:
         if self.writer is None:
             return
-        for name, value in row.items():
-            if name not in ("seed", "phase", "chunk", "updates", "env_steps") and value == value:
-                self.writer.add_scalar(f"seed{row['seed']}/{name}", float(value), int(row["env_steps"]))
-        self.writer.flush()
+        for row in rows:
+            for name, value in row.items():
+                if name not in ("seed", "phase", "chunk", "updates", "env_steps") and value == value:
+                    self.writer.add_scalar(f"seed{row['seed']}/{name}", float(value), int(row["env_steps"]))
+            self.writer.flush()
 
     def close(self):
         if self.writer is not None:
             self.writer.close()
+
+
+class _ProgressBar:
+    """The rich progress bar (updates of PPO, then rounds of the warm start above them); inert if not ``enabled``."""
+
+    def __init__(self, enabled: bool, total: int, completed: int):
+        self.bar = None
+        if not enabled:
+            return
+        self.bar = Progress(TextColumn("[bold]train"), BarColumn(), TextColumn("{task.completed}/{task.total} updates"),
+                            TextColumn("{task.fields[rate]}"), TextColumn("{task.fields[success]}"), TimeElapsedColumn(),
+                            TextColumn("ETA"), TimeRemainingColumn())
+        self.task = self.bar.add_task("train", total=total, completed=completed, rate="", success="")
+        self.clone_task = None
+        self.bar.start()
+
+    def start_clone(self, rounds: int) -> None:
+        if self.bar is not None:
+            self.clone_task = self.bar.add_task("clone", total=rounds, rate="", success="")
+
+    def clone_round(self, done: int, rate: float, scores) -> None:
+        if self.bar is not None:
+            self.bar.update(self.clone_task, completed=done, rate=f"{rate:,.0f} env-steps/s",
+                            success=f"greedy {np.nanmean(scores):.0%}")
+
+    def chunk(self, updates: int, rate: float, rows: list[dict]) -> None:
+        if self.bar is not None:
+            rates = [r["success_rate"] for r in rows if r["episodes"]]
+            self.bar.update(self.task, completed=updates, rate=f"{rate:,.0f} env-steps/s",
+                            success=f"success {np.mean(rates):.0%}" if rates else "success -")
+
+    def stop(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+
+
+def _header(config: TrainConfig, chunk: int, updates: int, env_steps: int, wall_s: float) -> dict:
+    """A checkpoint's header: the config and where the run stands."""
+    return dict(config=checkpoint.config_dict(config), chunk=chunk, updates=updates, env_steps=env_steps, wall_s=wall_s)
+
+
+def _seed(tree, i: int):
+    """Seed ``i``'s slice of a tree batched over seeds, as host arrays."""
+    return jax.tree_util.tree_map(lambda x: np.asarray(x[i]), tree)
+
+
+def _counts(config: TrainConfig, chunk: int) -> tuple[int, int]:
+    """``(updates, env_steps)`` once ``chunk`` is done; the env-steps count the warm start's first."""
+    updates = (chunk + 1) * config.updates_per_chunk
+    return updates, config.clone_env_steps + updates * config.steps_per_update
+
+
+def _out_of_time(started: float, time_limit_s: float | None) -> bool:
+    return time_limit_s is not None and time.perf_counter() - started >= time_limit_s
+
+
+def _checkpoint_due(config: TrainConfig, chunk: int, last: bool) -> bool:
+    """A periodic checkpoint after ``chunk`` every ``checkpoint_every`` chunks; always after the ``last``."""
+    return (chunk + 1) % config.checkpoint_every == 0 or last
 
 
 def train(
@@ -117,129 +239,117 @@ def train(
     started = time.perf_counter()
     out = Path(out)
     trainer = Trainer(config)
+    start = _start(trainer, out, resume, warn)
+    best = BestTracker(out / BEST, config.num_seeds, config.eval_episodes)
+    if resume:
+        best.restore(start.runner, warn)
+    eval_key = trainer.eval_key()
+    tb = _TensorBoard(out)
+    out.mkdir(parents=True, exist_ok=True)
+    end_chunk = config.num_chunks if max_chunks is None else min(config.num_chunks, start.chunk + max_chunks)
+    metrics_csv = MetricsCsv(out / METRICS, start.rows)
+    bar = _ProgressBar(progress, config.num_chunks * config.updates_per_chunk, start.chunk * config.updates_per_chunk)
+    runner, elapsed, last_ckpt = start.runner, start.elapsed, None
+    try:
+        if config.clone_env_steps and not start.resumed:
+            runner, elapsed = _warm_start(trainer, runner, metrics_csv, eval_key, best, bar)
+            header = _header(config, 0, 0, config.clone_env_steps, elapsed)
+            last_ckpt = checkpoint.save(out / checkpoint.checkpoint_name(0), runner, header)
+            checkpoint.save(out / CLONE, runner, header)  # the warm start alone, kept for comparison (never pruned)
+        for chunk in range(start.chunk, end_chunk):
+            runner, elapsed, new_rows, rate = _train_chunk(trainer, runner, chunk, elapsed, eval_key, best)
+            metrics_csv.add(new_rows)
+            tb.log(new_rows)
+            out_of_time = _out_of_time(started, time_limit_s)
+            updates, env_steps = _counts(config, chunk)
+            if _checkpoint_due(config, chunk, last=chunk + 1 == end_chunk or out_of_time):
+                header = _header(config, chunk + 1, updates, env_steps, elapsed)
+                last_ckpt = checkpoint.save(out / checkpoint.checkpoint_name(updates), runner, header)
+                checkpoint.prune(out)
+            bar.chunk(updates, rate, new_rows)
+            if out_of_time:
+                break
+    finally:
+        bar.stop()
+        tb.close()
+    return {"rows": metrics_csv.rows, "checkpoint": last_ckpt, "runner": runner, "trainer": trainer,
+            "best": best.saved, "best_eval_success": best.score.tolist()}
+
+
+def _start(trainer: Trainer, out: Path, resume: bool, warn: Callable[[str], None]) -> _Start:
+    """A fresh runner, or with ``resume`` the newest valid checkpoint of ``out`` and the metrics rows of the
+    chunks before it. Checkpoints in ``out`` without ``resume`` are an error; temporary files of a write
+    killed midway are removed."""
     existing = checkpoint.list_checkpoints(out)
     if existing and not resume:
         raise ConfigError(f"--out {out} already holds checkpoints; pass --resume to continue it, or pick a new folder")
     runner = trainer.init(trainer.seed_keys())
-    start_chunk, elapsed = 0, 0.0
+    start = _Start(runner, 0, 0.0, [], False)
     if resume and existing:
         path = checkpoint.latest_valid(out, warn)
         runner, meta = checkpoint.restore(path, runner)
-        # Fields added to TrainConfig after the checkpoint was written count as their defaults.
-        saved = dict(checkpoint.config_dict(TrainConfig()), **meta.get("config", {}))
-        if saved != checkpoint.config_dict(config):
-            raise ConfigError(f"checkpoint {path}: was made with another configuration; resume with the same options")
-        start_chunk, elapsed = int(meta["chunk"]), float(meta.get("wall_s", 0.0))
+        _check_config(path, meta, trainer.config)
+        chunk = int(meta["chunk"])
+        rows = [r for r in read_csv_rows(out / METRICS, missing_ok=True) if int(r["chunk"]) < chunk]
+        start = _Start(runner, chunk, float(meta.get("wall_s", 0.0)), rows, True)
     for stale in out.glob(".ckpt-*"):  # temporary files of a run killed while writing
         stale.unlink(missing_ok=True)
-    rows = _read_csv(out / "metrics.csv", start_chunk) if existing and resume else []
-    best_runner, best_score, best_chunk = None, np.full(config.num_seeds, -1.0), [None] * config.num_seeds
-    best_time = np.full(config.num_seeds, np.inf)
-    if resume and (out / BEST).exists():
-        try:
-            best_runner, best_meta = checkpoint.restore(out / BEST, runner)
-            best_score = np.asarray(best_meta["best_eval_success"], float)
-            best_time = np.asarray(best_meta["best_eval_time_s"], float)
-            best_chunk = list(best_meta["best_chunk"])
-        except (checkpoint.CheckpointError, KeyError):
-            warn(f"{out / BEST}: unreadable; the best policy is tracked afresh")
-    eval_key = trainer.eval_key()
-    tb = _TensorBoard(out)
-    out.mkdir(parents=True, exist_ok=True)
-    last_ckpt = None
-    end_chunk = config.num_chunks if max_chunks is None else min(config.num_chunks, start_chunk + max_chunks)
+    return start
 
-    bar = None
-    if progress:
-        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-        bar = Progress(TextColumn("[bold]train"), BarColumn(), TextColumn("{task.completed}/{task.total} updates"),
-                       TextColumn("{task.fields[rate]}"), TextColumn("{task.fields[success]}"), TimeElapsedColumn(),
-                       TextColumn("ETA"), TimeRemainingColumn())
-        task = bar.add_task("train", total=config.num_chunks * config.updates_per_chunk,
-                            completed=start_chunk * config.updates_per_chunk, rate="", success="")
-        bar.start()
-
-    def save_best(runner, evaluation, chunk, header):
-        nonlocal best_runner, best_score, best_time, best_chunk
-        scores, times = evaluation
-        better = (scores > best_score) | ((scores == best_score) & (times < best_time))
-        if np.any(better):
-            best_runner = _merge_seeds(best_runner, runner, better)
-            best_score = np.where(better, scores, best_score)
-            best_time = np.where(better, times, best_time)
-            best_chunk = [chunk if b else c for b, c in zip(better, best_chunk)]
-            checkpoint.save(out / BEST, best_runner, dict(
-                header, best_eval_success=best_score.tolist(), best_eval_time_s=best_time.tolist(),
-                best_chunk=best_chunk, eval_episodes=config.eval_episodes))
-
+def _check_config(path: Path, meta: dict, config: TrainConfig) -> None:
+    """Resume only with the configuration a checkpoint was made with (its legacy field names mapped,
+    fields added to TrainConfig since at their defaults)."""
     try:
-        if config.clone_env_steps and not (resume and existing):
-            runner, elapsed = _warm_start(trainer, runner, config, out, rows, eval_key, save_best, bar)
-            header = dict(config=checkpoint.config_dict(config), chunk=0, updates=0, env_steps=config.clone_env_steps,
-                          wall_s=elapsed)
-            last_ckpt = checkpoint.save(out / checkpoint.checkpoint_name(0), runner, header)
-            checkpoint.save(out / CLONE, runner, header)  # the warm start alone, kept for comparison (never pruned)
-        for chunk in range(start_chunk, end_chunk):
-            t0 = time.perf_counter()
-            run_chunk = trainer.warmup_chunk if chunk < config.warmup else trainer.chunk
-            runner, metrics = run_chunk(runner)
-            jax.block_until_ready(runner)
-            dt = time.perf_counter() - t0
-            elapsed += dt
-            updates = (chunk + 1) * config.updates_per_chunk
-            env_steps = config.clone_env_steps + updates * config.steps_per_update
-            rate = config.updates_per_chunk * config.steps_per_update * config.num_seeds / dt
-            new_rows = [
-                summarize(jax.tree_util.tree_map(lambda x, i=i: np.asarray(x[i]), metrics), config.seed + i, chunk,
-                          updates, env_steps, elapsed, rate)
-                for i in range(config.num_seeds)
-            ]
-            if chunk < config.warmup:
-                for row in new_rows:
-                    row["phase"] = "warmup"
-            if config.eval_every and (chunk + 1) % config.eval_every == 0:
-                t_eval = time.perf_counter()
-                evaluation = tuple(map(np.asarray, trainer.evaluate(runner, eval_key)))
-                elapsed += time.perf_counter() - t_eval  # wall-clock counts the held-out evaluations too
-                for row, score in zip(new_rows, evaluation[0]):
-                    row["eval_success"] = float(score)
-                    row["wall_s"] = round(elapsed, 3)
-                save_best(runner, evaluation, chunk + 1, dict(config=checkpoint.config_dict(config), chunk=chunk + 1,
-                                                          updates=updates, env_steps=env_steps, wall_s=elapsed))
-            rows += new_rows
-            _write_csv(out / "metrics.csv", rows)
-            for row in new_rows:
-                tb.log(row)
-            out_of_time = time_limit_s is not None and time.perf_counter() - started >= time_limit_s
-            last = chunk + 1 == end_chunk or out_of_time
-            if (chunk + 1) % config.checkpoint_every == 0 or last:
-                header = dict(config=checkpoint.config_dict(config), chunk=chunk + 1, updates=updates,
-                              env_steps=env_steps, wall_s=elapsed)
-                last_ckpt = checkpoint.save(out / checkpoint.checkpoint_name(updates), runner, header)
-                checkpoint.prune(out)
-            if bar is not None:
-                rates = [r["success_rate"] for r in new_rows if r["episodes"]]
-                bar.update(task, completed=updates, rate=f"{rate:,.0f} env-steps/s",
-                           success=f"success {np.mean(rates):.0%}" if rates else "success -")
-            if out_of_time:
-                break
-    finally:
-        if bar is not None:
-            bar.stop()
-        tb.close()
-    return {"rows": rows, "checkpoint": last_ckpt, "runner": runner, "trainer": trainer,
-            "best": (out / BEST) if best_runner is not None else None, "best_eval_success": best_score.tolist()}
+        saved = checkpoint.config_dict(from_dict(meta.get("config", {})))
+    except (TypeError, ConfigError):  # a field this version does not know, or one given twice
+        saved = None
+    if saved != checkpoint.config_dict(config):
+        raise ConfigError(f"checkpoint {path}: was made with another configuration; resume with the same options")
 
 
-def _warm_start(trainer, runner, config, out, rows, eval_key, save_best, bar):
-    """DAgger of the teacher into every seed's actor (:mod:`packhunt.train.clone`); returns the runner and the time."""
-    from packhunt.train.clone import Cloner
+def _train_chunk(trainer: Trainer, runner, chunk: int, elapsed: float, eval_key, best: BestTracker):
+    """One jitted chunk (of the warm-up or of PPO), then the held-out evaluation if due.
 
+    Returns ``(runner, elapsed, rows, rate)``: the wall-clock so far (evaluation included), one metrics
+    row per seed, and the env-steps per second of the chunk itself.
+    """
+    config = trainer.config
+    t0 = time.perf_counter()
+    run_chunk = trainer.warmup_chunk if chunk < config.warmup else trainer.chunk
+    runner, metrics = run_chunk(runner)
+    jax.block_until_ready(runner)
+    dt = time.perf_counter() - t0
+    elapsed += dt
+    updates, env_steps = _counts(config, chunk)
+    rate = config.updates_per_chunk * config.steps_per_update * config.num_seeds / dt
+    rows = [summarize(_seed(metrics, i), config.seed + i, chunk, updates, env_steps, elapsed, rate)
+            for i in range(config.num_seeds)]
+    if chunk < config.warmup:
+        for row in rows:
+            row["phase"] = "warmup"
+    if config.eval_every and (chunk + 1) % config.eval_every == 0:
+        t_eval = time.perf_counter()
+        evaluation = tuple(map(np.asarray, trainer.evaluate(runner, eval_key)))
+        elapsed += time.perf_counter() - t_eval  # wall-clock counts the held-out evaluations too
+        for row, score in zip(rows, evaluation[0]):
+            row["eval_success"] = float(score)
+            row["wall_s"] = round(elapsed, 3)
+        best.update(runner, evaluation, chunk + 1, _header(config, chunk + 1, updates, env_steps, elapsed))
+    return runner, elapsed, rows, rate
+
+
+def _warm_start(trainer: Trainer, runner, metrics_csv: MetricsCsv, eval_key, best: BestTracker, bar: _ProgressBar):
+    """DAgger of the teacher into every seed's actor (:mod:`packhunt.train.clone`); returns the runner and the time.
+
+    After each round each seed's greedy actor plays the held-out episodes (if ``eval_every``): its
+    score goes into the round's metrics row and may become the seed's best policy.
+    """
+    config = trainer.config
     cloner = Cloner(trainer)
     state = cloner.init(runner)
     elapsed = 0.0
-    task = bar.add_task("clone", total=config.clone_rounds, rate="", success="") if bar is not None else None
+    bar.start_clone(config.clone_rounds)
     steps_per_round = config.num_envs * config.clone_rollout
     for round_ in range(config.clone_rounds):
         t0 = time.perf_counter()
@@ -252,18 +362,15 @@ def _warm_start(trainer, runner, config, out, rows, eval_key, save_best, bar):
         scores = evaluation[0] if evaluation else np.full(config.num_seeds, np.nan)
         elapsed += time.perf_counter() - t0 - dt  # wall-clock counts the held-out evaluations too
         env_steps = (round_ + 1) * steps_per_round
-        rows += [
-            _clone_row(jax.tree_util.tree_map(lambda x, i=i: np.asarray(x[i]), metrics), config.seed + i, round_,
-                       config.clone_rounds, env_steps, elapsed, steps_per_round * config.num_seeds / dt, float(scores[i]))
+        rate = steps_per_round * config.num_seeds / dt
+        metrics_csv.add([
+            _clone_row(_seed(metrics, i), config.seed + i, round_, config.clone_rounds, env_steps, elapsed, rate,
+                       float(scores[i]))
             for i in range(config.num_seeds)
-        ]
-        _write_csv(out / "metrics.csv", rows)
+        ])
         if config.eval_every:
-            save_best(runner, evaluation, round_ - config.clone_rounds + 1,
-                      dict(config=checkpoint.config_dict(config), chunk=0, updates=0, env_steps=env_steps, wall_s=elapsed))
-        if bar is not None:
-            bar.update(task, completed=round_ + 1, rate=f"{steps_per_round * config.num_seeds / dt:,.0f} env-steps/s",
-                       success=f"greedy {np.nanmean(scores):.0%}")
+            best.update(runner, evaluation, round_ - config.clone_rounds + 1, _header(config, 0, 0, env_steps, elapsed))
+        bar.clone_round(round_ + 1, rate, scores)
     # PPO goes on in the cloned rollout's environments
     runner = runner._replace(env_state=state.env_state, obs=state.obs)
     return runner, elapsed

@@ -8,6 +8,8 @@ the RGB frames are quantised to one shared palette and written with Pillow.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
@@ -16,6 +18,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 from PIL import Image
 
+from packhunt import swarm
 from packhunt.io import atomic_path
 from packhunt.params import UAVS_PER_GROUP
 from packhunt.viz.plots import (
@@ -42,12 +45,56 @@ def frame_indices(n_positions: int, max_frames: int) -> np.ndarray:
 def attack_groups_per_position(traj, length: float, n_groups: int) -> np.ndarray:
     """``[T+1]`` attack group at each recorded position: ``traj.attack_group[t]`` is the one used at step
     ``t`` (from position ``t``); the last position's is computed from the enemy's x like the env does."""
-    enemy_x = np.asarray(traj.enemy_pos, dtype=float)[:, 0]
-    zone = length / n_groups
-    from_x = np.clip(np.floor(enemy_x / zone), 0, n_groups - 1).astype(int)
+    enemy_x = np.asarray(traj.enemy_pos)[:, 0]
+    from_x = np.array(swarm.attack_group(enemy_x, length, n_groups), dtype=int)
     recorded = np.asarray(traj.attack_group, dtype=int).reshape(-1)[: len(enemy_x) - 1]
     from_x[: len(recorded)] = recorded
     return from_x
+
+
+class _Scene(NamedTuple):
+    """The animation's figure: its static background (saved once) and the artists each frame redraws."""
+
+    fig: Figure
+    canvas: FigureCanvasAgg
+    ax: object
+    background: object
+    shade: Rectangle  # the attack group's zone
+    trails: LineCollection
+    squares: object  # the UAVs
+    ring: Circle  # the enemy's attack range
+    enemy_dot: object
+    clock: object
+
+
+def _scene(geo: dict, n_groups: int, uav, enemy, uav_rgba, enemy_rgba, dpi: int) -> _Scene:
+    """Draw the static background (field, base, zones, legend) once and add the animated artists."""
+    fig = Figure(figsize=figure_size(geo["length"], geo["width"], height=5.0, extra_width=2.3), dpi=dpi)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_subplot(1, 1, 1)
+    draw_background(ax, geo, n_groups)
+    ax.legend(handles=legend_handles(n_groups)[:-2], loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9,
+              frameon=False)
+    ax.set_title(" ")  # room for the clock above the axes
+    fig.tight_layout()
+
+    shade = Rectangle((0.0, 0.0), geo["length"] / n_groups, geo["width"], facecolor="0.5", alpha=0.12,
+                      edgecolor="none", zorder=0.5, animated=True)
+    ax.add_patch(shade)
+    trails = LineCollection([], linewidths=1.6, capstyle="round", zorder=2, animated=True)
+    ax.add_collection(trails)
+    squares = ax.scatter(uav[0, :, 0], uav[0, :, 1], marker="s", s=40, c=uav_rgba, edgecolors="black", zorder=4,
+                         animated=True)
+    ring = Circle(enemy[0], geo["attack_range"], fill=False, edgecolor=ENEMY_COLOR, linestyle="--", linewidth=1.2,
+                  zorder=3, animated=True)
+    ax.add_patch(ring)
+    enemy_dot = ax.scatter([enemy[0, 0]], [enemy[0, 1]], marker="o", s=70, c=[enemy_rgba], edgecolors="black",
+                           linewidths=0.6, zorder=5, animated=True)
+    clock = ax.text(0.0, 1.015, "", transform=ax.transAxes, ha="left", va="bottom", fontsize=12, animated=True)
+
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    return _Scene(fig, canvas, ax, background, shade, trails, squares, ring, enemy_dot, clock)
 
 
 def animate_trajectory(traj, params, n_groups: int, path, dt: float = 0.2, max_frames: int = 150, fps: int = 15,
@@ -63,79 +110,53 @@ def animate_trajectory(traj, params, n_groups: int, path, dt: float = 0.2, max_f
     uav = np.asarray(traj.uav_pos, dtype=float)  # [T+1, k, 2]
     enemy = np.asarray(traj.enemy_pos, dtype=float)  # [T+1, 2]
     n_pos, n_uavs = uav.shape[0], uav.shape[1]
-    frames = frame_indices(n_pos, max_frames)
     attack = attack_groups_per_position(traj, geo["length"], n_groups)
-    zone = geo["length"] / n_groups
     outcome = trajectory_outcome(traj)
-
-    fig = Figure(figsize=figure_size(geo["length"], geo["width"], height=5.0, extra_width=2.3), dpi=dpi)
-    canvas = FigureCanvasAgg(fig)
-    ax = fig.add_subplot(1, 1, 1)
-    draw_background(ax, geo, n_groups)
-    ax.legend(handles=legend_handles(n_groups)[:-2], loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9,
-              frameon=False)
-    ax.set_title(" ")  # room for the clock above the axes
-    fig.tight_layout()
 
     group_of = np.arange(n_uavs) // UAVS_PER_GROUP
     uav_rgba = np.array([to_rgba(group_color(g)) for g in group_of])
     enemy_rgba = np.array(to_rgba(ENEMY_COLOR))
-
-    shade = Rectangle((0.0, 0.0), zone, geo["width"], facecolor="0.5", alpha=0.12, edgecolor="none", zorder=0.5,
-                      animated=True)
-    ax.add_patch(shade)
-    trails = LineCollection([], linewidths=1.6, capstyle="round", zorder=2, animated=True)
-    ax.add_collection(trails)
-    squares = ax.scatter(uav[0, :, 0], uav[0, :, 1], marker="s", s=40, c=uav_rgba, edgecolors="black", zorder=4,
-                         animated=True)
-    ring = Circle(enemy[0], geo["attack_range"], fill=False, edgecolor=ENEMY_COLOR, linestyle="--", linewidth=1.2,
-                  zorder=3, animated=True)
-    ax.add_patch(ring)
-    enemy_dot = ax.scatter([enemy[0, 0]], [enemy[0, 1]], marker="o", s=70, c=[enemy_rgba], edgecolors="black",
-                           linewidths=0.6, zorder=5, animated=True)
-    clock = ax.text(0.0, 1.015, "", transform=ax.transAxes, ha="left", va="bottom", fontsize=12, animated=True)
-
-    canvas.draw()
-    background = canvas.copy_from_bbox(fig.bbox)
+    scene = _scene(geo, n_groups, uav, enemy, uav_rgba, enemy_rgba, dpi)
     trail_steps = max(1, int(round(trail_s / dt)))
 
     images = []
-    for i in frames:
+    for i in frame_indices(n_pos, max_frames):
         a = int(attack[i])
-        canvas.restore_region(background)
-
-        if n_groups > 1:
-            shade.set_x(a * zone)
-            shade.set_facecolor(group_color(a))
-            ax.draw_artist(shade)
-
+        text = f"t = {i * dt:.1f} s, attack group {a + 1}" + (f"  [{outcome}]" if i == n_pos - 1 else "")
         segments, colors = _trail(uav, enemy, i, trail_steps, uav_rgba, enemy_rgba)
-        if segments:
-            trails.set_segments(segments)
-            trails.set_color(colors)
-            ax.draw_artist(trails)
-
-        ring.set_center(enemy[i])
-        ax.draw_artist(ring)
-        is_attack = group_of == a
-        squares.set_offsets(uav[i])
-        squares.set_sizes(np.where(is_attack, 85.0, 35.0))
-        squares.set_linewidths(np.where(is_attack, 2.2, 0.5))
-        ax.draw_artist(squares)
-        enemy_dot.set_offsets(enemy[i][None])
-        ax.draw_artist(enemy_dot)
-
-        text = f"t = {i * dt:.1f} s, attack group {a + 1}"
-        if i == n_pos - 1:
-            text += f"  [{outcome}]"
-        clock.set_text(text)
-        ax.draw_artist(clock)
-
-        images.append(np.asarray(canvas.buffer_rgba())[..., :3].copy())
-    fig.clear()
+        _draw_frame(scene, geo["length"] / n_groups if n_groups > 1 else None, a, group_of == a, uav[i], enemy[i],
+                    segments, colors, text)
+        images.append(np.asarray(scene.canvas.buffer_rgba())[..., :3].copy())
+    scene.fig.clear()
 
     _write_gif(images, path, fps=fps, hold_last_s=hold_last_s)
     return len(images)
+
+
+def _draw_frame(scene: _Scene, zone: float | None, attack: int, is_attack, uav, enemy, segments, colors,
+                text: str) -> None:
+    """Restore the background and draw what moves: the attack group's zone (``zone``: its width, None with one
+    group), the trails, the enemy's range, the UAVs (``uav [k, 2]``, the attack group's larger), the enemy, the clock."""
+    ax = scene.ax
+    scene.canvas.restore_region(scene.background)
+    if zone is not None:
+        scene.shade.set_x(attack * zone)
+        scene.shade.set_facecolor(group_color(attack))
+        ax.draw_artist(scene.shade)
+    if segments:
+        scene.trails.set_segments(segments)
+        scene.trails.set_color(colors)
+        ax.draw_artist(scene.trails)
+    scene.ring.set_center(enemy)
+    ax.draw_artist(scene.ring)
+    scene.squares.set_offsets(uav)
+    scene.squares.set_sizes(np.where(is_attack, 85.0, 35.0))
+    scene.squares.set_linewidths(np.where(is_attack, 2.2, 0.5))
+    ax.draw_artist(scene.squares)
+    scene.enemy_dot.set_offsets(enemy[None])
+    ax.draw_artist(scene.enemy_dot)
+    scene.clock.set_text(text)
+    ax.draw_artist(scene.clock)
 
 
 def _trail(uav, enemy, i: int, trail_steps: int, uav_rgba, enemy_rgba, n_bands: int = 10):

@@ -6,7 +6,8 @@
 * :func:`plot_state_curves`: for each group, the speeds of its UAVs and of the enemy, and the
   distance of each of its UAVs to the enemy (Figures 21 and 23).
 
-Both take a :class:`~packhunt.evaluate.Trajectory` and write a PNG atomically. They use
+Both take a :class:`~packhunt.evaluate.Trajectory` and write a PNG atomically (``plot_trajectory``
+can draw on a given axis instead, and :func:`draw_trajectory` takes the position arrays). They use
 matplotlib's object API on the Agg canvas (no pyplot, so no global backend switch and no figure
 registry to leak).
 """
@@ -175,27 +176,43 @@ def _label_offsets(ax, points: np.ndarray, anchors: np.ndarray, obstacles: np.nd
     return (labels - pts) / scale
 
 
-def plot_trajectory(traj, params, n_groups: int, path, title: str | None = None, *, dt: float = 0.2,
-                    base=None, dpi: int = 120) -> None:
-    """Draw ``traj`` on the field like Figures 20/22 and save a PNG at ``path``.
+def plot_trajectory(traj, params, n_groups: int, path=None, title: str | None = None, *, dt: float = 0.2,
+                    base=None, dpi: int = 120, ax=None) -> None:
+    """Draw ``traj`` on the field like Figures 20/22 and save a PNG at ``path``, or draw it on ``ax``.
 
     Paths of UAVs ``4g .. 4g+3`` are drawn in group ``g``'s colour, a hollow square at each
     start and a filled one at each end with the UAV's 1-based number beside it; the enemy's path
     is red, with its attack-range circle (``params.attack_range``) at its end. The title is the
     outcome and the episode's time (``traj.steps * dt``) unless ``title`` is given. The base is
     ``(params.base_x, params.base_y)`` unless ``base`` (e.g. ``state.base``) is given.
-    """
-    geo = field_geometry(params, base)
-    uav = np.asarray(traj.uav_pos, dtype=float)  # [T+1, k, 2]
-    enemy = np.asarray(traj.enemy_pos, dtype=float)  # [T+1, 2]
-    n_uavs = uav.shape[1]
 
+    With ``ax`` (a matplotlib axis) it draws there, lays out ``ax``'s figure and saves nothing;
+    without it, it makes its own figure and writes ``path`` atomically.
+    """
+    if (ax is None) == (path is None):
+        raise ValueError("plot_trajectory: give either path (to save a PNG) or ax (to draw on), not both")
+    if title is None:
+        title = f"{trajectory_outcome(traj)}, t = {traj.steps * dt:.1f} s"
+    uav = np.asarray(traj.uav_pos, dtype=float)
+    enemy = np.asarray(traj.enemy_pos, dtype=float)
+    geo = field_geometry(params, base)
+    if ax is not None:
+        draw_trajectory(ax, uav, enemy, geo, n_groups, title)
+        return
     fig = Figure(figsize=figure_size(geo["length"], geo["width"]), dpi=dpi)
     FigureCanvasAgg(fig)
-    ax = fig.add_subplot(1, 1, 1)
-    draw_background(ax, geo, n_groups)
+    draw_trajectory(fig.add_subplot(1, 1, 1), uav, enemy, geo, n_groups, title)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight", pad_inches=0.15)
+    fig.clear()
 
-    for i in range(n_uavs):
+
+def draw_trajectory(ax, uav: np.ndarray, enemy: np.ndarray, geo: dict, n_groups: int, title: str) -> None:
+    """The drawing of :func:`plot_trajectory` on ``ax``: ``uav [T+1, k, 2]`` and ``enemy [T+1, 2]`` positions
+    on the field of ``geo`` (:func:`field_geometry`); lays out ``ax``'s figure (``tight_layout``), then
+    places the UAVs' numbers."""
+    draw_background(ax, geo, n_groups)
+    for i in range(uav.shape[1]):
         color = group_color(i // UAVS_PER_GROUP)
         ax.plot(uav[:, i, 0], uav[:, i, 1], color=color, linewidth=1.3, alpha=0.9, zorder=3)
         ax.plot(*uav[0, i], marker="s", markersize=7, color=color, markerfacecolor="white", markeredgewidth=1.5, zorder=4)
@@ -208,30 +225,29 @@ def plot_trajectory(traj, params, n_groups: int, path, title: str | None = None,
         Circle(enemy[-1], geo["attack_range"], fill=False, edgecolor=ENEMY_COLOR, linestyle="--", linewidth=1.2, zorder=4)
     )
 
-    if title is None:
-        title = f"{trajectory_outcome(traj)}, t = {traj.steps * dt:.1f} s"
     ax.set_title(title)
     ax.legend(handles=legend_handles(n_groups), loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9,
               frameon=False)
+    fig = ax.figure
     fig.tight_layout()
 
     # Numbers beside the final squares, placed once the layout (and so the data->pixel map) is fixed.
     fig.canvas.draw()
-    ends = uav[-1]
+    _number_uavs(ax, uav[-1], np.stack([enemy[-1], geo["base"]]), fig.dpi)
+
+
+def _number_uavs(ax, ends: np.ndarray, obstacles: np.ndarray, dpi: float) -> None:
+    """Each UAV's 1-based number beside its final square (``ends [k, 2]``), away from its group's centre."""
+    n_uavs = len(ends)
     groups = np.arange(n_uavs) // UAVS_PER_GROUP
     anchors = np.stack([ends[groups == groups[i]].mean(axis=0) for i in range(n_uavs)])
-    obstacles = np.stack([enemy[-1], geo["base"]])
-    offsets = _label_offsets(ax, ends, anchors, obstacles, fig.dpi)
+    offsets = _label_offsets(ax, ends, anchors, obstacles, dpi)
     for i in range(n_uavs):
         ax.annotate(
             str(i + 1), ends[i], xytext=offsets[i], textcoords="offset points", ha="center", va="center",
             fontsize=9, fontweight="bold", color=group_color(i // UAVS_PER_GROUP), zorder=7,
             bbox=dict(boxstyle="round,pad=0.1", facecolor="white", edgecolor="none", alpha=0.6),
         )
-
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=dpi, format="png", bbox_inches="tight", pad_inches=0.15)
-    fig.clear()
 
 
 def plot_state_curves(traj, n_groups: int, path, dt: float = 0.2, *, attack_range: float = 5.0,

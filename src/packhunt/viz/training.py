@@ -3,14 +3,13 @@
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from packhunt.io import atomic_path
+from packhunt.io import atomic_path, read_csv_rows
 
 
 def low_pass(values, alpha: float = 0.9):
@@ -24,8 +23,8 @@ def low_pass(values, alpha: float = 0.9):
 
 
 def read_metrics(path) -> dict[str, np.ndarray]:
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
+    """A metrics.csv as one float array per numeric column (every column but ``phase``)."""
+    rows = read_csv_rows(path)
     numeric = [k for k in (rows[0] if rows else {}) if k != "phase"]
     return {k: np.asarray([float(r[k]) for r in rows]) for k in numeric}
 
@@ -67,11 +66,6 @@ def plot_training_curves(runs: dict[str, str | Path], path, alpha: float = 0.9, 
         fig.savefig(tmp, dpi=110)
 
 
-def _read_rows(path) -> list[dict]:
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
-
-
 def plot_figure17(runs: dict[str, str | Path], path, alpha: float = 0.5, title: str | None = None) -> None:
     """Figure 17: success rate during training of each action space, raw (thin) and low-pass filtered (bold).
 
@@ -85,7 +79,7 @@ def plot_figure17(runs: dict[str, str | Path], path, alpha: float = 0.5, title: 
     ax_eval, ax_train = fig.subplots(1, 2, sharey=True)
     clone_end = 0.0
     for i, (label, csv_path) in enumerate(runs.items()):
-        rows = _read_rows(csv_path)
+        rows = read_csv_rows(csv_path)
         color = f"C{i}"
         seeds = sorted({int(r["seed"]) for r in rows})
         for j, seed in enumerate(seeds):

@@ -1,0 +1,252 @@
+"""Dataclass fields that say how an input table fills them, and how one value becomes a field's type.
+
+A field made with :func:`field` carries a :class:`Rule` in its metadata: the key a table spells it with (and
+the other spellings still read, e.g. old names), its kind, its range or choices, the text of what it allows,
+and whether it holds a list. :func:`read_tables` fills such dataclasses from a parsed TOML document, checking
+its tables, unknown keys (naming the table a misplaced key belongs in), kinds, ranges, empty lists and repeated
+values; :func:`to_table` writes a dataclass back as its table. :func:`coerce` turns one value, a command-line
+string or a typed (TOML) value, into a scalar kind: the training parameters' ``--param NAME=VALUE`` and a
+sweep's ``[train]`` table both go through it.
+
+A leaf module: it imports nothing of packhunt. Its errors are :class:`FieldError` (a ``ValueError``) without
+the file's name; callers re-raise them as ``ConfigError`` saying where the value came from.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable
+
+RULE = "packhunt.rule"
+"""the metadata key of a field's :class:`Rule`."""
+KIND_TEXT = {bool: ("true or false", "true or false"), int: ("an integer", "integers"), float: ("a number", "numbers"),
+             str: ("a string", "strings"), dict: ("a table", "tables")}
+"""how messages name a kind: (one value, a list of them)."""
+TRUE_TEXT = ("1", "true", "yes", "on")
+FALSE_TEXT = ("0", "false", "no", "off")
+
+
+class FieldError(ValueError):
+    """A table, key or value outside what its dataclass field allows (the message names the key)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Rule:
+    """What a table may hold under one field's key."""
+
+    kind: type | None
+    """bool, int, float, str or dict (an int counts as a float; a bool as neither); None: whatever ``check`` takes."""
+    key: str | None = None
+    """the key in the table (None: the field's name)."""
+    aliases: tuple[str, ...] = ()
+    """other keys read as this one (old names); a table may give only one of them."""
+    choices: tuple | None = None
+    """the allowed values, if only these."""
+    ge: float | None = None
+    """values >= ge."""
+    gt: float | None = None
+    """values > gt."""
+    le: float | None = None
+    """values <= le."""
+    check: Callable[[Any], bool] | None = None
+    """a further condition on a value of the kind."""
+    convert: Callable[[Any], Any] | None = None
+    """the stored value of an accepted one (default: float() for a float, else the value itself)."""
+    allowed: str | None = None
+    """what messages say is allowed (default: from the kind, range and choices)."""
+    many: bool = False
+    """a non-empty list of distinct values, stored as a tuple."""
+    bare: bool = True
+    """with ``many``: a bare value counts as a list of one."""
+
+    def accepts(self, value) -> bool:
+        """Whether one value (one item of a list) is of the kind and within the range, choices and check."""
+        if self.kind is not None and not _is_kind(value, self.kind):
+            return False
+        if self.choices is not None and value not in self.choices:
+            return False
+        for bound, ok in ((self.ge, lambda b: value >= b), (self.gt, lambda b: value > b), (self.le, lambda b: value <= b)):
+            if bound is not None and not ok(bound):
+                return False
+        return self.check is None or bool(self.check(value))
+
+    def stored(self, value):
+        """The value kept for an accepted one."""
+        if self.convert is not None:
+            return self.convert(value)
+        return float(value) if self.kind is float else value
+
+    def describe(self) -> str:
+        """What is allowed, e.g. ``an integer from 0 to 100``, ``numbers > 0``, ``'bio' or 'original'``."""
+        if self.allowed is not None:
+            return self.allowed
+        if self.choices is not None:
+            return " or ".join(repr(c) for c in self.choices)
+        words = KIND_TEXT.get(self.kind, ("a value", "values"))[1 if self.many else 0]
+        if self.ge is not None and self.le is not None:
+            return f"{words} from {_number(self.ge)} to {_number(self.le)}"
+        limits = [f"{op} {_number(b)}" for op, b in ((">=", self.ge), (">", self.gt), ("<=", self.le)) if b is not None]
+        return " ".join([words, " and ".join(limits)]) if limits else words
+
+
+def field(default, kind: type | None, **rule) -> Any:
+    """A dataclass field read from a table by :class:`Rule` ``(kind, **rule)``; a dict field is left out of
+    the dataclass's hash."""
+    return dataclasses.field(default=default, hash=False if kind is dict else None,
+                             metadata={RULE: Rule(kind, **rule)})
+
+
+def rules(cls) -> dict[str, tuple[dataclasses.Field, Rule]]:
+    """``{key: (field, rule)}`` of the fields of ``cls`` that carry a rule, in field order."""
+    out = {}
+    for f in dataclasses.fields(cls):
+        rule = f.metadata.get(RULE)
+        if rule is not None:
+            out[rule.key or f.name] = (f, rule)
+    return out
+
+
+def keys(cls) -> tuple[str, ...]:
+    """Every key a table of ``cls`` may hold: the primary keys, then their aliases."""
+    primary = tuple(rules(cls))
+    return primary + tuple(a for _, rule in rules(cls).values() for a in rule.aliases)
+
+
+def kind_of(f: dataclasses.Field) -> type:
+    """A field's kind: its rule's, else its default's type."""
+    rule = f.metadata.get(RULE)
+    return rule.kind if rule is not None else type(f.default)
+
+
+# --------------------------------------------------------------------------------------------- one value
+
+
+def check(rule: Rule, name: str, value):
+    """``value`` of the key ``name`` (e.g. ``eval.accels``) checked against ``rule``; returns what is stored."""
+    if not rule.many:
+        if not rule.accepts(value):
+            raise FieldError(f"{name} = {value!r} is out of range; allowed: {rule.describe()}")
+        return rule.stored(value)
+    if isinstance(value, list):
+        items = value
+    elif rule.bare:
+        items = [value]
+    else:
+        raise FieldError(f"{name} = {value!r} is out of range; allowed: a list of {rule.describe()}")
+    if not items:
+        raise FieldError(f"{name} = [] is empty; allowed: a list of {rule.describe()}")
+    for i, item in enumerate(items):
+        if not rule.accepts(item):
+            raise FieldError(f"{name}[{i}] = {item!r} is out of range; allowed: {rule.describe()}")
+    stored = [rule.stored(item) for item in items]
+    seen = set()
+    for item in stored:
+        if item in seen:
+            raise FieldError(f"{name} holds {item!r} twice; allowed: distinct values")
+        seen.add(item)
+    return tuple(stored)
+
+
+def coerce(value, kind: type, name: str, *, text: bool = False):
+    """``value`` as a ``kind`` (bool, int, float or str), :class:`FieldError` naming ``name`` if it is not one.
+
+    With ``text`` the value is a command-line string, parsed: ``1e5`` is an int, ``yes``/``off`` a bool.
+    Without, it is a typed (TOML) value, checked as :func:`check` does: an int counts as a float, nothing else
+    converts (``'0.1'`` is no number).
+    """
+    if not text:
+        return check(Rule(kind), name, value)
+    try:
+        return _parse(str(value), kind)
+    except ValueError:
+        raise FieldError(f"{name} = {value!r} is not a valid {kind.__name__}") from None
+
+
+def _parse(text: str, kind: type):
+    if kind is bool:
+        if text.lower() in TRUE_TEXT:
+            return True
+        if text.lower() in FALSE_TEXT:
+            return False
+        raise ValueError(text)
+    if kind is int:
+        return int(float(text)) if float(text).is_integer() else int(text)
+    return kind(text)
+
+
+def _is_kind(value, kind: type) -> bool:
+    if kind is bool:
+        return isinstance(value, bool)
+    if isinstance(value, bool):
+        return False
+    if kind is float:
+        return isinstance(value, (int, float))
+    return isinstance(value, kind)
+
+
+def _number(x) -> str:
+    return str(x) if isinstance(x, int) else f"{x:g}"
+
+
+# --------------------------------------------------------------------------------------------- tables
+
+
+def read_tables(data: dict, schema: dict[str, type | None], required: dict[str, str] | None = None) -> dict[str, dict]:
+    """The tables of a parsed TOML document, each checked against its dataclass in ``schema`` (None: a table
+    whose keys the caller checks; returned as it is). Returns ``{table: {field name: value}}`` (absent keys
+    absent: the dataclass's defaults) for every table of ``schema``; ``required`` maps tables that must be
+    there to why (the message's end)."""
+    names = ", ".join(f"[{t}]" for t in schema)
+    for table, value in data.items():
+        if not isinstance(value, dict):
+            raise FieldError(f"{table} = {value!r} stands outside any table; allowed tables: {names}")
+        if table not in schema:
+            raise FieldError(f"[{table}] is not known; allowed tables: {names}")
+    for table, why in (required or {}).items():
+        if table not in data:
+            raise FieldError(f"[{table}] is missing; {why}")
+    for table, cls in schema.items():
+        if cls is not None:
+            _check_keys(table, data.get(table, {}), schema)
+    return {table: read_table(cls, table, data.get(table, {})) if cls is not None else dict(data.get(table, {}))
+            for table, cls in schema.items()}
+
+
+def read_table(cls, table: str, values: dict) -> dict[str, Any]:
+    """``{field name: value}`` of the keys of one table of ``cls`` (its keys known: see :func:`read_tables`)."""
+    out = {}
+    for key, (f, rule) in rules(cls).items():
+        given = [k for k in (key, *rule.aliases) if k in values]
+        if len(given) > 1:
+            raise FieldError(f"{table}.{given[0]} and {table}.{given[1]} are one key; give one of them")
+        if not given:
+            continue
+        value = values[given[0]]
+        if value is None and f.default is None:  # a to_table() dict read back: the default None
+            out[f.name] = None
+        else:
+            out[f.name] = check(rule, f"{table}.{given[0]}", value)
+    return out
+
+
+def _check_keys(table: str, values: dict, schema: dict[str, type | None]) -> None:
+    allowed = keys(schema[table])
+    for key in values:
+        if key in allowed:
+            continue
+        hint = ""
+        for other, cls in schema.items():
+            if cls is not None and other != table and key in keys(cls):
+                hint = f" ({key} belongs in [{other}])"
+        raise FieldError(f"{table}.{key} is not known; allowed: {', '.join(rules(schema[table]))}{hint}")
+
+
+def to_table(obj) -> dict[str, Any]:
+    """The table of a dataclass's rule fields under their primary keys, tuples as lists (JSON/TOML values)."""
+    return {key: _plain(getattr(obj, f.name)) for key, (f, _) in rules(type(obj)).items()}
+
+
+def _plain(value):
+    if isinstance(value, (tuple, list)):
+        return [_plain(v) for v in value]
+    return value

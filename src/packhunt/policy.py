@@ -1,0 +1,121 @@
+"""Trained policies: a checkpoint loaded into an actor, the actor's spec, and its evaluation grids.
+
+The application layer under the front-ends: ``cli``, ``report``, ``sweep``, ``export`` and the benchmarks
+load a learned policy with :func:`load` (or :func:`load_actor`) and evaluate it with
+:meth:`TrainedPolicy.grid`; none of them builds an actor on its own.
+
+    from packhunt import policy
+    learned = policy.load("checkpoints/bio", seed_index=0)
+    cells = learned.grid(env, params, "greedy", seed=0, n_episodes=1000, enemy_max_accels=[0.45, 0.6])
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import serialization
+
+from packhunt.actions import ACTION_NAMES
+from packhunt.evaluate import EpisodeResults, actor_policy, grid_cells, run_episodes_grid
+from packhunt.params import ConfigError
+from packhunt.train import checkpoint
+from packhunt.train.config import TrainConfig, from_dict
+from packhunt.train.networks import Actor
+
+
+class ActorSpec(NamedTuple):
+    """What fixes an actor's architecture (and so its compiled programs)."""
+
+    n_actions: int
+    hidden: int
+    layers: int
+
+
+def actor_spec(config: TrainConfig) -> ActorSpec:
+    """The actor of a training configuration: one logit per action of its space."""
+    return ActorSpec(len(ACTION_NAMES[config.action_space]), config.hidden, config.layers)
+
+
+def best_seed_index(path, warn=None) -> int:
+    """The seed whose greedy policy did best on its run's own held-out episodes (0 if none was scored)."""
+    meta, _ = checkpoint.read_header(checkpoint.resolve(path, warn))
+    return int(np.argmax(meta.get("best_eval_success", [0.0])))
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainedPolicy:
+    """One seed of a checkpoint: its training configuration and its actor's parameters."""
+
+    source: Path
+    """the checkpoint file read (a run folder resolves to its best.ckpt, else its latest valid checkpoint)."""
+    seed_index: int
+    """which of the run's vmapped seeds (its training seed is ``config.seed + seed_index``)."""
+    config: TrainConfig
+    actor_params: Any = dataclasses.field(repr=False)
+
+    @property
+    def spec(self) -> ActorSpec:
+        return actor_spec(self.config)
+
+    @property
+    def logits_fn(self):
+        """``logits_fn(actor_params, obs [k, 12]) -> [k, n_actions]``."""
+        return Actor(*self.spec).apply
+
+    def policy(self, env, mode: str = "greedy"):
+        """The actor as a policy of ``env`` (see :func:`packhunt.evaluate.actor_policy`)."""
+        return actor_policy(self.logits_fn, self.actor_params, env, mode)
+
+    def grid(self, env, params, mode: str, seed: int, n_episodes: int, enemy_max_accels, lanes: int | None = None):
+        """:func:`evaluate_actor_grid` of this policy: one result cell per enemy a_max."""
+        return evaluate_actor_grid(env, params, self.spec, self.actor_params, mode, seed, n_episodes, enemy_max_accels,
+                                   lanes)
+
+
+def load(path, seed_index: int | None = 0, warn=None) -> TrainedPolicy:
+    """Seed ``seed_index`` of a checkpoint file or run folder (``None``: :func:`best_seed_index`).
+
+    A checkpoint written before a field of :class:`TrainConfig` was added or renamed loads with that
+    field at its default or under its new name. An out-of-range index raises :class:`ConfigError`.
+    """
+    source = checkpoint.resolve(path, warn)
+    meta, payload = checkpoint.read_header(source)
+    config = from_dict(meta["config"])
+    if seed_index is None:
+        seed_index = best_seed_index(source)
+    if not 0 <= seed_index < config.num_seeds:
+        raise ConfigError(f"--seed-index {seed_index} is out of range; allowed: 0 to {config.num_seeds - 1}")
+    raw = serialization.msgpack_restore(payload)
+    actor_params = jax.tree_util.tree_map(lambda x: x[seed_index], raw["params"]["actor"])
+    return TrainedPolicy(source, seed_index, config, actor_params)
+
+
+def load_actor(path, seed_index: int = 0, warn=None):
+    """``(logits_fn, actor_params, train_config)`` of seed ``seed_index`` of a checkpoint file or run folder."""
+    learned = load(path, seed_index, warn)
+    return learned.logits_fn, learned.actor_params, learned.config
+
+
+@functools.partial(jax.jit, static_argnames=("env", "actor_spec", "mode", "n_episodes", "lanes"))
+def actor_episode_grid(params, key, actor_params, enemy_max_accels, *, env, actor_spec, mode, n_episodes,
+                       lanes) -> EpisodeResults:
+    """``n_episodes`` fresh episodes of an actor at each enemy a_max, one compiled program whose actor
+    parameters and accelerations are arguments: results ``[len(enemy_max_accels), n_episodes]``."""
+    policy = actor_policy(Actor(*actor_spec).apply, actor_params, env, mode)
+    return run_episodes_grid(env, params, policy, key, n_episodes, "enemy_max_accel", enemy_max_accels, lanes)
+
+
+def evaluate_actor_grid(env, params, spec, actor_params, mode: str, seed: int, n_episodes: int, enemy_max_accels,
+                        lanes: int | None = None) -> list[dict]:
+    """:func:`packhunt.evaluate.evaluate_grid` for an actor ``Actor(*spec)`` whose parameters are an argument of
+    the compiled program, so every checkpoint of one architecture (seeds, runs) shares one compilation."""
+    accels = [float(a) for a in enemy_max_accels]
+    result = actor_episode_grid(params, jax.random.PRNGKey(seed), actor_params, jnp.asarray(accels, jnp.float32),
+                                env=env, actor_spec=ActorSpec(*spec), mode=mode, n_episodes=n_episodes, lanes=lanes)
+    return grid_cells(env, params, result, accels, seed)

@@ -1,0 +1,137 @@
+"""Result cells: one evaluation cell is a dict (:func:`packhunt.evaluate.grid_cells` labelled with the policy,
+mode, scenario and action space); this module formats them, writes them (CSV, JSON, Markdown, a rich
+table) and parses the value lists (``0.45``, ``0.45,0.6``, ``0.45:0.9:0.05``) that grids are made from.
+
+The one place a cell becomes text: ``cli``, ``report``, ``sweep`` and the benchmarks all call it.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+from packhunt.io import atomic_write_text
+from packhunt.params import ConfigError
+
+CELL_COLUMNS = ("policy", "mode", "scenario", "groups", "uavs", "action_space", "enemy_max_accel", "accel_ratio", "episodes",
+                "seed", "success_rate", "ci95_low", "ci95_high", "success", "exposed", "timeout", "running",
+                "mean_time_s", "median_time_s")
+OUTCOME_KEYS = ("success", "exposed", "timeout", "running")
+UNCUT_WIDTH = 1000  # columns of a console that is not a terminal: wider than any table we print
+
+
+# -- text of one cell -------------------------------------------------------------------------------
+def pct(x) -> str:
+    """A rate as a percentage with one decimal (``'-'`` for None)."""
+    return "-" if x is None else f"{100 * x:.1f}%"
+
+
+def interval(cell) -> str:
+    """The cell's Wilson 95% interval, e.g. ``[97.9%, 99.4%]``."""
+    return f"[{pct(cell['ci95'][0])}, {pct(cell['ci95'][1])}]"
+
+
+def format_cell(cell) -> str:
+    """Success and its interval, e.g. ``98.8% [97.9%, 99.4%]``: the one "success [CI]" format."""
+    return f"{pct(cell['success_rate'])} {interval(cell)}"
+
+
+def outcome_share(cell, outcome: str) -> str:
+    """The share of the cell's episodes that ended in ``outcome`` ('exposed', 'timeout', ...)."""
+    return pct(cell["outcomes"][outcome] / cell["episodes"])
+
+
+def seconds(value) -> str:
+    return "-" if value is None else f"{value:.1f}"
+
+
+# -- many cells ---------------------------------------------------------------------------------------
+def flat_cell(cell) -> dict:
+    """A cell as one CSV row of :data:`CELL_COLUMNS` (the interval and the outcome counts spread out)."""
+    row = {k: cell.get(k) for k in CELL_COLUMNS}
+    row["ci95_low"], row["ci95_high"] = cell["ci95"]
+    for k in OUTCOME_KEYS:
+        row[k] = cell["outcomes"][k]
+    return row
+
+
+def cells_markdown(cells) -> str:
+    lines = ["| policy | mode | groups | enemy a_max [m/s²] | ratio | success | 95% CI | exposed | timeout | mean t [s] |",
+             "|---|---|---:|---:|---:|---:|---|---:|---:|---:|"]
+    for c in cells:
+        lines.append(f"| {c['policy']} | {c['mode']} | {c['groups']} | {c['enemy_max_accel']:.2f} | {c['accel_ratio']:.2f} | "
+                     f"{pct(c['success_rate'])} | {interval(c)} | {outcome_share(c, 'exposed')} | "
+                     f"{outcome_share(c, 'timeout')} | {seconds(c['mean_time_s'])} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_cells(folder, cells, command: str) -> None:
+    """``eval.csv``, ``eval.json`` and ``eval.md`` of the cells in ``folder``, each written atomically."""
+    folder = Path(folder)
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=CELL_COLUMNS)
+    writer.writeheader()
+    for c in cells:
+        writer.writerow(flat_cell(c))
+    atomic_write_text(folder / "eval.csv", buf.getvalue())
+    atomic_write_text(folder / "eval.json", json.dumps({"command": command, "cells": cells}, indent=1))
+    atomic_write_text(folder / "eval.md", f"`{command}`\n\n" + cells_markdown(cells))
+
+
+def console(file=None) -> Console:
+    """A rich console; when it does not write to a terminal (a pipe, a log file) tables keep their natural
+    width instead of being cut to rich's default of 80 columns ("succ…")."""
+    out = Console(file=file)
+    if not out.is_terminal:
+        out = Console(file=file, width=UNCUT_WIDTH, soft_wrap=True)
+    return out
+
+
+def cells_table(cells, title: str) -> Table:
+    table = Table(title=title)
+    for col in ("mode", "UAVs", "enemy a_max", "ratio", "success", "95% CI", "exposed", "timeout", "mean t [s]",
+                "median t [s]"):
+        table.add_column(escape(col), no_wrap=True)  # escaped: rich would read "[s]" as a style
+    for c in cells:
+        table.add_row(c["mode"], str(c["uavs"]), f"{c['enemy_max_accel']:g}", f"{c['accel_ratio']:.2f}",
+                      pct(c["success_rate"]), interval(c), outcome_share(c, "exposed"), outcome_share(c, "timeout"),
+                      seconds(c["mean_time_s"]), seconds(c["median_time_s"]))
+    return table
+
+
+def print_cells(cells, title: str, file=None) -> None:
+    """The cells as a rich table on stdout (``file``), at full width when that is not a terminal."""
+    console(file).print(cells_table(cells, title))
+
+
+# -- value lists -----------------------------------------------------------------------------------
+def parse_values(text: str, name: str, kind=float, low=None) -> list:
+    """``"0.45"``, ``"0.45,0.6"`` or an inclusive range ``"0.45:0.9:0.05"`` as a list; :class:`ConfigError` if bad."""
+    text = str(text).strip()
+    try:
+        values = _range_values(text, name) if ":" in text and kind is float else [kind(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        what = "integers, e.g. 1,3,6" if kind is int else "numbers: A, A,B,... or START:STOP:STEP"
+        raise ConfigError(f"{name} {text!r} is malformed; expected {what}") from None
+    if not values or len(values) > 1000:
+        raise ConfigError(f"{name} {text!r} gives {len(values)} values; allowed: 1 to 1000")
+    if low is not None and min(values) < low:
+        raise ConfigError(f"{name} {text!r} holds {min(values):g}, out of range; allowed: >= {low:g}")
+    if kind is float and min(values) <= 0:
+        raise ConfigError(f"{name} {text!r} holds {min(values):g}, out of range; allowed: > 0")
+    return values
+
+
+def _range_values(text: str, name: str) -> list[float]:
+    start, stop, step = (float(x) for x in text.split(":"))
+    if step <= 0 or stop < start:
+        raise ConfigError(f"{name} {text!r} is out of range; allowed: START:STOP:STEP with STEP > 0 and STOP >= START")
+    count = int(np.floor((stop - start) / step + 1e-9)) + 1
+    return [round(start + i * step, 10) for i in range(count)]
