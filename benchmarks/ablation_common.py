@@ -9,6 +9,7 @@ from pathlib import Path
 
 import jax
 
+from packhunt.env import stack
 from packhunt.policy import load_actor
 from packhunt.evaluate import actor_policy, run_episodes, summarize_results
 from packhunt.train.runner import train
@@ -27,6 +28,7 @@ def train_and_evaluate(config, run: Path, env, params, episodes: int, target: fl
     ``env`` (``packhunt eval``'s seed 0). Returns the training time, the PPO env-steps/s, the held-out scores and
     one summary per seed with ``first_at_s`` (the wall time to ``target`` on the held-out episodes)."""
     shutil.rmtree(run, ignore_errors=True)
+    env = stack(env, config.obs_stack)  # the env of the run's obs_stack (env itself for 1)
     t0 = time.perf_counter()
     out = train(config, run, progress=sys.stdout.isatty())
     train_s = time.perf_counter() - t0

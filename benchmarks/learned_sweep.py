@@ -74,8 +74,9 @@ def main() -> None:
         env, params = packhunt.make("group", action_space=space)
         for i in range(config.num_seeds):
             logits_fn, actor_params, _ = load_actor(folder, i)
+            stacked = packhunt.stack(env, config.obs_stack)  # the env of the checkpoint's obs_stack (env for 1)
             for mode in ("greedy", "sampled") if args.sampled else ("greedy",):
-                run(env, params, actor_policy(logits_fn, actor_params, env, mode), label=f"{Path(folder).name} seed {config.seed + i} {mode}",
+                run(stacked, params, actor_policy(logits_fn, actor_params, stacked, mode), label=f"{Path(folder).name} seed {config.seed + i} {mode}",
                     action_space=space, run=folder, seed=config.seed + i, mode=mode)
         if space not in spaces_done and not args.no_scripted:
             spaces_done.add(space)

@@ -21,7 +21,7 @@ from pathlib import Path
 import jax
 
 from packhunt.policy import load_actor
-from packhunt.env import make
+from packhunt.env import make, stack
 from packhunt.evaluate import actor_policy, run_episodes, summarize_results
 from packhunt.train.config import coerce, make_config
 from packhunt.train.runner import train
@@ -45,6 +45,7 @@ def main() -> int:
     t_train = time.perf_counter() - t0
     logits_fn, actor_params, _ = load_actor(out, 0)
     env, params = make("group", action_space=args.action_space, enemy_max_accel=config.enemy_max_accel)
+    env = stack(env, config.obs_stack)  # the env of the run's obs_stack (env itself for 1)
     summary = {}
     for mode in ("greedy", "sampled"):
         policy = actor_policy(logits_fn, actor_params, env, mode)

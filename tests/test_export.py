@@ -133,6 +133,35 @@ def test_other_architectures_and_bad_params():
         actor_to_onnx({"params": {"Dense_0": variables["params"]["Dense_0"], "Dense_2": variables["params"]["Dense_2"]}})
 
 
+def test_stacked_actor_parity_and_metadata():
+    # obs_stack 2: input [batch, 24] (two observations of eq. 40, newest first), the scale tiled twice
+    from packhunt.train.networks import OBS_SCALE, Actor
+
+    actor = Actor(9, hidden=16, layers=2, obs_stack=2)
+    rng = np.random.default_rng(1)
+    shapes = jax.eval_shape(actor.init, jax.random.PRNGKey(0), jnp.zeros((1, 24)))
+    variables = jax.tree_util.tree_map(lambda s: rng.normal(0, 0.3, s.shape).astype(np.float32), shapes)
+    model = actor_to_onnx(variables, 9, obs_stack=2)
+    assert model.graph.input[0].type.tensor_type.shape.dim[1].dim_value == 24
+    meta = {p.key: p.value for p in model.metadata_props}
+    assert meta["obs_stack"] == "2" and "newest first" in meta["obs_layout"] and "eq. (40)" in meta["obs_layout"]
+    np.testing.assert_array_equal(np.array(meta["obs_scale"].split(","), np.float32), np.tile(OBS_SCALE, 2))
+    obs = rng.normal(0, 40, (256, 24)).astype(np.float32)
+    logits, action = ort.InferenceSession(model.SerializeToString()).run(None, {"obs": obs})
+    want = np.asarray(jax.jit(actor.apply)(variables, obs))
+    np.testing.assert_allclose(logits, want, rtol=1e-4, atol=1e-5)
+    np.testing.assert_array_equal(action, np.argmax(logits, axis=-1))
+    assert {p.key: p.value for p in actor_to_onnx(variables).metadata_props}["obs_stack"] == "2"  # read off the layer
+    with pytest.raises(ConfigError, match="expected 36 .*obs_stack = 3"):
+        actor_to_onnx(variables, 9, obs_stack=3)
+    # an actor of eq. (40) alone keeps the layout of a single observation
+    one = {p.key: p.value for p in onnx.load_from_string(
+        actor_to_onnx(jax.tree_util.tree_map(lambda s: np.zeros(s.shape, np.float32),
+                                             jax.eval_shape(Actor(9, 16).init, jax.random.PRNGKey(0), jnp.zeros((1, 12)))))
+        .SerializeToString()).metadata_props}
+    assert one["obs_stack"] == "1" and one["obs_layout"].startswith("eq. (40), raw units, float32 [batch, 12]")
+
+
 def test_cli_writes_atomically(capsys, tmp_path):
     out = tmp_path / "policy.onnx"
     rc, stdout, err = run(capsys, "export", "--checkpoint", str(CKPT / "bio-swarm"), "--seed-index", "2", "--out", str(out))

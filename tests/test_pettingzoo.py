@@ -306,3 +306,29 @@ def test_bad_parameters_raise_config_error_naming_the_field(kwargs, field):
     with pytest.raises(ConfigError, match=field):
         parallel_env(**kwargs)
 
+
+@pytest.mark.parametrize("copier", ["pickle", "deepcopy"])
+def test_copies_draw_their_own_layouts_and_seeds_stay_deterministic(copier):
+    # SuperSuit's vector envs copy one env by pickling it: each copy must draw fresh entropy at an unseeded reset,
+    # or 8 copies play one layout 8 times. A seeded reset is the same on every copy.
+    import copy
+    import pickle
+
+    env = parallel_env("group")
+    env.reset(seed=0)
+    make_copy = (lambda e: pickle.loads(pickle.dumps(e))) if copier == "pickle" else copy.deepcopy
+    copies = [make_copy(env) for _ in range(8)]
+    firsts = {tuple(c.reset()[0]["uav_0"].tolist()) for c in copies}
+    assert len(firsts) == 8
+    seeded = [c.reset(seed=5)[0]["uav_0"] for c in copies[:2]] + [env.reset(seed=5)[0]["uav_0"]]
+    np.testing.assert_array_equal(seeded[0], seeded[1])
+    np.testing.assert_array_equal(seeded[0], seeded[2])
+
+
+def test_render_accepts_a_mode_argument():
+    # RLlib's ParallelPettingZooEnv calls render(mode); the env's own render_mode decides.
+    env = parallel_env("group", render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render("rgb_array")
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3
+    np.testing.assert_array_equal(frame, env.render())

@@ -9,10 +9,11 @@ _FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler"
 if _FLAG not in _os.environ.get("XLA_FLAGS", ""):
     _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + f" {_FLAG}=false").strip()
 
-from packhunt.env import AutoResetWrapper, PackHuntEnv, make
+from packhunt.env import AutoResetWrapper, PackHuntEnv, StackedEnv, make, stack
 from packhunt.params import ConfigError, EnvConfig, EnvParams
 from packhunt.sim.outcome import Outcome
 from packhunt.sim.state import EnvState
 from packhunt.version import __version__
 
-__all__ = ["AutoResetWrapper", "ConfigError", "EnvConfig", "EnvParams", "EnvState", "Outcome", "PackHuntEnv", "make"]
+__all__ = ["AutoResetWrapper", "ConfigError", "EnvConfig", "EnvParams", "EnvState", "Outcome", "PackHuntEnv", "StackedEnv",
+           "make", "stack"]

@@ -168,9 +168,10 @@ def _add_sweep(sub) -> None:
 def _add_export(sub) -> None:
     xp = sub.add_parser(
         "export",
-        help="write a checkpoint's actor as an ONNX model (obs [batch, 12] -> logits, action)",
-        description="Write the trained actor of a checkpoint as an ONNX model: input obs float32 [batch, 12] "
-                    "(eq. 40, raw metres and m/s), outputs logits [batch, n_actions] and the greedy action int64 [batch].",
+        help="write a checkpoint's actor as an ONNX model (obs [batch, 12 k] -> logits, action)",
+        description="Write the trained actor of a checkpoint as an ONNX model: input obs float32 [batch, 12 k] "
+                    "(the checkpoint's obs_stack k observations of eq. 40, newest first, raw metres and m/s), outputs "
+                    "logits [batch, n_actions] and the greedy action int64 [batch].",
     )
     xp.add_argument("--checkpoint", required=True, metavar="PATH", help="a checkpoint file, or a run folder (its best.ckpt)")
     xp.add_argument("--out", required=True, metavar="OUT.onnx", help="the ONNX file to write (atomically)")
@@ -186,7 +187,8 @@ def _warner(command: str):
 def cmd_export(args) -> int:
     info = export_checkpoint(args.checkpoint, args.out, args.seed_index, _warner("export"))
     print(f"wrote {info['path']} ({info['bytes']} bytes): {info['action_space']} actor of {info['checkpoint']} "
-          f"seed index {info['seed_index']}, {info['n_actions']} actions, hidden layers {info['hidden']}")
+          f"seed index {info['seed_index']}, obs [batch, {info['obs_size']}] (obs_stack {info['obs_stack']}), "
+          f"{info['n_actions']} actions, hidden layers {info['hidden']}")
     return 0
 
 
@@ -218,7 +220,8 @@ def _eval_grids(args, learned, accels, groups, space, modes):
         env, params = make(scenario, groups=g, action_space=space, **{"enemy_max_accel": accels[0], **overrides})
         if learned is None:
             policies = {m: get_policy(args.policy, env) for m in modes}
-        else:
+        else:  # it plays in the env of its checkpoint's obs_stack (env itself for 1)
+            env = learned.wrap(env)
             policies = {m: learned.policy(env, m) for m in modes}
         grids.append((scenario, env, params, policies))
     return grids

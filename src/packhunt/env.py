@@ -7,12 +7,18 @@
 Shapes (``k = 4 G`` UAVs): ``obs [k, 12]``, ``actions`` int ``[k]``, ``reward [k]``,
 ``terminated``/``truncated`` bool ``[]``. Everything is pure and ``jit``/``vmap``-able; ``params``
 holds only traced floats, so a batch can ``vmap`` over them as well as over keys.
+
+``stack(env, k)`` is the same env whose observation is the last ``k`` observations of eq. (40), newest
+first: ``obs [n, 12 k]`` (:class:`StackedEnv`; ``k = 1`` is ``env`` itself).
 """
 
 from __future__ import annotations
 
+import numbers
+
 import jax
 import jax.numpy as jnp
+from flax import struct
 
 from packhunt import actions as actions_lib
 from packhunt import observe, reward, swarm
@@ -59,6 +65,7 @@ class PackHuntEnv:
 
     obs_size = observe.OBS_SIZE
     global_state_size = observe.GLOBAL_STATE_SIZE
+    obs_stack = 1  # observations of eq. (40) in one observation (see StackedEnv)
 
     @property
     def default_params(self) -> EnvParams:
@@ -141,12 +148,143 @@ class PackHuntEnv:
         """Eq. (40) for every UAV: ``[k, 12]``."""
         return observe.local_observation(state.uav_pos, state.uav_vel, state.enemy_pos, state.enemy_vel, state.base)
 
+    def observe_group(self, state: EnvState, first):
+        """Eq. (40) for the four UAVs ``first .. first + 3`` (one group; ``first`` may be traced): ``[4, 12]``."""
+        pos = jax.lax.dynamic_slice_in_dim(state.uav_pos, first, UAVS_PER_GROUP)
+        vel = jax.lax.dynamic_slice_in_dim(state.uav_vel, first, UAVS_PER_GROUP)
+        return observe.local_observation(pos, vel, state.enemy_pos, state.enemy_vel, state.base)
+
     def global_state(self, state: EnvState):
         """The critic's input, ``[G, 23]``."""
         time_fraction = state.step * self.config.dt / self.config.t_max
         return observe.global_state(
             state.uav_pos, state.uav_vel, state.enemy_pos, state.enemy_vel, state.base, time_fraction
         )
+
+    def core_state(self, state: EnvState) -> EnvState:
+        """The world of a state of this env: the state itself (a :class:`StackedEnv`'s holds it in ``core``)."""
+        return state
+
+
+@struct.dataclass
+class StackedState:
+    """The state of a :class:`StackedEnv`: the world and the last ``k`` observations of every UAV.
+
+    core: the :class:`EnvState` of the world.
+    frames: ``[k, n_uavs, 12]`` float32, ``frames[j]`` eq. (40) of every UAV ``j`` steps ago (newest first),
+        each with its own group's mates; at a reset every frame is the first observation.
+
+    It reads like its world: ``uav_pos``, ``uav_vel``, ``enemy_pos``, ``enemy_vel``, ``base``, ``step``,
+    ``pd_prev_error``, ``was_backup`` and ``outcome`` are ``core``'s, so the episode loops of
+    :mod:`packhunt.evaluate` and the scripted policies take it as they take an :class:`EnvState`.
+    """
+
+    core: EnvState
+    frames: jnp.ndarray
+
+    uav_pos = property(lambda self: self.core.uav_pos)
+    uav_vel = property(lambda self: self.core.uav_vel)
+    enemy_pos = property(lambda self: self.core.enemy_pos)
+    enemy_vel = property(lambda self: self.core.enemy_vel)
+    base = property(lambda self: self.core.base)
+    step = property(lambda self: self.core.step)
+    pd_prev_error = property(lambda self: self.core.pd_prev_error)
+    was_backup = property(lambda self: self.core.was_backup)
+    outcome = property(lambda self: self.core.outcome)
+
+
+class StackedEnv:
+    """``env`` whose observation is the last ``k`` observations of eq. (40), stacked: ``obs [n_uavs, 12 k]``.
+
+    UAV ``i``'s observation is ``frames[0, i], frames[1, i], ..., frames[k-1, i]`` (newest first), so its
+    first 12 values are eq. (40) now and values ``12 j .. 12 j + 11`` eq. (40) ``j`` steps ago. At a
+    reset the first observation fills every frame (decision O3). The frames of every UAV live in the
+    state (:class:`StackedState`) and shift at every step, backup UAVs' included: a group that becomes
+    the attack group sees its own members' past. Same API as :class:`PackHuntEnv` (``reset``,
+    ``reset_to``, ``step``, ``observe``, ``observe_group``, ``global_state``, ``core_state``; its static
+    facts are ``core``'s but ``obs_size = 12 k``); make it with :func:`stack`, and wrap it in
+    :class:`AutoResetWrapper`, never the other way round.
+    """
+
+    def __init__(self, env: "PackHuntEnv", k: int):
+        if not isinstance(env, PackHuntEnv):
+            raise ConfigError(f"stack: env is a {type(env).__name__}; allowed: a PackHuntEnv (stack the core env, "
+                              "then wrap the stack in AutoResetWrapper)")
+        self.core, self.obs_stack = env, check_obs_stack(k)
+
+    def __eq__(self, other):
+        return type(other) is type(self) and (other.core, other.obs_stack) == (self.core, self.obs_stack)
+
+    def __hash__(self):
+        return hash((type(self), self.core, self.obs_stack))
+
+    def __getattr__(self, name):  # static facts (config, n_uavs, n_groups, max_steps, ...) are the core's
+        if name in ("core", "obs_stack"):
+            raise AttributeError(name)
+        return getattr(self.core, name)
+
+    @property
+    def obs_size(self) -> int:
+        return observe.OBS_SIZE * self.obs_stack
+
+    def _start(self, obs, state: EnvState):
+        stacked = StackedState(core=state, frames=jnp.broadcast_to(obs, (self.obs_stack,) + obs.shape))
+        return self.observe(stacked), stacked
+
+    def reset(self, key, params: EnvParams):
+        """The core's episode, every frame its first observation: ``(obs [k, 12 obs_stack], state)``."""
+        return self._start(*self.core.reset(key, params))
+
+    def reset_to(self, layout, params: EnvParams):
+        """The core's ``reset_to``, every frame its first observation."""
+        return self._start(*self.core.reset_to(layout, params))
+
+    def step(self, key, state: StackedState, actions, params: EnvParams):
+        """The core's step; its observation becomes frame 0 and the oldest frame drops out."""
+        obs, core, rew, terminated, truncated, info = self.core.step(key, state.core, actions, params)
+        stacked = StackedState(core=core, frames=jnp.concatenate([obs[None], state.frames[:-1]], axis=0))
+        return self.observe(stacked), stacked, rew, terminated, truncated, info
+
+    def observe(self, state: StackedState):
+        """Every UAV's frames, newest first: ``[n_uavs, 12 obs_stack]``."""
+        frames = self._frames(state)
+        return jnp.moveaxis(frames, 0, 1).reshape(frames.shape[1], -1)
+
+    def observe_group(self, state: StackedState, first):
+        """The stacked observations of the UAVs ``first .. first + 3``: ``[4, 12 obs_stack]``."""
+        frames = jax.lax.dynamic_slice_in_dim(self._frames(state), first, UAVS_PER_GROUP, axis=1)
+        return jnp.moveaxis(frames, 0, 1).reshape(UAVS_PER_GROUP, -1)
+
+    def global_state(self, state: StackedState):
+        """The core's critic input, ``[G, 23]`` (the critic sees the world, not the frames)."""
+        return self.core.global_state(state.core)
+
+    def core_state(self, state: StackedState) -> EnvState:
+        return state.core
+
+    def _frames(self, state):
+        if not isinstance(state, StackedState):
+            raise ConfigError(f"a {type(state).__name__} given to an env of {self.obs_stack} stacked observations: its "
+                              "frames live in a StackedState; run the episodes in this env (its reset and step)")
+        return state.frames
+
+
+def check_obs_stack(k) -> int:
+    """``k`` as the number of stacked observations; :class:`ConfigError` unless it is an integer >= 1."""
+    if isinstance(k, bool) or not isinstance(k, numbers.Integral) or k < 1:
+        raise ConfigError(f"obs_stack = {k!r} is out of range; allowed: an integer >= 1")
+    return int(k)
+
+
+def stack(env, k: int):
+    """``env`` seeing the last ``k`` observations of eq. (40): ``env`` itself for ``k = 1`` (eq. 40 exactly,
+    :class:`EnvState` states), else a :class:`StackedEnv` of its core (a stacked ``env`` is restacked)."""
+    core = env.core if isinstance(env, StackedEnv) else env
+    if check_obs_stack(k) == 1:
+        if not isinstance(core, PackHuntEnv):
+            raise ConfigError(f"stack: env is a {type(core).__name__}; allowed: a PackHuntEnv")
+        return core
+    return StackedEnv(core, k)
 
 
 class AutoResetWrapper:
@@ -206,4 +344,5 @@ def make(
     return PackHuntEnv(config.validate()), validate_params(params)
 
 
-__all__ = ["AutoResetWrapper", "ConfigError", "PackHuntEnv", "make", "EnvParams", "EnvConfig", "EnvState"]
+__all__ = ["AutoResetWrapper", "ConfigError", "PackHuntEnv", "StackedEnv", "StackedState", "make", "stack", "EnvParams",
+           "EnvConfig", "EnvState"]

@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from packhunt import observe, swarm
+from packhunt import swarm
 from packhunt.params import MODES, UAVS_PER_GROUP, ConfigError, batch_axes
 from packhunt.sim.outcome import Outcome
 
@@ -174,12 +174,14 @@ def run_episodes_grid(env, params, policy, key, n_episodes: int, field: str, val
 
 
 def actor_policy(logits_fn, actor_params, env, mode: str = "greedy"):
-    """A policy from an actor: ``logits_fn(actor_params, obs [k, 12]) -> [k, n_actions]``.
+    """A policy from an actor: ``logits_fn(actor_params, obs [k, env.obs_size]) -> [k, n_actions]``.
 
     ``mode`` is ``"greedy"`` (argmax) or ``"sampled"``. In the group, every UAV runs the actor on
-    its own observation. In a swarm only the attack group's four UAVs run it (the env ignores the
-    backup UAVs' actions, which are set to 0), so the network's cost does not grow with the swarm;
-    without grouping (``env.config.grouping`` False) every UAV runs it.
+    its own observation (``env.observe``). In a swarm only the attack group's four UAVs run it
+    (``env.observe_group``; the env ignores the backup UAVs' actions, which are set to 0), so the
+    network's cost does not grow with the swarm; without grouping (``env.config.grouping`` False)
+    every UAV runs it. For a :class:`~packhunt.env.StackedEnv` the observations are its stacked
+    frames, so the policy takes that env's states: run its episodes in ``env``.
     """
     if mode not in MODES:
         raise ConfigError(f"mode = {mode!r} is not known; allowed: 'greedy' or 'sampled'")
@@ -195,10 +197,7 @@ def actor_policy(logits_fn, actor_params, env, mode: str = "greedy"):
         if n_groups == 1 or not env.config.grouping:
             return choose(key, env.observe(state))
         first = swarm.attack_group(state.enemy_pos[0], params.field_length, n_groups) * UAVS_PER_GROUP
-        pos = jax.lax.dynamic_slice_in_dim(state.uav_pos, first, UAVS_PER_GROUP)
-        vel = jax.lax.dynamic_slice_in_dim(state.uav_vel, first, UAVS_PER_GROUP)
-        obs = observe.local_observation(pos, vel, state.enemy_pos, state.enemy_vel, state.base)
-        acts = choose(key, obs)
+        acts = choose(key, env.observe_group(state, first))
         return jax.lax.dynamic_update_slice_in_dim(jnp.zeros(env.n_uavs, jnp.int32), acts, first, 0)
 
     return policy

@@ -1,8 +1,9 @@
 """Export a trained actor as an ONNX model (``packhunt export``), to run it without JAX.
 
 The graph is built with ``onnx.helper`` straight from the flax weights, op for op as
-:class:`packhunt.train.networks.Actor` computes it: ``obs [batch, 12]`` (raw metres and m/s, eq. 40)
-divided by ``OBS_SCALE``, then ``MatMul``+``Add``+``Tanh`` per hidden layer, then ``MatMul``+``Add``
+:class:`packhunt.train.networks.Actor` computes it: ``obs [batch, 12 k]`` (raw metres and m/s: the
+checkpoint's ``obs_stack`` k observations of eq. 40, newest first; k = 1 is eq. 40 alone) divided by
+``OBS_SCALE`` tiled k times, then ``MatMul``+``Add``+``Tanh`` per hidden layer, then ``MatMul``+``Add``
 to ``logits [batch, n_actions]``, and ``ArgMax`` (first index on ties, like ``jnp.argmax``) to the
 greedy ``action [batch]`` (int64). (jax2onnx 0.17 also converts this actor under the pinned jax, but it
 pulls in some twenty packages, orbax and huggingface_hub among them, for a few dense layers.)
@@ -36,14 +37,23 @@ OPSET = 17  # onnxruntime >= 1.14 runs it
 IR_VERSION = 8  # the IR of opset 17 (onnx 1.12 and later read it; onnxruntime accepts up to its own maximum)
 INPUT = "obs"
 OUTPUTS = ("logits", "action")
-OBS_LAYOUT = (
-    "eq. (40), raw units, float32 [batch, 12]: "
+FRAME_LAYOUT = (
     "0-1 enemy position - own position [m]; "
     "2-3 enemy velocity - own velocity [m/s]; "
     "4-5 base position - own position [m]; "
     "6-11 positions of the 3 other UAVs of the group - own position, in ascending UAV index, x then y [m]. "
     "Frame: x right, y up."
 )
+OBS_LAYOUT = "eq. (40), raw units, float32 [batch, 12]: " + FRAME_LAYOUT
+
+
+def obs_layout(obs_stack: int = 1) -> str:
+    """The metadata's description of the input of an actor on ``obs_stack`` stacked observations."""
+    if obs_stack == 1:
+        return OBS_LAYOUT
+    return (f"{obs_stack} observations of eq. (40) stacked, newest first, raw units, float32 [batch, {OBS_SIZE * obs_stack}]: "
+            f"values 12 j to 12 j + 11 are eq. (40) j steps (j dt) ago, j = 0 (now) to {obs_stack - 1}; at an episode's "
+            "start every one is the first observation. Each: " + FRAME_LAYOUT)
 _DENSE = re.compile(r"^Dense_(\d+)$")
 
 
@@ -75,21 +85,28 @@ def actor_layers(actor_params) -> list[tuple[np.ndarray, np.ndarray]]:
     return layers
 
 
-def actor_to_onnx(actor_params, n_actions: int | None = None, metadata: dict | None = None) -> onnx.ModelProto:
-    """The actor as a checked ONNX model: input ``obs`` float32 ``[batch, 12]``, outputs ``logits``
+def actor_to_onnx(actor_params, n_actions: int | None = None, metadata: dict | None = None,
+                  obs_stack: int | None = None) -> onnx.ModelProto:
+    """The actor as a checked ONNX model: input ``obs`` float32 ``[batch, 12 obs_stack]``, outputs ``logits``
     float32 ``[batch, n_actions]`` and ``action`` int64 ``[batch]`` (the greedy action).
 
-    ``n_actions`` (optional) is checked against the last layer; ``metadata`` goes into
-    ``metadata_props`` (values as strings) next to the observation layout.
+    ``obs_stack`` (default: the first layer's inputs / 12) and ``n_actions`` (optional) are checked against
+    the first and the last layer; ``metadata`` goes into ``metadata_props`` (values as strings) next to the
+    observation layout, ``obs_stack`` and the observation scale.
     """
     layers = actor_layers(actor_params)
-    if layers[0][0].shape[0] != OBS_SIZE:
-        raise ConfigError(f"actor input has {layers[0][0].shape[0]} features; expected {OBS_SIZE} (eq. 40)")
+    if obs_stack is None:
+        obs_stack = max(1, layers[0][0].shape[0] // OBS_SIZE)
+    width = OBS_SIZE * obs_stack
+    if layers[0][0].shape[0] != width:
+        raise ConfigError(f"actor input has {layers[0][0].shape[0]} features; expected {width} "
+                          f"({obs_stack} observation{'s' if obs_stack > 1 else ''} of eq. 40, obs_stack = {obs_stack})")
     out = layers[-1][0].shape[1]
     if n_actions is not None and out != n_actions:
         raise ConfigError(f"actor has {out} logits; expected {n_actions} actions")
 
-    inits = [numpy_helper.from_array(np.asarray(OBS_SCALE, np.float32), "obs_scale")]
+    scale = np.tile(np.asarray(OBS_SCALE, np.float32), obs_stack)
+    inits = [numpy_helper.from_array(scale, "obs_scale")]
     nodes = [helper.make_node("Div", [INPUT, "obs_scale"], ["x0"], name="scale")]
     x = "x0"
     for i, (kernel, bias) in enumerate(layers):
@@ -106,15 +123,17 @@ def actor_to_onnx(actor_params, n_actions: int | None = None, metadata: dict | N
     graph = helper.make_graph(
         nodes,
         "packhunt_actor",
-        [helper.make_tensor_value_info(INPUT, TensorProto.FLOAT, ["batch", OBS_SIZE])],
+        [helper.make_tensor_value_info(INPUT, TensorProto.FLOAT, ["batch", width])],
         [helper.make_tensor_value_info("logits", TensorProto.FLOAT, ["batch", out]),
          helper.make_tensor_value_info("action", TensorProto.INT64, ["batch"])],
         initializer=inits,
     )
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", OPSET)], producer_name="packhunt",
-                              producer_version=__version__, doc_string="packhunt actor: obs [batch, 12] -> logits, greedy action")
+                              producer_version=__version__,
+                              doc_string=f"packhunt actor: obs [batch, {width}] -> logits, greedy action")
     model.ir_version = IR_VERSION
-    meta = {"obs_layout": OBS_LAYOUT, "obs_scale": ",".join(f"{s:g}" for s in OBS_SCALE), "n_actions": str(out),
+    meta = {"obs_layout": obs_layout(obs_stack), "obs_stack": str(obs_stack), "obs_scale": ",".join(f"{s:g}" for s in scale),
+            "n_actions": str(out),
             "hidden_layers": ",".join(str(k.shape[1]) for k, _ in layers[:-1]), "packhunt_version": __version__}
     meta.update({str(k): str(v) for k, v in (metadata or {}).items()})
     helper.set_model_props(model, meta)
@@ -126,7 +145,8 @@ def export_checkpoint(checkpoint_path, out_path, seed_index: int = 0, warn=None)
     """Write the actor of a checkpoint file or run folder (its ``best.ckpt``, else its latest valid
     checkpoint) to ``out_path`` as ONNX, atomically. Returns what was written: ``path``,
     ``checkpoint`` (the file read), ``seed_index``, ``action_space``, ``action_names``, ``n_actions``,
-    ``hidden`` (the width of each hidden layer) and ``bytes``.
+    ``obs_stack`` and ``obs_size`` (the input's width, 12 obs_stack), ``hidden`` (the width of each hidden
+    layer) and ``bytes``.
 
     A missing or unreadable checkpoint or an out-of-range ``seed_index`` raises :class:`ConfigError`.
     """
@@ -144,9 +164,10 @@ def export_checkpoint(checkpoint_path, out_path, seed_index: int = 0, warn=None)
         "source_checkpoint": str(source),
         "seed_index": seed_index,
         "seed": config.seed + seed_index,
-    })
+    }, obs_stack=config.obs_stack)
     data = model.SerializeToString()
     atomic_write_bytes(out_path, data)
     hidden = [k.shape[1] for k, _ in actor_layers(actor_params)[:-1]]
     return {"path": str(out_path), "checkpoint": str(source), "seed_index": seed_index, "action_space": config.action_space,
-            "action_names": list(names), "n_actions": len(names), "hidden": hidden, "bytes": len(data)}
+            "action_names": list(names), "n_actions": len(names), "obs_stack": config.obs_stack,
+            "obs_size": OBS_SIZE * config.obs_stack, "hidden": hidden, "bytes": len(data)}

@@ -1,11 +1,12 @@
 """The environment as a PettingZoo ``ParallelEnv``: one episode at a time, numpy in and out.
 
-``env = packhunt.pettingzoo.parallel_env("group" | "swarm", groups=G, action_space="bio" | "original")``;
+``env = packhunt.pettingzoo.parallel_env("group" | "swarm", groups=G, action_space="bio" | "original", obs_stack=1)``;
 ``observations, infos = env.reset(seed=0)``;
 ``observations, rewards, terminations, truncations, infos = env.step({"uav_0": 3, ...})``.
 
 Agents are ``uav_0 .. uav_{k-1}`` (``k = 4 G``; UAVs ``4g .. 4g+3`` form group ``g``). Each observation
-is eq. (40) as ``np.float32 [obs_size]`` (12 values) in raw metres and m/s, each action an id of the env's action space
+is eq. (40) as ``np.float32 [obs_size]`` (12 values) in raw metres and m/s, or with ``obs_stack = n`` the
+last ``n`` of them, newest first (``12 n`` values, :func:`packhunt.env.stack`), each action an id of the env's action space
 (9 bio-inspired or 5 original actions), each reward a Python float. Every UAV ends together, so at the
 end of an episode every agent is terminated (success or exposure) or truncated (timeout) and
 ``agents`` becomes empty.
@@ -30,7 +31,7 @@ from pettingzoo import ParallelEnv
 
 from packhunt import swarm
 from packhunt.actions import ACTION_NAMES
-from packhunt.env import PackHuntEnv, make
+from packhunt.env import PackHuntEnv, StackedState, check_obs_stack, make, stack
 from packhunt.params import UAVS_PER_GROUP, ConfigError, EnvConfig, EnvParams
 from packhunt.sim.outcome import OUTCOME_NAMES
 from packhunt.sim.state import EnvState
@@ -132,7 +133,7 @@ def state_bounds(params: EnvParams, scenario: str, groups: int, max_steps: int, 
 
 
 # -- the compiled core ------------------------------------------------------------------------
-def _pack(core: PackHuntEnv, state: EnvState, params: EnvParams, obs, reward, terminated, truncated):
+def _pack(core, state, params: EnvParams, obs, reward, terminated, truncated):
     """What the wrapper hands out, in two arrays (one transfer each, not seven).
 
     ``floats [k, obs_size + 1]``: the observation and the reward of each UAV. ``ints [_N_FLAGS + k]``:
@@ -155,13 +156,14 @@ def _unpack(packed) -> dict:
 # Layouts depend only on the scenario and the number of groups, so the action spaces, dt and t_max
 # of one scenario share a compiled reset (compiling the group's reset is the slowest part).
 @functools.lru_cache(maxsize=None)
-def _compiled_reset(scenario: str, groups: int, grouping: bool = True):
-    """``(reset, describe)`` jitted for the layouts of ``scenario`` with ``groups`` groups.
+def _compiled_reset(scenario: str, groups: int, grouping: bool = True, obs_stack: int = 1):
+    """``(reset, describe)`` jitted for the layouts of ``scenario`` with ``groups`` groups (and ``obs_stack``
+    stacked observations).
 
     * ``reset(key, params) -> (state, step_key)``;
     * ``describe(state, params) ->`` :func:`_pack` of the state's observation (zero rewards).
     """
-    core = PackHuntEnv(EnvConfig(scenario=scenario, groups=groups, grouping=grouping))
+    core = stack(PackHuntEnv(EnvConfig(scenario=scenario, groups=groups, grouping=grouping)), obs_stack)
 
     def reset(key, params):
         state = core.reset(key, params)[1]
@@ -175,8 +177,9 @@ def _compiled_reset(scenario: str, groups: int, grouping: bool = True):
 
 
 @functools.lru_cache(maxsize=None)
-def _compiled_step(core: PackHuntEnv):
-    """``(step, global_state)`` jitted for ``core``'s config (equal configs share them).
+def _compiled_step(core):
+    """``(step, global_state)`` jitted for ``core``'s config and stack (a PackHuntEnv or a StackedEnv; equal ones
+    share them).
 
     * ``step(key, state, actions [k], params) -> (key, state, packed)`` with ``packed`` from :func:`_pack`;
     * ``global_state(state) -> [G * global_state_size]``.
@@ -197,8 +200,9 @@ def _compiled_step(core: PackHuntEnv):
 class PackHuntParallelEnv(ParallelEnv):
     """The attack-defense world for PettingZoo; every UAV is an agent.
 
-    Spaces: ``observation_space(agent)`` is a ``Box`` of shape ``(obs_size,)`` float32 with finite bounds
-    that hold in every reachable state (:func:`observation_bounds`), ``action_space(agent)`` a
+    Spaces: ``observation_space(agent)`` is a ``Box`` of shape ``(obs_size,)`` float32 (``obs_size = 12
+    obs_stack``) with finite bounds that hold in every reachable state (:func:`observation_bounds`, tiled
+    ``obs_stack`` times), ``action_space(agent)`` a
     ``Discrete(9)`` (bio) or ``Discrete(5)`` (original); ``state()`` is the critic's input of every
     group flattened, ``[G * global_state_size]``, in ``state_space``.
 
@@ -217,10 +221,12 @@ class PackHuntParallelEnv(ParallelEnv):
                 "render_fps": 5.0}
 
     def __init__(self, scenario: str = "group", groups: int | None = None, action_space: str = "bio",
-                 render_mode: str | None = None, **params):
+                 render_mode: str | None = None, obs_stack: int = 1, **params):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ConfigError(f"render_mode = {render_mode!r} is not known; allowed: None, 'rgb_array' or 'human'")
         self.core, env_params = make(scenario, groups=groups, action_space=action_space, **params)
+        self.obs_stack = check_obs_stack(obs_stack)
+        self._env = stack(self.core, self.obs_stack)  # what reset and step run: the core, or its stack
         # float32 leaves: every wrapper of a config calls one compiled program, whatever the values;
         # on the device once, rather than copied there at every step.
         self.params = jax.device_put(jax.tree_util.tree_map(np.float32, env_params))
@@ -229,7 +235,7 @@ class PackHuntParallelEnv(ParallelEnv):
         self.metadata = dict(self.metadata, render_fps=1.0 / config.dt)
         self.possible_agents = [f"uav_{i}" for i in range(self.core.n_uavs)]
         self.agents: list[str] = []
-        bounds = observation_bounds(env_params, config.scenario, config.groups)
+        bounds = np.tile(observation_bounds(env_params, config.scenario, config.groups), self.obs_stack)
         self.observation_spaces = {a: spaces.Box(-bounds, bounds, dtype=np.float32) for a in self.possible_agents}
         self.action_spaces = {a: spaces.Discrete(self.core.n_actions) for a in self.possible_agents}
         low, high = state_bounds(env_params, config.scenario, config.groups, config.max_steps, config.dt, config.t_max)
@@ -237,16 +243,30 @@ class PackHuntParallelEnv(ParallelEnv):
         self._void_action = ACTION_NAMES[config.action_space].index("void")
         self._compile()
         self._rng = np.random.default_rng()
-        self._state: EnvState | None = None
+        self._state: EnvState | StackedState | None = None
         self._key = None
         self._outcome: int | None = None
         self._history: list[tuple[Any, Any]] = []  # (uav_pos [k, 2], enemy_pos [2]) per step, for render
         self._figure = None
 
+    def __getstate__(self):
+        # A copy (pickle, deepcopy: SuperSuit's vector envs copy an env this way) must not replay this env's
+        # generator, or every copy draws the same layouts: the copy gets fresh entropy (see __setstate__).
+        # The compiled programs are not pickled: the copy takes them from the same caches.
+        return {k: v for k, v in self.__dict__.items()
+                if k not in ("_rng", "_figure", "_reset_fn", "_describe_fn", "_step_fn", "_global_state_fn")}
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._figure = None
+        self._rng = np.random.default_rng()  # fresh entropy for unseeded resets; reset(seed=s) stays deterministic
+        self._compile()
+
     def _compile(self) -> None:
         config = self.core.config
-        self._reset_fn, self._describe_fn = _compiled_reset(config.scenario, config.groups, config.grouping)
-        self._step_fn, self._global_state_fn = _compiled_step(self.core)
+        self._reset_fn, self._describe_fn = _compiled_reset(config.scenario, config.groups, config.grouping,
+                                                            self.obs_stack)
+        self._step_fn, self._global_state_fn = _compiled_step(self._env)
 
     def observation_space(self, agent: str) -> spaces.Box:
         return self.observation_spaces[agent]
@@ -271,7 +291,7 @@ class PackHuntParallelEnv(ParallelEnv):
         layout = (options or {}).get("layout")
         state, step_key = self._reset_fn(key, self.params)
         if layout is not None:
-            state = self.core.reset_to(layout, self.params)[1]  # ConfigError on a bad layout
+            state = self._env.reset_to(layout, self.params)[1]  # ConfigError on a bad layout
         self._state, self._key, self._outcome = state, step_key, None
         self.agents = list(self.possible_agents)
         self._history = [(state.uav_pos, state.enemy_pos)] if self.render_mode else []
@@ -334,9 +354,13 @@ class PackHuntParallelEnv(ParallelEnv):
                 for i, agent in enumerate(self.possible_agents)}
 
     # -- rendering ----------------------------------------------------------------------------
-    def render(self):
+    def render(self, mode: str | None = None):
         """``rgb_array``: the field as the CLI's ``--plot`` draws it, ``uint8 [H, W, 3]``; ``human``:
-        the same frame in a matplotlib window (non-blocking), returns None."""
+        the same frame in a matplotlib window (non-blocking), returns None.
+
+        ``mode`` is accepted and ignored (the env's ``render_mode`` decides), because RLlib's
+        ``ParallelPettingZooEnv`` calls ``render(mode)``."""
+        del mode
         if self.render_mode is None:
             gymnasium.logger.warn("You are calling render method without specifying any render mode.")
             return None
@@ -387,10 +411,13 @@ def _pyplot():
 
 
 def parallel_env(scenario: str = "group", groups: int | None = None, action_space: str = "bio",
-                 render_mode: str | None = None, **params) -> PackHuntParallelEnv:
-    """A :class:`PackHuntParallelEnv`; ``params`` set :class:`~packhunt.params.EnvParams` fields (or
-    ``dt``, ``t_max``) by name and are checked before anything is compiled (``ConfigError``)."""
-    return PackHuntParallelEnv(scenario, groups=groups, action_space=action_space, render_mode=render_mode, **params)
+                 render_mode: str | None = None, obs_stack: int = 1, **params) -> PackHuntParallelEnv:
+    """A :class:`PackHuntParallelEnv`; ``obs_stack`` observations of eq. (40) per observation (newest first,
+    ``12 obs_stack`` values; a policy trained with ``obs_stack`` k plays with k); ``params`` set
+    :class:`~packhunt.params.EnvParams` fields (or ``dt``, ``t_max``) by name. All are checked before anything is
+    compiled (``ConfigError``)."""
+    return PackHuntParallelEnv(scenario, groups=groups, action_space=action_space, render_mode=render_mode,
+                               obs_stack=obs_stack, **params)
 
 
 __all__ = ["PackHuntParallelEnv", "observation_bounds", "parallel_env", "position_box", "speed_limits",

@@ -7,6 +7,11 @@ load a learned policy with :func:`load` (or :func:`load_actor`) and evaluate it 
     from packhunt import policy
     learned = policy.load("checkpoints/bio", seed_index=0)
     cells = learned.grid(env, params, "greedy", seed=0, n_episodes=1000, enemy_max_accels=[0.45, 0.6])
+
+A policy trained on ``obs_stack`` stacked observations plays in ``learned.wrap(env)``
+(``packhunt.stack(env, obs_stack)``, the plain env for 1): :meth:`TrainedPolicy.grid` and
+:func:`actor_episode_grid` wrap the plain env they are given themselves; the policy of
+:meth:`TrainedPolicy.policy` takes the wrapped env's states, so run its episodes in ``learned.wrap(env)``.
 """
 
 from __future__ import annotations
@@ -22,7 +27,9 @@ import numpy as np
 from flax import serialization
 
 from packhunt.actions import ACTION_NAMES
+from packhunt.env import stack
 from packhunt.evaluate import EpisodeResults, actor_policy, grid_cells, run_episodes_grid
+from packhunt.observe import OBS_SIZE
 from packhunt.params import ConfigError
 from packhunt.train import checkpoint
 from packhunt.train.config import TrainConfig, from_dict
@@ -35,11 +42,13 @@ class ActorSpec(NamedTuple):
     n_actions: int
     hidden: int
     layers: int
+    obs_stack: int = 1
+    """observations of eq. (40) in its input, newest first: 12 obs_stack values."""
 
 
 def actor_spec(config: TrainConfig) -> ActorSpec:
-    """The actor of a training configuration: one logit per action of its space."""
-    return ActorSpec(len(ACTION_NAMES[config.action_space]), config.hidden, config.layers)
+    """The actor of a training configuration: one logit per action of its space, 12 obs_stack inputs."""
+    return ActorSpec(len(ACTION_NAMES[config.action_space]), config.hidden, config.layers, config.obs_stack)
 
 
 def best_seed_index(path, warn=None) -> int:
@@ -64,13 +73,23 @@ class TrainedPolicy:
         return actor_spec(self.config)
 
     @property
+    def obs_stack(self) -> int:
+        """observations of eq. (40) the actor sees, stacked (1: eq. 40 alone; a checkpoint older than the field: 1)."""
+        return self.config.obs_stack
+
+    @property
     def logits_fn(self):
-        """``logits_fn(actor_params, obs [k, 12]) -> [k, n_actions]``."""
+        """``logits_fn(actor_params, obs [k, 12 obs_stack]) -> [k, n_actions]``."""
         return Actor(*self.spec).apply
 
+    def wrap(self, env):
+        """The env this policy plays in: ``packhunt.stack(env, obs_stack)`` (``env``'s core itself for 1)."""
+        return stack(env, self.obs_stack)
+
     def policy(self, env, mode: str = "greedy"):
-        """The actor as a policy of ``env`` (see :func:`packhunt.evaluate.actor_policy`)."""
-        return actor_policy(self.logits_fn, self.actor_params, env, mode)
+        """The actor as a policy of ``wrap(env)`` (see :func:`packhunt.evaluate.actor_policy`): it takes that
+        env's states, so run its episodes in ``wrap(env)`` (for ``obs_stack`` 1, ``env`` itself)."""
+        return actor_policy(self.logits_fn, self.actor_params, self.wrap(env), mode)
 
     def grid(self, env, params, mode: str, seed: int, n_episodes: int, enemy_max_accels, lanes: int | None = None):
         """:func:`evaluate_actor_grid` of this policy: one result cell per enemy a_max."""
@@ -93,6 +112,10 @@ def load(path, seed_index: int | None = 0, warn=None) -> TrainedPolicy:
         raise ConfigError(f"--seed-index {seed_index} is out of range; allowed: 0 to {config.num_seeds - 1}")
     raw = serialization.msgpack_restore(payload)
     actor_params = jax.tree_util.tree_map(lambda x: x[seed_index], raw["params"]["actor"])
+    inputs = np.shape(actor_params["params"]["Dense_0"]["kernel"])[0]
+    if inputs != OBS_SIZE * config.obs_stack:
+        raise ConfigError(f"checkpoint {source}: its actor takes {inputs} inputs, but obs_stack = {config.obs_stack} "
+                          f"means {OBS_SIZE * config.obs_stack}")
     return TrainedPolicy(source, seed_index, config, actor_params)
 
 
@@ -106,7 +129,9 @@ def load_actor(path, seed_index: int = 0, warn=None):
 def actor_episode_grid(params, key, actor_params, enemy_max_accels, *, env, actor_spec, mode, n_episodes,
                        lanes) -> EpisodeResults:
     """``n_episodes`` fresh episodes of an actor at each enemy a_max, one compiled program whose actor
-    parameters and accelerations are arguments: results ``[len(enemy_max_accels), n_episodes]``."""
+    parameters and accelerations are arguments: results ``[len(enemy_max_accels), n_episodes]``. ``env`` is the
+    plain env: the episodes run in ``packhunt.stack(env, actor_spec.obs_stack)``."""
+    env = stack(env, actor_spec.obs_stack)
     policy = actor_policy(Actor(*actor_spec).apply, actor_params, env, mode)
     return run_episodes_grid(env, params, policy, key, n_episodes, "enemy_max_accel", enemy_max_accels, lanes)
 

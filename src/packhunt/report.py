@@ -202,6 +202,7 @@ def _group_demo(cfg: ReportConfig, out: Path, folder: str) -> dict:
     """Figures 20-21 and the group's GIF: the paper-faithful policy at a_max 0.45."""
     learned = policy.load(folder)
     env, params = make("group", action_space=learned.config.action_space, enemy_max_accel=0.45)
+    env = learned.wrap(env)  # the env of its obs_stack (env itself for 1)
     key_layout, key_run = jax.random.split(jax.random.PRNGKey(cfg.seed))
     _, state = env.reset(key_layout, params)
     traj = simulate(env, params, learned.policy(env), key_run, state)
@@ -216,6 +217,7 @@ def _swarm_demo(cfg: ReportConfig, out: Path, folder: str) -> dict:
     intercepts, as in the paper (else the first seed searched)."""
     learned = policy.load(folder, None)
     env, params = make("swarm", groups=3, action_space=learned.config.action_space, enemy_max_accel=0.75)
+    env = learned.wrap(env)  # the env of its obs_stack (env itself for 1)
     chosen_policy = learned.policy(env)
     chosen, first = None, None
     for seed in range(cfg.seed, cfg.seed + cfg.demo_seeds):

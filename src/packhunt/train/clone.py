@@ -2,10 +2,11 @@
 
 Each round rolls out ``num_envs`` environments for ``clone_rollout`` steps, where each UAV takes the
 teacher's action with probability ``beta`` (falling linearly from 1 to 0 over ``clone_beta_rounds``)
-and the actor's greedy action otherwise; the teacher labels every visited observation. The labels go
-into a ring buffer of the last ``clone_buffer_rounds`` rounds, and ``clone_steps`` Adam steps of
-cross-entropy on minibatches drawn from it train the actor. Every shape is static: one round is one
-jitted program, vmapped over seeds.
+and the actor's greedy action otherwise; the teacher labels every visited observation. The teacher reads
+the world (the env state's core), the actor its observation (with ``obs_stack`` > 1 the stacked frames, which
+roll on from round to round). The labels go into a ring buffer of the last ``clone_buffer_rounds`` rounds, and
+``clone_steps`` Adam steps of cross-entropy on minibatches drawn from it train the actor. Every shape is
+static: one round is one jitted program, vmapped over seeds.
 """
 
 from __future__ import annotations
@@ -22,9 +23,9 @@ from packhunt.train.losses import categorical, imitation_loss
 class CloneState(NamedTuple):
     actor: dict  # actor parameters [seeds, ...]
     opt_state: optax.OptState
-    env_state: object  # EnvState batched over [num_envs]
-    obs: jnp.ndarray  # [num_envs, k, 12]
-    buffer_obs: jnp.ndarray  # [capacity, 12]
+    env_state: object  # EnvState (StackedState with obs_stack > 1) batched over [num_envs]
+    obs: jnp.ndarray  # [num_envs, k, 12 obs_stack]
+    buffer_obs: jnp.ndarray  # [capacity, 12 obs_stack]
     buffer_action: jnp.ndarray  # [capacity] int32
     filled: jnp.ndarray  # [] int32, rows of the buffer holding data
     cursor: jnp.ndarray  # [] int32, next row to write

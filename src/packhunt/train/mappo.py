@@ -13,9 +13,8 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from packhunt.env import AutoResetWrapper, make
+from packhunt.env import AutoResetWrapper, make, stack
 from packhunt.evaluate import actor_policy, run_episodes
-from packhunt.observe import OBS_SIZE
 from packhunt.params import ZONE_LENGTH, batch_axes
 from packhunt.policies import get_policy
 from packhunt.reward import TERMS
@@ -34,8 +33,8 @@ class RunnerState(NamedTuple):
 
     params: dict  # {"actor": ..., "critic": ...}
     opt_state: optax.OptState
-    env_state: object  # EnvState batched over [num_envs]
-    obs: jnp.ndarray  # [num_envs, k, 12], k = 4 * config.groups UAVs
+    env_state: object  # EnvState (a StackedState with obs_stack > 1) batched over [num_envs]
+    obs: jnp.ndarray  # [num_envs, k, 12 obs_stack], k = 4 * config.groups UAVs
     key: jnp.ndarray
     update: jnp.ndarray  # [] int32, updates done
     episode_return: jnp.ndarray  # [num_envs] running return (mean over the k UAVs, unscaled)
@@ -43,7 +42,7 @@ class RunnerState(NamedTuple):
 
 
 class Transition(NamedTuple):
-    obs: jnp.ndarray  # [E, k, 12]
+    obs: jnp.ndarray  # [E, k, 12 obs_stack]
     state: jnp.ndarray  # [E, 23 G]
     action: jnp.ndarray  # [E, k]
     teacher_action: jnp.ndarray  # [E, k] the scripted teacher's action in the same state
@@ -72,6 +71,16 @@ class Metrics(NamedTuple):
     loss: LossInfo
 
 
+def on_world(policy, env):
+    """A scripted ``policy`` of world states (:class:`~packhunt.sim.state.EnvState`) as a policy of ``env``'s states:
+    it reads ``env.core_state(state)`` (the state itself, or a stacked env's world)."""
+
+    def of_env(key, state, params):
+        return policy(key, env.core_state(state), params)
+
+    return of_env
+
+
 class Trainer:
     """Builds the jitted ``init`` and ``chunk`` of one config."""
 
@@ -85,6 +94,7 @@ class Trainer:
         else:
             env, params = make("group", action_space=config.action_space, enemy_max_accel=config.enemy_max_accel,
                                **layout, **reward)
+        env = stack(env, config.obs_stack)  # the actor's frames live in the env state (the env itself for 1)
         self.env, self.env_params = AutoResetWrapper(env), params
         # The rollout's params, one row per env: with enemy_max_accel_high, the enemy's a_max spreads evenly over
         # [enemy_max_accel, enemy_max_accel_high] across the envs (domain randomisation); the held-out evaluation stays at
@@ -99,9 +109,10 @@ class Trainer:
         else:
             groups = config.eval_groups if config.eval_scenario == "swarm" else 1
             self.eval_env, eval_params = make(config.eval_scenario, groups=groups, action_space=config.action_space)
+        self.eval_env = stack(self.eval_env, config.obs_stack)
         self.eval_params = eval_params.replace(enemy_max_accel=jnp.asarray(config.eval_enemy_max_accel_values, jnp.float32))
-        self.teacher = None if config.teacher == "none" else get_policy(config.teacher, env)
-        self.actor = Actor(env.n_actions, config.hidden, config.layers)
+        self.teacher = None if config.teacher == "none" else on_world(get_policy(config.teacher, env), env)
+        self.actor = Actor(env.n_actions, config.hidden, config.layers, config.obs_stack)
         self.critic = Critic(config.hidden, config.layers, config.groups)
         self.n_uavs = env.n_uavs
         total = config.num_chunks * config.updates_per_chunk * config.num_epochs * config.num_minibatches
@@ -126,7 +137,7 @@ class Trainer:
         cfg = self.config
         k_actor, k_critic, k_env, key = jax.random.split(key, 4)
         params = {
-            "actor": self.actor.init(k_actor, jnp.zeros((1, OBS_SIZE))),
+            "actor": self.actor.init(k_actor, jnp.zeros((1, self.env.obs_size))),
             "critic": self.critic.init(k_critic, jnp.zeros((1, self.env.global_state_size * cfg.groups))),
         }
         obs, env_state = jax.vmap(self.env.reset, in_axes=(0, self.params_axes))(

@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import linen as nn
 
-from packhunt.params import UAVS_PER_GROUP
+from packhunt.params import UAVS_PER_GROUP, ConfigError
 
 POS_SCALE = 50.0  # m
 VEL_SCALE = 1.5  # m/s
@@ -27,15 +27,24 @@ def _mlp(x, hidden: int, layers: int):
 
 
 class Actor(nn.Module):
-    """Shared policy on one UAV's local observation: ``obs [..., 12] -> logits [..., n_actions]``."""
+    """Shared policy on one UAV's local observation: ``obs [..., 12 obs_stack] -> logits [..., n_actions]``.
+
+    ``obs_stack`` observations of eq. (40), newest first (:class:`packhunt.env.StackedEnv`), each scaled by
+    ``OBS_SCALE``; 1 is eq. (40) alone.
+    """
 
     n_actions: int
     hidden: int = 128
     layers: int = 2
+    obs_stack: int = 1
 
     @nn.compact
     def __call__(self, obs):
-        x = _mlp(obs / OBS_SCALE, self.hidden, self.layers)
+        width = OBS_SCALE.size * self.obs_stack
+        if obs.shape[-1] != width:
+            raise ConfigError(f"the actor takes observations of {width} values ({self.obs_stack} of eq. (40)); got "
+                              f"{obs.shape[-1]}: play it in packhunt.stack(env, {self.obs_stack})")
+        x = _mlp(obs / np.tile(OBS_SCALE, self.obs_stack), self.hidden, self.layers)
         return nn.Dense(self.n_actions, kernel_init=nn.initializers.orthogonal(0.01))(x)
 
 
