@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 PIP := $(BIN)/python -m pip
 PYTEST_WORKERS ?= 2
 
-.PHONY: venv test test-all reproduce demo bench-env bench-train baselines train-curves train-check ablation-reward ablation-grouping clean
+.PHONY: venv test test-all reproduce demo bench-env bench-train baselines train-curves train-check ablation-reward ablation-grouping bench-vector test-clients clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -41,6 +41,24 @@ bench-env: $(STAMP)
 
 bench-train: $(STAMP)
 	$(BIN)/python benchmarks/train_throughput.py
+
+# Agent-steps/s of the PettingZoo wrapper against the batched Gymnasium env (256 worlds), group and swarm.
+bench-vector: $(STAMP)
+	$(BIN)/python benchmarks/vector_throughput.py
+
+# Other learners (Stable-Baselines3, SuperSuit, RLlib) in their own .venv-clients; torch first, as the CPU build.
+CLIENTS := .venv-clients
+CLIENTS_STAMP := $(CLIENTS)/.installed
+$(CLIENTS_STAMP): pyproject.toml constraints.txt requirements-clients.txt
+	test -x $(CLIENTS)/bin/python || $(PYTHON) -m venv $(CLIENTS)
+	$(CLIENTS)/bin/python -m pip install -q --upgrade pip
+	$(CLIENTS)/bin/python -m pip install -q torch==2.13.0
+	$(CLIENTS)/bin/python -m pip install -q -c constraints.txt -r requirements-clients.txt -e .
+	touch $(CLIENTS_STAMP)
+
+# tests/test_clients.py (it skips in .venv): SB3's VecEnv conventions, a short PPO, the README recipes, RLlib.
+test-clients: $(CLIENTS_STAMP)
+	$(CLIENTS)/bin/python -m pytest tests/test_clients.py
 
 # Eight minutes of training from scratch (no warm start) with the fast preset, and the curves (docs/training_curves.png).
 TRAIN_MINUTES ?= 8

@@ -1,0 +1,351 @@
+"""The batched env (packhunt.vector): its step against the core's, autoreset with the final observation and info
+kept, Gymnasium's vector-env contract (batched spaces, seeding, SAME_STEP autoreset; Gymnasium ships no checker
+for vector envs), the swarm's handover, backups' ignored actions, per-world enemy a_max, and bad input."""
+
+from __future__ import annotations
+
+import functools
+import os
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode, VectorEnv
+
+from packhunt import ConfigError
+from packhunt.params import batch_axes
+from packhunt.sim.outcome import Outcome
+from packhunt.vector import PackHuntVectorEnv, make_vector_env
+
+WORLDS = 4
+T_MAX = 4.0  # s: 20 steps, so that random play meets many timeouts (and autoresets) in a few hundred steps
+# One env per scenario for every test (the compiled programs are shared anyway); world 1 meets a slower enemy.
+ACCELS = np.array([0.45, 0.15, 0.3, 0.45], np.float32)
+
+
+@functools.cache
+def shared_env(scenario: str) -> PackHuntVectorEnv:
+    env = make_vector_env(scenario, WORLDS, t_max=T_MAX)
+    env.set_enemy_max_accel(ACCELS)
+    return env
+
+
+@functools.cache
+def core_step(scenario: str):
+    """The core's step vmapped over the worlds (keys unused by the world), as a reference."""
+    env = shared_env(scenario)
+    return jax.jit(jax.vmap(env.core.step, in_axes=(None, 0, 0, batch_axes(env.params, "enemy_max_accel"))))
+
+
+def world_params(env, e):
+    return jax.tree_util.tree_map(lambda x: x[e] if np.ndim(x) else x, env.params)
+
+
+def stack(states):
+    return jax.tree_util.tree_map(lambda *xs: jnp.stack(xs), *states)
+
+
+def full_actions(env, infos, actions, rng):
+    """``[N, k]`` actions of every UAV: the sub-envs' at their UAVs, random ones for the backups."""
+    full = rng.integers(0, env.core.n_actions, (env.num_worlds, env.core.n_uavs)).astype(np.int32)
+    uav = infos["uav"].reshape(env.num_worlds, -1)
+    np.put_along_axis(full, uav, actions.reshape(env.num_worlds, -1), axis=1)
+    return full
+
+
+def gather(per_world, uav):
+    """``per_world [N, k, ...]`` at the sub-envs' UAVs ``uav [N * A]`` -> ``[N * A, ...]``."""
+    n = per_world.shape[0]
+    index = uav.reshape(n, -1)
+    return np.take_along_axis(per_world, index.reshape(index.shape + (1,) * (per_world.ndim - 2)), axis=1).reshape(
+        (-1,) + per_world.shape[2:])
+
+
+@functools.cache
+def core_reset(scenario: str):
+    return jax.jit(shared_env(scenario).core.reset)
+
+
+def first_obs(env, seed, world, episode):
+    """What world ``world``'s episode ``episode`` starts from: ``core.reset(fold_in(fold_in(PRNGKey(seed), e), j))``."""
+    key = jax.random.fold_in(jax.random.fold_in(jax.random.PRNGKey(seed), world), episode)
+    obs, state = core_reset(env.core.config.scenario)(key, world_params(env, world))
+    return np.asarray(obs), state
+
+
+# -- the step is the core's step ------------------------------------------------------------------
+# Bit for bit where the CPU has no fused multiply-add: XLA lets LLVM contract a * b + c into one FMA, and whether it
+# does depends on the fusion an expression lands in, so one program (the batched step with its autoreset and
+# packing) and another (the reference) may round a velocity or a reward differently by an ulp. With
+# --xla_cpu_max_isa=AVX (no FMA) they agree bit for bit: test_step_equals_the_cores_step_bit_for_bit runs the same
+# test so, in a process of its own; in this process floats are compared to a few ulps, everything else exactly.
+EXACT = os.environ.get("PACKHUNT_VECTOR_EXACT") == "1"
+
+
+def assert_floats(got, want, atol=1e-5):
+    if EXACT:
+        np.testing.assert_array_equal(got, want)
+    else:
+        np.testing.assert_allclose(got, want, rtol=1e-6, atol=atol)
+
+
+@pytest.mark.parametrize("scenario", ["group", "swarm"])
+def test_step_equals_the_cores_step(scenario):
+    """Over 60 random steps (timeouts and autoresets included) every world's next state, the acting UAVs'
+    observations, rewards, final observations, terminations, truncations and outcomes are the core's step's
+    (vmapped over the worlds). Backups take random actions in the reference: the result is the same, so their
+    actions are ignored."""
+    env, step = shared_env(scenario), core_step(scenario)
+    rng = np.random.default_rng(1)
+    obs, infos = env.reset(seed=11)
+    for _ in range(60):
+        states, actions = env.states, env.action_space.sample()
+        full = full_actions(env, infos, actions, rng)
+        want_obs, want_state, want_reward, want_term, want_trunc, _ = jax.device_get(
+            step(jax.random.PRNGKey(0), states, full, env.params))
+        uav = infos["uav"]
+        obs, reward, terminated, truncated, infos = env.step(actions)
+        done = terminated | truncated
+        per_sub = functools.partial(np.repeat, repeats=env.agents_per_world)
+        np.testing.assert_array_equal(terminated, per_sub(want_term))
+        np.testing.assert_array_equal(truncated, per_sub(want_trunc) | (infos["handover"] & ~per_sub(want_term)))
+        assert_floats(reward, gather(want_reward, uav), atol=1e-6)
+        stepped = gather(want_obs, uav)
+        assert_floats(obs[~done], stepped[~done])
+        if done.any():
+            assert_floats(np.stack(infos["final_obs"][done]), stepped[done])
+            np.testing.assert_array_equal(infos["final_info"]["outcome"][done], per_sub(want_state.outcome)[done])
+        running = ~(want_term | want_trunc)
+        for got, want in zip(jax.tree_util.tree_leaves(env.states), jax.tree_util.tree_leaves(want_state)):
+            got, want = np.asarray(got)[running], want[running]
+            assert_floats(got, want) if np.issubdtype(want.dtype, np.floating) else np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(infos["steps"][per_sub(~running)], 0)
+
+
+@pytest.mark.slow
+def test_step_equals_the_cores_step_bit_for_bit():
+    """The test above, bit for bit, in a process whose XLA emits no fused multiply-add."""
+    if EXACT:
+        pytest.skip("this is the inner run")
+    env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
+    env.update(PACKHUNT_VECTOR_EXACT="1", XLA_FLAGS="--xla_cpu_max_isa=AVX", JAX_PLATFORMS="cpu")
+    run = subprocess.run([sys.executable, "-m", "pytest", "-o", "addopts=", "-q", "-p", "no:cacheprovider", "-k",
+                          "test_step_equals_the_cores_step and not bit_for_bit", __file__],
+                         env=env, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0 and "2 passed" in run.stdout, run.stdout[-3000:] + run.stderr[-3000:]
+
+
+def test_backup_actions_are_ignored():
+    """In the swarm only the attack group's UAVs are sub-envs; whatever the backups would do, the step is the same."""
+    env, step = shared_env("swarm"), core_step("swarm")
+    _, infos = env.reset(seed=2)
+    actions = env.action_space.sample()
+    runs = [jax.device_get(step(jax.random.PRNGKey(0), env.states, full_actions(env, infos, actions, rng), env.params))
+            for rng in (np.random.default_rng(0), np.random.default_rng(1))]
+    for a, b in zip(jax.tree_util.tree_leaves(runs[0][1]), jax.tree_util.tree_leaves(runs[1][1])):
+        np.testing.assert_array_equal(a, b)
+    assert env.num_envs == 4 * WORLDS and np.all(infos["uav"] >= 8) and not infos["is_backup"].any()
+    env.step(actions)
+    for a, b in zip(jax.tree_util.tree_leaves(env.states), jax.tree_util.tree_leaves(runs[0][1])):
+        np.testing.assert_array_equal(a, b)
+
+
+# -- autoreset ------------------------------------------------------------------------------------
+def group_layouts(env):
+    """World 0 about to succeed (four UAVs 2 m around the enemy), world 1 about to be exposed (the enemy 2 m from
+    the base), worlds 2 and 3 in the paper's layout."""
+    params = world_params(env, 0)
+    around = np.array([[52.0, 50.0], [48.0, 50.0], [50.0, 52.0], [50.0, 48.0]])
+    success = {"base": [10.0, 50.0], "uav_pos": around, "enemy_pos": [50.0, 50.0]}
+    line = np.array([[20.0, 35.0], [20.0, 45.0], [20.0, 55.0], [20.0, 65.0]])
+    exposed = {"base": [10.0, 50.0], "uav_pos": line, "enemy_pos": [12.0, 50.0]}
+    normal = {"base": [10.0, 50.0], "uav_pos": line, "enemy_pos": [90.0, 50.0]}
+    return stack([env.core.reset_to(layout, params)[1] for layout in (success, exposed, normal, normal)])
+
+
+def test_autoreset_keeps_the_final_observation_and_outcome():
+    env = shared_env("group")
+    env.reset(seed=5)
+    obs0, infos0 = env.set_states(group_layouts(env))
+    before = env.states
+    void = env.core.action_names.index("void")
+    want_obs, _, want_reward, *_ = jax.device_get(
+        core_step("group")(jax.random.PRNGKey(0), before, np.full((WORLDS, 4), void, np.int32), env.params))
+    obs, reward, terminated, truncated, infos = env.step(np.full(env.num_envs, void))
+    done = terminated | truncated
+    np.testing.assert_array_equal(done, np.repeat([True, True, False, False], 4))
+    assert terminated[:8].all() and not truncated.any()
+    np.testing.assert_array_equal(infos["_final_obs"], done)
+    np.testing.assert_array_equal(infos["_final_info"], done)
+    assert all(o is None for o in infos["final_obs"][~done])
+    np.testing.assert_array_equal(np.stack(infos["final_obs"][:8]), want_obs[:2].reshape(8, 12))
+    final = infos["final_info"]
+    np.testing.assert_array_equal(final["outcome"][:8], np.repeat([Outcome.SUCCESS, Outcome.EXPOSED], 4))
+    np.testing.assert_array_equal(final["_outcome"], done)
+    np.testing.assert_array_equal(final["steps"][:8], 1)
+    np.testing.assert_allclose(reward[:8], want_reward[:2].reshape(-1), rtol=3e-7, atol=3e-7)
+    # The next observation is the first of each world's next episode (its episode 1 after the reset).
+    for e in (0, 1):
+        fresh, _ = first_obs(env, 5, e, 1)
+        np.testing.assert_allclose(obs[4 * e:4 * e + 4], fresh, atol=1e-5)
+        assert not np.allclose(obs[4 * e:4 * e + 4], obs0[4 * e:4 * e + 4])
+    np.testing.assert_array_equal(infos["steps"], np.repeat([0, 0, 1, 1], 4))
+    np.testing.assert_array_equal(infos["outcome"], 0)
+
+
+def test_same_step_autoreset_over_many_random_steps():
+    """300 random steps: observations in the space, flags consistent with the outcome and the step counts, the
+    masks of Gymnasium's SAME_STEP infos."""
+    env = shared_env("swarm")
+    obs, infos = env.reset(seed=3)
+    steps = infos["steps"].copy()
+    ends = 0
+    for _ in range(300):
+        obs, reward, terminated, truncated, infos = env.step(env.action_space.sample())
+        assert env.observation_space.contains(obs)
+        assert obs.dtype == np.float32 and reward.dtype == np.float32 and obs.shape == (env.num_envs, 12)
+        assert terminated.dtype == bool and truncated.dtype == bool
+        done = terminated | truncated
+        assert not (terminated & truncated).any()
+        if not done.any():
+            assert "final_obs" not in infos and "final_info" not in infos
+            np.testing.assert_array_equal(infos["steps"], steps + 1)
+        else:
+            final = infos["final_info"]
+            outcome = final["outcome"]
+            np.testing.assert_array_equal(terminated, done & np.isin(outcome, [Outcome.SUCCESS, Outcome.EXPOSED]))
+            np.testing.assert_array_equal(truncated, done & ((outcome == Outcome.TIMEOUT) |
+                                                             (final["handover"] & (outcome == Outcome.RUNNING))))
+            np.testing.assert_array_equal(final["steps"][done], steps[done] + 1)
+            reset = done & (outcome != Outcome.RUNNING)
+            np.testing.assert_array_equal(infos["steps"][reset], 0)
+            for row in infos["final_obs"][done]:
+                assert env.single_observation_space.contains(row)
+            ends += int(reset.sum())
+        for key in ("world", "uav", "attack_group", "outcome", "handover", "steps", "is_backup", "slot", "group"):
+            assert infos[key].shape == (env.num_envs,) and infos[f"_{key}"].all()
+        steps = infos["steps"].copy()
+    assert ends >= 4 * WORLDS * 10  # 300 steps of 20-step episodes: every world reset many times
+
+
+# -- the handover ---------------------------------------------------------------------------------
+def handover_states(env):
+    """World 0: the enemy 0.13 m right of the edge between zones 2 and 3 (x = 116.67 m), flying left at its top
+    speed, so that after one step group 2 (UAVs 4-7) attacks instead of group 3 (UAVs 8-11)."""
+    params = world_params(env, 0)
+    uav = np.array([[20.0, 35.0 + 10 * i] for i in range(4)] + [[78.3, 35.0 + 10 * i] for i in range(4)]
+                   + [[130.0, 35.0 + 10 * i] for i in range(4)])
+    crossing = {"base": [10.0, 50.0], "uav_pos": uav, "enemy_pos": [116.8, 50.0], "enemy_vel": [-1.5, 0.0]}
+    still = {"base": [10.0, 50.0], "uav_pos": uav, "enemy_pos": [160.0, 50.0]}
+    return stack([env.core.reset_to(layout, params)[1] for layout in (crossing, still, still, still)])
+
+
+def test_handover_truncates_the_old_group_and_hands_out_the_new_groups_observations():
+    env = shared_env("swarm")
+    env.reset(seed=0)
+    _, infos = env.set_states(handover_states(env))
+    np.testing.assert_array_equal(infos["uav"][:4], [8, 9, 10, 11])
+    actions = env.action_space.sample()
+    want_obs, want_state, want_reward, *_ = jax.device_get(core_step("swarm")(
+        jax.random.PRNGKey(0), env.states, full_actions(env, infos, actions, np.random.default_rng(0)), env.params))
+    obs, reward, terminated, truncated, infos = env.step(actions)
+    assert int(want_state.outcome[0]) == Outcome.RUNNING
+    np.testing.assert_array_equal(truncated, np.repeat([True, False, False, False], 4))
+    assert not terminated.any()
+    final = infos["final_info"]
+    np.testing.assert_array_equal(final["handover"][:4], True)
+    np.testing.assert_array_equal(final["uav"][:4], [8, 9, 10, 11])
+    np.testing.assert_array_equal(final["is_backup"][:4], True)  # the old group is a backup now
+    np.testing.assert_array_equal(np.stack(infos["final_obs"][:4]), want_obs[0, 8:12])  # the old group's last obs
+    np.testing.assert_allclose(reward[:4], want_reward[0, 8:12], rtol=3e-7, atol=3e-7)  # the old group's reward
+    np.testing.assert_array_equal(obs[:4], want_obs[0, 4:8])  # the new group's observations
+    np.testing.assert_array_equal(infos["uav"][:4], [4, 5, 6, 7])
+    np.testing.assert_array_equal(infos["attack_group"][:4], 1)
+    np.testing.assert_array_equal(infos["steps"][:4], 1)  # the world did not reset
+    np.testing.assert_array_equal(np.asarray(env.states.enemy_pos[0]), want_state.enemy_pos[0])
+
+
+# -- the Gymnasium contract -----------------------------------------------------------------------
+@pytest.mark.parametrize("scenario", ["group", "swarm"])
+def test_batched_spaces(scenario):
+    env = shared_env(scenario)
+    assert isinstance(env, VectorEnv) and env.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    assert env.num_envs == 4 * WORLDS and env.num_worlds == WORLDS
+    assert env.single_observation_space.shape == (12,) and env.single_observation_space.dtype == np.float32
+    assert env.observation_space.shape == (env.num_envs, 12) and env.observation_space.dtype == np.float32
+    np.testing.assert_array_equal(env.observation_space.high[0], env.single_observation_space.high)
+    assert env.single_action_space == spaces.Discrete(9)
+    assert isinstance(env.action_space, spaces.MultiDiscrete) and env.action_space.shape == (env.num_envs,)
+    obs, infos = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+    np.testing.assert_array_equal(infos["world"], np.repeat(np.arange(WORLDS), 4))
+    np.testing.assert_array_equal(infos["slot"], np.tile(np.arange(4), WORLDS))
+
+
+def test_seeding():
+    env, other = shared_env("swarm"), make_vector_env("swarm", WORLDS, t_max=T_MAX)
+    other.set_enemy_max_accel(ACCELS)
+    a, _ = env.reset(seed=7)
+    b, _ = other.reset(seed=7)
+    np.testing.assert_array_equal(a, b)  # same seed, same layouts
+    c, _ = env.reset(seed=8)
+    assert not np.array_equal(a, c)  # another seed, other layouts
+    worlds = a.reshape(WORLDS, 4, 12)
+    assert all(not np.array_equal(worlds[i], worlds[j]) for i in range(WORLDS) for j in range(i))  # each world its own
+    for e in range(WORLDS):  # world e's layout is core.reset of fold_in(fold_in(PRNGKey(7), e), 0), whatever N is
+        fresh, _ = first_obs(env, 7, e, 0)
+        np.testing.assert_allclose(worlds[e], fresh[8:12], atol=1e-5)
+    # Unseeded resets after a seeded one follow from the seed (Gymnasium's np_random); a fresh env draws entropy.
+    env.reset(seed=9)
+    other.reset(seed=9)
+    np.testing.assert_array_equal(env.reset()[0], other.reset()[0])
+    fresh_a, _ = make_vector_env("swarm", WORLDS, t_max=T_MAX).reset()
+    fresh_b, _ = make_vector_env("swarm", WORLDS, t_max=T_MAX).reset()
+    assert not np.array_equal(fresh_a, fresh_b)
+
+
+def test_enemy_max_accel_per_world():
+    env = shared_env("group")
+    np.testing.assert_allclose(env.enemy_max_accel, ACCELS)
+    with pytest.raises(ConfigError, match="enemy_max_accel"):
+        env.set_enemy_max_accel(0.5)  # above the limit the observation space was made for
+    with pytest.raises(ConfigError, match="enemy_max_accel"):
+        env.set_enemy_max_accel([0.1, 0.2])
+    with pytest.raises(ConfigError, match="enemy_max_accel"):
+        env.set_enemy_max_accel(0.0)
+    np.testing.assert_allclose(env.enemy_max_accel, ACCELS)
+
+
+def test_render_returns_a_frame():
+    env = make_vector_env("swarm", WORLDS, t_max=T_MAX, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3 and frame.std() > 0
+    env.close()
+    assert env.closed
+
+
+# -- bad input ------------------------------------------------------------------------------------
+@pytest.mark.parametrize("kwargs, field", [
+    ({"num_worlds": 0}, "num_worlds"), ({"num_worlds": -3}, "num_worlds"), ({"num_worlds": 2.5}, "num_worlds"),
+    ({"num_worlds": True}, "num_worlds"), ({"scenario": "flock"}, "scenario"), ({"action_space": "up"}, "action_space"),
+    ({"groups": 0, "scenario": "swarm"}, "groups"), ({"enemy_max_accel": 0.6, "enemy_accel_limit": 0.45}, "enemy_max_accel"),
+    ({"enemy_accel_limit": -1.0}, "enemy_accel_limit"), ({"drag": -1.0}, "drag"), ({"render_mode": "human"}, "render_mode"),
+])
+def test_bad_input_raises_config_error(kwargs, field):
+    args = {"scenario": "group", "num_worlds": 2, **kwargs}
+    with pytest.raises(ConfigError, match=field):
+        make_vector_env(**args)
+
+
+def test_bad_actions_raise():
+    env = shared_env("group")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(3, int))
+    with pytest.raises(ValueError, match="lie in"):
+        env.step(np.full(env.num_envs, 9))
