@@ -349,3 +349,56 @@ def test_bad_actions_raise():
         env.step(np.zeros(3, int))
     with pytest.raises(ValueError, match="lie in"):
         env.step(np.full(env.num_envs, 9))
+
+
+# -- obs_stack ------------------------------------------------------------------------------------
+@functools.cache
+def stacked_env(scenario: str) -> PackHuntVectorEnv:
+    env = make_vector_env(scenario, WORLDS, t_max=T_MAX, obs_stack=2)
+    env.set_enemy_max_accel(ACCELS)
+    return env
+
+
+@pytest.mark.parametrize("scenario", ["group", "swarm"])
+def test_stacked_observations_shift_and_restart(scenario):
+    # obs [num_envs, 24]: eq. (40) now, then one step ago. Where nothing ended and no handover happened, the second
+    # frame is the last step's first, exactly; an ended sub-env's final_obs carries the same shift, and its new
+    # episode's two frames are equal (the first observation repeated, decision O3). The first frame is the k = 1
+    # env's observation of the same worlds.
+    env, plain = stacked_env(scenario), shared_env(scenario)
+    assert env.single_observation_space.shape == (24,) and env.observation_space.shape == (env.num_envs, 24)
+    np.testing.assert_array_equal(env.single_observation_space.high, np.tile(plain.single_observation_space.high, 2))
+    obs, _ = env.reset(seed=3)
+    ref, _ = plain.reset(seed=3)
+    np.testing.assert_array_equal(obs[:, :12], ref) and np.testing.assert_array_equal(obs[:, 12:], ref)
+    rng, ended_seen = np.random.default_rng(0), 0
+    for _ in range(40):
+        actions = rng.integers(0, 9, env.num_envs)
+        new, _, terminated, truncated, infos = env.step(actions)
+        ref, *_ = plain.step(actions)
+        np.testing.assert_allclose(new[:, :12], ref, rtol=1e-6, atol=1e-5)
+        ended = terminated | truncated
+        kept = ~ended
+        np.testing.assert_array_equal(new[kept, 12:], obs[kept, :12])
+        for i in np.flatnonzero(ended):
+            np.testing.assert_array_equal(infos["final_obs"][i][12:], obs[i, :12])
+            if infos["final_info"]["outcome"][i] != Outcome.RUNNING:  # the world reset (not a handover)
+                np.testing.assert_array_equal(new[i, :12], new[i, 12:])
+        ended_seen += ended.sum()
+        assert env.observation_space.contains(new)
+        obs = new
+    assert ended_seen > 0
+
+
+def test_a_new_attack_group_sees_its_own_past():
+    # A handover in world 0: the new attack group's (UAVs 4-7) second frame is their own eq. (40) one step ago,
+    # kept in the worlds' frames while they were backups, not the old group's.
+    env = stacked_env("swarm")
+    env.reset(seed=0)
+    obs, infos = env.set_states(handover_states(env))
+    np.testing.assert_array_equal(obs[:, :12], obs[:, 12:])  # fresh stacks
+    before = np.asarray(env.states.frames[0, 0])  # world 0's newest frame of every UAV [12, 12]
+    obs, _, _, truncated, infos = env.step(env.action_space.sample())
+    assert truncated[:4].all() and list(infos["uav"][:4]) == [4, 5, 6, 7]
+    np.testing.assert_array_equal(obs[:4, 12:], before[4:8])
+    assert not np.array_equal(obs[:4, 12:], before[8:12])

@@ -239,6 +239,10 @@ class StackedEnv:
         """The core's ``reset_to``, every frame its first observation."""
         return self._start(*self.core.reset_to(layout, params))
 
+    def start_from(self, state: EnvState) -> StackedState:
+        """A world's state as the start of an episode of this env: every frame its observation, as at a reset."""
+        return self._start(self.core.observe(state), state)[1]
+
     def step(self, key, state: StackedState, actions, params: EnvParams):
         """The core's step; its observation becomes frame 0 and the oldest frame drops out."""
         obs, core, rew, terminated, truncated, info = self.core.step(key, state.core, actions, params)

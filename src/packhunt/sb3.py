@@ -39,7 +39,7 @@ import torch
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from packhunt.env import PackHuntEnv
+from packhunt.env import PackHuntEnv, StackedEnv
 from packhunt.evaluate import actor_policy
 from packhunt.params import ConfigError
 from packhunt.sim.outcome import Outcome
@@ -166,7 +166,7 @@ def normalizer_params(normalizer) -> dict | None:
 
 
 def make_logits_fn(activation):
-    """``logits(actor, obs [..., 12]) -> [..., n_actions]`` for ``actor = {"layers": ..., "obs": ...}``: the MLP
+    """``logits(actor, obs [..., 12 k]) -> [..., n_actions]`` for ``actor = {"layers": ..., "obs": ...}``: the MLP
     of :func:`export_actor` in ``jax.numpy``, after the ``VecNormalize`` transform when ``actor["obs"]`` is set."""
     act = ACTIVATIONS.get(activation, jnp.tanh)
 
@@ -196,15 +196,16 @@ def sb3_actor(model, normalizer=None):
 def sb3_policy(model, env, normalizer=None, mode: str = "greedy"):
     """A packhunt policy ``policy(key, state, params) -> actions`` from an SB3 model trained on the batched env.
 
-    ``env`` is the core :class:`~packhunt.env.PackHuntEnv` the episodes run in (or a
-    :class:`~packhunt.vector.PackHuntVectorEnv`, whose core is taken); ``normalizer`` the ``VecNormalize`` the
+    ``env`` is the core :class:`~packhunt.env.PackHuntEnv` the episodes run in, its
+    :class:`~packhunt.env.StackedEnv` for a model trained with ``obs_stack`` > 1 (or a
+    :class:`~packhunt.vector.PackHuntVectorEnv`, whose core, stacked as it is, is taken); ``normalizer`` the ``VecNormalize`` the
     model was trained behind, if any. As :func:`packhunt.evaluate.actor_policy`: in the group every UAV
     runs the actor on its own observation, in a swarm the attack group's four do, ``mode`` ``"greedy"``
     (argmax) or ``"sampled"``. Pass it to :func:`packhunt.evaluate.evaluate_grid`.
     """
     core = env.core if isinstance(env, PackHuntVectorEnv) else env
-    if not isinstance(core, PackHuntEnv):
-        raise ConfigError(f"env = {env!r} is neither a PackHuntEnv nor a PackHuntVectorEnv")
+    if not isinstance(core, (PackHuntEnv, StackedEnv)):
+        raise ConfigError(f"env = {env!r} is neither a PackHuntEnv (or its stack) nor a PackHuntVectorEnv")
     logits_fn, actor = sb3_actor(model, normalizer)
     return actor_policy(logits_fn, actor, core, mode)
 

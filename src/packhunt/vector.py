@@ -14,7 +14,10 @@ Sub-envs (the paper's shared policy: every acting UAV is one sample of the same 
 
 Spaces: ``single_observation_space`` is the 12-d ``Box`` of eq. (40) with the bounds of
 :func:`packhunt.pettingzoo.observation_bounds` (for the largest enemy a_max this env may be set to,
-``enemy_accel_limit``), ``observation_space`` its batch ``[num_envs, 12]`` float32;
+``enemy_accel_limit``), ``observation_space`` its batch ``[num_envs, 12]`` float32. With ``obs_stack=k`` the
+observation is the last k of eq. (40), newest first (``packhunt.stack``, decision O3): a ``12 k`` Box whose bounds
+are eq. (40)'s tiled, the frames of every UAV (backups included) kept in the worlds' states, so a group that takes
+over the attack sees its own members' past;
 ``single_action_space`` is ``Discrete(9)`` (bio) or ``Discrete(5)`` (original), ``action_space`` a
 ``MultiDiscrete``. Rewards are the acting UAVs' own rewards of eq. (48), unscaled, float32.
 
@@ -69,18 +72,23 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from packhunt import observe, reward, swarm
-from packhunt.env import PackHuntEnv, make
+from packhunt.env import PackHuntEnv, StackedEnv, StackedState, check_obs_stack, make, stack
 from packhunt.params import SCENARIOS, UAVS_PER_GROUP, ConfigError, EnvParams, param_names
 from packhunt.pettingzoo import observation_bounds
 from packhunt.sim.outcome import Outcome
 from packhunt.sim.state import EnvState
 from packhunt.viz import plots
 
-OBS = 12
+OBS = observe.OBS_SIZE
 # Columns of the packed step output: the observation, the final observation, the reward, then integers.
 INT_FIELDS = ("terminated", "truncated", "outcome", "handover", "final_uav", "final_attack_group", "final_steps",
               "uav", "attack_group", "steps")
-PACKED_WIDTH = 2 * OBS + 1 + len(INT_FIELDS)
+PACKED_WIDTH = 2 * OBS + 1 + len(INT_FIELDS)  # with obs_stack k: 2 * 12 k + 11 (packed_width)
+
+
+def packed_width(obs_size: int) -> int:
+    """Columns of the packed output for observations of ``obs_size`` (12 k with ``obs_stack`` k)."""
+    return 2 * obs_size + 1 + len(INT_FIELDS)
 RENDER_DPI = 80
 
 
@@ -127,12 +135,12 @@ def acting_uavs(core: PackHuntEnv, state: EnvState, params: EnvParams):
 
 
 def acting_view(core: PackHuntEnv, state: EnvState, first, params: EnvParams):
-    """``(obs [A, 12], reward [A])`` of the UAVs ``first .. first + A - 1`` after a step to ``state``: eq. (40)
-    and eq. (48) as the core's step computes them (:mod:`packhunt.observe`, :mod:`packhunt.reward`), for these
-    UAVs only, so that a swarm's step costs no observation or reward of its backups."""
-    take = functools.partial(jax.lax.dynamic_slice_in_dim, start_index=first, slice_size=UAVS_PER_GROUP)
-    pos, vel = take(state.uav_pos), take(state.uav_vel)
-    obs = observe.local_observation(pos, vel, state.enemy_pos, state.enemy_vel, state.base)
+    """``(obs [A, 12 k], reward [A])`` of the UAVs ``first .. first + A - 1`` after a step to ``state``: eq. (40)
+    (stacked, for a :class:`~packhunt.env.StackedEnv`) and eq. (48) as the core's step computes them
+    (``core.observe_group``, :mod:`packhunt.reward`), for these UAVs only, so that a swarm's step costs no
+    reward of its backups (and, for k = 1, no observation of them)."""
+    pos = jax.lax.dynamic_slice_in_dim(state.uav_pos, first, UAVS_PER_GROUP)
+    obs = core.observe_group(state, first)
     cfg = core.config
     terms = reward.reward_terms(pos, state.enemy_pos, state.base, state.step, state.outcome, params, cfg.dt, cfg.t_max)
     return obs, reward.total_reward(terms, params)
@@ -144,8 +152,8 @@ def world_params(shared, enemy_max_accel) -> EnvParams:
 
 
 def _pack(obs, final_obs, reward, ints):
-    """``[A, PACKED_WIDTH]`` float32: ``obs [A, 12]``, ``final_obs [A, 12]``, ``reward [A]``, then the integer
-    columns of :data:`INT_FIELDS` (each ``[]`` or ``[A]``) as floats."""
+    """``[A, packed_width(12 k)]`` float32: ``obs [A, 12 k]``, ``final_obs [A, 12 k]``, ``reward [A]``, then the
+    integer columns of :data:`INT_FIELDS` (each ``[]`` or ``[A]``) as floats."""
     n = obs.shape[0]
     columns = jnp.stack([jnp.broadcast_to(jnp.asarray(v, jnp.int32), (n,)) for v in ints], axis=1)
     return jnp.concatenate([obs, final_obs, reward[:, None], columns.astype(jnp.float32)], axis=1).astype(jnp.float32)
@@ -209,6 +217,8 @@ def compiled_programs(core: PackHuntEnv):
     * ``refill(worlds, shared, accels) -> worlds``: each world's queue from its next unused episode on;
     * ``describe(states, shared, accels) -> packed``: the view of given states.
     """
+    width = packed_width(core.obs_size)
+
     def batched(fn):
         def run(*args):
             *leading, shared, accels = args
@@ -227,10 +237,10 @@ def compiled_programs(core: PackHuntEnv):
     def step(states, starts, used, actions, shared, accels):
         states, used, packed = batched(functools.partial(_world_step, core))(
             states, starts, used, actions, shared, accels)
-        return states, used, packed.reshape(-1, PACKED_WIDTH)
+        return states, used, packed.reshape(-1, width)
 
     def describe(states, shared, accels):
-        return batched(functools.partial(_describe, core))(states, shared, accels).reshape(-1, PACKED_WIDTH)
+        return batched(functools.partial(_describe, core))(states, shared, accels).reshape(-1, width)
 
     return jax.jit(begin), jax.jit(step), jax.jit(refill), jax.jit(describe)
 
@@ -239,8 +249,9 @@ def compiled_programs(core: PackHuntEnv):
 def unpack(packed) -> dict[str, np.ndarray]:
     """The packed output on the host: ``obs``, ``final_obs``, ``reward`` and every :data:`INT_FIELDS` column."""
     host = np.array(packed)  # one transfer, a writable copy
-    out = {"obs": host[:, :OBS], "final_obs": host[:, OBS:2 * OBS], "reward": host[:, 2 * OBS]}
-    ints = host[:, 2 * OBS + 1:].astype(np.int32)
+    n = (host.shape[1] - 1 - len(INT_FIELDS)) // 2  # the observation's size, 12 k
+    out = {"obs": host[:, :n], "final_obs": host[:, n:2 * n], "reward": host[:, 2 * n]}
+    ints = host[:, 2 * n + 1:].astype(np.int32)
     for i, name in enumerate(INT_FIELDS):
         out[name] = ints[:, i]
     out["terminated"], out["truncated"], out["handover"] = (out[k].astype(bool) for k in
@@ -320,13 +331,15 @@ class PackHuntVectorEnv(gymnasium.vector.VectorEnv):
 
     def __init__(self, scenario: str = "group", num_worlds: int = 1, groups: int | None = None,
                  action_space: str = "bio", render_mode: str | None = None, enemy_accel_limit: float | None = None,
-                 **params):
+                 obs_stack: int = 1, **params):
         self.num_worlds = check_worlds(num_worlds)
+        self.obs_stack = check_obs_stack(obs_stack)
         if scenario not in SCENARIOS:
             raise ConfigError(f"scenario = {scenario!r} is not known; allowed: 'group' or 'swarm'")
         if render_mode not in (None, "rgb_array"):
             raise ConfigError(f"render_mode = {render_mode!r} is not known; allowed: None or 'rgb_array'")
-        self.core, env_params = make(scenario, groups=groups, action_space=action_space, **params)
+        core, env_params = make(scenario, groups=groups, action_space=action_space, **params)
+        self.core = stack(core, self.obs_stack)  # the frames of every UAV live in the worlds' states (decision O3)
         limit = check_limit(float(env_params.enemy_max_accel) if enemy_accel_limit is None else enemy_accel_limit)
         accels = check_enemy_accels(env_params.enemy_max_accel, self.num_worlds, limit)
         self.enemy_accel_limit = limit
@@ -337,6 +350,7 @@ class PackHuntVectorEnv(gymnasium.vector.VectorEnv):
         self._host_params = jax.tree_util.tree_map(np.float32, env_params)
         self.agents_per_world = agents_per_world(self.core)
         self.num_envs = self.agents_per_world * self.num_worlds
+        bounds = np.tile(bounds, self.obs_stack)  # every frame is an observation of eq. (40)
         self.single_observation_space = spaces.Box(-bounds, bounds, dtype=np.float32)
         self.single_action_space = spaces.Discrete(self.core.n_actions)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
@@ -354,7 +368,7 @@ class PackHuntVectorEnv(gymnasium.vector.VectorEnv):
 
     # -- episodes -----------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """Every world starts a new episode: ``(obs [num_envs, 12], infos)``; ``options`` are ignored."""
+        """Every world starts a new episode: ``(obs [num_envs, 12 obs_stack], infos)``; ``options`` are ignored."""
         super().reset(seed=seed)  # seeds np_random, which draws the base key of later unseeded resets
         base = jax.random.PRNGKey(seed if seed is not None else int(self.np_random.integers(0, 2**63 - 1)))
         keys = jax.vmap(lambda e: jax.random.fold_in(base, e))(jnp.arange(self.num_worlds))
@@ -367,7 +381,7 @@ class PackHuntVectorEnv(gymnasium.vector.VectorEnv):
 
     def step(self, actions):
         """``actions [num_envs]`` (ids of ``single_action_space``): ``(obs, rewards, terminations, truncations,
-        infos)``, each ``[num_envs]`` (obs ``[num_envs, 12]``), with Gymnasium's ``SAME_STEP`` autoreset."""
+        infos)``, each ``[num_envs]`` (obs ``[num_envs, 12 obs_stack]``), with Gymnasium's ``SAME_STEP`` autoreset."""
         if self._worlds is None:
             raise RuntimeError("call reset() before step()")
         actions = np.asarray(actions)
@@ -390,19 +404,24 @@ class PackHuntVectorEnv(gymnasium.vector.VectorEnv):
     # -- the worlds' state and parameters -------------------------------------------------------
     @property
     def states(self) -> EnvState:
-        """The worlds' core states, batched ``[num_worlds, ...]`` (device arrays)."""
+        """The worlds' states, batched ``[num_worlds, ...]`` (device arrays): :class:`EnvState`, or with
+        ``obs_stack`` > 1 a :class:`~packhunt.env.StackedState` (its ``core`` the world, ``frames`` the stack)."""
         if self._worlds is None:
             raise RuntimeError("call reset() first")
         return self._worlds.state
 
     def set_states(self, states: EnvState):
         """Replace the worlds' states (batched ``[num_worlds, ...]``, e.g. from ``core.reset_to``); keys and
-        episode counts are kept. Returns ``(obs, infos)`` of the new states, as :meth:`reset` does."""
+        episode counts are kept. With ``obs_stack`` > 1, plain world states start fresh stacks (every frame their
+        observation) and :class:`~packhunt.env.StackedState` ones keep theirs. Returns ``(obs, infos)`` of the new
+        states, as :meth:`reset` does."""
         if self._worlds is None:
             raise RuntimeError("call reset() before set_states()")
         leading = {np.shape(leaf)[0] for leaf in jax.tree_util.tree_leaves(states)}
         if leading != {self.num_worlds}:
             raise ConfigError(f"states have leading sizes {sorted(leading)}; allowed: {self.num_worlds} (one per world)")
+        if isinstance(self.core, StackedEnv) and not isinstance(states, StackedState):  # worlds: fresh frames
+            states = jax.vmap(self.core.start_from)(states)
         states = jax.tree_util.tree_map(lambda new, old: jnp.asarray(new, old.dtype), states, self._worlds.state)
         self._worlds = self._worlds._replace(state=states)
         host = unpack(self._describe_fn(states, self._shared, self._accels))
@@ -471,8 +490,8 @@ def draw_world(figure, state: EnvState, params: EnvParams, core: PackHuntEnv) ->
 def make_vector_env(scenario: str = "group", num_worlds: int = 1, groups: int | None = None,
                     action_space: str = "bio", **params) -> PackHuntVectorEnv:
     """A :class:`PackHuntVectorEnv` of ``num_worlds`` worlds (``num_envs`` = 4 per world with grouping);
-    ``params`` set :class:`~packhunt.params.EnvParams` fields, ``dt``, ``t_max``, ``grouping``, ``render_mode``
-    or ``enemy_accel_limit`` by name, checked before anything is compiled (``ConfigError``)."""
+    ``params`` set :class:`~packhunt.params.EnvParams` fields, ``dt``, ``t_max``, ``grouping``, ``render_mode``,
+    ``enemy_accel_limit`` or ``obs_stack`` by name, checked before anything is compiled (``ConfigError``)."""
     return PackHuntVectorEnv(scenario, num_worlds, groups=groups, action_space=action_space, **params)
 
 
