@@ -6,7 +6,7 @@ vmapped program, the same episode keys for every policy (common random numbers).
 ``formation`` (and in the bio-inspired space ``constant:approach`` and ``heuristic``) run beside them. Writes ``learned.md`` and
 ``learned.json`` under ``--out``.
 
-    .venv/bin/python benchmarks/learned_sweep.py --runs checkpoints/bio,checkpoints/original --out docs/learned
+    .venv/bin/python benchmarks/learned_sweep.py --runs checkpoints/bio-eq40,checkpoints/original-eq40 --out docs/learned
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ def _cells(outcome, accels, episodes, **labels):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", default="checkpoints/bio,checkpoints/original")
+    ap.add_argument("--runs", default="checkpoints/bio-eq40,checkpoints/original-eq40")
     ap.add_argument("--episodes", type=int, default=1000)
     ap.add_argument("--accels", default="0.45:0.9:0.05", help="start:stop:step (inclusive) of enemy a_max [m/s^2]")
     ap.add_argument("--seed", type=int, default=0)

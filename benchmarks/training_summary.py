@@ -1,7 +1,7 @@
 """Summary of training runs from their own ``metrics.csv``: when each seed first reached a held-out target,
 where the warm start ended, and the last chunk's training episodes.
 
-    .venv/bin/python benchmarks/training_summary.py checkpoints/bio checkpoints/original [--target 0.97]
+    .venv/bin/python benchmarks/training_summary.py checkpoints/bio-eq40 checkpoints/original-eq40 [--target 0.97]
 
 Wall-clock is the run's own (all its vmapped seeds share the machine); env-steps are per seed.
 """

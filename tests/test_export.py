@@ -57,7 +57,7 @@ def observations():
     """10,000 observations of real rollouts: 8,000 of the bio actor in the group, 2,000 of the bio-swarm actor in the
     swarm of 12 (every UAV, backups included). Eq. (40) does not depend on the action space, so the original actor is
     checked on them too (two compilations, not three)."""
-    group = _rollout_obs("group", "bio", str(CKPT / "bio"), 20, 500, 5, 0)  # 100 s: 100 * 20 * 4 = 8000
+    group = _rollout_obs("group", "bio", str(CKPT / "bio-eq40"), 20, 500, 5, 0)  # 100 s: 100 * 20 * 4 = 8000
     swarm = _rollout_obs("swarm", "bio", str(CKPT / "bio-swarm"), 4, 500, 12, 1)  # 42 * 4 * 12 = 2016
     obs = np.concatenate([group[:8000], swarm[:2000]])
     assert obs.shape == (N_OBS, 12) and obs.dtype == np.float32 and np.isfinite(obs).all()
@@ -69,10 +69,10 @@ def observations():
 def exported(tmp_path_factory):
     folder = tmp_path_factory.mktemp("onnx")
     return {name: (folder / f"{name}.onnx", export_checkpoint(CKPT / name, folder / f"{name}.onnx"))
-            for name in ("bio", "original")}
+            for name in ("bio-eq40", "original-eq40")}
 
 
-@pytest.mark.parametrize("name", ["bio", "original"])
+@pytest.mark.parametrize("name", ["bio-eq40", "original-eq40"])
 @pytest.mark.slow
 def test_onnx_matches_jax_on_rollout_observations(observations, exported, name):
     path, info = exported[name]
@@ -95,7 +95,7 @@ def test_onnx_matches_jax_on_rollout_observations(observations, exported, name):
 
 
 def test_model_is_checked_and_named(exported):
-    path, info = exported["bio"]
+    path, info = exported["bio-eq40"]
     model = onnx.load(str(path))
     onnx.checker.check_model(model, full_check=True)
     (inp,) = model.graph.input
@@ -177,9 +177,9 @@ def test_cli_writes_atomically(capsys, tmp_path):
     [
         (["--checkpoint", "no/such/run"], "checkpoint no/such/run: no such file or folder"),
         (["--checkpoint", str(CKPT / "bio-swarm"), "--seed-index", "3"], "--seed-index 3 is out of range; allowed: 0 to 2"),
-        (["--checkpoint", str(CKPT / "bio"), "--seed-index", "-1"], "--seed-index -1 is out of range; allowed: 0 to 2"),
+        (["--checkpoint", str(CKPT / "bio-eq40"), "--seed-index", "-1"], "--seed-index -1 is out of range; allowed: 0 to 2"),
         (["--checkpoint", str(ROOT / "README.md")], "not a packhunt checkpoint"),
-        (["--checkpoint", str(CKPT / "bio"), "--seed-index", "x"], "invalid int value"),
+        (["--checkpoint", str(CKPT / "bio-eq40"), "--seed-index", "x"], "invalid int value"),
     ],
     ids=["missing", "seed-index-high", "seed-index-negative", "foreign-file", "seed-index-not-int"],
 )
@@ -193,7 +193,7 @@ def test_cli_bad_input_exits_2(capsys, tmp_path, argv, needle):
 
 
 def test_cli_out_is_a_folder(capsys, tmp_path):
-    rc, _, err = run(capsys, "export", "--checkpoint", str(CKPT / "bio"), "--out", str(tmp_path))
+    rc, _, err = run(capsys, "export", "--checkpoint", str(CKPT / "bio-eq40"), "--out", str(tmp_path))
     assert rc == 2 and "is a folder" in err and len(err.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []
 
@@ -214,9 +214,9 @@ def run_readme_example(folder):
 
 def test_readme_example(capsys, tmp_path):
     assert len(README_SNIPPET.strip().splitlines()) <= 12
-    assert run(capsys, "export", "--checkpoint", str(CKPT / "bio"), "--out", str(tmp_path / "policy.onnx"))[0] == 0
+    assert run(capsys, "export", "--checkpoint", str(CKPT / "bio-eq40"), "--out", str(tmp_path / "policy.onnx"))[0] == 0
     stdout = run_readme_example(tmp_path)
-    logits_fn, actor_params, _ = load_actor(str(CKPT / "bio"))
+    logits_fn, actor_params, _ = load_actor(str(CKPT / "bio-eq40"))
     obs = np.array([[40.0, 5.0, -1.0, 0.0, -60.0, 0.0, 0.0, 5.0, 0.0, 10.0, 0.0, 15.0]], np.float32)
     greedy = ACTION_NAMES["bio"][int(np.argmax(logits_fn(actor_params, obs)[0]))]
     assert stdout.strip() == f"(1, 9) {greedy}"

@@ -20,8 +20,8 @@ def test_constant_policies_cover_every_action(space, names):
     for i, name in enumerate(names):
         acts = get_policy(f"constant:{name}", env)(jax.random.PRNGKey(1), state, params)
         assert acts.tolist() == [i] * 4
-    # + random, formation (+ formation-local, heuristic)
-    assert len(policy_names(space)) == len(names) + 2 + 2 * (space == "bio")
+    # + random, formation, formation-tuned (+ formation-local, heuristic)
+    assert len(policy_names(space)) == len(names) + 3 + 2 * (space == "bio")
 
 
 def test_random_policy_in_range_and_seeded():
@@ -85,7 +85,9 @@ def test_nearest_action_by_hand():
 
 
 def test_formation_pd_pull_and_capture_switch():
-    from packhunt.policies import CAPTURE_TRIGGER, formation_control
+    from packhunt.policies import SHIPPED_GAINS, formation_control
+
+    CAPTURE_TRIGGER = SHIPPED_GAINS.capture_trigger
 
     # At rest, all four far: the pull is 0.3 (slot - p) toward the 10 m standoff slots.
     far = state_with([[20, 35], [20, 45], [20, 55], [20, 65]])
@@ -101,6 +103,27 @@ def test_formation_pd_pull_and_capture_switch():
     # 0.3 (5.657 - 3.5) = 0.647 m/s^2 along the ray
     np.testing.assert_allclose(jnp.sum(pull * toward, axis=-1), [0.647] * 4, atol=1e-3)
     np.testing.assert_allclose(jnp.abs(pull[:, 0] * toward[:, 1] - pull[:, 1] * toward[:, 0]), 0.0, atol=1e-5)
+
+
+def test_tuned_formation_gains_close_later_and_pull_softer():
+    from packhunt.policies import STANDOFF_ANGLES, STANDOFF_RADIUS, TUNED_GAINS, formation_control, formation_slots
+
+    # The same square (5.657 m out): inside the tuned trigger of 10 m too, so the ring; at rest the pull along
+    # the ray is k_p (5.657 - 3.5) = 0.25 * 2.157 = 0.539 m/s^2.
+    square = state_with([[46, 46], [46, 54], [54, 46], [54, 54]])
+    toward = (square.enemy_pos - square.uav_pos) / jnp.linalg.norm(square.enemy_pos - square.uav_pos, axis=-1, keepdims=True)
+    np.testing.assert_allclose(jnp.sum(formation_control(square, TUNED_GAINS) * toward, axis=-1), [0.539] * 4, atol=1e-3)
+    # A square of side 16 (11.31 m out) is inside 12.5 m but not 10 m: the shipped gains close the ring (slot 3.5 m
+    # out, pull 0.3 * (11.314 - 3.5) = 2.344 toward the enemy), the tuned ones pull toward the 10 m standoff arc.
+    wide = state_with([[42, 42], [42, 58], [58, 42], [58, 58]])
+    toward = (wide.enemy_pos - wide.uav_pos) / jnp.linalg.norm(wide.enemy_pos - wide.uav_pos, axis=-1, keepdims=True)
+    np.testing.assert_allclose(jnp.sum(formation_control(wide) * toward, axis=-1), [2.344] * 4, atol=1e-3)
+    arc = formation_slots(wide.uav_pos, wide.enemy_pos, wide.base, STANDOFF_RADIUS, STANDOFF_ANGLES)
+    np.testing.assert_allclose(formation_control(wide, TUNED_GAINS), 0.25 * (arc - wide.uav_pos), atol=1e-5)
+    # The damping term: a UAV moving 1 m/s faster than the enemy is pulled back by k_d = 1.5 m/s^2 (1.0 shipped).
+    moving = square.replace(uav_vel=square.uav_vel.at[0].set(jnp.array([1.0, 0.0])))
+    diff = formation_control(moving, TUNED_GAINS) - formation_control(square, TUNED_GAINS)
+    np.testing.assert_allclose(diff[0], [-1.5, 0.0], atol=1e-5)
 
 
 @pytest.mark.parametrize("space", ["bio", "original"])

@@ -24,8 +24,10 @@ def test_scale_t_max_grows_past_three_groups():
 def test_report_config_rejects_bad_values(tmp_path):
     with pytest.raises(ConfigError, match="episodes"):
         ReportConfig(episodes=0).validate()
-    with pytest.raises(ConfigError, match="beyond"):
-        ReportConfig(beyond=str(tmp_path / "missing")).validate()
+    with pytest.raises(ConfigError, match="bio_stack_045"):
+        ReportConfig(bio_stack_045=str(tmp_path / "missing")).validate()
+    with pytest.raises(ConfigError, match="off_table_enemy_max_accels"):
+        ReportConfig(off_table_enemy_max_accels=()).validate()
     with pytest.raises(ConfigError, match="scale_groups"):
         ReportConfig(scale_groups=(1, 3)).validate()
 
@@ -38,13 +40,19 @@ def test_report_on_a_tiny_grid(tmp_path):
     ablations.mkdir()
     (ablations / "reward.md").write_text("| reward | seed |\n|---|---|\n| sparse | 7 |\n")
     (ablations / "reward.json").write_text('{"command": "benchmarks/reward_ablation.py --seeds 1"}')
-    cfg = ReportConfig(out=str(tmp_path / "r"), episodes=6, enemy_max_accels=(0.45, 0.9), scale_groups=(2,),
+    cfg = ReportConfig(out=str(tmp_path / "r"), episodes=6, enemy_max_accels=(0.45, 0.75, 0.9), scale_groups=(2,),
+                       beyond_teacher_enemy_max_accels=(0.8,), off_table_enemy_max_accels=(1.0,),
                        scale_enemy_max_accels=(0.75,), scale_episodes=3, demo_seeds=1, gif_frames=6, baselines=("heuristic",), ablations=str(ablations))
     lines = []
     path = build_report(cfg, echo=lines.append, command="test")
     text = path.read_text()
-    for section in ("Table 3", "Table 4", "Table 5", "Figure 17", "Figures 20-23", "Scale", "Stage times"):
+    for section in ("Table 3", "with teacher", "Table 4", "Table 5", "Beyond the teacher", "Off the paper's table",
+                    "Figure 17", "Figures 20-23", "Scale", "Stage times"):
         assert section in text
+    # every learned row of Tables 4 and 5, and issue 13's targets with their margins
+    for label in ("flagship", "eq. (40), trained at a_max 0.45 only", "stacked, trained at a_max 0.45 only",
+                  "≥ 85% at 0.75", "≥ 97% at every a_max up to 0.75", "worst margin"):
+        assert label in text, label
     assert any("Table 5" in line and " s" in line for line in lines)  # each stage prints its time
     assert "| sparse | 7 |" in text and "`benchmarks/reward_ablation.py --seeds 1`" in text
     assert "no results in" in text and "make ablation-grouping" in text

@@ -173,7 +173,7 @@ def test_a_config_without_obs_stack_loads_as_one():
     assert from_dict(stored).obs_stack == 1 and TrainConfig().obs_stack == 1
     from packhunt import policy
 
-    for folder in ("bio", "original"):
+    for folder in ("bio", "original", "bio-eq40", "original-eq40", "bio-stack-045"):
         learned = policy.load(f"checkpoints/{folder}")
         meta, _ = checkpoint.read_header(learned.source)
         assert learned.obs_stack == meta["config"].get("obs_stack", 1) == learned.spec.obs_stack
@@ -306,3 +306,42 @@ def test_cli_trains_evaluates_and_exports_a_stacked_policy(tmp_path, capsys):
     seen = np.concatenate(seen)
     logits, action = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"]).run(None, {"obs": seen})
     np.testing.assert_allclose(logits, np.asarray(learned.logits_fn(learned.actor_params, seen)), rtol=1e-4, atol=1e-5)
+
+
+def test_motion_input_is_frame_zero_and_the_rates_of_the_older_frames():
+    # actor_input='motion', k = 3: obs @ M = [frame0 / OBS_SCALE, (frame0 - frame1) / (0.2 RATE_SCALE),
+    # (frame0 - frame2) / (0.4 RATE_SCALE)]. A UAV whose enemy relative x went 30 -> 29.7 -> 29.4 m (closing at
+    # 1.5 m/s) has a first rate of -0.3 / 0.2 = -1.5 m/s, i.e. -1.0 in units of VEL_SCALE, and the same over two steps.
+    from packhunt.train.networks import OBS_SCALE, RATE_SCALE, input_map
+
+    frames = np.zeros((3, 12), np.float32)
+    frames[:, 0] = [29.4, 29.7, 30.0]  # newest first
+    frames[:, 2] = [-1.5, -1.5, -1.5]  # relative velocity steady: its rate (an acceleration) is 0
+    frames[:, 4] = [-20.0, -20.0, -20.0]
+    x = frames.reshape(-1) @ input_map(3)
+    np.testing.assert_allclose(x[:12], frames[0] / OBS_SCALE, rtol=1e-6)
+    np.testing.assert_allclose(x[12], -0.3 / 0.2 / RATE_SCALE[0], rtol=1e-5)
+    np.testing.assert_allclose(x[12], -1.0, rtol=1e-5)
+    np.testing.assert_allclose(x[24], -0.6 / 0.4 / 1.5, rtol=1e-5)
+    np.testing.assert_allclose(np.delete(x[12:], [0, 12]), 0.0, atol=1e-6)
+    with pytest.raises(ConfigError, match="actor_input = 'motion' is out of range"):
+        make_config("fast", actor_input="motion")  # obs_stack 1: nothing to take a rate of
+    with pytest.raises(ConfigError, match="actor_input = 'speed'"):
+        make_config("fast", actor_input="speed", obs_stack=2)
+
+
+def test_a_motion_actor_exports_with_its_input_map():
+    ort = pytest.importorskip("onnxruntime")
+    from packhunt.export import actor_to_onnx
+    from packhunt.train.networks import Actor
+
+    actor = Actor(9, 16, 2, obs_stack=2, motion=True)
+    params = actor.init(KEY, jnp.zeros((1, 24)))
+    obs = np.asarray(jax.random.normal(KEY, (64, 24)) * 30.0, np.float32)
+    model = actor_to_onnx(params, 9, obs_stack=2, motion=True)
+    assert [n.op_type for n in model.graph.node][:2] == ["MatMul", "MatMul"]
+    sess = ort.InferenceSession(model.SerializeToString(), providers=["CPUExecutionProvider"])
+    logits, _ = sess.run(None, {"obs": obs})
+    np.testing.assert_allclose(logits, np.asarray(actor.apply(params, obs)), rtol=1e-4, atol=1e-5)
+    plain = Actor(9, 16, 2, obs_stack=2)  # the same weights read as frames give other logits
+    assert not np.allclose(np.asarray(plain.apply(params, obs)), logits, atol=1e-3)

@@ -94,7 +94,7 @@ def _add_train(sub) -> None:
         epilog="training parameters for --param NAME=VALUE:\n" + help_text(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    tr.add_argument("--preset", choices=list(PRESETS), default="fast", help="fast (2-core CPU) or paper (Table 2)")
+    tr.add_argument("--preset", choices=list(PRESETS), default="fast", help="fast (2-core CPU), flagship (the stacked policy of Tables 4-5) or paper (Table 2)")
     tr.add_argument("--action-space", choices=ACTION_SPACES, default="bio", help="bio-inspired (9) or original (5)")
     tr.add_argument("--enemy-accel", type=float, default=0.45, help="enemy's maximum acceleration [m/s^2] (default 0.45)")
     tr.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
@@ -144,8 +144,11 @@ def _add_reproduce(sub) -> None:
     rp.add_argument("--episodes", type=int, default=1000, help="episodes per cell of Tables 3-5 (default 1000)")
     rp.add_argument("--scale-episodes", type=int, default=100, help="episodes per cell of the scale study (default 100)")
     rp.add_argument("--seed", type=int, default=0, help="PRNG seed of the evaluation episodes (default 0)")
-    rp.add_argument("--train", action="store_true", help="retrain both action spaces first (3 seeds each, minutes)")
-    rp.add_argument("--train-steps", type=int, default=1_000_000, help="PPO env-steps of each --train run (default 1M)")
+    rp.add_argument("--train", action="store_true",
+                    help="retrain the flagship of both action spaces first (one seed each, the flagship preset; "
+                         "about 25 min each on 2 cores); the eq. (40) and 0.45-only rows stay the shipped checkpoints")
+    rp.add_argument("--train-steps", type=int, default=PRESETS["flagship"]["total_steps"],
+                    help="PPO env-steps of each --train run (default: the flagship preset's, %(default)s)")
     rp.set_defaults(func=cmd_reproduce)
 
 
@@ -283,8 +286,9 @@ def cmd_reproduce(args) -> int:
     if args.train:
         for space in ACTION_SPACES:
             folder = Path(args.out) / "train" / space
-            config = make_config("fast", action_space=space, num_seeds=3, seed=0, total_steps=args.train_steps)
-            print(f"training {space} (3 seeds, {args.train_steps} PPO env-steps) into {folder}", flush=True)
+            config = make_config("flagship", action_space=space, num_seeds=1, seed=0, total_steps=args.train_steps)
+            print(f"training {space} (the flagship preset, seed 0, {args.train_steps} PPO env-steps) into {folder}",
+                  flush=True)
             train(config, folder, resume=True, progress=False)  # a second --train continues (or reuses) the run
             folders[space] = str(folder)
     cfg = ReportConfig(out=args.out, episodes=args.episodes, scale_episodes=args.scale_episodes, seed=args.seed, **folders)

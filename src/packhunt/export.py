@@ -30,7 +30,7 @@ from packhunt.io import atomic_write_bytes
 from packhunt.observe import OBS_SIZE
 from packhunt.params import ConfigError
 from packhunt.train import checkpoint
-from packhunt.train.networks import OBS_SCALE
+from packhunt.train.networks import OBS_SCALE, input_map
 from packhunt.version import __version__
 
 OPSET = 17  # onnxruntime >= 1.14 runs it
@@ -86,7 +86,7 @@ def actor_layers(actor_params) -> list[tuple[np.ndarray, np.ndarray]]:
 
 
 def actor_to_onnx(actor_params, n_actions: int | None = None, metadata: dict | None = None,
-                  obs_stack: int | None = None) -> onnx.ModelProto:
+                  obs_stack: int | None = None, motion: bool = False) -> onnx.ModelProto:
     """The actor as a checked ONNX model: input ``obs`` float32 ``[batch, 12 obs_stack]``, outputs ``logits``
     float32 ``[batch, n_actions]`` and ``action`` int64 ``[batch]`` (the greedy action).
 
@@ -106,8 +106,12 @@ def actor_to_onnx(actor_params, n_actions: int | None = None, metadata: dict | N
         raise ConfigError(f"actor has {out} logits; expected {n_actions} actions")
 
     scale = np.tile(np.asarray(OBS_SCALE, np.float32), obs_stack)
-    inits = [numpy_helper.from_array(scale, "obs_scale")]
-    nodes = [helper.make_node("Div", [INPUT, "obs_scale"], ["x0"], name="scale")]
+    if motion:  # actor_input='motion': the network's fixed input map, as the JAX actor applies it
+        inits = [numpy_helper.from_array(input_map(obs_stack), "input_map")]
+        nodes = [helper.make_node("MatMul", [INPUT, "input_map"], ["x0"], name="motion")]
+    else:
+        inits = [numpy_helper.from_array(scale, "obs_scale")]
+        nodes = [helper.make_node("Div", [INPUT, "obs_scale"], ["x0"], name="scale")]
     x = "x0"
     for i, (kernel, bias) in enumerate(layers):
         last = i == len(layers) - 1
@@ -133,6 +137,7 @@ def actor_to_onnx(actor_params, n_actions: int | None = None, metadata: dict | N
                               doc_string=f"packhunt actor: obs [batch, {width}] -> logits, greedy action")
     model.ir_version = IR_VERSION
     meta = {"obs_layout": obs_layout(obs_stack), "obs_stack": str(obs_stack), "obs_scale": ",".join(f"{s:g}" for s in scale),
+            "actor_input": "motion (x = obs @ input_map)" if motion else "frames (x = obs / obs_scale)",
             "n_actions": str(out),
             "hidden_layers": ",".join(str(k.shape[1]) for k, _ in layers[:-1]), "packhunt_version": __version__}
     meta.update({str(k): str(v) for k, v in (metadata or {}).items()})
@@ -164,7 +169,7 @@ def export_checkpoint(checkpoint_path, out_path, seed_index: int = 0, warn=None)
         "source_checkpoint": str(source),
         "seed_index": seed_index,
         "seed": config.seed + seed_index,
-    }, obs_stack=config.obs_stack)
+    }, obs_stack=config.obs_stack, motion=config.actor_input == "motion")
     data = model.SerializeToString()
     atomic_write_bytes(out_path, data)
     hidden = [k.shape[1] for k, _ in actor_layers(actor_params)[:-1]]

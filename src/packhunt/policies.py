@@ -15,11 +15,12 @@ A policy is a pure function ``policy(key, state, params) -> actions int32 [k]``.
   enemy with its repulsion. Once all four are within 12.5 m, the slots move to a ring of 3.5 m at
   +-45 and +-135 degrees, which closes round the enemy. Each UAV takes the action whose control is
   nearest (Euclidean) to a PD pull toward its slot. It is the teacher of the warm start.
+* ``formation-tuned``: the same with the gains of :data:`TUNED_GAINS` (the ring closes at 10 m; k_p 0.25, k_d 1.5).
 """
 
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -65,11 +66,22 @@ def heuristic(key, state, params):
 # formation: slot geometry (m, degrees from the enemy's line to the base) and the PD gains of the pull.
 STANDOFF_RADIUS = 10.0
 STANDOFF_ANGLES = (-60.0, -20.0, 20.0, 60.0)
-CAPTURE_TRIGGER = 12.5
 CAPTURE_RADIUS = 3.5
 CAPTURE_ANGLES = (-135.0, -45.0, 45.0, 135.0)
-SLOT_KP = 0.3  # 1/s^2
-SLOT_KD = 1.0  # 1/s
+
+
+class FormationGains(NamedTuple):
+    """When the ring closes and how hard each UAV is pulled toward its slot."""
+
+    capture_trigger: float = 12.5  # m: all four this close to the enemy -> the capture ring
+    slot_kp: float = 0.3  # 1/s^2
+    slot_kd: float = 1.0  # 1/s
+
+
+SHIPPED_GAINS = FormationGains()
+# formation-tuned: a 3 x 3 x 3 grid over (capture_trigger, slot_kd, slot_kp) scored on 400 group episodes at a_max
+# 0.75, 0.8 and 0.9 (shared/evidence); it lifts the group at 0.75-0.9 and costs the swarm 3-6 points (docs/training.md).
+TUNED_GAINS = FormationGains(capture_trigger=10.0, slot_kp=0.25, slot_kd=1.5)
 
 
 def formation_slots(uav_pos, enemy_pos, base, radius, angles_deg):
@@ -90,14 +102,14 @@ def formation_slots(uav_pos, enemy_pos, base, radius, angles_deg):
     return enemy_pos + radius * direction
 
 
-def formation_control(state):
+def formation_control(state, gains: FormationGains = SHIPPED_GAINS):
     """The PD pull toward each UAV's formation slot ``[k, 2]`` (before projection onto the actions)."""
     dist = norm(state.uav_pos - state.enemy_pos).reshape(-1, UAVS_PER_GROUP)
-    capture = jnp.repeat(jnp.all(dist < CAPTURE_TRIGGER, axis=1), UAVS_PER_GROUP)[:, None]
+    capture = jnp.repeat(jnp.all(dist < gains.capture_trigger, axis=1), UAVS_PER_GROUP)[:, None]
     standoff = formation_slots(state.uav_pos, state.enemy_pos, state.base, STANDOFF_RADIUS, STANDOFF_ANGLES)
     close = formation_slots(state.uav_pos, state.enemy_pos, state.base, CAPTURE_RADIUS, CAPTURE_ANGLES)
     slot = jnp.where(capture, close, standoff)
-    return SLOT_KP * (slot - state.uav_pos) - SLOT_KD * (state.uav_vel - state.enemy_vel)
+    return gains.slot_kp * (slot - state.uav_pos) - gains.slot_kd * (state.uav_vel - state.enemy_vel)
 
 
 def nearest_action(table, desired):
@@ -110,10 +122,10 @@ def nearest_action(table, desired):
 UNOBSERVABLE_ACTIONS = tuple(BIO_ACTIONS.index(n) for n in ("attack", "retreat", "alignment"))
 
 
-def formation(action_space: str, local: bool = False) -> Policy:
-    """The formation controller; ``local`` (bio only) restricts it to the actions whose control follows from the
-    UAV's own observation, so that its choice is a function of that observation, and a shared actor on
-    eq. (40) can copy it exactly."""
+def formation(action_space: str, local: bool = False, gains: FormationGains = SHIPPED_GAINS) -> Policy:
+    """The formation controller with ``gains``; ``local`` (bio only) restricts it to the actions whose control
+    follows from the UAV's own observation, so that its choice is a function of that observation, and a shared
+    actor on eq. (40) can copy it exactly."""
     excluded = jnp.zeros(len(BIO_ACTIONS), bool).at[jnp.asarray(UNOBSERVABLE_ACTIONS)].set(local)
 
     def policy(key, state, params):
@@ -122,13 +134,13 @@ def formation(action_space: str, local: bool = False) -> Policy:
             table = jnp.where(excluded[None, :, None], jnp.inf, table)
         else:
             table = original_controls(state.uav_pos.shape[0], params)
-        return nearest_action(table, formation_control(state))
+        return nearest_action(table, formation_control(state, gains))
 
     return policy
 
 
 def policy_names(action_space: str) -> list[str]:
-    names = [f"constant:{a}" for a in ACTION_NAMES[action_space]] + ["random", "formation"]
+    names = [f"constant:{a}" for a in ACTION_NAMES[action_space]] + ["random", "formation", "formation-tuned"]
     return names + (["formation-local", "heuristic"] if action_space == "bio" else [])
 
 
@@ -147,6 +159,8 @@ def get_policy(name: str, env) -> Policy:
         return uniform_random(env.n_actions, env.n_uavs)
     if name == "formation":
         return formation(space)
+    if name == "formation-tuned":
+        return formation(space, gains=TUNED_GAINS)
     if name == "formation-local" and space == "bio":
         return formation(space, local=True)
     if name == "heuristic" and space == "bio":

@@ -44,11 +44,14 @@ class ActorSpec(NamedTuple):
     layers: int
     obs_stack: int = 1
     """observations of eq. (40) in its input, newest first: 12 obs_stack values."""
+    motion: bool = False
+    """the older frames enter as rates (``actor_input='motion'``, :func:`packhunt.train.networks.input_map`)."""
 
 
 def actor_spec(config: TrainConfig) -> ActorSpec:
     """The actor of a training configuration: one logit per action of its space, 12 obs_stack inputs."""
-    return ActorSpec(len(ACTION_NAMES[config.action_space]), config.hidden, config.layers, config.obs_stack)
+    return ActorSpec(len(ACTION_NAMES[config.action_space]), config.hidden, config.layers, config.obs_stack,
+                     config.actor_input == "motion")
 
 
 def best_seed_index(path, warn=None) -> int:

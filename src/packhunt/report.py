@@ -48,15 +48,24 @@ class ReportConfig:
     seed: int = 0
     """PRNG seed of the evaluation episodes (the same episodes for every policy)."""
     bio: str = "checkpoints/bio"
-    """run folder of the paper-faithful bio-inspired policy (trained on the paper's layout at 0.45)."""
+    """run folder of the flagship bio-inspired policy (stacked observations, trained on the group and the swarm's
+    attack-group states with the enemy's a_max spread); its seed index 0 is the one every table shows."""
     original: str = "checkpoints/original"
-    """run folder of the original-action-space policy."""
-    beyond: str = "checkpoints/bio-swarm"
-    """run folder of the beyond-the-paper policy (randomised layout and enemy a_max during training); its seed with
-    the best held-out score of its own training run is used."""
+    """run folder of the flagship's recipe in the original action space."""
+    bio_eq40: str = "checkpoints/bio-eq40"
+    """run folder of the paper-faithful bio-inspired policy: eq. (40) alone, trained on the group at a_max 0.45."""
+    original_eq40: str = "checkpoints/original-eq40"
+    """run folder of the same in the original action space."""
+    bio_stack_045: str = "checkpoints/bio-stack-045"
+    """run folder of the stacked policy trained on the group at a_max 0.45 alone: does seeing motion alone carry
+    over to faster enemies?"""
     enemy_max_accels: tuple = PAPER_ACCELS
     """enemy a_max of Tables 4 and 5 [m/s^2]."""
-    scale_groups: tuple = (2, 3, 4, 6, 8, 12)
+    beyond_teacher_enemy_max_accels: tuple = (0.75, 0.8, 0.9)
+    """enemy a_max at which the flagship run's stages (the end of DAgger, the end of PPO) face its teacher [m/s^2]."""
+    off_table_enemy_max_accels: tuple = (0.95, 1.0)
+    """enemy a_max past the paper's tables at which the flagship plays the swarm of 12 [m/s^2]."""
+    scale_groups: tuple = (2, 3, 4, 5, 6, 7, 8)
     """swarm sizes of the scale study, in groups of 4."""
     scale_enemy_max_accels: tuple = (0.6, 0.75, 0.9)
     """enemy a_max of the scale study and of the backup ablation [m/s^2]."""
@@ -66,7 +75,7 @@ class ReportConfig:
     """seeds searched for the swarm demo's handover episode."""
     gif_frames: int = 120
     """frames of each animated GIF at most."""
-    baselines: tuple = ("formation", "heuristic")
+    baselines: tuple = ("formation", "formation-tuned", "heuristic")
     """scripted policies evaluated beside ours (bio-inspired space)."""
     ablations: str = "docs/ablations"
     """folder of the training ablations' results (``make ablation-reward``, ``make ablation-grouping``): they
@@ -77,15 +86,19 @@ class ReportConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ConfigError(f"{name} = {value!r} is out of range; allowed: an integer >= 1")
-        for name in ("enemy_max_accels", "scale_enemy_max_accels"):
+        for name in ("enemy_max_accels", "scale_enemy_max_accels", "off_table_enemy_max_accels",
+                     "beyond_teacher_enemy_max_accels"):
             if not getattr(self, name) or min(getattr(self, name)) <= 0:
                 raise ConfigError(f"{name} = {getattr(self, name)!r} is out of range; allowed: a non-empty list of numbers > 0")
         if not self.scale_groups or min(self.scale_groups) < 2:
             raise ConfigError(f"scale_groups = {self.scale_groups} is out of range; allowed: integers >= 2")
-        for name in ("bio", "original", "beyond"):
+        for name in RUN_FOLDERS:
             if not Path(getattr(self, name)).exists():
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: no such run folder or checkpoint")
         return self
+
+
+RUN_FOLDERS = ("bio", "original", "bio_eq40", "original_eq40", "bio_stack_045")
 
 
 class _Stages:
@@ -114,43 +127,100 @@ def scale_t_max(groups: int, base_t_max: float = 500.0) -> float:
 
 # -- stages ---------------------------------------------------------------------------------------
 def table3(cfg: ReportConfig):
-    """Final training success of both spaces (their logs) and a fresh greedy evaluation of every seed at 0.45."""
-    rows = []
-    for space, folder in (("original", cfg.original), ("bio", cfg.bio)):
-        config = policy.load(folder).config
-        ppo = [r for r in read_csv_rows(Path(folder) / "metrics.csv") if r.get("phase", "ppo") == "ppo"]
-        last_chunk = max(int(r["chunk"]) for r in ppo)
-        last = [r for r in ppo if int(r["chunk"]) == last_chunk]
-        episodes = sum(int(r["episodes"]) for r in last)
-        logged = sum(float(r["success_rate"]) * int(r["episodes"]) for r in last) / max(episodes, 1)
-        env, params = make("group", action_space=config.action_space)
-        fresh = []
-        for i in range(config.num_seeds):
-            cell = _greedy_grid(policy.load(folder, i), env, params, cfg, [0.45])[0]
-            fresh.append(dict(cell, seed_index=i, train_seed=config.seed + i))
-        rows.append(dict(space=space, folder=str(folder), seeds=config.num_seeds, env_steps=int(last[0]["env_steps"]),
-                         logged_success=logged, logged_episodes=episodes, fresh=fresh, paper=PAPER_TABLE3[space]))
-    return rows
+    """Final training success of the flagship runs and of the eq. (40) runs (their logs), and a fresh greedy
+    evaluation of every seed at 0.45."""
+    runs = (("bio", "flagship", cfg.bio), ("original", "flagship", cfg.original),
+            ("bio", "eq. (40), a_max 0.45", cfg.bio_eq40), ("original", "eq. (40), a_max 0.45", cfg.original_eq40))
+    return [_table3_row(space, recipe, folder, cfg) for space, recipe, folder in runs]
 
 
-def success_vs_accel(cfg: ReportConfig, scenario: str, groups: int):
-    """Every policy of Tables 4/5 over ``cfg.enemy_max_accels``: {label: [cells]}."""
+def _table3_row(space: str, recipe: str, folder: str, cfg: ReportConfig) -> dict:
+    config = policy.load(folder).config
+    ppo = [r for r in read_csv_rows(Path(folder) / "metrics.csv") if r.get("phase", "ppo") == "ppo"]
+    last_chunk = max(int(r["chunk"]) for r in ppo)
+    last = [r for r in ppo if int(r["chunk"]) == last_chunk]
+    episodes = sum(int(r["episodes"]) for r in last)
+    logged = sum(float(r["success_rate"]) * int(r["episodes"]) for r in last) / max(episodes, 1)
+    env, params = make("group", action_space=config.action_space)
+    fresh = []
+    for i in range(config.num_seeds):
+        cell = _greedy_grid(policy.load(folder, i), env, params, cfg, [0.45])[0]
+        fresh.append(dict(cell, seed_index=i, train_seed=config.seed + i))
+    return dict(space=space, recipe=recipe, folder=str(folder), seeds=config.num_seeds,
+                env_steps=int(last[0]["env_steps"]), logged_success=logged, logged_episodes=episodes, fresh=fresh,
+                paper=PAPER_TABLE3[space])
+
+
+def learned_rows(cfg: ReportConfig) -> list[tuple[str, str]]:
+    """The learned policies of Tables 4 and 5, ``[(label, checkpoint)]``, each at its seed index 0: the flagship
+    (its run's best.ckpt) and the two policies trained at 0.45 only."""
+    return [(FLAGSHIP, cfg.bio), ("eq. (40), trained at a_max 0.45 only (the paper's setting)", cfg.bio_eq40),
+            ("stacked, trained at a_max 0.45 only", cfg.bio_stack_045)]
+
+
+def run_stages(cfg: ReportConfig) -> list[tuple[str, str]]:
+    """The flagship run's other policies, ``[(label, checkpoint)]``: the end of its warm start and its end
+    (clone.ckpt, final.ckpt, where shipped)."""
+    stages = (("clone.ckpt", "its run at the end of the warm start (DAgger)"), ("final.ckpt", "its run at the end (after PPO)"))
+    return [(label, str(Path(cfg.bio) / name)) for name, label in stages if (Path(cfg.bio) / name).exists()]
+
+
+FLAGSHIP = "flagship (stacked, group + swarm states, a_max spread)"
+TEACHER_LABELS = {"formation": "scripted formation (the teacher)",
+                  "formation-tuned": "scripted formation-tuned (its gains for fast enemies)"}
+
+
+def success_vs_accel(cfg: ReportConfig, scenario: str, groups: int, accels=None, with_baselines: bool = True):
+    """Every policy of Tables 4/5 over ``accels`` (default ``cfg.enemy_max_accels``): {label: [cells]}."""
+    accels = accels or cfg.enemy_max_accels
     out = {}
     env, params = make(scenario, groups=groups, action_space="bio")
-    for label, folder, index in (("ours (paper layout, a_max 0.45)", cfg.bio, 0),
-                                 ("ours, beyond (randomised layout and a_max)", cfg.beyond, None)):
-        learned = policy.load(folder, index)
+    for label, folder in learned_rows(cfg):
+        learned = policy.load(folder, 0)
         space_env, space_params = make(scenario, groups=groups, action_space=learned.config.action_space)
-        out[label] = _greedy_grid(learned, space_env, space_params, cfg, cfg.enemy_max_accels)
-    for name in cfg.baselines:
-        out[f"scripted {name}"] = evaluate_grid(env, params, get_policy(name, env), cfg.seed, cfg.episodes,
-                                                cfg.enemy_max_accels)
+        out[label] = _greedy_grid(learned, space_env, space_params, cfg, accels)
+    for name in cfg.baselines if with_baselines else ():
+        label = TEACHER_LABELS.get(name, f"scripted {name}")
+        out[label] = evaluate_grid(env, params, get_policy(name, env), cfg.seed, cfg.episodes, accels)
+    return out
+
+
+def beyond_teacher(cfg: ReportConfig, table4: dict, table5: dict) -> dict:
+    """Issue 13 item 4 at ``cfg.beyond_teacher_enemy_max_accels``: {scenario: {label: [cells]}} of the teacher, the
+    flagship and the flagship run's other stages, on the same episodes (Table 4/5's cells where they have them)."""
+    accels = cfg.beyond_teacher_enemy_max_accels
+    out = {}
+    for scenario, groups, table in (("group", 1, table4), ("swarm", 3, table5)):
+        env, params = make(scenario, groups=groups, action_space="bio")
+        rows = {TEACHER_LABELS["formation"]: _cells_at(table.get(TEACHER_LABELS["formation"]), accels) or evaluate_grid(
+            env, params, get_policy("formation", env), cfg.seed, cfg.episodes, accels)}
+        for label, folder in [(FLAGSHIP, cfg.bio)] + run_stages(cfg):
+            learned = policy.load(folder, 0)
+            space_env, space_params = make(scenario, groups=groups, action_space=learned.config.action_space)
+            rows[label] = _cells_at(table.get(label), accels) or _greedy_grid(learned, space_env, space_params, cfg, accels)
+        out[scenario] = rows
+    return out
+
+
+def _cells_at(cells, accels):
+    """``cells`` at each of ``accels`` in order, or None unless it has every one."""
+    by = {round(c["enemy_max_accel"], 4): c for c in cells or ()}
+    return [by[round(a, 4)] for a in accels] if all(round(a, 4) in by for a in accels) else None
+
+
+def off_table(cfg: ReportConfig):
+    """The flagship and the teacher in the swarm of 12 past the paper's fastest enemy: {label: [cells]}."""
+    learned = policy.load(cfg.bio, 0)
+    env, params = make("swarm", groups=3, action_space=learned.config.action_space)
+    out = {FLAGSHIP: _greedy_grid(learned, env, params, cfg, cfg.off_table_enemy_max_accels)}
+    out[TEACHER_LABELS["formation"]] = evaluate_grid(env, params, get_policy("formation", env), cfg.seed,
+                                                            cfg.episodes, cfg.off_table_enemy_max_accels)
     return out
 
 
 def scale_study(cfg: ReportConfig, folder: str):
     """Swarm success vs number of groups with the policy trained on 4, and the evaluation's cost per UAV-step."""
-    learned = policy.load(folder, None)
+    learned = policy.load(folder, 0)
     accels = cfg.scale_enemy_max_accels
     rows = []
     for g in cfg.scale_groups:
@@ -177,7 +247,7 @@ def backup_ablation(cfg: ReportConfig, folder: str, table5=None):
     """The swarm of 12 with its backup groups under the PD controller (eqs 17-20) vs left where they start.
 
     The PD cells are Table 5's own where it has them (the same policy and episodes give the same results)."""
-    learned = policy.load(folder, None)
+    learned = policy.load(folder, 0)
     accels = cfg.scale_enemy_max_accels
     out = {}
     for label, gains in (("PD backups (eqs 17-20)", {}), ("static backups (k_p = k_d = 0)", dict(pd_kp=0.0, pd_kd=0.0))):
@@ -199,7 +269,7 @@ def _draw_episode(traj, state, env, params, out: Path, figures: tuple[str, str, 
 
 
 def _group_demo(cfg: ReportConfig, out: Path, folder: str) -> dict:
-    """Figures 20-21 and the group's GIF: the paper-faithful policy at a_max 0.45."""
+    """Figures 20-21 and the group's GIF: the flagship at a_max 0.45."""
     learned = policy.load(folder)
     env, params = make("group", action_space=learned.config.action_space, enemy_max_accel=0.45)
     env = learned.wrap(env)  # the env of its obs_stack (env itself for 1)
@@ -215,7 +285,7 @@ def _group_demo(cfg: ReportConfig, out: Path, folder: str) -> dict:
 def _swarm_demo(cfg: ReportConfig, out: Path, folder: str) -> dict:
     """Figures 22-23 and the swarm's GIF: the first seed where the enemy breaks through group 3 and group 2
     intercepts, as in the paper (else the first seed searched)."""
-    learned = policy.load(folder, None)
+    learned = policy.load(folder, 0)
     env, params = make("swarm", groups=3, action_space=learned.config.action_space, enemy_max_accel=0.75)
     env = learned.wrap(env)  # the env of its obs_stack (env itself for 1)
     chosen_policy = learned.policy(env)
@@ -290,53 +360,59 @@ def _table_vs_paper(curves: dict, paper: dict) -> list[str]:
     return lines
 
 
-def _targets(curves: dict, paper: dict, point: float, point_target: float, high=None) -> list[str]:
-    """Per policy: every row at or above the paper's (a 100% row needs >= 99%) and the named targets."""
+# Issue 13's targets beyond "no row below the paper's": (a_max the floor holds at, floor).
+TABLE4_TARGETS = (((0.75,), 0.85), ((0.9,), 0.50))
+TABLE5_TARGETS = ((tuple(a for a in PAPER_ACCELS if a <= 0.75), 0.97), ((0.9,), 0.90))
+
+
+def _targets(curves: dict, paper: dict, floors) -> list[str]:
+    """Per policy: every row at or above the paper's (a 100% row needs >= 99%), and each ``(a_max, floor)`` of
+    ``floors``: met or not, with the margin of its worst cell in points."""
     out = []
     for label, cells in curves.items():
         by = {round(c["enemy_max_accel"], 4): c["success_rate"] for c in cells}
-        below = [a for a in by if a in paper and by[a] < (0.99 if paper[a] >= 1.0 else paper[a])]
-        checks = [f"no row below the paper's: {'yes' if not below else 'no (' + ', '.join(f'{a:g}' for a in below) + ')'}"]
-        if point in by:
-            checks.append(f"≥ {point_target:.0%} at {point:g}: {'yes' if by[point] >= point_target else 'no'} ({pct(by[point])})")
-        if high and high[0] in by:
-            checks.append(f"≥ {high[1]:.0%} at {high[0]:g}: {'yes' if by[high[0]] >= high[1] else 'no'} ({pct(by[high[0]])})")
+        paper_floors = [((a,), 0.99 if paper[a] >= 1.0 else paper[a]) for a in sorted(by) if a in paper]
+        below = [a for (a,), floor in paper_floors if by[a] < floor]
+        margin = min(by[a] - floor for (a,), floor in paper_floors) if paper_floors else float("nan")
+        checks = [f"no row below the paper's: {'yes' if not below else 'no (' + ', '.join(f'{a:g}' for a in below) + ')'}"
+                  f" (worst margin {100 * margin:+.1f} points)"]
+        for accels, floor in floors:
+            have = [by[a] for a in accels if a in by]
+            if have:
+                where = f"at {accels[0]:g}" if len(accels) == 1 else f"at every a_max up to {accels[-1]:g}"
+                checks.append(f"≥ {floor:.0%} {where}: {'yes' if min(have) >= floor else 'no'} "
+                              f"(worst {pct(min(have))}, {100 * (min(have) - floor):+.1f} points)")
         out.append(f"- **{label}**: " + "; ".join(checks))
     return out
 
 
 def write_report(out: Path, cfg: ReportConfig, data: dict, times: dict, command: str) -> Path:
-    t3, t4, t5 = data["table3"], data["table4"], data["table5"]
+    t4, t5 = data["table4"], data["table5"]
+    folders = ", ".join(f"`{getattr(cfg, name)}`" for name in RUN_FOLDERS)
     lines = [
         "# packhunt: reproduction of Wang et al. (2023), Tables 3-5 and Figures 17-23",
         "",
         f"Written by `{command}`. Every number below was computed by that run from the shipped checkpoints "
-        f"(`{cfg.bio}`, `{cfg.original}`, `{cfg.beyond}`); the paper's numbers are copied from its tables. "
+        f"({folders}); the paper's numbers are copied from its tables. "
         f"Episodes: {cfg.episodes} a cell (episode seed {cfg.seed}; the same episodes for every policy of a table); "
         "intervals are Wilson 95%. Our UAVs' a_max is 0.3 m/s² (Table 1), so the ratio is a_max^enemy / 0.3. "
-        "Learned policies act greedily (argmax). The paper-faithful policy is seed 0 of its run; the beyond-the-paper "
-        "policy is the seed of its run that scored best on that run's own held-out episodes (not these).",
+        "Learned policies act greedily (argmax), each at seed index 0 of its checkpoint. Every learned policy here "
+        "started from a scripted teacher (DAgger of `formation`, then PPO with a pull toward it).",
         "",
-        "## Table 3: final success rate of the two action spaces",
-        "",
-        "| action space | paper | ours: training log (last chunk) | ours: fresh greedy evaluation at a_max 0.45, per seed |",
-        "|---|---:|---:|---|",
     ]
-    for r in t3:
-        fresh = ", ".join(f"seed {f['train_seed']}: {format_cell(f)}" for f in r["fresh"])
-        lines.append(f"| {r['space']} | {pct(r['paper'])} | {pct(r['logged_success'])} over {r['logged_episodes']} "
-                     f"sampled episodes, {r['seeds']} seeds, {r['env_steps'] / 1e6:.2f}M env-steps | {fresh} |")
-    lines += ["", "The training log counts the training episodes of the last PPO chunk (sampled actions) of all seeds.", ""]
+    lines += _table3_section(data["table3"])
     lines += ["## Table 4: the attack group of 4 vs the enemy's a_max (Figure 18)", ""]
     lines += _table_vs_paper(t4, PAPER_TABLE4)
-    lines += ["", "Brackets after a cell: ours minus the paper's, in percentage points.", "", "Targets (issue 5):"]
-    lines += _targets(t4, PAPER_TABLE4, 0.75, 0.75)
+    lines += ["", "Brackets after a cell: ours minus the paper's, in percentage points.", "", "Targets (issue 13):"]
+    lines += _targets(t4, PAPER_TABLE4, TABLE4_TARGETS)
     lines += ["", "![Figure 18](fig18_group_success.png)", ""]
     lines += ["## Table 5: the swarm of 12 in 3 groups vs the enemy's a_max (Figure 19)", ""]
     lines += _table_vs_paper(t5, PAPER_TABLE5)
-    lines += ["", "Targets (issue 5):"]
-    lines += _targets(t5, PAPER_TABLE5, 0.75, 0.95, high=(0.9, 0.75))
+    lines += ["", "Targets (issue 13):"]
+    lines += _targets(t5, PAPER_TABLE5, TABLE5_TARGETS)
     lines += ["", "![Figure 19](fig19_swarm_success.png)", ""]
+    lines += _beyond_teacher_section(data["beyond_teacher"])
+    lines += _off_table_section(data["off_table"])
     lines += _figure17_section(data)
     lines += _demo_section(data["demos"])
     lines += _scale_section(data["scale"], cfg)
@@ -349,6 +425,48 @@ def write_report(out: Path, cfg: ReportConfig, data: dict, times: dict, command:
     atomic_write_text(out / "report.json", json.dumps(dict(config=dataclasses.asdict(cfg), times=times, **data),
                                                       indent=1, default=float))
     return path
+
+
+def _table3_section(t3) -> list[str]:
+    lines = ["## Table 3: final success rate of the two action spaces, with teacher", "",
+             "The paper learns from the reward alone; every run here started from the scripted teacher, so this is "
+             "Table 3 *with teacher* (the from-scratch column is issue 14's).", "",
+             "| action space | run | paper | ours: training log (last chunk) | ours: fresh greedy evaluation at a_max 0.45, per seed |",
+             "|---|---|---:|---:|---|"]
+    for r in t3:
+        fresh = ", ".join(f"seed {f['train_seed']}: {format_cell(f)}" for f in r["fresh"])
+        lines.append(f"| {r['space']} | {r['recipe']} (`{r['folder']}`) | {pct(r['paper'])} | {pct(r['logged_success'])} "
+                     f"over {r['logged_episodes']} sampled episodes, {r['seeds']} seed(s), {r['env_steps'] / 1e6:.2f}M "
+                     f"env-steps | {fresh} |")
+    worst = {space: min(f["success_rate"] for r in t3 if r["space"] == space and r["recipe"] == "flagship"
+                        for f in r["fresh"]) for space in ("bio", "original")}
+    lines += ["", "The training log counts the training episodes of the last PPO chunk (sampled actions) of all seeds; "
+              "the flagship runs spread the enemy's a_max over their envs, so their log is not at 0.45 alone.", "",
+              "Target (issue 13), ≥ 99% at 0.45 in every seed of the flagship, both spaces: "
+              + "; ".join(f"{s}: {'yes' if w >= 0.99 else 'no'} (worst seed {pct(w)})" for s, w in worst.items()), ""]
+    return lines
+
+
+def _beyond_teacher_section(data: dict) -> list[str]:
+    lines = ["## Beyond the teacher: the flagship run, stage by stage", "",
+             "The teacher and the flagship are their cells of Tables 4 and 5; the run's policy at the end of its "
+             "warm start and at its end are evaluated on the same episodes.", ""]
+    for scenario, rows in data.items():
+        accels = [c["enemy_max_accel"] for c in next(iter(rows.values()))]
+        lines += [f"**{'Group of 4' if scenario == 'group' else 'Swarm of 12'}**", "",
+                  "| policy | " + " | ".join(f"a_max {a:g}" for a in accels) + " |", "|---|" + "---|" * len(accels)]
+        lines += [f"| {label} | " + " | ".join(format_cell(c) for c in cells) + " |" for label, cells in rows.items()]
+        lines.append("")
+    return lines
+
+
+def _off_table_section(cells: dict) -> list[str]:
+    accels = [c["enemy_max_accel"] for c in next(iter(cells.values()))]
+    lines = ["## Off the paper's table: the swarm of 12 against faster enemies", "",
+             "| policy | " + " | ".join(f"a_max {a:g} (ratio {a / 0.3:.2f})" for a in accels) + " |",
+             "|---|" + "---|" * len(accels)]
+    lines += [f"| {label} | " + " | ".join(format_cell(c) for c in row) + " |" for label, row in cells.items()]
+    return lines + [""]
 
 
 def _figure17_section(data) -> list[str]:
@@ -389,7 +507,7 @@ def _demo_section(d) -> list[str]:
 
 def _scale_section(rows, cfg) -> list[str]:
     lines = ["## Scale: swarm success vs number of groups", "",
-             f"The beyond-the-paper policy (trained on 4) plays the attack group; the field grows 58.3 m a zone and "
+             f"The flagship (trained on one group of 4) plays the attack group; the field grows 58.3 m a zone and "
              f"t_max = 500 s x max(1, G / 3). {cfg.scale_episodes} episodes a cell; failures split into exposed and "
              "timeout. Cost: the wall-clock of each size's program (all its cells, compiled beforehand) over the "
              "UAV-steps its episodes took.", "",
@@ -412,11 +530,13 @@ def _scale_section(rows, cfg) -> list[str]:
 
 def _ablation_section(data, cfg) -> list[str]:
     lines = ["## The paper's claims, tested", ""]
-    t3 = {r["space"]: r for r in data["table3"]}
-    lines += ["**Bio-inspired vs original action space** (Table 3's claim; 3 training seeds each, fresh greedy episodes "
-              "at 0.45, above): " + "; ".join(
-                  f"{s}: " + ", ".join(pct(f["success_rate"]) for f in t3[s]["fresh"]) for s in ACTION_SPACES) + ".", ""]
-    lines += ["**Backup groups under the PD controller vs static** (swarm of 12, the beyond-the-paper policy):", "",
+    for recipe in dict.fromkeys(r["recipe"] for r in data["table3"]):
+        t3 = {r["space"]: r for r in data["table3"] if r["recipe"] == recipe}
+        lines += [f"**Bio-inspired vs original action space**, {recipe} runs (Table 3's claim; fresh greedy episodes "
+                  "at 0.45, above, per seed): " + "; ".join(
+                      f"{s}: " + ", ".join(pct(f["success_rate"]) for f in t3[s]["fresh"]) for s in ACTION_SPACES if s in t3)
+                  + ".", ""]
+    lines += ["**Backup groups under the PD controller vs static** (swarm of 12, the flagship):", "",
               "| backups | " + " | ".join(f"a_max {a:g}" for a in cfg.scale_enemy_max_accels) + " |",
               "|---|" + "---|" * len(cfg.scale_enemy_max_accels)]
     for label, cells in data["backups"].items():
@@ -466,11 +586,13 @@ def build_report(cfg: ReportConfig, echo=print, command: str = "packhunt reprodu
         data["figure17"] = _figure17_facts(runs)
 
     stages.run("Figures 17-19", figures)
-    data["demos"] = stages.run("Figures 20-23 and GIFs", demos, cfg, out, cfg.bio, cfg.beyond)
-    data["scale"] = stages.run("scale study", scale_study, cfg, cfg.beyond)
+    data["beyond_teacher"] = stages.run("the flagship run's stages vs its teacher", beyond_teacher, cfg,
+                                        data["table4"], data["table5"])
+    data["off_table"] = stages.run("off the table (swarm, faster enemies)", off_table, cfg)
+    data["demos"] = stages.run("Figures 20-23 and GIFs", demos, cfg, out, cfg.bio, cfg.bio)
+    data["scale"] = stages.run("scale study", scale_study, cfg, cfg.bio)
     stages.run("scale plot", plot_scale_figure, data["scale"], out / "scale.png")
-    beyond_cells = next(v for k, v in data["table5"].items() if k.startswith("ours, beyond"))
-    data["backups"] = stages.run("backup ablation", backup_ablation, cfg, cfg.beyond, beyond_cells)
+    data["backups"] = stages.run("backup ablation", backup_ablation, cfg, cfg.bio, data["table5"][FLAGSHIP])
     path = write_report(out, cfg, data, stages.times, command)
     echo(f"wrote {path} ({sum(stages.times.values()):.1f} s)")
     return path

@@ -12,7 +12,8 @@ from packhunt.params import UAVS_PER_GROUP, ConfigError, field_docs
 
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
-    """MAPPO hyperparameters. Presets: ``fast`` (2-core CPU) and ``paper`` (Table 2 in ML-Agents' terms)."""
+    """MAPPO hyperparameters. Presets: ``fast`` (2-core CPU), ``flagship`` (the stacked policy of Tables 4 and 5) and
+    ``paper`` (Table 2 in ML-Agents' terms)."""
 
     preset: str = "fast"
     """the preset these values started from ('fast' or 'paper')."""
@@ -36,8 +37,8 @@ class TrainConfig:
     backups), the critic on the whole swarm's state: the ablation of grouping. Its held-out evaluation is that
     swarm, without grouping."""
     eval_scenario: str = "group"
-    """held-out evaluation in 'group' (the paper's group of 4) or 'swarm' (eval_groups groups, the policy playing
-    the attack group)."""
+    """held-out evaluation in 'group' (the paper's group of 4), 'swarm' (eval_groups groups, the policy playing
+    the attack group) or 'both' (scored by the mean of the two)."""
     eval_groups: int = 3
     """groups of the swarm of the held-out evaluation (eval_scenario 'swarm')."""
     eval_enemy_max_accels: str = ""
@@ -83,10 +84,25 @@ class TrainConfig:
     """observations of eq. (40) the actor sees, stacked newest first (12 obs_stack inputs; at a reset the first one
     repeated): 1 = eq. (40) alone, the paper's actor. The critic keeps the global state. Default 1 for now; the
     flagship's is chosen by evidence (issue 13). A checkpoint written before it existed loads as 1."""
+    actor_input: str = "frames"
+    """how the actor reads its obs_stack frames: 'frames' (each scaled as eq. 40) or 'motion' (frame 0 scaled, each
+    older frame j as the rate (frame 0 - frame j) / (j 0.2 s): a fixed linear map of the same input; obs_stack >= 2)."""
     teacher: str = "formation"
-    """scripted policy of the warm start and of the pull: 'formation', 'heuristic' (bio only) or 'none' (from scratch: no cloning, no pull)."""
+    """scripted policy of the warm start and of the pull: 'formation', 'formation-tuned' (its gains for the group's
+    faster enemies), 'heuristic' (bio only) or 'none' (from scratch: no cloning, no pull)."""
     clone_rounds: int = 12
     """DAgger rounds of the warm start before PPO (0: none); their env-steps come on top of total_steps."""
+    clone_swarm_envs: int = 0
+    """swarms (of clone_swarm_groups groups, in zones, backups on the PD controller) rolled out beside the num_envs
+    groups in each DAgger round: their attack group's states, driven by the actor or the teacher like the group's,
+    join the replay with the teacher's labels (0: the group's states alone). Their enemy a_max spreads like the
+    group's. PPO stays on the group."""
+    clone_swarm_groups: int = 3
+    """groups of each DAgger swarm (clone_swarm_envs)."""
+    clone_swarm_teacher: str = ""
+    """the scripted policy that labels the DAgger swarms' states ('' = teacher; e.g. 'formation' where the group's
+    teacher is 'formation-tuned')."""
+    """groups of each DAgger swarm (clone_swarm_envs)."""
     clone_rollout: int = 128
     """steps per environment rolled out in each DAgger round."""
     clone_steps: int = 500
@@ -135,7 +151,12 @@ class TrainConfig:
     @property
     def clone_env_steps(self) -> int:
         """env-steps of the warm start (none without a teacher)."""
-        return 0 if self.teacher == "none" else self.clone_rounds * self.num_envs * self.clone_rollout
+        return 0 if self.teacher == "none" else self.clone_rounds * self.clone_envs * self.clone_rollout
+
+    @property
+    def clone_envs(self) -> int:
+        """envs rolled out in each DAgger round: the groups and the swarms."""
+        return self.num_envs + self.clone_swarm_envs
 
     @property
     def warmup(self) -> int:
@@ -168,16 +189,24 @@ class TrainConfig:
         need(self.layout in ("paper", "mixed"), "layout", "'paper' or 'mixed'")
         need(self.reward in ("dense", "sparse"), "reward", "'dense' or 'sparse'")
         need(self.groups == 1 or self.layout == "paper", "groups", "1 with layout 'mixed' (the pursuit layout is for one group)")
-        need(self.eval_scenario in ("group", "swarm"), "eval_scenario", "'group' or 'swarm'")
+        need(self.eval_scenario in EVAL_SCENARIOS, "eval_scenario", "'group', 'swarm' or 'both'")
         try:
             accels = self.eval_enemy_max_accel_values
         except ValueError:
             accels = (-1.0,)
         need(all(a > 0 for a in accels), "eval_enemy_max_accels", "'' or comma-separated numbers > 0, e.g. 0.45,0.75,0.9")
+        need(self.actor_input in ACTOR_INPUTS, "actor_input", "'frames' or 'motion'")
+        need(self.actor_input == "frames" or self.obs_stack >= 2, "actor_input", "'frames' with obs_stack = 1 "
+             "('motion' needs obs_stack >= 2)")
         need(self.teacher in TEACHERS, "teacher", " or ".join(repr(t) for t in TEACHERS))
         need(not (self.teacher == "heuristic" and self.action_space != "bio"), "teacher",
-             "'formation' or 'none' for the original action space")
-        for name in ("clone_rounds", "warmup_chunks"):
+             "'formation', 'formation-tuned' or 'none' for the original action space")
+        need(self.groups == 1 or self.clone_swarm_envs == 0, "clone_swarm_envs", "0 with groups > 1 (no zones, no attack group)")
+        need(self.groups == 1 or self.eval_scenario != "both", "eval_scenario", "'group' or 'swarm' with groups > 1")
+        need(self.clone_swarm_teacher in ("",) + TEACHERS[:-1], "clone_swarm_teacher",
+             "'' (the teacher) or " + " or ".join(repr(t) for t in TEACHERS[:-1]))
+        need(isinstance(self.clone_swarm_groups, int) and self.clone_swarm_groups >= 2, "clone_swarm_groups", "an integer >= 2")
+        for name in ("clone_rounds", "warmup_chunks", "clone_swarm_envs"):
             need(isinstance(getattr(self, name), int) and getattr(self, name) >= 0, name, "an integer >= 0")
         for name in ("clone_rollout", "clone_steps", "clone_batch", "clone_buffer_rounds", "clone_beta_rounds"):
             need(isinstance(getattr(self, name), int) and getattr(self, name) >= 1, name, "an integer >= 1")
@@ -198,12 +227,23 @@ class TrainConfig:
         return self
 
 
-TEACHERS = ("formation", "heuristic", "none")
+TEACHERS = ("formation", "formation-tuned", "heuristic", "none")
+EVAL_SCENARIOS = ("group", "swarm", "both")
+ACTOR_INPUTS = ("frames", "motion")
 
 PRESETS: dict[str, dict[str, Any]] = {
     "fast": {},
     # Table 2 read in Unity ML-Agents' terms: buffer 10240 agent samples = 40 envs x 64 steps x 4 UAVs,
     # minibatch 1024 -> 10 minibatches; ML-Agents' PPO defaults for the rest.
+    # The flagship policy of issue 13 (checkpoints/bio, checkpoints/original): two stacked frames read as motion, a
+    # larger actor, DAgger on the group's and the swarm's attack-group states with the enemy's a_max spread over
+    # [0.45, 1.0], the best policy chosen on both scenarios at 0.45 / 0.75 / 0.9; then one PPO chunk on the group
+    # (decision T14; docs/training.md says why).
+    "flagship": dict(
+        obs_stack=2, actor_input="motion", hidden=256, layers=3, num_envs=256, clone_swarm_envs=256, enemy_max_accel_high=1.0,
+        clone_rounds=12, clone_steps=4000, clone_buffer_rounds=10, clone_beta_rounds=3, warmup_chunks=0,
+        eval_scenario="both", eval_enemy_max_accels="0.45,0.75,0.9", eval_every=1, total_steps=81_920,
+    ),
     "paper": dict(
         num_envs=40, rollout_len=64, num_epochs=3, num_minibatches=10, lr=5e-5, anneal_lr=True, gamma=0.99,
         gae_lambda=0.95, clip_eps=0.2, ent_coef=5e-3, hidden=512, layers=2, reward_scale=1.0,

@@ -81,6 +81,48 @@ def on_world(policy, env):
     return of_env
 
 
+def spread_enemy(params, config: TrainConfig, n_envs: int):
+    """``(params, vmap axes)`` of ``n_envs`` rollout envs: with ``enemy_max_accel_high``, the enemy's a_max spreads
+    evenly over [enemy_max_accel, enemy_max_accel_high] across the envs (domain randomisation); else one row for all
+    (axes None)."""
+    if config.enemy_max_accel_high <= config.enemy_max_accel:
+        return params, None
+    spread = jnp.linspace(config.enemy_max_accel, config.enemy_max_accel_high, n_envs, dtype=jnp.float32)
+    return params.replace(enemy_max_accel=spread), batch_axes(params, "enemy_max_accel")
+
+
+def _eval_sets(config: TrainConfig):
+    """The held-out evaluation's ``[(env, params)]``: one per scenario of ``eval_scenario`` ('both': group, swarm),
+    the params at every ``eval_enemy_max_accels``."""
+    accels = jnp.asarray(config.eval_enemy_max_accel_values, jnp.float32)
+    if config.groups > 1:
+        sets = [make("swarm", groups=config.groups, grouping=False, action_space=config.action_space)]
+    else:
+        scenarios = ("group", "swarm") if config.eval_scenario == "both" else (config.eval_scenario,)
+        sets = [make(s, groups=config.eval_groups if s == "swarm" else 1, action_space=config.action_space)
+                for s in scenarios]
+    return [(stack(env, config.obs_stack), params.replace(enemy_max_accel=accels)) for env, params in sets]
+
+
+class CloneSwarm(NamedTuple):
+    """The swarms of the DAgger rounds (``clone_swarm_envs``): an auto-resetting stacked swarm env, its rollout params
+    and their vmap axes, and the teacher on its states."""
+
+    env: object
+    params: object
+    axes: object
+    teacher: object
+
+
+def _clone_swarm(config: TrainConfig, reward: dict) -> CloneSwarm:
+    env, params = make("swarm", groups=config.clone_swarm_groups, action_space=config.action_space,
+                       enemy_max_accel=config.enemy_max_accel, **reward)
+    env = stack(env, config.obs_stack)  # each UAV's own frames: a group that takes over attacks with its own past
+    params, axes = spread_enemy(params, config, config.clone_swarm_envs)
+    teacher = get_policy(config.clone_swarm_teacher or config.teacher, env)
+    return CloneSwarm(AutoResetWrapper(env), params, axes, on_world(teacher, env))
+
+
 class Trainer:
     """Builds the jitted ``init`` and ``chunk`` of one config."""
 
@@ -96,23 +138,13 @@ class Trainer:
                                **layout, **reward)
         env = stack(env, config.obs_stack)  # the actor's frames live in the env state (the env itself for 1)
         self.env, self.env_params = AutoResetWrapper(env), params
-        # The rollout's params, one row per env: with enemy_max_accel_high, the enemy's a_max spreads evenly over
-        # [enemy_max_accel, enemy_max_accel_high] across the envs (domain randomisation); the held-out evaluation stays at
-        # enemy_max_accel.
-        if config.enemy_max_accel_high > config.enemy_max_accel:
-            spread = jnp.linspace(config.enemy_max_accel, config.enemy_max_accel_high, config.num_envs, dtype=jnp.float32)
-            self.rollout_params, self.params_axes = params.replace(enemy_max_accel=spread), batch_axes(params, "enemy_max_accel")
-        else:
-            self.rollout_params, self.params_axes = params, None
-        if config.groups > 1:
-            self.eval_env, eval_params = make("swarm", groups=config.groups, grouping=False, action_space=config.action_space)
-        else:
-            groups = config.eval_groups if config.eval_scenario == "swarm" else 1
-            self.eval_env, eval_params = make(config.eval_scenario, groups=groups, action_space=config.action_space)
-        self.eval_env = stack(self.eval_env, config.obs_stack)
-        self.eval_params = eval_params.replace(enemy_max_accel=jnp.asarray(config.eval_enemy_max_accel_values, jnp.float32))
+        # The rollout's params, one row per env; the held-out evaluation stays at eval_enemy_max_accels.
+        self.rollout_params, self.params_axes = spread_enemy(params, config, config.num_envs)
+        self.eval_sets = _eval_sets(config)
+        self.eval_env, self.eval_params = self.eval_sets[0]
         self.teacher = None if config.teacher == "none" else on_world(get_policy(config.teacher, env), env)
-        self.actor = Actor(env.n_actions, config.hidden, config.layers, config.obs_stack)
+        self.swarm = _clone_swarm(config, reward) if config.clone_swarm_envs and self.teacher is not None else None
+        self.actor = Actor(env.n_actions, config.hidden, config.layers, config.obs_stack, config.actor_input == "motion")
         self.critic = Critic(config.hidden, config.layers, config.groups)
         self.n_uavs = env.n_uavs
         total = config.num_chunks * config.updates_per_chunk * config.num_epochs * config.num_minibatches
@@ -278,16 +310,19 @@ class Trainer:
 
     def _evaluate_seeds(self, runner: RunnerState, key):
         """Each seed's greedy actor on ``eval_episodes`` fresh episodes at each of ``eval_enemy_max_accels`` (in
-        ``eval_scenario``): ``(success rate, mean interception time [s])`` over all of them, each ``[num_seeds]``;
+        ``eval_scenario``, each of the two for 'both'): ``(success rate, mean interception time [s])`` over all of them, each ``[num_seeds]``;
         the time is ``inf`` without a success."""
-        axes = batch_axes(self.eval_params, "enemy_max_accel")
 
         def one(actor_params):
-            policy = actor_policy(self.actor.apply, actor_params, self.eval_env, "greedy")
-            result = jax.vmap(lambda p: run_episodes(self.eval_env, p, policy, key, self.config.eval_episodes),
-                              in_axes=(axes,))(self.eval_params)
-            success = result.outcome == Outcome.SUCCESS
-            time = jnp.sum(jnp.where(success, result.steps, 0)) * self.eval_env.config.dt / jnp.sum(success)
+            successes, steps = [], []
+            for env, params in self.eval_sets:  # 'both': the group, then the swarm, on the same episode keys
+                policy = actor_policy(self.actor.apply, actor_params, env, "greedy")
+                result = jax.vmap(lambda p: run_episodes(env, p, policy, key, self.config.eval_episodes),
+                                  in_axes=(batch_axes(params, "enemy_max_accel"),))(params)
+                successes.append(result.outcome == Outcome.SUCCESS)
+                steps.append(result.steps)
+            success, steps = jnp.stack(successes), jnp.stack(steps)
+            time = jnp.sum(jnp.where(success, steps, 0)) * self.eval_env.config.dt / jnp.sum(success)
             return jnp.mean(success), jnp.where(jnp.any(success), time, jnp.inf)
 
         return jax.vmap(one)(runner.params["actor"])

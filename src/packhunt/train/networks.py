@@ -20,6 +20,28 @@ STATE_SCALE = np.array(
 )
 
 
+# actor_input='motion': the frames j >= 1 enter as (frame 0 - frame j) / (j MOTION_DT), the rate of change of eq. (40)
+# over the last j steps, scaled like a velocity (positions) or an acceleration (velocities). A fixed linear map of
+# the same stacked input, no new sensor: the frame difference of a step is ~1% of a position's scale, too small for
+# the first layer to resolve from the raw frames (docs/training.md, "The flagship").
+MOTION_DT = 0.2  # s, Table 1's decision step (a fixed scale: the map stays linear and exact at any dt)
+ACCEL_SCALE = 0.5  # m/s^2
+RATE_SCALE = np.array([VEL_SCALE] * 2 + [ACCEL_SCALE] * 2 + [VEL_SCALE] * 8, np.float32)
+
+
+def input_map(obs_stack: int) -> np.ndarray:
+    """``M [12 k, 12 k]`` float32 of ``actor_input='motion'``: ``obs @ M`` is frame 0 scaled by ``OBS_SCALE``, then
+    for each older frame j its rate ``(frame 0 - frame j) / (j MOTION_DT)`` scaled by ``RATE_SCALE``."""
+    n = OBS_SCALE.size
+    m = np.zeros((n * obs_stack, n * obs_stack), np.float64)
+    m[:n, :n] = np.diag(1.0 / OBS_SCALE)
+    for j in range(1, obs_stack):
+        rate = np.diag(1.0 / (j * MOTION_DT * RATE_SCALE.astype(np.float64)))
+        m[:n, j * n:(j + 1) * n] = rate
+        m[j * n:(j + 1) * n, j * n:(j + 1) * n] = -rate
+    return m.astype(np.float32)
+
+
 def _mlp(x, hidden: int, layers: int):
     for _ in range(layers):
         x = nn.tanh(nn.Dense(hidden, kernel_init=nn.initializers.orthogonal(np.sqrt(2)))(x))
@@ -30,13 +52,14 @@ class Actor(nn.Module):
     """Shared policy on one UAV's local observation: ``obs [..., 12 obs_stack] -> logits [..., n_actions]``.
 
     ``obs_stack`` observations of eq. (40), newest first (:class:`packhunt.env.StackedEnv`), each scaled by
-    ``OBS_SCALE``; 1 is eq. (40) alone.
+    ``OBS_SCALE``; 1 is eq. (40) alone. With ``motion`` the older frames enter as rates (:func:`input_map`).
     """
 
     n_actions: int
     hidden: int = 128
     layers: int = 2
     obs_stack: int = 1
+    motion: bool = False
 
     @nn.compact
     def __call__(self, obs):
@@ -44,7 +67,8 @@ class Actor(nn.Module):
         if obs.shape[-1] != width:
             raise ConfigError(f"the actor takes observations of {width} values ({self.obs_stack} of eq. (40)); got "
                               f"{obs.shape[-1]}: play it in packhunt.stack(env, {self.obs_stack})")
-        x = _mlp(obs / np.tile(OBS_SCALE, self.obs_stack), self.hidden, self.layers)
+        x = obs @ input_map(self.obs_stack) if self.motion else obs / np.tile(OBS_SCALE, self.obs_stack)
+        x = _mlp(x, self.hidden, self.layers)
         return nn.Dense(self.n_actions, kernel_init=nn.initializers.orthogonal(0.01))(x)
 
 

@@ -350,7 +350,7 @@ def _warm_start(trainer: Trainer, runner, metrics_csv: MetricsCsv, eval_key, bes
     state = cloner.init(runner)
     elapsed = 0.0
     bar.start_clone(config.clone_rounds)
-    steps_per_round = config.num_envs * config.clone_rollout
+    steps_per_round = config.clone_envs * config.clone_rollout
     for round_ in range(config.clone_rounds):
         t0 = time.perf_counter()
         state, metrics = cloner.round(state)

@@ -95,7 +95,8 @@ def plot_figure17(runs: dict[str, str | Path], path, alpha: float = 0.5, title: 
             ax_eval.plot(steps, low_pass(ev, alpha), color=color, lw=1.8, label=name)
             keep = ~np.isnan(tr)
             ax_train.plot(steps[keep], tr[keep], color=color, alpha=0.45, lw=0.8)
-            ax_train.plot(steps[keep], low_pass(tr[keep], alpha), color=color, lw=1.8, label=name)
+            # a marker on each chunk: a run of one PPO chunk (the flagship's) is one point, which a line does not draw
+            ax_train.plot(steps[keep], low_pass(tr[keep], alpha), color=color, lw=1.8, label=name, marker="o", ms=3)
     for ax in (ax_eval, ax_train):
         if clone_end:
             ax.axvspan(0, clone_end, color="0.9", zorder=0, label="warm start (DAgger)" if ax is ax_eval else None)
@@ -106,6 +107,7 @@ def plot_figure17(runs: dict[str, str | Path], path, alpha: float = 0.5, title: 
     ax_eval.set_title("greedy policy, held-out episodes")
     ax_train.set_title("training episodes (sampled actions)")
     ax_eval.legend(loc="lower right")
+    ax_train.legend(loc="lower right")
     fig.suptitle(title or f"Figure 17: success rate during training (thin: raw, bold: first-order low-pass, alpha {alpha})")
     fig.tight_layout()
     with atomic_path(path) as tmp:
