@@ -370,7 +370,8 @@ def test_stacked_observations_shift_and_restart(scenario):
     np.testing.assert_array_equal(env.single_observation_space.high, np.tile(plain.single_observation_space.high, 2))
     obs, _ = env.reset(seed=3)
     ref, _ = plain.reset(seed=3)
-    np.testing.assert_array_equal(obs[:, :12], ref) and np.testing.assert_array_equal(obs[:, 12:], ref)
+    np.testing.assert_array_equal(obs[:, :12], ref)
+    np.testing.assert_array_equal(obs[:, 12:], ref)
     rng, ended_seen = np.random.default_rng(0), 0
     for _ in range(40):
         actions = rng.integers(0, 9, env.num_envs)

@@ -170,16 +170,16 @@ TEACHER_LABELS = {"formation": "scripted formation (the teacher)",
                   "formation-tuned": "scripted formation-tuned (its gains for fast enemies)"}
 
 
-def success_vs_accel(cfg: ReportConfig, scenario: str, groups: int, accels=None, with_baselines: bool = True):
-    """Every policy of Tables 4/5 over ``accels`` (default ``cfg.enemy_max_accels``): {label: [cells]}."""
-    accels = accels or cfg.enemy_max_accels
+def success_vs_accel(cfg: ReportConfig, scenario: str, groups: int):
+    """Every policy of Tables 4/5 over ``cfg.enemy_max_accels``: {label: [cells]}."""
+    accels = cfg.enemy_max_accels
     out = {}
     env, params = make(scenario, groups=groups, action_space="bio")
     for label, folder in learned_rows(cfg):
         learned = policy.load(folder, 0)
         space_env, space_params = make(scenario, groups=groups, action_space=learned.config.action_space)
         out[label] = _greedy_grid(learned, space_env, space_params, cfg, accels)
-    for name in cfg.baselines if with_baselines else ():
+    for name in cfg.baselines:
         label = TEACHER_LABELS.get(name, f"scripted {name}")
         out[label] = evaluate_grid(env, params, get_policy(name, env), cfg.seed, cfg.episodes, accels)
     return out

@@ -71,7 +71,7 @@ from gymnasium.vector.utils import batch_space
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from packhunt import observe, reward, swarm
+from packhunt import reward, swarm
 from packhunt.env import PackHuntEnv, StackedEnv, StackedState, check_obs_stack, make, stack
 from packhunt.params import SCENARIOS, UAVS_PER_GROUP, ConfigError, EnvParams, param_names
 from packhunt.pettingzoo import observation_bounds
@@ -79,11 +79,9 @@ from packhunt.sim.outcome import Outcome
 from packhunt.sim.state import EnvState
 from packhunt.viz import plots
 
-OBS = observe.OBS_SIZE
 # Columns of the packed step output: the observation, the final observation, the reward, then integers.
 INT_FIELDS = ("terminated", "truncated", "outcome", "handover", "final_uav", "final_attack_group", "final_steps",
               "uav", "attack_group", "steps")
-PACKED_WIDTH = 2 * OBS + 1 + len(INT_FIELDS)  # with obs_stack k: 2 * 12 k + 11 (packed_width)
 
 
 def packed_width(obs_size: int) -> int:
@@ -176,7 +174,7 @@ def _starts(core: PackHuntEnv, key, first, params: EnvParams) -> EnvState:
 
 
 def _world_step(core: PackHuntEnv, state: EnvState, starts: EnvState, used, actions, params: EnvParams):
-    """One world's step with autoreset: ``(state, used, packed [A, PACKED_WIDTH])``.
+    """One world's step with autoreset: ``(state, used, packed [A, packed_width(12 k)])``.
 
     ``actions [A]`` go to the acting UAVs of ``state``; the others take 0 (ignored by the core). A world whose
     episode ends takes its next queued start.
@@ -211,7 +209,7 @@ def compiled_programs(core: PackHuntEnv):
     share them). ``shared`` is the float32 vector of :data:`SHARED_FIELDS`, ``accels`` the worlds' enemy a_max
     ``[N]``.
 
-    * ``begin(worlds, shared, accels) -> (worlds, packed [N A, PACKED_WIDTH])``: after a refill from episode 0 (a
+    * ``begin(worlds, shared, accels) -> (worlds, packed [N A, packed_width(12 k)])``: after a refill from episode 0 (a
       reset), each world starts its first queued episode (the layouts compile once, in ``refill``);
     * ``step(states, starts, used, actions [N, A], shared, accels) -> (states, used, packed)``;
     * ``refill(worlds, shared, accels) -> worlds``: each world's queue from its next unused episode on;

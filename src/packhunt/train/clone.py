@@ -107,12 +107,11 @@ class Cloner:
         """``clone_rollout`` steps of the DAgger swarms: ``(states, [obs, labels, agree, used])`` of their attack
         groups' UAVs, each ``[clone_rollout * clone_swarm_envs * 4, ...]``."""
         cfg, sw = self.trainer.config, self.swarm
-        field_length = sw.params.field_length
         groups = cfg.clone_swarm_groups
 
         def one(key, state, params):  # one swarm, one step
             k_teacher, k_mix, k_env = jax.random.split(key, 3)
-            first = swarm_lib.attack_group(sw.env.core_state(state).enemy_pos[0], field_length, groups) * UAVS_PER_GROUP
+            first = swarm_lib.attack_group(sw.env.core_state(state).enemy_pos[0], params.field_length, groups) * UAVS_PER_GROUP
             obs = sw.env.observe_group(state, first)  # [4, 12 obs_stack]
             teacher_all = sw.teacher(k_teacher, state, params)
             teacher = jax.lax.dynamic_slice_in_dim(teacher_all, first, UAVS_PER_GROUP)
