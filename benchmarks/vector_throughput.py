@@ -11,7 +11,9 @@ host every step, and every step's observations read back as numpy arrays.
   (the acting UAVs).
 
 Each env is first warmed up (compilation excluded), then stepped for about ``--seconds`` ``--repeats`` times; the
-best repeat is kept. The ratio is batched / PettingZoo agent-steps per second.
+best repeat is kept. The ratio is batched / PettingZoo agent-steps per second. In the swarm the table also gives the
+ratio per acting UAV (PettingZoo's agent-steps counted as the 4 attack-group UAVs whose actions count, as the batched
+env counts them): that is the ratio of world-steps per second, the same work done.
 
     python benchmarks/vector_throughput.py [--worlds 256] [--scenarios group,swarm] [--repeats 3] [--seconds 1.0]
                                            [--json OUT]
@@ -83,9 +85,10 @@ def measure(scenario: str, worlds: int, repeats: int, seconds: float, seed: int)
     for _ in range(repeats):  # alternate, so that the machine's load falls on both alike
         pz.append(time_pettingzoo(scenario, seconds, rng)[0])
         vec.append(time_vector(env, seconds, rng)[0])
+    acting = env.agents_per_world / env.core.n_uavs  # the share of PettingZoo's agents whose actions count
     return {"scenario": scenario, "uavs": env.core.n_uavs, "worlds": worlds, "sub_envs": env.num_envs,
             "pettingzoo_agent_steps_per_s": max(pz), "vector_agent_steps_per_s": max(vec),
-            "ratio": max(vec) / max(pz), "vector_world_steps_per_s": max(vec) / env.num_envs * worlds,
+            "ratio": max(vec) / max(pz), "ratio_per_acting_uav": max(vec) / (max(pz) * acting), "vector_world_steps_per_s": max(vec) / env.num_envs * worlds,
             "pettingzoo_repeats": pz, "vector_repeats": vec,
             "warm_up_s": {"pettingzoo": compile_pz, "vector": compile_vec}}
 
@@ -109,11 +112,13 @@ def main(argv=None) -> int:
     rows = [measure(s, args.worlds, args.repeats, args.seconds, args.seed) for s in args.scenarios.split(",")]
     print(f"jax {jax.__version__} on {jax.default_backend()}, {platform.processor() or platform.machine()}; "
           f"best of {args.repeats}, about {args.seconds:g} s each, compilation excluded")
-    print("| scenario | UAVs | PettingZoo agent-steps/s | batched agent-steps/s (N worlds, sub-envs) | ratio |")
-    print("|---|---:|---:|---:|---:|")
+    print("| scenario | UAVs | PettingZoo agent-steps/s | batched agent-steps/s (N worlds, sub-envs) | ratio "
+          "| ratio per acting UAV |")
+    print("|---|---:|---:|---:|---:|---:|")
     for r in rows:
         print(f"| {r['scenario']} | {r['uavs']} | {fmt(r['pettingzoo_agent_steps_per_s'])} | "
-              f"{fmt(r['vector_agent_steps_per_s'])} ({r['worlds']}, {r['sub_envs']}) | {r['ratio']:.0f}x |")
+              f"{fmt(r['vector_agent_steps_per_s'])} ({r['worlds']}, {r['sub_envs']}) | {r['ratio']:.0f}x "
+              f"| {r['ratio_per_acting_uav']:.0f}x |")
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows, f, indent=2)

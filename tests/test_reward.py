@@ -85,3 +85,18 @@ def test_weighted_sum_eq48():
     np.testing.assert_allclose(r, 12.261412, rtol=1e-5)
     # the weights are parameters
     np.testing.assert_allclose(reward.total_reward(terms, EnvParams(weight_suc=0.0)), 2.261412, rtol=1e-5)
+
+
+def test_sort4_is_a_sort():
+    """The sorting network of eq. (43)'s bearings: [3, -1, 2, 0] -> [-1, 0, 2, 3] by hand, ties kept, and equal to
+    jnp.sort bit for bit on every ordering of four distinct values and on random bearings."""
+    from itertools import permutations
+
+    from packhunt.geometry import sort4
+
+    np.testing.assert_array_equal(sort4(jnp.array([3.0, -1.0, 2.0, 0.0])), [-1.0, 0.0, 2.0, 3.0])
+    np.testing.assert_array_equal(sort4(jnp.array([1.0, 1.0, -2.0, 1.0])), [-2.0, 1.0, 1.0, 1.0])
+    orders = jnp.array(list(permutations([0.5, -3.0, 2.25, 1.0])))  # all 24
+    np.testing.assert_array_equal(sort4(orders), jnp.sort(orders, axis=-1))
+    bearings = jnp.asarray(np.random.default_rng(0).uniform(-math.pi, math.pi, (500, 3, 4)), jnp.float32)
+    np.testing.assert_array_equal(sort4(bearings), jnp.sort(bearings, axis=-1))

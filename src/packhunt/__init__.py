@@ -2,12 +2,15 @@
 
 import os as _os
 
-# XLA's CPU runtime (jaxlib 0.10.2) can deadlock at random, idle in every thread, when a vmapped while_loop
-# (our batched episodes, vmapped again over seeds or parameters) runs under its concurrency-optimised scheduler;
-# the default scheduler does not (docs/decisions.md, R1). Set before the backend starts; an explicit choice wins.
-_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler"
-if _FLAG not in _os.environ.get("XLA_FLAGS", ""):
-    _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + f" {_FLAG}=false").strip()
+# XLA CPU defaults, set before the backend starts; an explicit choice in XLA_FLAGS wins (docs/decisions.md).
+# R1: the concurrency-optimised scheduler can deadlock at random, idle in every thread, when a vmapped while_loop
+#     (our batched episodes, vmapped again over seeds or parameters) runs under it (jaxlib 0.10.2).
+# R12: YNNPACK fusions of the small reductions of a vmapped step (norms, sums over 4 UAVs) cost more than the rest of
+#     the step: 256 worlds' core step took about 2x as long with them.
+_DEFAULTS = {"--xla_cpu_enable_concurrency_optimized_scheduler": "false", "--xla_cpu_experimental_ynn_fusion_type": ""}
+for _flag, _value in _DEFAULTS.items():
+    if _flag not in _os.environ.get("XLA_FLAGS", ""):
+        _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + f" {_flag}={_value}").strip()
 
 from packhunt.env import AutoResetWrapper, PackHuntEnv, StackedEnv, make, stack
 from packhunt.params import ConfigError, EnvConfig, EnvParams

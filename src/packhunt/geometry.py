@@ -23,3 +23,18 @@ def clip_norm(x, max_norm):
     scale = jnp.where(n > max_norm, max_norm / jnp.where(n > EPS, n, 1.0), 1.0)
     return x * scale
 
+
+
+# The compare-exchange pairs of the optimal sorting network of 4 (5 comparators). XLA's CPU sort runs a comparator
+# call per element and costs more than the rest of the reward at 256 worlds; min/max give the same values.
+_SORT4_PAIRS = ((0, 1), (2, 3), (0, 2), (1, 3), (1, 2))
+
+
+def sort4(x):
+    """``x`` sorted ascending over its last axis of size 4, equal to ``jnp.sort`` for values that are not NaN."""
+    if x.shape[-1] != 4:
+        raise ValueError(f"sort4 sorts a last axis of size 4, got shape {x.shape}")
+    v = [x[..., i] for i in range(4)]
+    for i, j in _SORT4_PAIRS:
+        v[i], v[j] = jnp.minimum(v[i], v[j]), jnp.maximum(v[i], v[j])
+    return jnp.stack(v, axis=-1)

@@ -2,7 +2,7 @@
 
 import jax.numpy as jnp
 
-from packhunt.geometry import norm
+from packhunt.geometry import norm, sort4
 from packhunt.params import UAVS_PER_GROUP
 from packhunt.sim.outcome import Outcome
 
@@ -33,7 +33,7 @@ def score_encircle(uav_pos, enemy_pos):
     reaches -38.5.)
     """
     rel = (uav_pos - enemy_pos).reshape(-1, UAVS_PER_GROUP, 2)
-    bearing = jnp.sort(jnp.arctan2(rel[..., 1], rel[..., 0]), axis=-1)
+    bearing = sort4(jnp.arctan2(rel[..., 1], rel[..., 0]))
     gaps = jnp.diff(bearing, axis=-1, append=bearing[..., :1] + 2 * jnp.pi)
     sigma = jnp.sqrt(jnp.mean((gaps - jnp.pi / 2) ** 2, axis=-1))  # eq. (43)
     return 1.0 - 4.0 * sigma / (jnp.sqrt(3.0) * jnp.pi)  # eq. (44), corrected

@@ -153,6 +153,7 @@ def _pack(obs, final_obs, reward, ints):
     """``[A, packed_width(12 k)]`` float32: ``obs [A, 12 k]``, ``final_obs [A, 12 k]``, ``reward [A]``, then the
     integer columns of :data:`INT_FIELDS` (each ``[]`` or ``[A]``) as floats."""
     n = obs.shape[0]
+    obs, final_obs, reward = jax.lax.optimization_barrier((obs, final_obs, reward))
     columns = jnp.stack([jnp.broadcast_to(jnp.asarray(v, jnp.int32), (n,)) for v in ints], axis=1)
     return jnp.concatenate([obs, final_obs, reward[:, None], columns.astype(jnp.float32)], axis=1).astype(jnp.float32)
 
@@ -289,14 +290,24 @@ def check_enemy_accels(values, num_worlds: int, limit: float) -> np.ndarray:
     return np.broadcast_to(arr, (num_worlds,)).astype(np.float32)
 
 
+@functools.lru_cache(maxsize=8)
+def constant_columns(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(all true [n] bool, Outcome.RUNNING [n] int32)``, read-only: the masks and outcomes of every step's infos,
+    made once per size rather than at every step."""
+    columns = (np.ones(n, bool), np.full(n, Outcome.RUNNING, np.int32))
+    for column in columns:
+        column.flags.writeable = False
+    return columns
+
+
 def step_infos(host: dict, world: np.ndarray, slot: np.ndarray, grouping: bool) -> dict:
     """Gymnasium's ``SAME_STEP`` infos from :func:`unpack`'s arrays (see the module docstring)."""
     n = world.shape[0]
-    all_true = np.ones(n, bool)
-    current = {"world": world, "slot": slot, "uav": host["uav"], "group": host["uav"] // UAVS_PER_GROUP,
-               "attack_group": host["attack_group"],
-               "is_backup": (host["uav"] // UAVS_PER_GROUP != host["attack_group"]) & grouping,
-               "outcome": np.zeros(n, np.int32), "handover": host["handover"], "steps": host["steps"]}
+    all_true, running = constant_columns(n)
+    group = host["uav"] // UAVS_PER_GROUP
+    current = {"world": world, "slot": slot, "uav": host["uav"], "group": group, "attack_group": host["attack_group"],
+               "is_backup": (group != host["attack_group"]) & grouping,
+               "outcome": running, "handover": host["handover"], "steps": host["steps"]}
     infos = {}
     for key, value in current.items():
         infos[key], infos[f"_{key}"] = value, all_true
