@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 PIP := $(BIN)/python -m pip
 PYTEST_WORKERS ?= 2
 
-.PHONY: venv test test-all reproduce demo bench-env bench-train baselines train-curves train-check ablation-reward ablation-grouping bench-vector test-clients clean
+.PHONY: venv test test-all reproduce demo bench-env bench-train baselines train-curves train-check train-scratch-check stability-check ablation-reward ablation-grouping bench-vector test-clients clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -70,6 +70,16 @@ train-curves: $(STAMP)
 # Acceptance: the fast preset from the code alone (warm start from the scripted teacher, then PPO) must reach 97%.
 train-check: $(STAMP)
 	$(BIN)/python benchmarks/train_check.py --out runs/train-check
+
+# Acceptance (issue 14): one bio seed of the scratch preset, no teacher and no demonstrations anywhere, then 1000
+# fresh episodes at a_max 0.45; fails below 97%.
+train-scratch-check: $(STAMP)
+	$(BIN)/python benchmarks/train_check.py --preset scratch --out runs/train-scratch-check
+
+# Plain PPO with the scratch recipe's update and no pull, started from checkpoints/bio-eq40 (>= 97%), must stay >= 97%
+# held-out over 5M env-steps; fails otherwise.
+stability-check: $(STAMP)
+	$(BIN)/python benchmarks/stability_check.py --json runs/stability-check.json
 
 # Success rates of every scripted policy, 1000 episodes a cell, enemy a_max 0.45 to 0.9.
 baselines: $(STAMP)

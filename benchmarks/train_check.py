@@ -1,9 +1,12 @@
-"""Acceptance check of the learning recipe: train the ``fast`` preset from the code alone, then fail
+"""Acceptance check of the learning recipe: train a preset from the code alone, then fail
 unless the bio-inspired policy reaches the paper's 97% on 1000 fresh episodes.
 
-    .venv/bin/python benchmarks/train_check.py --out runs/train-check      # make train-check
+    .venv/bin/python benchmarks/train_check.py --out runs/train-check                  # make train-check
+    .venv/bin/python benchmarks/train_check.py --preset scratch --out runs/train-scratch-check
+                                                                                       # make train-scratch-check
 
-The warm start clones the scripted ``formation`` teacher (part of the code), PPO fine-tunes it; the
+With ``fast`` the warm start clones the scripted ``formation`` teacher (part of the code) and PPO fine-tunes it;
+with ``scratch`` there is no teacher at all (a curriculum on the enemy, issue 14). The
 policy checked is the run's ``best.ckpt`` (chosen on the held-out episodes of training, seed
 2,000,003), evaluated greedily on 1000 other episodes (``packhunt eval``'s seed 0) at enemy a_max 0.45.
 Prints the time of each stage; exit status 1 if the target is missed.
@@ -32,12 +35,16 @@ def main() -> int:
     ap.add_argument("--out", default="runs/train-check")
     ap.add_argument("--action-space", default="bio")
     ap.add_argument("--target", type=float, default=0.97)
-    ap.add_argument("--total-steps", type=int, default=3_000_000, help="PPO env-steps after the warm start")
+    ap.add_argument("--preset", default="fast")
+    ap.add_argument("--total-steps", type=int, default=None,
+                    help="PPO env-steps after any warm start (default: 3M for fast, else the preset's)")
     ap.add_argument("--episodes", type=int, default=1000)
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
     args = ap.parse_args()
     overrides = {k: coerce(k, v) for k, v in (p.split("=", 1) for p in args.param)}
-    config = make_config("fast", action_space=args.action_space, total_steps=args.total_steps, **overrides)
+    total = args.total_steps or (3_000_000 if args.preset == "fast" else None)
+    overrides.update({"total_steps": total} if total else {})
+    config = make_config(args.preset, action_space=args.action_space, **overrides)
     out = Path(args.out)
     shutil.rmtree(out, ignore_errors=True)
     t0 = time.perf_counter()

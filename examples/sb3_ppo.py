@@ -5,16 +5,19 @@ The group of 4 against the enemy at a_max 0.45, one policy shared by the four UA
 learns little here (the JAX MAPPO from scratch peaks near 43%, about what `constant:approach` gets alone: 41.2%),
 so what is used:
 
-* a curriculum on the enemy's a_max: every world starts at ``--start-accel`` (0.15: our UAVs are then twice as
-  fast); whenever the rolling success of the last ``--window`` (200) finished training episodes reaches
-  ``--threshold`` (0.7), it rises by ``--accel-step`` (0.05) toward 0.45 (``set_enemy_max_accel``, no
-  recompilation; ``--spread`` can spread the worlds below the level);
+* a curriculum on the enemy's a_max, as packhunt's own ``scratch`` preset does it (issue 14, decision T17): every
+  world starts at ``--start-accel`` (0.15: our UAVs are then twice as fast); every ``--check-every`` (20) seconds the
+  *sampled* policy plays 256 fresh episodes at the level, each to its end, and when it wins ``--threshold`` (0.8)
+  of them the level rises by ``--accel-step`` (0.05) toward 0.45 (``set_enemy_max_accel``, no recompilation;
+  ``--spread`` can spread the worlds below the level). A rolling success of the training episodes is fooled by the
+  episodes that end first; ``--signal rolling`` keeps that older rule (over ``--window`` episodes);
 * learning rate ``--first-lr`` (1e-3) until the first rise, then ``--lr`` (5e-4); ``--target-kl`` off;
 * model selection: every ``--eval-every`` (30) seconds the greedy policy plays 256 held-out episodes at 0.45
   (their own seed, not the final one's); the best is kept;
 * reward settings: eq. (48) as is (``--weight-suc`` 10), scaled by SB3's ``VecNormalize`` (a running estimate of
-  the return's spread), which also normalises the observations; MlpPolicy 64 x 64 tanh, 2 epochs of 8192-sample
-  minibatches over 32 steps of the 1024 sub-envs; torch on one thread; SB3's ``seed``.
+  the return's spread), which also normalises the observations; MlpPolicy 64 x 64 tanh; 4 epochs of 4096-sample
+  minibatches over 32 steps of the 1024 sub-envs (32 gradient steps an update: the ``scratch`` preset found that more
+  gradient steps per sample pass the first level 2.5x sooner); torch on one thread; SB3's ``seed``.
 
 When the ``--minutes`` of training are spent the best policy is exported into a jax.numpy actor
 (:func:`packhunt.sb3.sb3_policy`) and plays ``packhunt eval``'s episodes: ``evaluate_grid`` with seed 0, 1000
@@ -35,6 +38,7 @@ import os
 import time
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import torch
 from stable_baselines3 import PPO
@@ -49,14 +53,16 @@ from packhunt.vector import make_vector_env
 TARGET_ACCEL = 0.45
 HELD_OUT_SEED = 1_000_003  # the held-out episodes of the model selection; the final evaluation uses seed 0
 HELD_OUT_EPISODES = 256
+CHECK_SEED = 3_000_017  # the curriculum checks' episodes (one key each), apart from the held-out ones
 
 
 class Curriculum(BaseCallback):
     """Raises the enemy's a_max as training episodes succeed, keeps the best held-out policy, stops at the budget."""
 
-    def __init__(self, args, vector, normalizer, held_out):
+    def __init__(self, args, vector, normalizer, held_out, check):
         super().__init__()
-        self.args, self.vector, self.normalizer, self.held_out = args, vector, normalizer, held_out
+        self.args, self.vector, self.normalizer, self.held_out, self.check = args, vector, normalizer, held_out, check
+        self.last_check, self.checks = time.time(), 0
         self.accel = args.start_accel
         self.level_start = 0  # the agent-steps at which the current level began
         self.results: list[bool] = []
@@ -72,11 +78,22 @@ class Curriculum(BaseCallback):
                 self.results.append(bool(infos[i]["is_success"]))
         return time.time() - self.start < 60.0 * self.args.minutes
 
+    def passed(self) -> bool:
+        """Whether the curriculum's signal says the level is learned (see the module docstring)."""
+        if self.args.signal == "rolling":
+            window = self.results[-self.args.window:]
+            return len(window) == self.args.window and np.mean(window) >= self.args.threshold
+        if time.time() - self.last_check < self.args.check_every:
+            return False
+        self.last_check, self.checks = time.time(), self.checks + 1
+        _, actor = sb3_actor(self.model, self.normalizer)
+        success = float(self.check(actor, jnp.float32(self.accel), jax.random.PRNGKey(CHECK_SEED + self.checks)))
+        self.record("check", check_success=success)
+        return success >= self.args.threshold
+
     def _on_rollout_end(self) -> None:
-        window = self.results[-self.args.window:]
         settled = self.num_timesteps - self.level_start >= self.args.min_level_steps
-        if (len(window) == self.args.window and np.mean(window) >= self.args.threshold and settled
-                and self.accel < TARGET_ACCEL):
+        if settled and self.accel < TARGET_ACCEL and self.passed():
             self.accel = min(TARGET_ACCEL, round(self.accel + self.args.accel_step, 4))
             self.level_start = self.num_timesteps
             # Past the first level, the policy has something to lose: smaller, KL-limited updates.
@@ -114,13 +131,18 @@ def accel_spread(level: float, args, num_worlds: int) -> np.ndarray:
 def held_out_success(core, params, model, normalizer):
     """A jitted ``actor -> success rate`` on the held-out episodes at a_max 0.45 (compiled once: the actor's
     arrays are its argument)."""
+    check = curriculum_check(core, params, model, normalizer, "greedy")
+    return lambda actor: check(actor, jnp.float32(TARGET_ACCEL), jax.random.PRNGKey(HELD_OUT_SEED))
+
+
+def curriculum_check(core, params, model, normalizer, mode: str = "sampled"):
+    """A jitted ``(actor, a_max, key) -> success rate`` of ``HELD_OUT_EPISODES`` episodes, each run to its end."""
     logits_fn, _ = sb3_actor(model, normalizer)
-    key = jax.random.PRNGKey(HELD_OUT_SEED)
 
     @jax.jit
-    def success(actor):
-        policy = actor_policy(logits_fn, actor, core, "greedy")
-        outcome = run_episodes(core, params, policy, key, HELD_OUT_EPISODES).outcome
+    def success(actor, accel, key):
+        policy = actor_policy(logits_fn, actor, core, mode)
+        outcome = run_episodes(core, params.replace(enemy_max_accel=accel), policy, key, HELD_OUT_EPISODES).outcome
         return (outcome == packhunt.Outcome.SUCCESS).mean()
 
     return success
@@ -136,7 +158,8 @@ def train(args):
                 learning_rate=args.first_lr, gamma=args.gamma, gae_lambda=0.95, ent_coef=args.ent_coef,
                 policy_kwargs={"net_arch": [args.hidden, args.hidden]}, seed=args.seed, verbose=0)
     core, params = packhunt.make("group")
-    callback = Curriculum(args, vector, normalizer, held_out_success(core, params, model, normalizer))
+    callback = Curriculum(args, vector, normalizer, held_out_success(core, params, model, normalizer),
+                          curriculum_check(core, params, model, normalizer))
     model.learn(total_timesteps=10**12, callback=callback)
     callback.evaluate()
     _, state, obs_rms = callback.best
@@ -153,7 +176,10 @@ def main(argv=None) -> int:
     parser.add_argument("--start-accel", type=float, default=0.15)
     parser.add_argument("--accel-step", type=float, default=0.05)
     parser.add_argument("--spread", type=float, default=0.0, help="width of the worlds' a_max below the level")
-    parser.add_argument("--threshold", type=float, default=0.7, help="rolling training success that raises a_max")
+    parser.add_argument("--signal", choices=("check", "rolling"), default="check",
+                        help="what raises a_max: the sampled check on fresh episodes, or the rolling training success")
+    parser.add_argument("--check-every", type=float, default=20.0, help="seconds between curriculum checks")
+    parser.add_argument("--threshold", type=float, default=0.8, help="success of the signal that raises a_max")
     parser.add_argument("--window", type=int, default=200, help="finished training episodes in the rolling success")
     parser.add_argument("--min-level-steps", type=int, default=0,
                         help="agent-steps at a level before it may rise")
@@ -164,8 +190,8 @@ def main(argv=None) -> int:
                         help="PPO's early stop of an update once a_max has risen")
     parser.add_argument("--eval-every", type=float, default=30.0, help="seconds between held-out evaluations")
     parser.add_argument("--n-steps", type=int, default=32)
-    parser.add_argument("--batch-size", type=int, default=8192)
-    parser.add_argument("--epochs", type=int, default=2)
+    parser.add_argument("--batch-size", type=int, default=4096)
+    parser.add_argument("--epochs", type=int, default=4)
     parser.add_argument("--first-lr", type=float, default=1e-3, help="learning rate at the first level")
     parser.add_argument("--lr", type=float, default=5e-4, help="learning rate once a_max has risen")
     parser.add_argument("--gamma", type=float, default=0.99)

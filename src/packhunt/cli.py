@@ -94,9 +94,10 @@ def _add_train(sub) -> None:
         epilog="training parameters for --param NAME=VALUE:\n" + help_text(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    tr.add_argument("--preset", choices=list(PRESETS), default="fast", help="fast (2-core CPU), flagship (the stacked policy of Tables 4-5) or paper (Table 2)")
+    tr.add_argument("--preset", choices=list(PRESETS), default="fast", help="fast (2-core CPU), flagship (the stacked policy of Tables 4-5), scratch (no teacher: a curriculum on the enemy) or paper (Table 2)")
     tr.add_argument("--action-space", choices=ACTION_SPACES, default="bio", help="bio-inspired (9) or original (5)")
-    tr.add_argument("--enemy-accel", type=float, default=0.45, help="enemy's maximum acceleration [m/s^2] (default 0.45)")
+    tr.add_argument("--enemy-accel", type=float, default=None,
+                    help="enemy's maximum acceleration [m/s^2] (default: the preset's, 0.45; the curriculum's end with one)")
     tr.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
     tr.add_argument("--out", required=True, metavar="runs/NAME", help="run folder: metrics.csv, tb/, checkpoints")
     tr.add_argument("--resume", action="store_true", help="continue the run in --out from its latest valid checkpoint")
@@ -197,7 +198,9 @@ def cmd_export(args) -> int:
 
 def cmd_train(args) -> int:
     overrides = {name: coerce(name, value) for name, value in _parse_overrides(args.param).items()}
-    overrides.update(action_space=args.action_space, enemy_max_accel=args.enemy_accel, seed=args.seed)
+    overrides.update(action_space=args.action_space, seed=args.seed)
+    if args.enemy_accel is not None:  # else the preset's (or --param enemy_max_accel=...)
+        overrides["enemy_max_accel"] = args.enemy_accel
     if args.total_steps is not None:
         overrides["total_steps"] = args.total_steps
     config = make_config(args.preset, **overrides)

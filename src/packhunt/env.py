@@ -165,6 +165,13 @@ class PackHuntEnv:
         """The world of a state of this env: the state itself (a :class:`StackedEnv`'s holds it in ``core``)."""
         return state
 
+    def reward_terms(self, state: EnvState, params: EnvParams):
+        """Every term of eq. (48) per UAV in ``state`` as it stands, ``{name: [k]}`` (as :meth:`step` computes
+        them for the state it steps to)."""
+        cfg = self.config
+        return reward.reward_terms(state.uav_pos, state.enemy_pos, state.base, state.step, state.outcome, params,
+                                   cfg.dt, cfg.t_max)
+
 
 @struct.dataclass
 class StackedState:

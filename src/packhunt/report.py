@@ -24,10 +24,11 @@ from packhunt.params import ACTION_SPACES, UAVS_PER_GROUP, ConfigError
 from packhunt.policies import get_policy
 from packhunt.results import format_cell, outcome_share, pct, seconds
 from packhunt.sim.outcome import OUTCOME_NAMES, Outcome
+from packhunt.train.runner import EPISODES
 from packhunt.viz.animate import animate_trajectory
 from packhunt.viz.plots import plot_state_curves, plot_trajectory
 from packhunt.viz.success import Curve, plot_scale, plot_success_vs_ratio
-from packhunt.viz.training import plot_figure17
+from packhunt.viz.training import episode_outcomes, plot_figure17_episodes, success_per_block
 
 PAPER_ACCELS = (0.45, 0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9)
 PAPER_TABLE3 = {"original": 0.89, "bio": 0.97}  # final success after 45,000 training episodes
@@ -56,6 +57,11 @@ class ReportConfig:
     """run folder of the paper-faithful bio-inspired policy: eq. (40) alone, trained on the group at a_max 0.45."""
     original_eq40: str = "checkpoints/original-eq40"
     """run folder of the same in the original action space."""
+    bio_scratch: str = "checkpoints/bio-scratch"
+    """run folder of the bio-inspired policy learned from scratch (no teacher, a curriculum on the enemy; issue 14):
+    Table 3's "ours" and Figure 17 (its episodes.csv)."""
+    original_scratch: str = "checkpoints/original-scratch"
+    """run folder of the same recipe in the original action space."""
     bio_stack_045: str = "checkpoints/bio-stack-045"
     """run folder of the stacked policy trained on the group at a_max 0.45 alone: does seeing motion alone carry
     over to faster enemies?"""
@@ -98,7 +104,8 @@ class ReportConfig:
         return self
 
 
-RUN_FOLDERS = ("bio", "original", "bio_eq40", "original_eq40", "bio_stack_045")
+RUN_FOLDERS = ("bio", "original", "bio_eq40", "original_eq40", "bio_stack_045", "bio_scratch", "original_scratch")
+SCRATCH = "from scratch (no teacher)"
 
 
 class _Stages:
@@ -127,9 +134,10 @@ def scale_t_max(groups: int, base_t_max: float = 500.0) -> float:
 
 # -- stages ---------------------------------------------------------------------------------------
 def table3(cfg: ReportConfig):
-    """Final training success of the flagship runs and of the eq. (40) runs (their logs), and a fresh greedy
-    evaluation of every seed at 0.45."""
-    runs = (("bio", "flagship", cfg.bio), ("original", "flagship", cfg.original),
+    """Final training success of the runs from scratch, the flagship runs and the eq. (40) runs (their logs), and a
+    fresh greedy and sampled evaluation of every seed at 0.45."""
+    runs = (("bio", SCRATCH, cfg.bio_scratch), ("original", SCRATCH, cfg.original_scratch),
+            ("bio", "flagship", cfg.bio), ("original", "flagship", cfg.original),
             ("bio", "eq. (40), a_max 0.45", cfg.bio_eq40), ("original", "eq. (40), a_max 0.45", cfg.original_eq40))
     return [_table3_row(space, recipe, folder, cfg) for space, recipe, folder in runs]
 
@@ -142,13 +150,15 @@ def _table3_row(space: str, recipe: str, folder: str, cfg: ReportConfig) -> dict
     episodes = sum(int(r["episodes"]) for r in last)
     logged = sum(float(r["success_rate"]) * int(r["episodes"]) for r in last) / max(episodes, 1)
     env, params = make("group", action_space=config.action_space)
-    fresh = []
+    fresh, sampled = [], []
     for i in range(config.num_seeds):
-        cell = _greedy_grid(policy.load(folder, i), env, params, cfg, [0.45])[0]
+        learned = policy.load(folder, i)
+        cell = _greedy_grid(learned, env, params, cfg, [0.45])[0]
         fresh.append(dict(cell, seed_index=i, train_seed=config.seed + i))
+        sampled.append(learned.grid(env, params, "sampled", cfg.seed, cfg.episodes, [0.45])[0])
     return dict(space=space, recipe=recipe, folder=str(folder), seeds=config.num_seeds,
                 env_steps=int(last[0]["env_steps"]), logged_success=logged, logged_episodes=episodes, fresh=fresh,
-                paper=PAPER_TABLE3[space])
+                sampled=sampled, paper=PAPER_TABLE3[space])
 
 
 def learned_rows(cfg: ReportConfig) -> list[tuple[str, str]]:
@@ -428,22 +438,38 @@ def write_report(out: Path, cfg: ReportConfig, data: dict, times: dict, command:
 
 
 def _table3_section(t3) -> list[str]:
-    lines = ["## Table 3: final success rate of the two action spaces, with teacher", "",
-             "The paper learns from the reward alone; every run here started from the scripted teacher, so this is "
-             "Table 3 *with teacher* (the from-scratch column is issue 14's).", "",
-             "| action space | run | paper | ours: training log (last chunk) | ours: fresh greedy evaluation at a_max 0.45, per seed |",
-             "|---|---|---:|---:|---|"]
+    lines = ["## Table 3: final success rate of the two action spaces", "",
+             f"Ours is learned **{SCRATCH}**: no teacher, no demonstrations, a curriculum on the enemy's a_max "
+             "(`--preset scratch`). The runs that started from the scripted teacher follow, labelled.", "",
+             "| action space | run | paper | ours: training log (last chunk) | ours: fresh greedy at a_max 0.45, per seed "
+             "| ours: fresh sampled at a_max 0.45, per seed |",
+             "|---|---|---:|---:|---|---|"]
     for r in t3:
         fresh = ", ".join(f"seed {f['train_seed']}: {format_cell(f)}" for f in r["fresh"])
-        lines.append(f"| {r['space']} | {r['recipe']} (`{r['folder']}`) | {pct(r['paper'])} | {pct(r['logged_success'])} "
+        sampled = ", ".join(f"seed {f['train_seed']}: {format_cell(c)}" for f, c in zip(r["fresh"], r["sampled"]))
+        label = r["recipe"] if r["recipe"] == SCRATCH else f"with teacher: {r['recipe']}"
+        lines.append(f"| {r['space']} | {label} (`{r['folder']}`) | {pct(r['paper'])} | {pct(r['logged_success'])} "
                      f"over {r['logged_episodes']} sampled episodes, {r['seeds']} seed(s), {r['env_steps'] / 1e6:.2f}M "
-                     f"env-steps | {fresh} |")
-    worst = {space: min(f["success_rate"] for r in t3 if r["space"] == space and r["recipe"] == "flagship"
-                        for f in r["fresh"]) for space in ("bio", "original")}
-    lines += ["", "The training log counts the training episodes of the last PPO chunk (sampled actions) of all seeds; "
-              "the flagship runs spread the enemy's a_max over their envs, so their log is not at 0.45 alone.", "",
+                     f"env-steps | {fresh} | {sampled} |")
+
+    def worst(recipe, space):
+        return min(f["success_rate"] for r in t3 if r["space"] == space and r["recipe"] == recipe for f in r["fresh"])
+
+    def mean(recipe, space):
+        return float(np.mean([f["success_rate"] for r in t3 if r["space"] == space and r["recipe"] == recipe
+                              for f in r["fresh"]]))
+
+    lines += ["", "The training log counts the training episodes of the last PPO chunk (sampled actions) of all seeds, at "
+              "the enemy a_max the run trained at then: the curriculum's level for the runs from scratch, a spread over "
+              "[0.45, 1.0] for the flagship. The fresh columns are 1000 new episodes at 0.45 for each seed's best.ckpt.", "",
+              f"Target (issue 14), ≥ 97% greedy at 0.45 in every seed, from scratch, bio-inspired: "
+              f"{'yes' if worst(SCRATCH, 'bio') >= 0.97 else 'no'} (worst seed {pct(worst(SCRATCH, 'bio'))}). "
+              f"Bio-inspired above original from scratch, as in the paper (97% vs 89%): "
+              f"{'yes' if mean(SCRATCH, 'bio') > mean(SCRATCH, 'original') else 'no'} (mean over seeds: bio "
+              f"{pct(mean(SCRATCH, 'bio'))}, original {pct(mean(SCRATCH, 'original'))}).", "",
               "Target (issue 13), ≥ 99% at 0.45 in every seed of the flagship, both spaces: "
-              + "; ".join(f"{s}: {'yes' if w >= 0.99 else 'no'} (worst seed {pct(w)})" for s, w in worst.items()), ""]
+              + "; ".join(f"{s}: {'yes' if worst('flagship', s) >= 0.99 else 'no'} (worst seed "
+                          f"{pct(worst('flagship', s))})" for s in ("bio", "original")), ""]
     return lines
 
 
@@ -471,18 +497,20 @@ def _off_table_section(cells: dict) -> list[str]:
 
 def _figure17_section(data) -> list[str]:
     f = data["figure17"]
-    lines = ["## Figure 17: training curves", "", "![Figure 17](fig17_training.png)", "",
-             "The paper's facts, checked on the held-out greedy success of each run (mean over its seeds):", ""]
+    lines = ["## Figure 17: training curves, from scratch", "", "![Figure 17](fig17_training.png)", "",
+             f"Every training episode's outcome as it ended (sampled actions, `episodes.csv` of the runs from scratch), "
+             f"as the success rate of each {f['block']} consecutive episodes. Episodes per seed: bio "
+             f"{', '.join(f'{n:,}' for n in f['episodes']['bio'])}; original "
+             f"{', '.join(f'{n:,}' for n in f['episodes']['original'])}. The curriculum raises the enemy's a_max as the "
+             "policy succeeds, so each rise shows as a drop. The paper's two facts, on the mean over the seeds:", ""]
     early, end = f["early"], f["end"]
     slower = early["bio"] < early["original"]
     higher = end["bio"] > end["original"]
-    lines.append(f"- bio-inspired slower early: {'yes' if slower else 'no'} (mean of the first quarter of the evaluations: "
-                 f"bio {pct(early['bio'])}, original {pct(early['original'])})")
-    lines.append(f"- bio-inspired higher at the end: {'yes' if higher else 'no'} (mean of the last quarter: "
+    lines.append(f"- bio-inspired slower early: {'yes' if slower else 'no'} (success over the first quarter of the "
+                 f"episodes: bio {pct(early['bio'])}, original {pct(early['original'])})")
+    lines.append(f"- bio-inspired higher at the end: {'yes' if higher else 'no'} (over the last quarter: "
                  f"bio {pct(end['bio'])}, original {pct(end['original'])})")
-    lines += ["", "Both runs start from a scripted teacher (DAgger, shaded), so their early curves say little about "
-              "exploration from scratch, which is what the paper's figure shows.", ""]
-    return lines
+    return lines + [""]
 
 
 def _demo_section(d) -> list[str]:
@@ -581,8 +609,8 @@ def build_report(cfg: ReportConfig, echo=print, command: str = "packhunt reprodu
                           "Figure 18: attack group of 4 vs the enemy's acceleration")
         plot_table_figure(data["table5"], PAPER_TABLE5, out / "fig19_swarm_success.png",
                           "Figure 19: swarm of 12 (3 groups) vs the enemy's acceleration")
-        runs = {"bio-inspired": Path(cfg.bio) / "metrics.csv", "original": Path(cfg.original) / "metrics.csv"}
-        plot_figure17(runs, out / "fig17_training.png")
+        runs = {"bio-inspired": Path(cfg.bio_scratch) / EPISODES, "original": Path(cfg.original_scratch) / EPISODES}
+        plot_figure17_episodes(runs, out / "fig17_training.png")
         data["figure17"] = _figure17_facts(runs)
 
     stages.run("Figures 17-19", figures)
@@ -598,13 +626,15 @@ def build_report(cfg: ReportConfig, echo=print, command: str = "packhunt reprodu
     return path
 
 
-def _figure17_facts(runs) -> dict:
-    early, end = {}, {}
+def _figure17_facts(runs, block: int = 100) -> dict:
+    """The paper's two facts on Figure 17's curves: the success per ``block`` training episodes over the first and
+    the last quarter of each seed's blocks, averaged over the seeds, for each space; and the episodes per seed."""
+    early, end, episodes = {}, {}, {}
     for label, csv_path in runs.items():
         key = "bio" if label.startswith("bio") else "original"
-        rows = [r for r in read_csv_rows(csv_path) if r.get("eval_success") not in (None, "", "nan")]
-        chunks = sorted({int(r["chunk"]) for r in rows})
-        quarter = max(1, len(chunks) // 4)
-        mean_over = lambda cs: float(np.mean([float(r["eval_success"]) for r in rows if int(r["chunk"]) in cs]))  # noqa: E731
-        early[key], end[key] = mean_over(set(chunks[:quarter])), mean_over(set(chunks[-quarter:]))
-    return dict(early=early, end=end)
+        per_seed = [success_per_block(o, block) for o in episode_outcomes(csv_path).values()]
+        quarter = [max(1, len(r) // 4) for r in per_seed]
+        early[key] = float(np.mean([r[:q].mean() for r, q in zip(per_seed, quarter)]))
+        end[key] = float(np.mean([r[-q:].mean() for r, q in zip(per_seed, quarter)]))
+        episodes[key] = [len(r) * block for r in per_seed]
+    return dict(early=early, end=end, episodes=episodes, block=block)

@@ -81,3 +81,21 @@ def total_reward(terms, params):
         + params.weight_base * terms["base"]
         + params.weight_time * terms["time"]
     )
+
+
+def potential(terms, params):
+    """Phi(s) of the potential-based form of eq. (48): its dense part, every weighted term but success. ``[k]``."""
+    return sum(getattr(params, f"weight_{t}") * terms[t] for t in TERMS if t != "suc")
+
+
+def potential_reward(terms_next, phi_now, terminated, gamma, params):
+    """Eq. (48) with its dense terms as a potential (Ng, Harada and Russell 1999): ``omega_s suc(s') + gamma Phi(s')
+    - Phi(s)``, with Phi = 0 after a terminal step (success or exposure). Over an episode the dense part sums to
+    ``-Phi(s_0)`` plus discounting, whatever the policy does, so the optimal policy is the sparse reward's: success
+    pays, exposure and timeout cost, and the shaping only tells which way is closer. ``[k]``.
+
+    Eq. (48) as printed pays its dense terms every step: their sum is negative under every policy we measured
+    (``benchmarks/reward_terms.py``), so there the shortest episode pays best, an exposure included."""
+    phi_next = jnp.where(terminated, 0.0, potential(terms_next, params))
+    return params.weight_suc * terms_next["suc"] + gamma * phi_next - phi_now
+

@@ -17,6 +17,8 @@ class Outcome(enum.IntEnum):
 
 
 OUTCOME_NAMES = {o.value: o.name.lower() for o in Outcome}
+# One letter per ended episode, as a run's episodes.csv stores them (train/runner.py).
+OUTCOME_CODES = {Outcome.SUCCESS.value: "S", Outcome.EXPOSED.value: "E", Outcome.TIMEOUT.value: "T"}
 
 
 def uavs_in_range(uav_pos, enemy_pos, attack_range):

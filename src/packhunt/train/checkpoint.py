@@ -16,6 +16,7 @@ import struct
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from flax import serialization
 
 from packhunt.io import atomic_write_bytes
@@ -132,3 +133,44 @@ def prune(folder, keep: int = KEEP) -> None:
 
 def config_dict(config) -> dict[str, Any]:
     return dataclasses.asdict(config)
+
+
+def stack_seeds(paths, out) -> Path:
+    """One checkpoint of ``len(paths)`` seeds from single-seed checkpoints of consecutive seeds (runs trained one at a
+    time, e.g. so that each seed's wall-clock is its own), written atomically to ``out``.
+
+    Their configs must be equal but for ``seed`` (seed s, s + 1, ...); the result's config has ``seed`` s and
+    ``num_seeds`` n, the runner states are stacked on the seed axis, and the per-seed header lists (``best_eval_success``,
+    ``best_eval_time_s``, ``best_chunk``) are joined; ``seed_wall_s`` keeps each run's wall-clock, ``wall_s`` is the
+    longest.
+    """
+    metas, states = [], []
+    for path in paths:
+        meta, payload = read_header(path)
+        if meta["config"].get("num_seeds", 1) != 1:
+            raise ConfigError(f"checkpoint {path}: holds {meta['config']['num_seeds']} seeds; stack_seeds takes one-seed ones")
+        metas.append(meta)
+        states.append(serialization.msgpack_restore(payload))
+    first = metas[0]["config"]
+    for i, (path, meta) in enumerate(zip(paths, metas)):
+        if meta["config"]["seed"] != first["seed"] + i:
+            raise ConfigError(f"checkpoint {path}: seed {meta['config']['seed']}; expected {first['seed'] + i} "
+                              "(consecutive seeds, in order)")
+        if {k: v for k, v in meta["config"].items() if k != "seed"} != {k: v for k, v in first.items() if k != "seed"}:
+            raise ConfigError(f"checkpoint {path}: its config differs from {paths[0]}'s in more than the seed")
+    stacked = _concat_seeds(states)
+    header = {k: v for k, v in metas[0].items() if k not in ("format", "version", "payload_bytes", "payload_sha256")}
+    header["config"] = dict(first, num_seeds=len(paths))
+    for key in ("best_eval_success", "best_eval_time_s", "best_chunk"):
+        if all(key in m for m in metas):
+            header[key] = [v for m in metas for v in m[key]]
+    header["seed_wall_s"] = [m.get("wall_s") for m in metas]
+    header["wall_s"] = max(m.get("wall_s", 0.0) for m in metas)
+    return save(out, stacked, header)
+
+
+def _concat_seeds(trees):
+    """Nested dicts of arrays with a leading seed axis (restored msgpack), joined on it."""
+    if isinstance(trees[0], dict):
+        return {k: _concat_seeds([t[k] for t in trees]) for k in trees[0]}
+    return np.concatenate([np.asarray(t) for t in trees], axis=0)

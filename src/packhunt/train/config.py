@@ -16,7 +16,7 @@ class TrainConfig:
     ``paper`` (Table 2 in ML-Agents' terms)."""
 
     preset: str = "fast"
-    """the preset these values started from ('fast' or 'paper')."""
+    """the preset these values started from ('fast', 'flagship', 'scratch' or 'paper')."""
     action_space: str = "bio"
     """'bio' (9 bio-inspired actions) or 'original' (up, down, left, right, void)."""
     enemy_max_accel: float = 0.45
@@ -24,13 +24,31 @@ class TrainConfig:
     enemy_max_accel_high: float = 0.0
     """if above enemy_max_accel: the envs' enemy a_max spread evenly over [enemy_max_accel, enemy_max_accel_high]
     (domain randomisation); the held-out evaluation stays at eval_enemy_max_accels (was enemy_accel_max)."""
+    curriculum_start: float = 0.0
+    """a curriculum on the enemy (decision T17): training starts with the enemy's a_max at this value [m/s^2] and
+    raises it by curriculum_step toward enemy_max_accel each time the policy passes curriculum_threshold; 0: off."""
+    curriculum_step: float = 0.05
+    """the curriculum's rise of the enemy's a_max at each advance [m/s^2]."""
+    curriculum_threshold: float = 0.8
+    """the success rate at the current a_max that advances the curriculum: the sampled policy on curriculum_episodes
+    fresh group episodes after each chunk, each run to its end (so neither the episodes that end first nor a greedy
+    argmax can pass it)."""
+    curriculum_episodes: int = 256
+    """the fresh episodes of each curriculum check."""
+    potential_from: float = 0.0
+    """with reward 'potential' and a curriculum: the level (enemy a_max) from which the potential form pays; below it
+    eq. (48) pays as printed, whose dense terms teach the first approach (decision T18). 0: the potential form always."""
+    curriculum_spread: float = 0.0
+    """with a curriculum: the envs' enemy a_max spread evenly over [level - spread, level] (not below
+    curriculum_start), so that easier enemies keep being played; 0: every env at the level."""
     layout: str = "paper"
     """training episodes' start: 'paper' (the paper's group layout) or 'mixed' (half of them the randomised pursuit
     layout, in the 3-group swarm's 175 m field: the base up to 160 m away, the enemy close and moving, the group
     moving)."""
     reward: str = "dense"
-    """'dense' (eq. 48: success, distance, encirclement, base and time terms) or 'sparse' (the success term alone,
-    +-omega_s at the end; the ablation of §3.3.3)."""
+    """'dense' (eq. 48: success, distance, encirclement, base and time terms), 'sparse' (the success term alone,
+    +-omega_s at the end; the ablation of §3.3.3) or 'potential' (eq. 48's success term, plus its dense terms as a
+    potential: gamma Phi(s') - Phi(s), which leaves the sparse reward's optimal policy unchanged; decision T16)."""
     groups: int = 1
     """groups of 4 UAVs trained at once: 1 = the paper's group (the grouping mechanism deploys it on any swarm);
     G > 1 = one MAPPO policy trained directly on the whole swarm of 4G UAVs, every UAV acting (no zones, no
@@ -72,6 +90,9 @@ class TrainConfig:
     """entropy bonus (ML-Agents' beta)."""
     vf_coef: float = 0.5
     """weight of the value loss."""
+    clip_value: bool = True
+    """clip the value loss as PPO's policy loss is clipped (|V - V_old| <= clip_eps, in reward_scale units); false:
+    plain squared error, so the critic can follow returns that move far, e.g. when the curriculum raises a_max."""
     max_grad_norm: float = 0.5
     """global gradient-norm clip."""
     reward_scale: float = 0.1
@@ -187,7 +208,7 @@ class TrainConfig:
             need(isinstance(getattr(self, name), int) and getattr(self, name) >= 1, name, "an integer >= 1")
         need(self.seed >= 0, "seed", ">= 0")
         need(self.layout in ("paper", "mixed"), "layout", "'paper' or 'mixed'")
-        need(self.reward in ("dense", "sparse"), "reward", "'dense' or 'sparse'")
+        need(self.reward in REWARDS, "reward", " or ".join(repr(r) for r in REWARDS))
         need(self.groups == 1 or self.layout == "paper", "groups", "1 with layout 'mixed' (the pursuit layout is for one group)")
         need(self.eval_scenario in EVAL_SCENARIOS, "eval_scenario", "'group', 'swarm' or 'both'")
         try:
@@ -224,12 +245,28 @@ class TrainConfig:
         need(self.reward_scale > 0, "reward_scale", "> 0")
         need(self.steps_per_update % self.num_minibatches == 0, "num_minibatches",
              f"a divisor of num_envs * rollout_len = {self.steps_per_update}")
+        self._validate_curriculum(need)
         return self
+
+    def _validate_curriculum(self, need) -> None:
+        need(self.curriculum_start == 0 or 0 < self.curriculum_start < self.enemy_max_accel, "curriculum_start",
+             f"0 (off) or > 0 and < enemy_max_accel = {self.enemy_max_accel:g}")
+        if not self.curriculum_start:
+            return
+        need(self.enemy_max_accel_high == 0, "enemy_max_accel_high", "0 with a curriculum (curriculum_spread spreads it)")
+        need(self.groups == 1, "groups", "1 with a curriculum")
+        need(self.curriculum_step > 0, "curriculum_step", "> 0")
+        need(0 < self.curriculum_threshold <= 1, "curriculum_threshold", "> 0 and <= 1")
+        need(isinstance(self.curriculum_episodes, int) and self.curriculum_episodes >= 1, "curriculum_episodes",
+             "an integer >= 1")
+        need(self.curriculum_spread >= 0, "curriculum_spread", ">= 0")
+        need(self.potential_from == 0 or self.reward == "potential", "potential_from", "0 unless reward = 'potential'")
 
 
 TEACHERS = ("formation", "formation-tuned", "heuristic", "none")
 EVAL_SCENARIOS = ("group", "swarm", "both")
 ACTOR_INPUTS = ("frames", "motion")
+REWARDS = ("dense", "sparse", "potential")
 
 PRESETS: dict[str, dict[str, Any]] = {
     "fast": {},
@@ -243,6 +280,14 @@ PRESETS: dict[str, dict[str, Any]] = {
         obs_stack=2, actor_input="motion", hidden=256, layers=3, num_envs=256, clone_swarm_envs=256, enemy_max_accel_high=1.0,
         clone_rounds=12, clone_steps=4000, clone_buffer_rounds=10, clone_beta_rounds=3, warmup_chunks=0,
         eval_scenario="both", eval_enemy_max_accels="0.45,0.75,0.9", eval_every=1, total_steps=81_920,
+    ),
+    # Learning from scratch (issue 14, decision T18): no teacher; a curriculum on the enemy's a_max from 0.15 (our UAVs
+    # then twice as fast) up to enemy_max_accel (0.45), raised by 0.05 each time the sampled policy wins 80% of fresh episodes at its level;
+    # eq. (48) as printed; a stronger PPO update than fast's (4 epochs x 8 minibatches, no value clipping, constant
+    # learning rate); best.ckpt chosen on the greedy held-out episodes at 0.45 and 0.55.
+    "scratch": dict(
+        teacher="none", curriculum_start=0.15, eval_enemy_max_accels="0.45,0.55",
+        num_epochs=4, num_minibatches=8, clip_value=False, anneal_lr=False, total_steps=6_000_000,
     ),
     "paper": dict(
         num_envs=40, rollout_len=64, num_epochs=3, num_minibatches=10, lr=5e-5, anneal_lr=True, gamma=0.99,

@@ -62,12 +62,13 @@ def imitation_loss(log_p, teacher_action):
 
 
 def ppo_loss(params, apply_actor, apply_critic, batch: Batch, clip_eps, vf_coef, ent_coef,
-             policy_coef=1.0, imitation_coef=0.0):
+             policy_coef=1.0, imitation_coef=0.0, clip_value=True):
     """``policy_coef`` x PPO clipped objective + clipped value loss - entropy bonus + ``imitation_coef`` x
     cross-entropy to the teacher, on one minibatch.
 
     ``policy_coef = 0, imitation_coef = 1`` is behaviour cloning (with the critic learning alongside);
     ``policy_coef = 1, imitation_coef > 0`` is PPO with a pull toward the teacher that never vanishes.
+    ``clip_value`` False drops the value clipping (a plain squared error).
     """
     logits = apply_actor(params["actor"], batch.obs)
     log_p, p = categorical(logits)
@@ -78,7 +79,8 @@ def ppo_loss(params, apply_actor, apply_critic, batch: Batch, clip_eps, vf_coef,
 
     value = apply_critic(params["critic"], batch.state)  # [N, k]
     clipped = batch.value + jnp.clip(value - batch.value, -clip_eps, clip_eps)
-    value_loss = 0.5 * jnp.mean(jnp.maximum((value - batch.target) ** 2, (clipped - batch.target) ** 2))
+    squared = (value - batch.target) ** 2
+    value_loss = 0.5 * jnp.mean(jnp.maximum(squared, (clipped - batch.target) ** 2) if clip_value else squared)
 
     entropy = -jnp.mean(jnp.sum(p * log_p, axis=-1))
     if batch.teacher_action is None:

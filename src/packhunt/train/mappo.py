@@ -13,6 +13,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
+from packhunt import reward as reward_fn
 from packhunt.env import AutoResetWrapper, make, stack
 from packhunt.evaluate import actor_policy, run_episodes
 from packhunt.params import ZONE_LENGTH, batch_axes
@@ -39,6 +40,7 @@ class RunnerState(NamedTuple):
     update: jnp.ndarray  # [] int32, updates done
     episode_return: jnp.ndarray  # [num_envs] running return (mean over the k UAVs, unscaled)
     episode_length: jnp.ndarray  # [num_envs] int32
+    level: jnp.ndarray  # [] float32: the curriculum's enemy a_max (enemy_max_accel without a curriculum)
 
 
 class Transition(NamedTuple):
@@ -69,6 +71,7 @@ class Metrics(NamedTuple):
     length_sum: jnp.ndarray
     terms: dict
     loss: LossInfo
+    outcomes: jnp.ndarray  # [T, E] int8: the outcome of each env's episode that ended at each step, RUNNING where none
 
 
 def on_world(policy, env):
@@ -161,6 +164,7 @@ class Trainer:
         self.warmup_chunk = jax.jit(self._warmup_chunk_seeds)
         self.rollouts = jax.jit(self._rollouts_seeds)  # rollout only, for timing the split
         self.evaluate = jax.jit(self._evaluate_seeds)
+        self.curriculum_check = jax.jit(self._curriculum_seeds)
         self.trace_count = 0  # how often the PPO chunk was traced (compiled): once per Trainer
         self.warmup_trace_count = 0
 
@@ -172,8 +176,9 @@ class Trainer:
             "actor": self.actor.init(k_actor, jnp.zeros((1, self.env.obs_size))),
             "critic": self.critic.init(k_critic, jnp.zeros((1, self.env.global_state_size * cfg.groups))),
         }
-        obs, env_state = jax.vmap(self.env.reset, in_axes=(0, self.params_axes))(
-            jax.random.split(k_env, cfg.num_envs), self.rollout_params)
+        level = jnp.asarray(cfg.curriculum_start or cfg.enemy_max_accel, jnp.float32)
+        env_params, axes = self.rollout_params_at(level)
+        obs, env_state = jax.vmap(self.env.reset, in_axes=(0, axes))(jax.random.split(k_env, cfg.num_envs), env_params)
         return RunnerState(
             params=params,
             opt_state=self.optimizer.init(params),
@@ -183,6 +188,7 @@ class Trainer:
             update=jnp.zeros((), jnp.int32),
             episode_return=jnp.zeros(cfg.num_envs),
             episode_length=jnp.zeros(cfg.num_envs, jnp.int32),
+            level=level,
         )
 
     def _init_seeds(self, keys) -> RunnerState:
@@ -196,8 +202,20 @@ class Trainer:
         return self.actor.apply(actor_params, obs)
 
     # -- rollout -----------------------------------------------------------------------------
+    def rollout_params_at(self, level):
+        """``(params, vmap axes)`` of the rollout envs at curriculum ``level`` (traced): without a curriculum the
+        fixed rollout params; with one, every env's enemy a_max spread over ``[level - curriculum_spread, level]``
+        (not below ``curriculum_start``)."""
+        cfg = self.config
+        if not cfg.curriculum_start:
+            return self.rollout_params, self.params_axes
+        low = jnp.maximum(cfg.curriculum_start, level - cfg.curriculum_spread)
+        accels = low + (level - low) * jnp.linspace(0.0, 1.0, cfg.num_envs, dtype=jnp.float32)
+        return self.env_params.replace(enemy_max_accel=accels), batch_axes(self.env_params, "enemy_max_accel")
+
     def _rollout(self, runner: RunnerState):
-        cfg, env, env_params, axes = self.config, self.env, self.rollout_params, self.params_axes
+        cfg, env = self.config, self.env
+        env_params, axes = self.rollout_params_at(runner.level)
         global_state = jax.vmap(lambda s: env.global_state(s).reshape(-1))  # [E, 23 G]
 
         def step(carry, _):
@@ -218,6 +236,12 @@ class Trainer:
                 jax.random.split(k_env, cfg.num_envs), runner.env_state, action, env_params
             )
             bootstrap = self.critic.apply(runner.params["critic"], info["final_global_state"].reshape(cfg.num_envs, -1))
+            if cfg.reward == "potential":  # eq. (48)'s dense terms as gamma Phi(s') - Phi(s) (decision T16)
+                phi_now = jax.vmap(lambda s, p: reward_fn.potential(env.reward_terms(env.core_state(s), p), p),
+                                   in_axes=(0, axes))(runner.env_state, env_params)
+                shaped = jax.vmap(reward_fn.potential_reward, in_axes=(0, 0, 0, None, axes))(
+                    info["reward_terms"], phi_now, terminated, cfg.gamma, env_params)
+                reward = jnp.where(runner.level >= cfg.potential_from, shaped, reward)  # eq. (48) below potential_from
             done = terminated | truncated
             ep_return = runner.episode_return + reward.mean(axis=-1)
             ep_length = runner.episode_length + 1
@@ -263,7 +287,7 @@ class Trainer:
             params, opt_state = carry
             (_, info), grads = grad_fn(
                 params, self.actor.apply, self.critic.apply, batch, cfg.clip_eps, cfg.vf_coef, ent_coef,
-                policy_coef, imitation_coef,
+                policy_coef, imitation_coef, cfg.clip_value,
             )
             updates, opt_state = self.optimizer.update(grads, opt_state, params)
             return (optax.apply_updates(params, updates), opt_state), info
@@ -288,6 +312,7 @@ class Trainer:
             length_sum=traj.finished_length.sum(),
             terms={t: traj.terms[t].mean() for t in TERMS},
             loss=jax.tree_util.tree_map(jnp.mean, infos),
+            outcomes=traj.outcome.astype(jnp.int8),
         )
         return runner, metrics
 
@@ -308,6 +333,10 @@ class Trainer:
         """The held-out episodes of every evaluation during training: not the training stream, not eval's seed 0."""
         return jax.random.PRNGKey(2_000_003 + self.config.seed)
 
+    def curriculum_key(self):
+        """The curriculum checks' episodes (folded with the chunk): fresh at every check, apart from the others."""
+        return jax.random.PRNGKey(3_000_017 + self.config.seed)
+
     def _evaluate_seeds(self, runner: RunnerState, key):
         """Each seed's greedy actor on ``eval_episodes`` fresh episodes at each of ``eval_enemy_max_accels`` (in
         ``eval_scenario``, each of the two for 'both'): ``(success rate, mean interception time [s])`` over all of them, each ``[num_seeds]``;
@@ -326,6 +355,20 @@ class Trainer:
             return jnp.mean(success), jnp.where(jnp.any(success), time, jnp.inf)
 
         return jax.vmap(one)(runner.params["actor"])
+
+    def _curriculum_seeds(self, runner: RunnerState, key):
+        """Each seed's sampled actor on ``curriculum_episodes`` fresh group episodes at its curriculum level, each run
+        to its end: the success rate, ``[num_seeds]`` (the curriculum's advance signal, decision T17)."""
+        env, group_params = make("group", action_space=self.config.action_space)  # the paper's group, as eval's
+        env = stack(env, self.config.obs_stack)
+
+        def one(actor_params, level):
+            policy = actor_policy(self.actor.apply, actor_params, env, "sampled")
+            params = group_params.replace(enemy_max_accel=level)
+            result = run_episodes(env, params, policy, key, self.config.curriculum_episodes)
+            return jnp.mean(result.outcome == Outcome.SUCCESS)
+
+        return jax.vmap(one)(runner.params["actor"], runner.level)
 
     def _rollouts_seeds(self, runner: RunnerState):
         """``updates_per_chunk`` rollouts without the PPO update (benchmarks only)."""

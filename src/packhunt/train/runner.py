@@ -9,12 +9,14 @@ from pathlib import Path
 from typing import Callable, NamedTuple
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from packhunt.io import atomic_write_text, read_csv_rows
 from packhunt.params import ConfigError
 from packhunt.reward import TERMS
+from packhunt.sim.outcome import OUTCOME_CODES, Outcome
 from packhunt.train import checkpoint
 from packhunt.train.clone import Cloner
 from packhunt.train.config import TrainConfig, from_dict
@@ -25,11 +27,15 @@ METRIC_FIELDS = (
      "timeout_rate", "mean_return", "mean_length"]
     + [f"score_{t}" for t in TERMS]
     + ["loss", "policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "imitation_loss", "teacher_agreement",
-       "eval_success"]
+       "eval_success", "curriculum_level", "curriculum_success"]
 )
 BEST = checkpoint.BEST
 CLONE = "clone.ckpt"
 METRICS = "metrics.csv"
+# Every finished training episode's outcome, in the order episodes ended (Figure 17 is success per 100 episodes):
+# one row per seed and chunk, its outcomes a string of sim.outcome.OUTCOME_CODES (steps in order, envs in order within a step).
+EPISODES = "episodes.csv"
+EPISODE_FIELDS = ["seed", "chunk", "env_steps", "outcomes"]
 
 
 def summarize(metrics: Metrics, seed: int, chunk: int, updates: int, env_steps: int, wall_s: float, rate: float) -> dict:
@@ -50,7 +56,8 @@ def summarize(metrics: Metrics, seed: int, chunk: int, updates: int, env_steps: 
     row.update(loss=float(np.mean(loss.total)), policy_loss=float(np.mean(loss.policy)), value_loss=float(np.mean(loss.value)),
                entropy=float(np.mean(loss.entropy)), approx_kl=float(np.mean(loss.approx_kl)),
                clip_frac=float(np.mean(loss.clip_frac)), imitation_loss=float(np.mean(loss.imitation)),
-               teacher_agreement=float(np.mean(loss.agreement)), eval_success=float("nan"))
+               teacher_agreement=float(np.mean(loss.agreement)), eval_success=float("nan"),
+               curriculum_level=float("nan"), curriculum_success=float("nan"))
     return row
 
 
@@ -72,6 +79,7 @@ class _Start(NamedTuple):
     elapsed: float
     rows: list[dict]
     resumed: bool  # from a checkpoint of the run folder
+    episodes: list[dict]  # the episodes.csv rows so far
 
 
 class BestTracker:
@@ -121,16 +129,28 @@ class BestTracker:
             best_chunk=self.chunk, eval_episodes=self.eval_episodes))
 
 
-class MetricsCsv:
-    """The run's ``metrics.csv``: every row so far, rewritten atomically as rows come."""
+def episode_rows(outcomes, seeds: list[int], chunk: int, env_steps: int) -> list[dict]:
+    """One :data:`EPISODES` row per seed from a chunk's ``outcomes`` ``[S, U, T, E]`` (updates, steps, envs)."""
+    rows = []
+    for seed, per_seed in zip(seeds, np.asarray(outcomes)):
+        ended = per_seed.reshape(-1)
+        ended = ended[ended != Outcome.RUNNING]
+        rows.append({"seed": seed, "chunk": chunk, "env_steps": env_steps,
+                     "outcomes": "".join(OUTCOME_CODES[int(o)] for o in ended)})
+    return rows
 
-    def __init__(self, path: Path, rows: list[dict]):
-        self.path, self.rows = path, rows
+
+class MetricsCsv:
+    """The run's ``metrics.csv`` (or, with ``fields``, another per-chunk CSV): every row so far, rewritten atomically
+    as rows come."""
+
+    def __init__(self, path: Path, rows: list[dict], fields: list[str] = METRIC_FIELDS):
+        self.path, self.rows, self.fields = path, rows, fields
 
     def add(self, rows: list[dict]) -> None:
         self.rows += rows
         buf = io.StringIO()
-        writer = csv.DictWriter(buf, fieldnames=METRIC_FIELDS)
+        writer = csv.DictWriter(buf, fieldnames=self.fields)
         writer.writeheader()
         writer.writerows(self.rows)
         atomic_write_text(self.path, buf.getvalue())
@@ -248,6 +268,7 @@ def train(
     out.mkdir(parents=True, exist_ok=True)
     end_chunk = config.num_chunks if max_chunks is None else min(config.num_chunks, start.chunk + max_chunks)
     metrics_csv = MetricsCsv(out / METRICS, start.rows)
+    episodes_csv = MetricsCsv(out / EPISODES, start.episodes, EPISODE_FIELDS)
     bar = _ProgressBar(progress, config.num_chunks * config.updates_per_chunk, start.chunk * config.updates_per_chunk)
     runner, elapsed, last_ckpt = start.runner, start.elapsed, None
     try:
@@ -257,8 +278,9 @@ def train(
             last_ckpt = checkpoint.save(out / checkpoint.checkpoint_name(0), runner, header)
             checkpoint.save(out / CLONE, runner, header)  # the warm start alone, kept for comparison (never pruned)
         for chunk in range(start.chunk, end_chunk):
-            runner, elapsed, new_rows, rate = _train_chunk(trainer, runner, chunk, elapsed, eval_key, best)
+            runner, elapsed, new_rows, rate, episodes = _train_chunk(trainer, runner, chunk, elapsed, eval_key, best)
             metrics_csv.add(new_rows)
+            episodes_csv.add(episodes)
             tb.log(new_rows)
             out_of_time = _out_of_time(started, time_limit_s)
             updates, env_steps = _counts(config, chunk)
@@ -284,14 +306,15 @@ def _start(trainer: Trainer, out: Path, resume: bool, warn: Callable[[str], None
     if existing and not resume:
         raise ConfigError(f"--out {out} already holds checkpoints; pass --resume to continue it, or pick a new folder")
     runner = trainer.init(trainer.seed_keys())
-    start = _Start(runner, 0, 0.0, [], False)
+    start = _Start(runner, 0, 0.0, [], False, [])
     if resume and existing:
         path = checkpoint.latest_valid(out, warn)
         runner, meta = checkpoint.restore(path, runner)
         _check_config(path, meta, trainer.config)
         chunk = int(meta["chunk"])
         rows = [r for r in read_csv_rows(out / METRICS, missing_ok=True) if int(r["chunk"]) < chunk]
-        start = _Start(runner, chunk, float(meta.get("wall_s", 0.0)), rows, True)
+        episodes = [r for r in read_csv_rows(out / EPISODES, missing_ok=True) if int(r["chunk"]) < chunk]
+        start = _Start(runner, chunk, float(meta.get("wall_s", 0.0)), rows, True, episodes)
     for stale in out.glob(".ckpt-*"):  # temporary files of a run killed while writing
         stale.unlink(missing_ok=True)
     return start
@@ -311,8 +334,8 @@ def _check_config(path: Path, meta: dict, config: TrainConfig) -> None:
 def _train_chunk(trainer: Trainer, runner, chunk: int, elapsed: float, eval_key, best: BestTracker):
     """One jitted chunk (of the warm-up or of PPO), then the held-out evaluation if due.
 
-    Returns ``(runner, elapsed, rows, rate)``: the wall-clock so far (evaluation included), one metrics
-    row per seed, and the env-steps per second of the chunk itself.
+    Returns ``(runner, elapsed, rows, rate, episodes)``: the wall-clock so far (evaluation included), one metrics
+    row per seed, the env-steps per second of the chunk itself and one :data:`EPISODES` row per seed.
     """
     config = trainer.config
     t0 = time.perf_counter()
@@ -336,7 +359,28 @@ def _train_chunk(trainer: Trainer, runner, chunk: int, elapsed: float, eval_key,
             row["eval_success"] = float(score)
             row["wall_s"] = round(elapsed, 3)
         best.update(runner, evaluation, chunk + 1, _header(config, chunk + 1, updates, env_steps, elapsed))
-    return runner, elapsed, rows, rate
+    if config.curriculum_start:
+        t_check = time.perf_counter()
+        runner = _advance_curriculum(trainer, runner, chunk, rows)
+        elapsed += time.perf_counter() - t_check
+        for row in rows:
+            row["wall_s"] = round(elapsed, 3)
+    episodes = episode_rows(metrics.outcomes, [config.seed + i for i in range(config.num_seeds)], chunk, env_steps)
+    return runner, elapsed, rows, rate, episodes
+
+
+def _advance_curriculum(trainer: Trainer, runner, chunk: int, rows: list[dict]):
+    """The curriculum's check after a chunk (decision T17): each seed whose sampled policy succeeds in at least
+    ``curriculum_threshold`` of fresh episodes at its level moves up by ``curriculum_step`` (to ``enemy_max_accel`` at
+    most). Each row gets the level its chunk trained at and the check's success rate."""
+    config = trainer.config
+    success = np.asarray(trainer.curriculum_check(runner, jax.random.fold_in(trainer.curriculum_key(), chunk)))
+    level = np.asarray(runner.level, np.float64)
+    passed = success >= config.curriculum_threshold
+    raised = np.round(np.where(passed, np.minimum(level + config.curriculum_step, config.enemy_max_accel), level), 6)
+    for row, trained_at, score in zip(rows, level, success):
+        row.update(curriculum_level=round(float(trained_at), 6), curriculum_success=float(score))
+    return runner._replace(level=jnp.asarray(raised, jnp.float32))
 
 
 def _warm_start(trainer: Trainer, runner, metrics_csv: MetricsCsv, eval_key, best: BestTracker, bar: _ProgressBar):

@@ -10,6 +10,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from packhunt.io import atomic_path, read_csv_rows
+from packhunt.sim.outcome import OUTCOME_CODES, Outcome
 
 
 def low_pass(values, alpha: float = 0.9):
@@ -112,3 +113,48 @@ def plot_figure17(runs: dict[str, str | Path], path, alpha: float = 0.5, title: 
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=110)
+
+
+def episode_outcomes(path) -> dict[int, str]:
+    """``{seed: its finished training episodes' outcome codes, in the order they ended}`` from a run's
+    episodes.csv (one row per seed and chunk; :data:`~packhunt.sim.outcome.OUTCOME_CODES`)."""
+    rows = sorted(read_csv_rows(path), key=lambda r: (int(r["seed"]), int(r["chunk"])))
+    out: dict[int, str] = {}
+    for r in rows:
+        out[int(r["seed"])] = out.get(int(r["seed"]), "") + (r["outcomes"] or "")
+    return out
+
+
+def success_per_block(outcomes: str, block: int = 100) -> np.ndarray:
+    """The success rate of each whole block of ``block`` consecutive episodes (Figure 17's "per 100 episodes")."""
+    won = np.frombuffer(outcomes.encode(), np.uint8) == ord(OUTCOME_CODES[Outcome.SUCCESS])
+    n = len(won) // block
+    return won[:n * block].reshape(n, block).mean(axis=1) if n else np.zeros(0)
+
+
+def plot_figure17_episodes(runs: dict[str, str | Path], path, block: int = 100, alpha: float = 0.9,
+                           title: str | None = None) -> None:
+    """Figure 17 as the paper draws it: the success rate of each ``block`` training episodes (sampled actions, as
+    trained) against the episodes so far, raw (thin) and low-pass filtered (bold, ``alpha``), every seed of each run.
+
+    ``runs``: label -> episodes.csv of a run (any number of seeds)."""
+    fig = Figure(figsize=(9, 4.8))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    for i, (label, csv_path) in enumerate(runs.items()):
+        for j, (seed, outcomes) in enumerate(sorted(episode_outcomes(csv_path).items())):
+            rate = 100 * success_per_block(outcomes, block)
+            x = (np.arange(len(rate)) + 1) * block / 1000
+            ax.plot(x, rate, color=f"C{i}", alpha=0.3, lw=0.7)
+            ax.plot(x, low_pass(rate, alpha), color=f"C{i}", lw=1.8, label=f"{label}" if j == 0 else None)
+    ax.set_xlabel("training episodes [thousands]")
+    ax.set_ylabel(f"success per {block} episodes [%]")
+    ax.set_ylim(-2, 102)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    ax.set_title(title or f"Figure 17: training success per {block} episodes, from scratch\n"
+                          f"(thin: raw, bold: first-order low-pass, alpha {alpha}; one line per seed)", fontsize=11)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110)
+

@@ -1,0 +1,97 @@
+"""The update's stability (issue 14): plain PPO, no pull toward any teacher, started from a policy that already
+succeeds, must keep it: held-out greedy success >= ``--target`` after every chunk of ``--total-steps`` env-steps.
+
+    .venv/bin/python benchmarks/stability_check.py [--checkpoint checkpoints/bio-eq40] [--total-steps 5000000]
+                                                   [--param NAME=VALUE ...] [--json OUT]      # make stability-check
+
+The start is seed ``--seed-index`` of ``--checkpoint`` (its actor, and its critic when the reward is the one it was
+trained on; otherwise a fresh critic trained alone for ``--critic-chunks`` chunks first). The run is that checkpoint's
+config with ``teacher=none`` (so ``pull_coef`` has nothing to pull toward: no imitation term at all), one seed, and
+the settings under test as ``--param`` (by default :data:`STABLE`, the update of the ``scratch`` preset). After
+each chunk the greedy actor plays the trainer's 256 held-out episodes at the config's ``eval_enemy_max_accels``, and
+the sampled actor 256 fresh ones at a_max 0.45 (the curriculum's check). Exit status 1 if any greedy score is below
+the target.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import serialization
+
+from packhunt.train import checkpoint
+from packhunt.train.config import PRESETS, coerce, from_dict
+from packhunt.train.mappo import Trainer
+
+# The update of the from-scratch recipe (the scratch preset, decision T18); ``--param`` replaces any of them.
+STABLE = {k: PRESETS["scratch"][k] for k in ("num_epochs", "num_minibatches", "clip_value", "anneal_lr")}
+
+
+def start_from(trainer: Trainer, path, seed_index: int, keep_critic: bool):
+    """A fresh one-seed runner with the actor (and, with ``keep_critic``, the critic) of ``path``'s seed."""
+    _, payload = checkpoint.read_header(checkpoint.resolve(path))
+    raw = serialization.msgpack_restore(payload)["params"]
+    runner = trainer.init(trainer.seed_keys())
+    params = dict(runner.params)
+    for part in ("actor",) + (("critic",) if keep_critic else ()):
+        params[part] = jax.tree_util.tree_map(lambda x: jnp.asarray(x[seed_index:seed_index + 1]), raw[part])
+    return runner._replace(params=params, opt_state=jax.vmap(trainer.optimizer.init)(params))  # one per seed
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--checkpoint", default="checkpoints/bio-eq40")
+    ap.add_argument("--seed-index", type=int, default=0)
+    ap.add_argument("--total-steps", type=int, default=5_000_000)
+    ap.add_argument("--critic-chunks", type=int, default=2)
+    ap.add_argument("--target", type=float, default=0.97)
+    ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    meta, _ = checkpoint.read_header(checkpoint.resolve(args.checkpoint))
+    start_config = from_dict(meta["config"])
+    settings = dict(STABLE, **{k: coerce(k, v) for k, v in (p.split("=", 1) for p in args.param)})
+    config = dataclasses.replace(start_config, teacher="none", pull_coef=0.0, num_seeds=1, warmup_chunks=0,
+                                 seed=start_config.seed + args.seed_index, total_steps=args.total_steps,
+                                 **settings).validate()
+    trainer = Trainer(config)
+    keep_critic = config.reward == start_config.reward
+    runner = start_from(trainer, args.checkpoint, args.seed_index, keep_critic)
+    eval_key, rows, t0 = trainer.eval_key(), [], time.perf_counter()
+    chunks = ([("critic", trainer.warmup_chunk)] * (0 if keep_critic else args.critic_chunks)
+              + [("ppo", trainer.chunk)] * config.num_chunks)
+    greedy0 = float(np.asarray(trainer.evaluate(runner, eval_key)[0])[0])
+    print(json.dumps({"chunk": -1, "phase": "start", "greedy": greedy0}), flush=True)
+    for i, (phase, run) in enumerate(chunks):
+        runner, metrics = run(runner)
+        greedy = float(np.asarray(trainer.evaluate(runner, eval_key)[0])[0])
+        sampled = float(np.asarray(trainer.curriculum_check(
+            runner._replace(level=jnp.full_like(runner.level, 0.45)), jax.random.fold_in(eval_key, i)))[0])
+        ended = max(int(np.sum(metrics.episodes)), 1)
+        row = {"chunk": i, "phase": phase, "env_steps": (i + 1) * config.updates_per_chunk * config.steps_per_update,
+               "greedy": greedy, "sampled": sampled, "train_success": int(np.sum(metrics.successes)) / ended,
+               "entropy": float(np.mean(metrics.loss.entropy)), "approx_kl": float(np.mean(metrics.loss.approx_kl)),
+               "wall_s": round(time.perf_counter() - t0, 1)}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    ppo = [r["greedy"] for r in rows if r["phase"] == "ppo"]
+    report = {"checkpoint": args.checkpoint, "seed_index": args.seed_index, "settings": settings,
+              "start_greedy": greedy0, "min_greedy": min(ppo), "final_greedy": ppo[-1],
+              "min_sampled": min(r["sampled"] for r in rows if r["phase"] == "ppo"), "target": args.target,
+              "env_steps": rows[-1]["env_steps"], "passed": min(ppo) >= args.target, "rows": rows}
+    print(json.dumps({k: v for k, v in report.items() if k != "rows"}))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(report, f, indent=1)
+    return 0 if report["passed"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
