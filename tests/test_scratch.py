@@ -65,7 +65,8 @@ def test_curriculum_spreads_and_validates():
                         (dict(curriculum_start=0.15, curriculum_threshold=0), "curriculum_threshold"),
                         (dict(curriculum_start=0.15, enemy_max_accel_high=0.9), "enemy_max_accel_high"),
                         (dict(curriculum_start=0.15, curriculum_step=-0.1), "curriculum_step"),
-                        (dict(reward="shaped"), "'dense' or 'sparse' or 'potential'")):
+                        (dict(reward="shaped"), "'dense' or 'sparse' or 'potential'"),
+                        (dict(potential_from=0.3), "potential_from = 0.3 is out of range")):
         with pytest.raises(Exception, match=needle):
             make_config("fast", **bad)
 

@@ -249,6 +249,9 @@ class TrainConfig:
         return self
 
     def _validate_curriculum(self, need) -> None:
+        need(self.potential_from >= 0, "potential_from", ">= 0")
+        need(self.potential_from == 0 or (self.reward == "potential" and self.curriculum_start > 0), "potential_from",
+             "0 unless reward = 'potential' with a curriculum (curriculum_start > 0)")
         need(self.curriculum_start == 0 or 0 < self.curriculum_start < self.enemy_max_accel, "curriculum_start",
              f"0 (off) or > 0 and < enemy_max_accel = {self.enemy_max_accel:g}")
         if not self.curriculum_start:
@@ -260,7 +263,6 @@ class TrainConfig:
         need(isinstance(self.curriculum_episodes, int) and self.curriculum_episodes >= 1, "curriculum_episodes",
              "an integer >= 1")
         need(self.curriculum_spread >= 0, "curriculum_spread", ">= 0")
-        need(self.potential_from == 0 or self.reward == "potential", "potential_from", "0 unless reward = 'potential'")
 
 
 TEACHERS = ("formation", "formation-tuned", "heuristic", "none")
