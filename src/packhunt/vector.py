@@ -153,6 +153,8 @@ def _pack(obs, final_obs, reward, ints):
     """``[A, packed_width(12 k)]`` float32: ``obs [A, 12 k]``, ``final_obs [A, 12 k]``, ``reward [A]``, then the
     integer columns of :data:`INT_FIELDS` (each ``[]`` or ``[A]``) as floats."""
     n = obs.shape[0]
+    # Materialise the pieces first: fused into the concatenation, XLA recomputed the observations per output element
+    # (a 154 us concatenate fusion of 256 worlds' step in a jax.profiler trace; the group step went 450 -> 360 us).
     obs, final_obs, reward = jax.lax.optimization_barrier((obs, final_obs, reward))
     columns = jnp.stack([jnp.broadcast_to(jnp.asarray(v, jnp.int32), (n,)) for v in ints], axis=1)
     return jnp.concatenate([obs, final_obs, reward[:, None], columns.astype(jnp.float32)], axis=1).astype(jnp.float32)
