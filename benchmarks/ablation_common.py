@@ -1,4 +1,5 @@
-"""What the ablation scripts share: train a multi-seed run, then evaluate each seed's best policy greedily."""
+"""What the ablation scripts share: train a run (or take one already trained with the same config), then evaluate
+each seed's best policy greedily."""
 
 from __future__ import annotations
 
@@ -9,10 +10,12 @@ from pathlib import Path
 
 import jax
 
-from packhunt.env import stack
-from packhunt.policy import load_actor
-from packhunt.evaluate import actor_policy, run_episodes, summarize_results
-from packhunt.train.runner import train
+from packhunt.evaluate import run_episodes, summarize_results
+from packhunt.io import read_csv_rows
+from packhunt.policy import load
+from packhunt.train import checkpoint
+from packhunt.train.config import from_dict
+from packhunt.train.runner import METRICS, train
 
 
 def first_at(rows: list[dict], seed: int, target: float):
@@ -23,23 +26,42 @@ def first_at(rows: list[dict], seed: int, target: float):
     return None
 
 
-def train_and_evaluate(config, run: Path, env, params, episodes: int, target: float) -> dict:
-    """Train ``config`` afresh into ``run``; each seed's ``best.ckpt`` policy plays ``episodes`` episodes of
-    ``env`` (``packhunt eval``'s seed 0). Returns the training time, the PPO env-steps/s, the held-out scores and
-    one summary per seed with ``first_at_s`` (the wall time to ``target`` on the held-out episodes)."""
-    shutil.rmtree(run, ignore_errors=True)
-    env = stack(env, config.obs_stack)  # the env of the run's obs_stack (env itself for 1)
-    t0 = time.perf_counter()
-    out = train(config, run, progress=sys.stdout.isatty())
-    train_s = time.perf_counter() - t0
+def train_and_evaluate(config, run: Path, env, params, episodes: int, target: float, reuse: Path | None = None) -> dict:
+    """Train ``config`` afresh into ``run`` (or, with ``reuse``, take that finished run of the same config); each
+    seed's ``best.ckpt`` policy plays ``episodes`` episodes of ``env`` (``packhunt eval``'s seed 0), in the env of its
+    obs_stack and decision period. Returns the training time, the PPO env-steps/s, the held-out scores and one
+    summary per seed with ``first_at_s`` (the wall time to ``target`` on the held-out episodes)."""
+    if reuse is None:
+        shutil.rmtree(run, ignore_errors=True)
+        t0 = time.perf_counter()
+        out = train(config, run, progress=sys.stdout.isatty())
+        train_s, rows, best = time.perf_counter() - t0, out["rows"], out["best_eval_success"]
+    else:
+        run, rows, best = reuse, *finished_run(reuse, config)
+        train_s = float(rows[-1]["wall_s"])
     cells = []
     for i in range(config.num_seeds):
-        logits_fn, actor_params, _ = load_actor(run, i)
-        policy = actor_policy(logits_fn, actor_params, env, "greedy")
-        res = jax.jit(lambda p, k, policy=policy: run_episodes(env, p, policy, k, episodes))(params, jax.random.PRNGKey(0))
+        learned = load(run, i)
+        played = learned.wrap(env)
+        policy = learned.policy(played, "greedy")
+        res = jax.jit(lambda p, k, policy=policy: run_episodes(played, p, policy, k, episodes))(params, jax.random.PRNGKey(0))
         seed = config.seed + i
         cells.append(dict(seed=seed, **summarize_results(res.outcome, res.steps, env.config.dt),
-                          first_at_s=first_at(out["rows"], seed, target)))
-    ppo = [float(r["env_steps_per_s"]) for r in out["rows"] if r["phase"] == "ppo"]
+                          first_at_s=first_at(rows, seed, target)))
+    ppo = [float(r["env_steps_per_s"]) for r in rows if r["phase"] == "ppo"]
     return dict(train_s=round(train_s, 1), env_steps_per_s=sum(ppo) / max(len(ppo), 1),
-                best_held_out=out["best_eval_success"], cells=cells)
+                best_held_out=best, cells=cells, reused=None if reuse is None else str(reuse))
+
+
+def finished_run(run: Path, config) -> tuple[list[dict], list[float]]:
+    """``(metrics rows, best held-out score per seed)`` of a run folder trained to the end with exactly ``config``;
+    SystemExit naming the difference otherwise, so that a reused run cannot stand in for another recipe."""
+    meta, _ = checkpoint.read_header(checkpoint.resolve(run / "best.ckpt"))
+    stored = from_dict(meta["config"])
+    if stored != config:
+        diff = {k: (v, getattr(config, k)) for k, v in vars(stored).items() if getattr(config, k) != v}
+        sys.exit(f"{run}: trained with another config than the ablation's: {diff} (stored, wanted)")
+    rows = read_csv_rows(run / METRICS)
+    if not rows or int(rows[-1]["env_steps"]) < config.num_updates * config.steps_per_update:
+        sys.exit(f"{run}: not trained to the end ({rows[-1]['env_steps'] if rows else 0} env-steps)")
+    return rows, meta.get("best_eval_success", [0.0])

@@ -22,6 +22,7 @@ import numpy as np
 import packhunt
 from packhunt.evaluate import actor_policy, run_episodes_grid, wilson_interval
 from packhunt.io import atomic_write_text
+from packhunt.env import actor_env
 from packhunt.policies import get_policy
 from packhunt.sim.outcome import Outcome
 from packhunt.policy import load_actor
@@ -74,7 +75,7 @@ def main() -> None:
         env, params = packhunt.make("group", action_space=space)
         for i in range(config.num_seeds):
             logits_fn, actor_params, _ = load_actor(folder, i)
-            stacked = packhunt.stack(env, config.obs_stack)  # the env of the checkpoint's obs_stack (env for 1)
+            stacked = actor_env(env, config.obs_stack, config.decision_period)  # the checkpoint's env (env for 1, 1)
             for mode in ("greedy", "sampled") if args.sampled else ("greedy",):
                 run(stacked, params, actor_policy(logits_fn, actor_params, stacked, mode), label=f"{Path(folder).name} seed {config.seed + i} {mode}",
                     action_space=space, run=folder, seed=config.seed + i, mode=mode)

@@ -1,14 +1,17 @@
 """The §3.3.3 claim, tested: "an effective strategy can be obtained after adding dense rewards".
 
-PPO from scratch (no teacher, no warm start: the reward is all the learner has), the same budget and seeds for
-the dense reward of eq. (48) and for the sparse one (its success term alone). Each seed's best held-out policy
-(greedy, chosen on training's held-out episodes) plays 1000 fresh episodes at enemy a_max 0.45; the table gives
-each seed's success with its Wilson 95% interval, and the training time to the first held-out evaluation at or
-above ``--target`` (or none).
+PPO from scratch (no teacher, no warm start: the reward is all the learner has), the same recipe (``--preset``, by
+default the from-scratch one), budget and seeds for the dense reward of eq. (48) and for the sparse one (its success
+term alone). Each seed trains alone (one run a seed: on this 2-core CPU three seeds vmapped run slower than one).
+Each seed's best held-out policy (greedy, chosen on training's held-out episodes) plays 1000 fresh episodes at enemy
+a_max 0.45; the table gives each seed's success with its Wilson 95% interval, and the training time to the first
+held-out evaluation at or above ``--target`` (or none).
 
     .venv/bin/python benchmarks/reward_ablation.py --out docs/ablations      # make ablation-reward
 
-Writes ``reward.json`` and ``reward.md`` under ``--out``; the runs go to ``--runs`` (not committed).
+``--reuse-dense runs/bio-scratch-s{seed}`` takes the dense arm from runs already trained with exactly that config
+(checked; the shipped ``checkpoints/bio-scratch`` runs are the scratch preset's dense arm) instead of training it
+again. Writes ``reward.json`` and ``reward.md`` under ``--out``; the runs go to ``--runs`` (not committed).
 """
 
 from __future__ import annotations
@@ -29,7 +32,11 @@ REWARDS = ("dense", "sparse")
 
 
 def markdown(results: dict) -> str:
-    lines = ["| reward | seed | success, 1000 episodes [95% CI] | exposed | timeout | best held-out | first held-out ≥ "
+    reused = "" if not any(results["dense"].get("reused") or []) else (
+        "; the dense arm's runs are " + ", ".join(f"`{r}`" for r in results["dense"]["reused"]) + " (same config, checked)")
+    lines = [f"The `{results['preset']}` preset, {results['total_steps']:,} env-steps a seed (a decision every "
+             f"{results['decision_period']} steps of 0.2 s), each seed trained alone{reused}.", "",
+             "| reward | seed | success, 1000 episodes [95% CI] | exposed | timeout | best held-out | first held-out ≥ "
              f"{results['target']:.0%} |", "|---|---:|---:|---:|---:|---:|---:|"]
     for reward in REWARDS:
         r = results[reward]
@@ -45,18 +52,30 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="docs/ablations")
     ap.add_argument("--runs", default="runs/ablation-reward")
-    ap.add_argument("--total-steps", type=int, default=2_000_000)
+    ap.add_argument("--preset", default="scratch")
+    ap.add_argument("--total-steps", type=int, default=None, help="env-steps a seed (default: the preset's)")
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--episodes", type=int, default=1000)
     ap.add_argument("--target", type=float, default=0.3)
+    ap.add_argument("--reuse-dense", default=None, metavar="PATTERN",
+                    help="run folders of the dense arm, '{seed}' in the name (e.g. runs/bio-scratch-s{seed})")
     args = ap.parse_args()
-    results = dict(total_steps=args.total_steps, seeds=args.seeds, episodes=args.episodes, target=args.target,
-                   enemy_accel=0.45, teacher="none", command=" ".join(["benchmarks/reward_ablation.py"] + sys.argv[1:]))
+    budget = {} if args.total_steps is None else {"total_steps": args.total_steps}
+    results = dict(preset=args.preset, seeds=args.seeds, episodes=args.episodes, target=args.target, enemy_accel=0.45,
+                   teacher="none", command=" ".join(["benchmarks/reward_ablation.py"] + sys.argv[1:]))
     for reward in REWARDS:
-        config = make_config("fast", teacher="none", reward=reward, num_seeds=args.seeds, total_steps=args.total_steps)
-        env, params = make("group", action_space=config.action_space, enemy_max_accel=config.enemy_max_accel)
-        results[reward] = r = train_and_evaluate(config, Path(args.runs) / reward, env, params, args.episodes, args.target)
-        print(f"{reward}: trained {r['train_s']:.0f} s; success " + ", ".join(f"{c['success_rate']:.1%}" for c in r["cells"]),
+        runs = []
+        for seed in range(args.seeds):
+            config = make_config(args.preset, teacher="none", reward=reward, seed=seed, num_seeds=1, **budget)
+            env, params = make("group", action_space=config.action_space, enemy_max_accel=0.45)
+            reuse = Path(args.reuse_dense.format(seed=seed)) if reward == "dense" and args.reuse_dense else None
+            runs.append(train_and_evaluate(config, Path(args.runs) / f"{reward}-s{seed}", env, params, args.episodes,
+                                           args.target, reuse))
+        results["total_steps"] = config.total_steps
+        results["decision_period"] = config.decision_period
+        results[reward] = r = dict(train_s=[x["train_s"] for x in runs], best_held_out=[x["best_held_out"][0] for x in runs],
+                                   cells=[x["cells"][0] for x in runs], reused=[x["reused"] for x in runs])
+        print(f"{reward}: trained {sum(r['train_s']):.0f} s; success " + ", ".join(f"{c['success_rate']:.1%}" for c in r["cells"]),
               flush=True)
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -5,7 +5,8 @@ succeeds, must keep it: held-out greedy success >= ``--target`` after every chun
                                                    [--param NAME=VALUE ...] [--json OUT]      # make stability-check
 
 The start is seed ``--seed-index`` of ``--checkpoint`` (its actor, and its critic when the reward is the one it was
-trained on; otherwise a fresh critic trained alone for ``--critic-chunks`` chunks first). The run is that checkpoint's
+trained on with the same decision period; otherwise a fresh critic trained alone for ``--critic-chunks`` chunks
+first). The run is that checkpoint's
 config with ``teacher=none`` (so ``pull_coef`` has nothing to pull toward: no imitation term at all), one seed, and
 the settings under test as ``--param`` (by default :data:`STABLE`, the update of the ``scratch`` preset). After
 each chunk the greedy actor plays the trainer's 256 held-out episodes at the config's ``eval_enemy_max_accels``, and
@@ -26,12 +27,13 @@ import jax.numpy as jnp
 import numpy as np
 from flax import serialization
 
+from packhunt.io import atomic_write_text
 from packhunt.train import checkpoint
 from packhunt.train.config import PRESETS, coerce, from_dict
 from packhunt.train.mappo import Trainer
 
 # The update of the from-scratch recipe (the scratch preset, decision T18); ``--param`` replaces any of them.
-STABLE = {k: PRESETS["scratch"][k] for k in ("num_epochs", "num_minibatches", "clip_value", "anneal_lr")}
+STABLE = {k: PRESETS["scratch"][k] for k in ("num_epochs", "num_minibatches", "clip_value", "anneal_lr", "decision_period")}
 
 
 def start_from(trainer: Trainer, path, seed_index: int, keep_critic: bool):
@@ -62,7 +64,8 @@ def main(argv=None) -> int:
                                  seed=start_config.seed + args.seed_index, total_steps=args.total_steps,
                                  **settings).validate()
     trainer = Trainer(config)
-    keep_critic = config.reward == start_config.reward
+    # a critic of another reward or decision period values other returns: it is trained afresh first
+    keep_critic = (config.reward, config.decision_period) == (start_config.reward, start_config.decision_period)
     runner = start_from(trainer, args.checkpoint, args.seed_index, keep_critic)
     eval_key, rows, t0 = trainer.eval_key(), [], time.perf_counter()
     chunks = ([("critic", trainer.warmup_chunk)] * (0 if keep_critic else args.critic_chunks)
@@ -88,8 +91,7 @@ def main(argv=None) -> int:
               "env_steps": rows[-1]["env_steps"], "passed": min(ppo) >= args.target, "rows": rows}
     print(json.dumps({k: v for k, v in report.items() if k != "rows"}))
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(report, f, indent=1)
+        atomic_write_text(args.json, json.dumps(report, indent=1))
     return 0 if report["passed"] else 1
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import jax
 
-from packhunt.env import make, stack
+from packhunt.env import actor_env, make
 from packhunt.evaluate import actor_policy, run_episodes, summarize_results
 from packhunt.train.config import coerce, make_config
 from packhunt.train.runner import train
@@ -40,7 +40,7 @@ def main() -> None:
         trainer, runner = result["trainer"], result["runner"]
         actor_params = jax.tree_util.tree_map(lambda x: x[0], runner.params["actor"])
         env, params = make("group", action_space=space, enemy_max_accel=config.enemy_max_accel)
-        env = stack(env, config.obs_stack)  # the env of the run's obs_stack (env itself for 1)
+        env = actor_env(env, config.obs_stack, config.decision_period)  # the run's env (env itself for 1, 1)
         policy = actor_policy(trainer.actor.apply, actor_params, env, "greedy")
         res = jax.jit(lambda p, k: run_episodes(env, p, policy, k, args.episodes))(params, jax.random.PRNGKey(10_000))
         summary[space] = dict(summarize_results(res.outcome, res.steps, env.config.dt),

@@ -24,7 +24,7 @@ from pathlib import Path
 import jax
 
 from packhunt.policy import load_actor
-from packhunt.env import make, stack
+from packhunt.env import actor_env, make
 from packhunt.evaluate import actor_policy, run_episodes, summarize_results
 from packhunt.train.config import coerce, make_config
 from packhunt.train.runner import train
@@ -51,8 +51,9 @@ def main() -> int:
     result = train(config, out, progress=sys.stdout.isatty())
     t_train = time.perf_counter() - t0
     logits_fn, actor_params, _ = load_actor(out, 0)
-    env, params = make("group", action_space=args.action_space, enemy_max_accel=config.enemy_max_accel)
-    env = stack(env, config.obs_stack)  # the env of the run's obs_stack (env itself for 1)
+    # the paper's a_max 0.45 (a curriculum may train past it), in the env of the run's obs_stack and decision period
+    env, params = make("group", action_space=args.action_space, enemy_max_accel=0.45)
+    env = actor_env(env, config.obs_stack, config.decision_period)
     summary = {}
     for mode in ("greedy", "sampled"):
         policy = actor_policy(logits_fn, actor_params, env, mode)

@@ -108,6 +108,8 @@ def test_model_is_checked_and_named(exported):
     assert [n.op_type for n in model.graph.node] == ["Div"] + ["MatMul", "Add", "Tanh"] * 2 + ["MatMul", "Add", "ArgMax"]
     meta = {p.key: p.value for p in model.metadata_props}
     assert meta["action_space"] == "bio" and meta["action_names"].split(",") == list(ACTION_NAMES["bio"])
+    # bio-eq40 decides every step: period 1, 0.2 s (a held actor says how long to hold each action)
+    assert (meta["decision_period"], meta["decision_interval_s"], info["decision_period"]) == ("1", "0.2", 1)
     assert meta["packhunt_version"] == packhunt.__version__ and meta["seed_index"] == "0"
     assert meta["source_checkpoint"].endswith("best.ckpt") and "eq. (40)" in meta["obs_layout"]
     assert info["n_actions"] == 9 and info["hidden"] == [128, 128]

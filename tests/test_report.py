@@ -51,7 +51,7 @@ def test_report_on_a_tiny_grid(tmp_path):
         assert section in text
     # every learned row of Tables 4 and 5, and issue 13's targets with their margins
     for label in ("flagship", "eq. (40), trained at a_max 0.45 only", "stacked, trained at a_max 0.45 only",
-                  "≥ 85% at 0.75", "≥ 97% at every a_max up to 0.75", "worst margin",
+                  "≥ 85% at 0.75", "≥ 97% at every a_max up to 0.75", "worst margin", "learned from scratch (no teacher), eq. (40)",
                   # issue 14: Table 3's "ours" from scratch, its target, and Figure 17 from the runs' episodes
                   "from scratch (no teacher) (`checkpoints/bio-scratch`)", "Target (issue 14)",
                   "ours: fresh sampled at a_max 0.45", "training curves, from scratch", "bio-inspired slower early"):

@@ -61,10 +61,15 @@ def test_curriculum_spreads_and_validates():
     np.testing.assert_allclose(params.enemy_max_accel, 0.2 + np.arange(8) * 0.1 / 7, rtol=1e-6)
     params, _ = trainer.rollout_params_at(jnp.float32(0.2))
     np.testing.assert_allclose(params.enemy_max_accel, 0.15 + np.arange(8) * 0.05 / 7, rtol=1e-6)
+    # replay 0.25 of 8 envs: the first 2 at the start (0.15) and at the level (0.6), the other 6 at the level
+    trainer = Trainer(make_config("fast", **dict(SCRATCH, curriculum_start=0.15, curriculum_replay=0.25)))
+    params, _ = trainer.rollout_params_at(jnp.float32(0.6))
+    np.testing.assert_allclose(params.enemy_max_accel, [0.15] + [0.6] * 7, rtol=1e-6)
     for bad, needle in ((dict(curriculum_start=0.5), "curriculum_start = 0.5 is out of range"),
                         (dict(curriculum_start=0.15, curriculum_threshold=0), "curriculum_threshold"),
                         (dict(curriculum_start=0.15, enemy_max_accel_high=0.9), "enemy_max_accel_high"),
                         (dict(curriculum_start=0.15, curriculum_step=-0.1), "curriculum_step"),
+                        (dict(curriculum_start=0.15, curriculum_replay=1.5), "curriculum_replay"),
                         (dict(reward="shaped"), "'dense' or 'sparse' or 'potential'"),
                         (dict(potential_from=0.3), "potential_from = 0.3 is out of range")):
         with pytest.raises(Exception, match=needle):

@@ -298,6 +298,74 @@ def stack(env, k: int):
     return StackedEnv(core, k)
 
 
+class HeldEnv:
+    """``env`` whose policy decides every ``k`` steps: one :meth:`step` holds the same actions for up to ``k``
+    steps of ``dt``, ending early when the episode ends (decision T19).
+
+    The reward is the sum over the steps taken (as ML-Agents sums the rewards between two decisions), ``info`` is
+    the last step's with ``info["substeps"]`` (int32 ``[]``, 1 to ``k``) added, and the state is the one after the
+    last step taken, so ``state.step`` still counts steps of ``dt`` and the episode ends where it would have. In a
+    swarm, a group that becomes the attack group within a held step flies its held action (0 for a former backup)
+    until the next decision. Same API and static facts as ``env`` (a :class:`PackHuntEnv` or :class:`StackedEnv`,
+    whose frames keep shifting every step); make it with :func:`hold`, and wrap it in :class:`AutoResetWrapper`.
+    """
+
+    def __init__(self, env, k: int):
+        if not isinstance(env, (PackHuntEnv, StackedEnv)):
+            raise ConfigError(f"hold: env is a {type(env).__name__}; allowed: a PackHuntEnv or a StackedEnv")
+        self.env, self.decision_period = env, check_decision_period(k)
+
+    def __eq__(self, other):
+        return type(other) is type(self) and (other.env, other.decision_period) == (self.env, self.decision_period)
+
+    def __hash__(self):
+        return hash((type(self), self.env, self.decision_period))
+
+    def __getattr__(self, name):  # reset, observe, global_state, core_state, static facts: the env's
+        if name in ("env", "decision_period"):
+            raise AttributeError(name)
+        return getattr(self.env, name)
+
+    def step(self, key, state, actions, params):
+        """Up to ``decision_period`` steps of ``env`` with ``actions``: ``(obs, state, reward summed, terminated,
+        truncated, info)`` after the last step taken."""
+        obs, state, rew, terminated, truncated, info = self.env.step(key, state, actions, params)
+
+        def one_more(carry, _):
+            last, total, taken = carry
+            done = last[3] | last[4]
+            nxt = self.env.step(key, last[1], actions, params)
+            last = jax.tree_util.tree_map(lambda old, new: jnp.where(done, old, new), last, nxt)
+            return (last, total + jnp.where(done, 0.0, nxt[2]), taken + jnp.where(done, 0, 1)), None
+
+        first = (obs, state, rew, terminated, truncated, info)
+        (last, total, taken), _ = jax.lax.scan(one_more, (first, rew, jnp.ones((), jnp.int32)), None,
+                                               length=self.decision_period - 1)
+        obs, state, _, terminated, truncated, info = last
+        return obs, state, total, terminated, truncated, dict(info, substeps=taken)
+
+
+def check_decision_period(k) -> int:
+    """``k`` as a decision period in steps; :class:`ConfigError` unless it is an integer >= 1."""
+    if isinstance(k, bool) or not isinstance(k, numbers.Integral) or k < 1:
+        raise ConfigError(f"decision_period = {k!r} is out of range; allowed: an integer >= 1")
+    return int(k)
+
+
+def hold(env, k: int):
+    """``env`` deciding every ``k`` steps (:class:`HeldEnv`); ``env`` itself for ``k = 1``."""
+    return env if check_decision_period(k) == 1 else HeldEnv(env, k)
+
+
+def actor_env(env, obs_stack: int = 1, decision_period: int = 1):
+    """The env an actor of ``obs_stack`` frames deciding every ``decision_period`` steps plays in:
+    ``hold(stack(env, obs_stack), decision_period)`` (``env``'s core itself for 1 and 1). An env it made already
+    is rewrapped from its core, as :func:`stack` restacks."""
+    if isinstance(env, HeldEnv):
+        env = env.env
+    return hold(stack(env, obs_stack), decision_period)
+
+
 class AutoResetWrapper:
     """Resets an episode as soon as it ends, for batched rollouts under ``vmap``.
 
@@ -355,5 +423,6 @@ def make(
     return PackHuntEnv(config.validate()), validate_params(params)
 
 
-__all__ = ["AutoResetWrapper", "ConfigError", "PackHuntEnv", "StackedEnv", "StackedState", "make", "stack", "EnvParams",
+__all__ = ["AutoResetWrapper", "ConfigError", "HeldEnv", "PackHuntEnv", "StackedEnv", "StackedState", "actor_env", "hold", "make",
+           "stack", "EnvParams",
            "EnvConfig", "EnvState"]

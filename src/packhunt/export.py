@@ -28,7 +28,7 @@ from packhunt import policy
 from packhunt.actions import ACTION_NAMES
 from packhunt.io import atomic_write_bytes
 from packhunt.observe import OBS_SIZE
-from packhunt.params import ConfigError
+from packhunt.params import ConfigError, EnvConfig
 from packhunt.train import checkpoint
 from packhunt.train.networks import OBS_SCALE, input_map
 from packhunt.version import __version__
@@ -150,7 +150,8 @@ def export_checkpoint(checkpoint_path, out_path, seed_index: int = 0, warn=None)
     """Write the actor of a checkpoint file or run folder (its ``best.ckpt``, else its latest valid
     checkpoint) to ``out_path`` as ONNX, atomically. Returns what was written: ``path``,
     ``checkpoint`` (the file read), ``seed_index``, ``action_space``, ``action_names``, ``n_actions``,
-    ``obs_stack`` and ``obs_size`` (the input's width, 12 obs_stack), ``hidden`` (the width of each hidden
+    ``obs_stack`` and ``obs_size`` (the input's width, 12 obs_stack), ``decision_period`` (steps of dt between its
+    decisions; the action is held in between, also in the model's metadata), ``hidden`` (the width of each hidden
     layer) and ``bytes``.
 
     A missing or unreadable checkpoint or an out-of-range ``seed_index`` raises :class:`ConfigError`.
@@ -169,10 +170,14 @@ def export_checkpoint(checkpoint_path, out_path, seed_index: int = 0, warn=None)
         "source_checkpoint": str(source),
         "seed_index": seed_index,
         "seed": config.seed + seed_index,
+        # the actor decides every decision_period steps of dt and its action is held in between (decision T19)
+        "decision_period": config.decision_period,
+        "decision_interval_s": f"{config.decision_period * EnvConfig().dt:g}",
     }, obs_stack=config.obs_stack, motion=config.actor_input == "motion")
     data = model.SerializeToString()
     atomic_write_bytes(out_path, data)
     hidden = [k.shape[1] for k, _ in actor_layers(actor_params)[:-1]]
     return {"path": str(out_path), "checkpoint": str(source), "seed_index": seed_index, "action_space": config.action_space,
             "action_names": list(names), "n_actions": len(names), "obs_stack": config.obs_stack,
-            "obs_size": OBS_SIZE * config.obs_stack, "hidden": hidden, "bytes": len(data)}
+            "obs_size": OBS_SIZE * config.obs_stack, "decision_period": config.decision_period, "hidden": hidden,
+            "bytes": len(data)}

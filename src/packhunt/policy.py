@@ -8,8 +8,8 @@ load a learned policy with :func:`load` (or :func:`load_actor`) and evaluate it 
     learned = policy.load("checkpoints/bio", seed_index=0)
     cells = learned.grid(env, params, "greedy", seed=0, n_episodes=1000, enemy_max_accels=[0.45, 0.6])
 
-A policy trained on ``obs_stack`` stacked observations plays in ``learned.wrap(env)``
-(``packhunt.stack(env, obs_stack)``, the plain env for 1): :meth:`TrainedPolicy.grid` and
+A policy trained on ``obs_stack`` stacked observations, deciding every ``decision_period`` steps, plays in
+``learned.wrap(env)`` (``packhunt.env.actor_env``: the plain env for 1 and 1): :meth:`TrainedPolicy.grid` and
 :func:`actor_episode_grid` wrap the plain env they are given themselves; the policy of
 :meth:`TrainedPolicy.policy` takes the wrapped env's states, so run its episodes in ``learned.wrap(env)``.
 """
@@ -27,7 +27,7 @@ import numpy as np
 from flax import serialization
 
 from packhunt.actions import ACTION_NAMES
-from packhunt.env import stack
+from packhunt.env import actor_env
 from packhunt.evaluate import EpisodeResults, actor_policy, grid_cells, run_episodes_grid
 from packhunt.observe import OBS_SIZE
 from packhunt.params import ConfigError
@@ -46,12 +46,17 @@ class ActorSpec(NamedTuple):
     """observations of eq. (40) in its input, newest first: 12 obs_stack values."""
     motion: bool = False
     """the older frames enter as rates (``actor_input='motion'``, :func:`packhunt.train.networks.input_map`)."""
+    decision_period: int = 1
+    """steps of dt between its decisions: it plays in :func:`packhunt.env.hold` of its env (decision T19)."""
+
+    def network(self) -> Actor:
+        return Actor(self.n_actions, self.hidden, self.layers, self.obs_stack, self.motion)
 
 
 def actor_spec(config: TrainConfig) -> ActorSpec:
     """The actor of a training configuration: one logit per action of its space, 12 obs_stack inputs."""
     return ActorSpec(len(ACTION_NAMES[config.action_space]), config.hidden, config.layers, config.obs_stack,
-                     config.actor_input == "motion")
+                     config.actor_input == "motion", config.decision_period)
 
 
 def best_seed_index(path, warn=None) -> int:
@@ -83,11 +88,12 @@ class TrainedPolicy:
     @property
     def logits_fn(self):
         """``logits_fn(actor_params, obs [k, 12 obs_stack]) -> [k, n_actions]``."""
-        return Actor(*self.spec).apply
+        return self.spec.network().apply
 
     def wrap(self, env):
-        """The env this policy plays in: ``packhunt.stack(env, obs_stack)`` (``env``'s core itself for 1)."""
-        return stack(env, self.obs_stack)
+        """The env this policy plays in: :func:`packhunt.env.actor_env` of its ``obs_stack`` and ``decision_period``
+        (``env``'s core itself for 1 and 1)."""
+        return actor_env(env, self.obs_stack, self.config.decision_period)
 
     def policy(self, env, mode: str = "greedy"):
         """The actor as a policy of ``wrap(env)`` (see :func:`packhunt.evaluate.actor_policy`): it takes that
@@ -133,15 +139,15 @@ def actor_episode_grid(params, key, actor_params, enemy_max_accels, *, env, acto
                        lanes) -> EpisodeResults:
     """``n_episodes`` fresh episodes of an actor at each enemy a_max, one compiled program whose actor
     parameters and accelerations are arguments: results ``[len(enemy_max_accels), n_episodes]``. ``env`` is the
-    plain env: the episodes run in ``packhunt.stack(env, actor_spec.obs_stack)``."""
-    env = stack(env, actor_spec.obs_stack)
-    policy = actor_policy(Actor(*actor_spec).apply, actor_params, env, mode)
+    plain env: the episodes run in ``packhunt.env.actor_env`` of the spec's obs_stack and decision_period."""
+    env = actor_env(env, actor_spec.obs_stack, actor_spec.decision_period)
+    policy = actor_policy(actor_spec.network().apply, actor_params, env, mode)
     return run_episodes_grid(env, params, policy, key, n_episodes, "enemy_max_accel", enemy_max_accels, lanes)
 
 
 def evaluate_actor_grid(env, params, spec, actor_params, mode: str, seed: int, n_episodes: int, enemy_max_accels,
                         lanes: int | None = None) -> list[dict]:
-    """:func:`packhunt.evaluate.evaluate_grid` for an actor ``Actor(*spec)`` whose parameters are an argument of
+    """:func:`packhunt.evaluate.evaluate_grid` for an actor ``ActorSpec(*spec).network()`` whose parameters are an argument of
     the compiled program, so every checkpoint of one architecture (seeds, runs) shares one compilation."""
     accels = [float(a) for a in enemy_max_accels]
     result = actor_episode_grid(params, jax.random.PRNGKey(seed), actor_params, jnp.asarray(accels, jnp.float32),

@@ -106,6 +106,7 @@ class ReportConfig:
 
 RUN_FOLDERS = ("bio", "original", "bio_eq40", "original_eq40", "bio_stack_045", "bio_scratch", "original_scratch")
 SCRATCH = "from scratch (no teacher)"
+SCRATCH_ROW = "learned from scratch (no teacher), eq. (40), trained on the group alone"
 
 
 class _Stages:
@@ -165,7 +166,7 @@ def learned_rows(cfg: ReportConfig) -> list[tuple[str, str]]:
     """The learned policies of Tables 4 and 5, ``[(label, checkpoint)]``, each at its seed index 0: the flagship
     (its run's best.ckpt) and the two policies trained at 0.45 only."""
     return [(FLAGSHIP, cfg.bio), ("eq. (40), trained at a_max 0.45 only (the paper's setting)", cfg.bio_eq40),
-            ("stacked, trained at a_max 0.45 only", cfg.bio_stack_045)]
+            ("stacked, trained at a_max 0.45 only", cfg.bio_stack_045), (SCRATCH_ROW, cfg.bio_scratch)]
 
 
 def run_stages(cfg: ReportConfig) -> list[tuple[str, str]]:
@@ -406,8 +407,9 @@ def write_report(out: Path, cfg: ReportConfig, data: dict, times: dict, command:
         f"({folders}); the paper's numbers are copied from its tables. "
         f"Episodes: {cfg.episodes} a cell (episode seed {cfg.seed}; the same episodes for every policy of a table); "
         "intervals are Wilson 95%. Our UAVs' a_max is 0.3 m/s² (Table 1), so the ratio is a_max^enemy / 0.3. "
-        "Learned policies act greedily (argmax), each at seed index 0 of its checkpoint. Every learned policy here "
-        "started from a scripted teacher (DAgger of `formation`, then PPO with a pull toward it).",
+        "Learned policies act greedily (argmax), each at seed index 0 of its checkpoint. Table 3's ours, Figure 17 "
+        "and the rows 'learned from scratch' are learned without any teacher (`--preset scratch`); every other "
+        "learned policy started from a scripted teacher (DAgger of `formation`, then PPO with a pull toward it).",
         "",
     ]
     lines += _table3_section(data["table3"])

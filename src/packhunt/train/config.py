@@ -41,6 +41,9 @@ class TrainConfig:
     curriculum_spread: float = 0.0
     """with a curriculum: the envs' enemy a_max spread evenly over [level - spread, level] (not below
     curriculum_start), so that easier enemies keep being played; 0: every env at the level."""
+    curriculum_replay: float = 0.0
+    """with a curriculum: the fraction of the envs whose enemy a_max spreads evenly over every level so far,
+    [curriculum_start, level], so that the policy keeps playing the enemies it has passed; 0: none."""
     layout: str = "paper"
     """training episodes' start: 'paper' (the paper's group layout) or 'mixed' (half of them the randomised pursuit
     layout, in the 3-group swarm's 175 m field: the base up to 160 m away, the enemy close and moving, the group
@@ -105,6 +108,11 @@ class TrainConfig:
     """observations of eq. (40) the actor sees, stacked newest first (12 obs_stack inputs; at a reset the first one
     repeated): 1 = eq. (40) alone, the paper's actor. The critic keeps the global state. Default 1 for now; the
     flagship's is chosen by evidence (issue 13). A checkpoint written before it existed loads as 1."""
+    decision_period: int = 1
+    """steps of dt (0.2 s) between the actor's decisions: each action is held for that many steps and the rewards
+    between two decisions are summed (ML-Agents' DecisionRequester); gamma and rollout_len count decisions.
+    1 = a decision every step, as the paper's dynamics are written (decision T19). The policy plays in the same
+    held env everywhere it is evaluated."""
     actor_input: str = "frames"
     """how the actor reads its obs_stack frames: 'frames' (each scaled as eq. 40) or 'motion' (frame 0 scaled, each
     older frame j as the rate (frame 0 - frame j) / (j 0.2 s): a fixed linear map of the same input; obs_stack >= 2)."""
@@ -123,7 +131,6 @@ class TrainConfig:
     clone_swarm_teacher: str = ""
     """the scripted policy that labels the DAgger swarms' states ('' = teacher; e.g. 'formation' where the group's
     teacher is 'formation-tuned')."""
-    """groups of each DAgger swarm (clone_swarm_envs)."""
     clone_rollout: int = 128
     """steps per environment rolled out in each DAgger round."""
     clone_steps: int = 500
@@ -204,7 +211,8 @@ class TrainConfig:
         need(self.enemy_max_accel_high == 0 or self.enemy_max_accel_high >= self.enemy_max_accel, "enemy_max_accel_high",
              f"0 (off) or >= enemy_max_accel = {self.enemy_max_accel:g}")
         for name in ("num_seeds", "total_steps", "num_envs", "rollout_len", "num_epochs", "num_minibatches",
-                     "hidden", "layers", "updates_per_chunk", "checkpoint_every", "groups", "eval_groups", "obs_stack"):
+                     "hidden", "layers", "updates_per_chunk", "checkpoint_every", "groups", "eval_groups", "obs_stack",
+                     "decision_period"):
             need(isinstance(getattr(self, name), int) and getattr(self, name) >= 1, name, "an integer >= 1")
         need(self.seed >= 0, "seed", ">= 0")
         need(self.layout in ("paper", "mixed"), "layout", "'paper' or 'mixed'")
@@ -263,6 +271,7 @@ class TrainConfig:
         need(isinstance(self.curriculum_episodes, int) and self.curriculum_episodes >= 1, "curriculum_episodes",
              "an integer >= 1")
         need(self.curriculum_spread >= 0, "curriculum_spread", ">= 0")
+        need(0 <= self.curriculum_replay <= 1, "curriculum_replay", ">= 0 and <= 1")
 
 
 TEACHERS = ("formation", "formation-tuned", "heuristic", "none")
@@ -283,13 +292,16 @@ PRESETS: dict[str, dict[str, Any]] = {
         clone_rounds=12, clone_steps=4000, clone_buffer_rounds=10, clone_beta_rounds=3, warmup_chunks=0,
         eval_scenario="both", eval_enemy_max_accels="0.45,0.75,0.9", eval_every=1, total_steps=81_920,
     ),
-    # Learning from scratch (issue 14, decision T18): no teacher; a curriculum on the enemy's a_max from 0.15 (our UAVs
-    # then twice as fast) up to enemy_max_accel (0.45), raised by 0.05 each time the sampled policy wins 80% of fresh episodes at its level;
-    # eq. (48) as printed; a stronger PPO update than fast's (4 epochs x 8 minibatches, no value clipping, constant
-    # learning rate); best.ckpt chosen on the greedy held-out episodes at 0.45 and 0.55.
+    # Learning from scratch (issue 14, decisions T18, T19): no teacher; a decision every 5 steps (1 s); a curriculum
+    # on the enemy's a_max from 0.15 (our UAVs then twice as fast) up to enemy_max_accel = 0.6 (past the paper's
+    # 0.45, so that the policy holds at 0.55), raised by 0.05 each time the sampled policy wins 80% of fresh
+    # episodes at its level; eq. (48) as printed; a stronger PPO update than fast's (4 epochs x 8 minibatches, no
+    # value clipping, constant learning rate); 10M decisions; best.ckpt chosen on the greedy held-out episodes at
+    # 0.45 and 0.55.
     "scratch": dict(
-        teacher="none", curriculum_start=0.15, eval_enemy_max_accels="0.45,0.55",
-        num_epochs=4, num_minibatches=8, clip_value=False, anneal_lr=False, total_steps=6_000_000,
+        teacher="none", decision_period=5, curriculum_start=0.15, enemy_max_accel=0.6,
+        eval_enemy_max_accels="0.45,0.55", num_epochs=4, num_minibatches=8, clip_value=False, anneal_lr=False,
+        total_steps=10_000_000,
     ),
     "paper": dict(
         num_envs=40, rollout_len=64, num_epochs=3, num_minibatches=10, lr=5e-5, anneal_lr=True, gamma=0.99,

@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import optax
 
 from packhunt import reward as reward_fn
-from packhunt.env import AutoResetWrapper, make, stack
+from packhunt.env import AutoResetWrapper, actor_env, hold, make, stack
 from packhunt.evaluate import actor_policy, run_episodes
 from packhunt.params import ZONE_LENGTH, batch_axes
 from packhunt.policies import get_policy
@@ -104,7 +104,8 @@ def _eval_sets(config: TrainConfig):
         scenarios = ("group", "swarm") if config.eval_scenario == "both" else (config.eval_scenario,)
         sets = [make(s, groups=config.eval_groups if s == "swarm" else 1, action_space=config.action_space)
                 for s in scenarios]
-    return [(stack(env, config.obs_stack), params.replace(enemy_max_accel=accels)) for env, params in sets]
+    return [(actor_env(env, config.obs_stack, config.decision_period), params.replace(enemy_max_accel=accels))
+            for env, params in sets]
 
 
 class CloneSwarm(NamedTuple):
@@ -123,7 +124,7 @@ def _clone_swarm(config: TrainConfig, reward: dict) -> CloneSwarm:
     env = stack(env, config.obs_stack)  # each UAV's own frames: a group that takes over attacks with its own past
     params, axes = spread_enemy(params, config, config.clone_swarm_envs)
     teacher = get_policy(config.clone_swarm_teacher or config.teacher, env)
-    return CloneSwarm(AutoResetWrapper(env), params, axes, on_world(teacher, env))
+    return CloneSwarm(AutoResetWrapper(hold(env, config.decision_period)), params, axes, on_world(teacher, env))
 
 
 class Trainer:
@@ -140,7 +141,7 @@ class Trainer:
             env, params = make("group", action_space=config.action_space, enemy_max_accel=config.enemy_max_accel,
                                **layout, **reward)
         env = stack(env, config.obs_stack)  # the actor's frames live in the env state (the env itself for 1)
-        self.env, self.env_params = AutoResetWrapper(env), params
+        self.env, self.env_params = AutoResetWrapper(hold(env, config.decision_period)), params
         # The rollout's params, one row per env; the held-out evaluation stays at eval_enemy_max_accels.
         self.rollout_params, self.params_axes = spread_enemy(params, config, config.num_envs)
         self.eval_sets = _eval_sets(config)
@@ -205,12 +206,17 @@ class Trainer:
     def rollout_params_at(self, level):
         """``(params, vmap axes)`` of the rollout envs at curriculum ``level`` (traced): without a curriculum the
         fixed rollout params; with one, every env's enemy a_max spread over ``[level - curriculum_spread, level]``
-        (not below ``curriculum_start``)."""
+        (not below ``curriculum_start``), but the first ``curriculum_replay`` of the envs spread over
+        ``[curriculum_start, level]``."""
         cfg = self.config
         if not cfg.curriculum_start:
             return self.rollout_params, self.params_axes
         low = jnp.maximum(cfg.curriculum_start, level - cfg.curriculum_spread)
         accels = low + (level - low) * jnp.linspace(0.0, 1.0, cfg.num_envs, dtype=jnp.float32)
+        n_replay = round(cfg.curriculum_replay * cfg.num_envs)
+        if n_replay:
+            start = jnp.float32(cfg.curriculum_start)
+            accels = accels.at[:n_replay].set(start + (level - start) * jnp.linspace(0.0, 1.0, n_replay, dtype=jnp.float32))
         return self.env_params.replace(enemy_max_accel=accels), batch_axes(self.env_params, "enemy_max_accel")
 
     def _rollout(self, runner: RunnerState):
@@ -244,7 +250,7 @@ class Trainer:
                 reward = jnp.where(runner.level >= cfg.potential_from, shaped, reward)  # eq. (48) below potential_from
             done = terminated | truncated
             ep_return = runner.episode_return + reward.mean(axis=-1)
-            ep_length = runner.episode_length + 1
+            ep_length = runner.episode_length + info.get("substeps", 1)  # steps of dt, held ones included
             transition = Transition(
                 obs=runner.obs, state=state, action=action, teacher_action=teacher_action, log_prob=log_prob,
                 value=value, bootstrap=bootstrap,
@@ -360,7 +366,7 @@ class Trainer:
         """Each seed's sampled actor on ``curriculum_episodes`` fresh group episodes at its curriculum level, each run
         to its end: the success rate, ``[num_seeds]`` (the curriculum's advance signal, decision T17)."""
         env, group_params = make("group", action_space=self.config.action_space)  # the paper's group, as eval's
-        env = stack(env, self.config.obs_stack)
+        env = actor_env(env, self.config.obs_stack, self.config.decision_period)
 
         def one(actor_params, level):
             policy = actor_policy(self.actor.apply, actor_params, env, "sampled")

@@ -1,0 +1,104 @@
+"""The decision period (decision T19): an actor that decides every k steps of dt. One held step equals k steps of
+the env with the same actions, ends where the episode ends, sums the rewards; the trainer and the policy layer play in
+the same held env."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import packhunt
+from packhunt.env import AutoResetWrapper, HeldEnv, actor_env, hold, stack
+from packhunt.params import ConfigError
+from packhunt.policy import actor_spec
+from packhunt.train.config import make_config
+from packhunt.train.mappo import Trainer
+
+from test_stack import GROUP_LAYOUT
+from test_train import TINY
+
+KEY = jax.random.PRNGKey(0)
+ACTIONS = jnp.array([0, 5, 7, 1])
+
+
+def _steps(env, state, actions, params, n):
+    """``n`` plain steps: the last ``(obs, state, terminated, truncated)`` and the summed reward."""
+    total = 0.0
+    for _ in range(n):
+        obs, state, rew, terminated, truncated, _ = env.step(KEY, state, actions, params)
+        total = total + rew
+    return obs, state, total, terminated, truncated
+
+
+def test_one_held_step_is_k_steps_with_the_same_actions():
+    env, params = packhunt.make("group")
+    held = hold(env, 4)
+    _, start = env.reset_to(GROUP_LAYOUT, params)
+    obs, state, rew, terminated, truncated, info = jax.jit(held.step)(KEY, start, ACTIONS, params)
+    want_obs, want_state, want_rew, _, _ = _steps(env, start, ACTIONS, params, 4)
+    assert int(state.step) == 4 and int(info["substeps"]) == 4  # step still counts steps of dt
+    for a, b in zip(jax.tree_util.tree_leaves(state), jax.tree_util.tree_leaves(want_state)):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-5)
+    np.testing.assert_allclose(obs, want_obs, atol=1e-5)
+    np.testing.assert_allclose(rew, want_rew, rtol=1e-5)  # the sum of the four steps' rewards, per UAV
+    assert rew.shape == (4,) and not bool(terminated) and not bool(truncated)
+
+
+def test_a_held_step_ends_where_the_episode_ends():
+    """The enemy starts inside the attack range (5 m) of all four UAVs: success after the first step, and the held
+    step stops there: one step taken, its reward alone, the state frozen at the success."""
+    env, params = packhunt.make("group")
+    layout = dict(base=[10.0, 50.0], uav_pos=[[62.0, 50.0], [58.0, 50.0], [60.0, 52.0], [60.0, 48.0]],
+                  uav_vel=[[0.0, 0.0]] * 4, enemy_pos=[60.0, 50.0], enemy_vel=[0.0, 0.0])
+    _, start = env.reset_to(layout, params)
+    _, state, rew, terminated, _, info = hold(env, 5).step(KEY, start, ACTIONS, params)
+    _, one, one_rew, one_terminated, _ = _steps(env, start, ACTIONS, params, 1)
+    assert bool(one_terminated) and bool(terminated)
+    assert int(info["substeps"]) == 1 and int(state.step) == 1
+    np.testing.assert_array_equal(rew, one_rew)
+    np.testing.assert_array_equal(state.uav_pos, one.uav_pos)
+
+
+def test_held_frames_keep_shifting_every_step():
+    """hold(stack(env, 2), 3): frame 1 of the observation after a held step is eq. (40) one step of dt before."""
+    env, params = packhunt.make("group")
+    held = actor_env(env, 2, 3)
+    assert isinstance(held, HeldEnv) and held.obs_size == 24 and held.n_uavs == 4
+    obs0, start = held.reset_to(GROUP_LAYOUT, params)
+    obs, state, *_ = held.step(KEY, start, ACTIONS, params)
+    _, two, *_ = _steps(env, start.core, ACTIONS, params, 2)
+    np.testing.assert_allclose(obs[:, 12:], env.observe(two), atol=1e-5)
+    np.testing.assert_allclose(obs[:, :12], env.observe(state.core), atol=1e-5)
+
+
+def test_hold_checks_its_input():
+    env, _ = packhunt.make("group")
+    assert hold(env, 1) is env and actor_env(env, 1, 1) is env
+    assert hold(env, 3) == hold(env, 3) and hash(hold(env, 3)) == hash(hold(env, 3)) and hold(env, 3) != hold(env, 2)
+    for bad in (0, -1, 2.5, True):
+        with pytest.raises(ConfigError, match="decision_period"):
+            hold(env, bad)
+    with pytest.raises(ConfigError, match="allowed: a PackHuntEnv or a StackedEnv"):
+        hold(AutoResetWrapper(env), 2)
+    with pytest.raises(ConfigError, match="decision_period"):
+        make_config("fast", decision_period=0)
+
+
+def test_the_trainer_and_the_policy_layer_play_in_the_held_env():
+    config = make_config("fast", **dict(TINY, teacher="none", warmup_chunks=0, decision_period=3))
+    trainer = Trainer(config)
+    assert trainer.env.env == hold(packhunt.make("group")[0], 3)  # the rollout's env, under the auto-reset
+    assert all(isinstance(env, HeldEnv) and env.decision_period == 3 for env, _ in trainer.eval_sets)
+    spec = actor_spec(config)
+    assert spec.decision_period == 3 and spec.network().obs_stack == 1
+    runner = trainer.init(trainer.seed_keys())
+    runner, metrics = trainer.chunk(runner)
+    # every env-step is one decision of 3 steps of dt: an episode's length counts steps of dt
+    assert int(np.sum(metrics.episodes)) == 0 or int(np.sum(metrics.length_sum)) >= 3 * int(np.sum(metrics.episodes))
+    assert int(runner.env_state.step.max()) <= 3 * config.rollout_len * config.updates_per_chunk
+
+
+def test_actor_env_rewraps_an_env_it_made():
+    env, _ = packhunt.make("group")
+    assert actor_env(actor_env(env, 2, 5), 2, 5) == actor_env(env, 2, 5)
+    assert actor_env(actor_env(env, 2, 5), 1, 1) is env
