@@ -61,6 +61,12 @@ def test_curriculum_spreads_and_validates():
     np.testing.assert_allclose(params.enemy_max_accel, 0.2 + np.arange(8) * 0.1 / 7, rtol=1e-6)
     params, _ = trainer.rollout_params_at(jnp.float32(0.2))
     np.testing.assert_allclose(params.enemy_max_accel, 0.15 + np.arange(8) * 0.05 / 7, rtol=1e-6)
+    # spread 0.1 from level 0.4: at 0.3 every env at the level; at 0.6 the 8 envs over [0.5, 0.6]
+    trainer = Trainer(make_config("fast", **dict(SCRATCH, curriculum_start=0.15, curriculum_spread=0.1,
+                                                 curriculum_spread_from=0.4)))
+    np.testing.assert_allclose(trainer.rollout_params_at(jnp.float32(0.3))[0].enemy_max_accel, [0.3] * 8, rtol=1e-6)
+    np.testing.assert_allclose(trainer.rollout_params_at(jnp.float32(0.6))[0].enemy_max_accel,
+                               0.5 + np.arange(8) * 0.1 / 7, rtol=1e-6)
     # replay 0.25 of 8 envs: the first 2 at the start (0.15) and at the level (0.6), the other 6 at the level
     trainer = Trainer(make_config("fast", **dict(SCRATCH, curriculum_start=0.15, curriculum_replay=0.25)))
     params, _ = trainer.rollout_params_at(jnp.float32(0.6))

@@ -41,6 +41,9 @@ class TrainConfig:
     curriculum_spread: float = 0.0
     """with a curriculum: the envs' enemy a_max spread evenly over [level - spread, level] (not below
     curriculum_start), so that easier enemies keep being played; 0: every env at the level."""
+    curriculum_spread_from: float = 0.0
+    """the level from which curriculum_spread applies (every env at the level below it); 0: from the start. E.g.
+    spread 0.15 from 0.6: the climb trains at each level, the top at [0.45, 0.6]."""
     curriculum_replay: float = 0.0
     """with a curriculum: the fraction of the envs whose enemy a_max spreads evenly over every level so far,
     [curriculum_start, level], so that the policy keeps playing the enemies it has passed; 0: none."""
@@ -271,6 +274,7 @@ class TrainConfig:
         need(isinstance(self.curriculum_episodes, int) and self.curriculum_episodes >= 1, "curriculum_episodes",
              "an integer >= 1")
         need(self.curriculum_spread >= 0, "curriculum_spread", ">= 0")
+        need(self.curriculum_spread_from >= 0, "curriculum_spread_from", ">= 0")
         need(0 <= self.curriculum_replay <= 1, "curriculum_replay", ">= 0 and <= 1")
 
 
@@ -295,12 +299,12 @@ PRESETS: dict[str, dict[str, Any]] = {
     # Learning from scratch (issue 14, decisions T18, T19): no teacher; a decision every 5 steps (1 s); a curriculum
     # on the enemy's a_max from 0.15 (our UAVs then twice as fast) up to enemy_max_accel = 0.6 (past the paper's
     # 0.45, so that the policy holds at 0.55), raised by 0.05 each time the sampled policy wins 80% of fresh
-    # episodes at its level; eq. (48) as printed; a stronger PPO update than fast's (4 epochs x 8 minibatches, no
+    # episodes at its level, the top played over [0.45, 0.6]; eq. (48) as printed; a stronger PPO update than fast's (4 epochs x 8 minibatches, no
     # value clipping, constant learning rate); 10M decisions; best.ckpt chosen on the greedy held-out episodes at
     # 0.45 and 0.55.
     "scratch": dict(
-        teacher="none", decision_period=5, curriculum_start=0.15, enemy_max_accel=0.6,
-        eval_enemy_max_accels="0.45,0.55", num_epochs=4, num_minibatches=8, clip_value=False, anneal_lr=False,
+        teacher="none", decision_period=5, curriculum_start=0.15, enemy_max_accel=0.6, curriculum_spread=0.15,
+        curriculum_spread_from=0.6, eval_enemy_max_accels="0.45,0.55", num_epochs=4, num_minibatches=8, clip_value=False, anneal_lr=False,
         total_steps=10_000_000,
     ),
     "paper": dict(

@@ -206,12 +206,13 @@ class Trainer:
     def rollout_params_at(self, level):
         """``(params, vmap axes)`` of the rollout envs at curriculum ``level`` (traced): without a curriculum the
         fixed rollout params; with one, every env's enemy a_max spread over ``[level - curriculum_spread, level]``
-        (not below ``curriculum_start``), but the first ``curriculum_replay`` of the envs spread over
+        (not below ``curriculum_start``; at the level itself below ``curriculum_spread_from``), but the first ``curriculum_replay`` of the envs spread over
         ``[curriculum_start, level]``."""
         cfg = self.config
         if not cfg.curriculum_start:
             return self.rollout_params, self.params_axes
-        low = jnp.maximum(cfg.curriculum_start, level - cfg.curriculum_spread)
+        spread = jnp.where(level >= cfg.curriculum_spread_from, cfg.curriculum_spread, 0.0)
+        low = jnp.maximum(cfg.curriculum_start, level - spread)
         accels = low + (level - low) * jnp.linspace(0.0, 1.0, cfg.num_envs, dtype=jnp.float32)
         n_replay = round(cfg.curriculum_replay * cfg.num_envs)
         if n_replay:
