@@ -85,7 +85,9 @@ stability-check: $(STAMP)
 baselines: $(STAMP)
 	$(BIN)/python benchmarks/scripted_baselines.py --episodes 1000 --out docs/baselines
 
-# The §3.3.3 ablation: PPO from scratch with the dense reward of eq. (48) vs its success term alone, 3 seeds each.
+# The §3.3.3 ablation: PPO from scratch (the scratch preset) with the dense reward of eq. (48) vs its success term
+# alone, 3 seeds each, one seed a run: about 45 min (--reuse-dense 'runs/bio-scratch-s{seed}' takes the dense arm from
+# the runs of checkpoints/bio-scratch, checked to be the same config).
 ablation-reward: $(STAMP)
 	$(BIN)/python benchmarks/reward_ablation.py --out docs/ablations --runs runs/ablation-reward
 
