@@ -32,6 +32,7 @@ def measure(preset: str, num_seeds: int, chunks: int, clone: bool = False, **ove
     t0 = time.perf_counter()
     chunk = trainer.chunk.lower(runner).compile()
     compile_s = time.perf_counter() - t0
+    print(f"  {preset} seeds {num_seeds}: the PPO chunk compiled in {compile_s:.1f} s", flush=True)
     runner, _ = chunk(runner)
     jax.block_until_ready(runner)
     jax.block_until_ready(trainer.rollouts(runner))  # compile the rollout-only program
