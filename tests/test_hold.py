@@ -93,9 +93,10 @@ def test_the_trainer_and_the_policy_layer_play_in_the_held_env():
     assert spec.decision_period == 3 and spec.network().obs_stack == 1
     runner = trainer.init(trainer.seed_keys())
     runner, metrics = trainer.chunk(runner)
-    # every env-step is one decision of 3 steps of dt: an episode's length counts steps of dt
-    assert int(np.sum(metrics.episodes)) == 0 or int(np.sum(metrics.length_sum)) >= 3 * int(np.sum(metrics.episodes))
-    assert int(runner.env_state.step.max()) <= 3 * config.rollout_len * config.updates_per_chunk
+    # every env-step is one decision of 3 steps of dt: 2 updates x 16 decisions = 96 steps of dt in every env,
+    # none of which ends an episode that soon (an exposure takes several hundred steps); deciding every step: 32
+    assert int(np.sum(metrics.episodes)) == 0
+    np.testing.assert_array_equal(runner.env_state.step, 3 * config.rollout_len * config.updates_per_chunk)
 
 
 def test_actor_env_rewraps_an_env_it_made():
