@@ -39,8 +39,10 @@ bench-env: $(STAMP)
 	$(PIP) install -q -c constraints.txt -e '.[dev,bench]'
 	$(BIN)/python benchmarks/env_throughput.py
 
+# Every shipped preset, one seed against 4 in one program, the split of an update and its distance to the machine's
+# limit, in about 10 min: fills the table of docs/performance.md.
 bench-train: $(STAMP)
-	$(BIN)/python benchmarks/train_throughput.py
+	$(BIN)/python benchmarks/train_throughput.py --write docs/performance.md
 
 # Agent-steps/s of the PettingZoo wrapper against the batched Gymnasium env (256 worlds), group and swarm.
 bench-vector: $(STAMP)

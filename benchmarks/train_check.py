@@ -4,12 +4,15 @@ unless the bio-inspired policy reaches the paper's 97% on 1000 fresh episodes.
     .venv/bin/python benchmarks/train_check.py --out runs/train-check                  # make train-check
     .venv/bin/python benchmarks/train_check.py --preset scratch --out runs/train-scratch-check
                                                                                        # make train-scratch-check
+    .venv/bin/python benchmarks/train_check.py --preset scratch --seeds 3 --param seed_axis=map --out runs/scratch-3
+                                                                                       # every seed of one program
 
 With ``fast`` the warm start clones the scripted ``formation`` teacher (part of the code) and PPO fine-tunes it;
 with ``scratch`` there is no teacher at all (a curriculum on the enemy, issue 14). The
 policy checked is the run's ``best.ckpt`` (chosen on the held-out episodes of training, seed
-2,000,003), evaluated greedily on 1000 other episodes (``packhunt eval``'s seed 0) at enemy a_max 0.45.
-Prints the time of each stage; exit status 1 if the target is missed.
+2,000,003), evaluated greedily on 1000 other episodes (``packhunt eval``'s seed 0) at enemy a_max 0.45. With
+``--seeds N`` the seeds ``0 .. N-1`` train in one program and each must pass; with a curriculum each must also
+reach its top level. Prints the time of each stage; exit status 1 if a target is missed.
 """
 
 from __future__ import annotations
@@ -39,18 +42,37 @@ def main() -> int:
     ap.add_argument("--total-steps", type=int, default=None,
                     help="PPO env-steps after any warm start (default: 3M for fast, else the preset's)")
     ap.add_argument("--episodes", type=int, default=1000)
+    ap.add_argument("--seeds", type=int, default=1, help="seeds trained in one program, each checked")
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
     args = ap.parse_args()
     overrides = {k: coerce(k, v) for k, v in (p.split("=", 1) for p in args.param)}
     total = args.total_steps or (3_000_000 if args.preset == "fast" else None)
     overrides.update({"total_steps": total} if total else {})
-    config = make_config(args.preset, action_space=args.action_space, **overrides)
+    config = make_config(args.preset, action_space=args.action_space, num_seeds=args.seeds, **overrides)
     out = Path(args.out)
     shutil.rmtree(out, ignore_errors=True)
     t0 = time.perf_counter()
     result = train(config, out, progress=sys.stdout.isatty())
     t_train = time.perf_counter() - t0
-    logits_fn, actor_params, _ = load_actor(out, 0)
+    reports = [check_seed(args, config, result, i) for i in range(config.num_seeds)]
+    t_eval = time.perf_counter() - t0 - t_train
+    print(json.dumps(dict(train_s=round(t_train, 1), eval_s=round(t_eval, 1), seeds=reports), indent=1))
+    passed = True
+    for r in reports:
+        ok = r["greedy"]["success_rate"] >= args.target and r["curriculum_top_reached"] is not False
+        passed &= ok
+        level = "" if r["curriculum_top_reached"] is None else f", curriculum level {r['curriculum_level_reached']:g}"
+        print(f"{'PASS' if ok else 'FAIL'}: seed {r['seed']}: greedy success {r['greedy']['success_rate']:.1%} (95% CI "
+              f"{r['greedy']['ci95'][0]:.1%}-{r['greedy']['ci95'][1]:.1%}), sampled {r['sampled']['success_rate']:.1%} "
+              f"vs target {args.target:.0%}{level}")
+    print(f"training {t_train / 60:.1f} min, evaluation {t_eval:.0f} s")
+    return 0 if passed else 1
+
+
+def check_seed(args, config, result, index: int) -> dict:
+    """Seed ``index``'s best policy on fresh episodes at 0.45, greedy and sampled, and its curriculum's reach."""
+    out = Path(args.out)
+    logits_fn, actor_params, _ = load_actor(out, index)
     # the paper's a_max 0.45 (a curriculum may train past it), in the env of the run's obs_stack and decision period
     env, params = make("group", action_space=args.action_space, enemy_max_accel=0.45)
     env = actor_env(env, config.obs_stack, config.decision_period)
@@ -59,18 +81,15 @@ def main() -> int:
         policy = actor_policy(logits_fn, actor_params, env, mode)
         res = jax.jit(lambda p, k, policy=policy: run_episodes(env, p, policy, k, args.episodes))(params, jax.random.PRNGKey(0))
         summary[mode] = summarize_results(res.outcome, res.steps, env.config.dt)
-    t_eval = time.perf_counter() - t0 - t_train
-    rows = [r for r in result["rows"] if int(r["seed"]) == config.seed]
+    seed = config.seed + index
+    rows = [r for r in result["rows"] if int(r["seed"]) == seed]
     first = next((float(r["wall_s"]) for r in rows if float(r["eval_success"]) >= args.target), None)
-    report = dict(action_space=args.action_space, train_s=round(t_train, 1), eval_s=round(t_eval, 1),
-                  best_held_out=result["best_eval_success"][0], first_wall_s_at_target_held_out=first,
-                  greedy=summary["greedy"], sampled=summary["sampled"], target=args.target)
-    print(json.dumps(report, indent=1))
-    rate = summary["greedy"]["success_rate"]
-    verdict = "PASS" if rate >= args.target else "FAIL"
-    print(f"{verdict}: greedy success {rate:.1%} (95% CI {summary['greedy']['ci95'][0]:.1%}-{summary['greedy']['ci95'][1]:.1%}) "
-          f"vs target {args.target:.0%}; training {t_train / 60:.1f} min, evaluation {t_eval:.0f} s")
-    return 0 if rate >= args.target else 1
+    levels = [float(r["curriculum_level"]) for r in rows if r.get("curriculum_level") == r.get("curriculum_level")]
+    reached = max(levels) if levels else None
+    return dict(seed=seed, action_space=args.action_space, best_held_out=result["best_eval_success"][index],
+                first_wall_s_at_target_held_out=first, greedy=summary["greedy"], sampled=summary["sampled"],
+                target=args.target, curriculum_level_reached=reached,
+                curriculum_top_reached=None if reached is None else reached >= config.enemy_max_accel - 1e-6)
 
 
 if __name__ == "__main__":

@@ -1,13 +1,21 @@
-"""Training throughput: env-steps/s of MAPPO (rollout + update) for the presets, 1 vs 4 seeds vmapped, with the
-share of time spent in the rollout and in the update, the compile time, and the time of one DAgger round.
+"""Training throughput of every shipped preset, one seed against S seeds in one program, with the split of a
+chunk's time and how close each part runs to this machine's limit. `make bench-train` writes the table of
+docs/performance.md.
 
-    .venv/bin/python benchmarks/train_throughput.py [--presets fast,paper,scratch] [--seeds 1,4] [--clone]
+    .venv/bin/python benchmarks/train_throughput.py [--presets fast,scratch,flagship,paper] [--seeds 4]
+        [--axes vmap] [--budget 140] [--write docs/performance.md]
 
-Each configuration's PPO chunk is compiled ahead of time (``jit(...).lower(...).compile()``, reported as
-"compile s"), then runs ``--chunks`` chunks; the rollout share is measured by a program that runs the same rollouts
-without the PPO update. ``--clone`` also times one DAgger round of the warm start (its compile apart), which a
-preset with a teacher runs ``clone_rounds`` times before PPO. An env-step is one decision of ``decision_period``
-steps of dt.
+Each preset runs in a child process with ``--budget`` seconds (a configuration that runs over is reported as
+"> N s"). In it: the PPO chunk of one seed and of S seeds is compiled ahead of time, then timed alternated, one
+seed, S seeds, one seed again (``--repeats`` rounds, the best of each); the total decisions/s of S seeds is set
+against the mean of the two one-seed figures. Then the split of one seed's update, each part its own jitted
+program timed alone: the rollout (env, held steps, stack, actor and critic), GAE, the minibatch shuffles, the
+loss's forward, its backward and Adam, the held-out evaluation and the curriculum's check. The update's FLOP rate
+(the dense layers' products, :func:`update_flops`) is set beside a ``[rows, hidden] @ [hidden, hidden]`` matmul
+at the minibatch's rows, and the rollout's decisions/s beside the bare vmapped env step (the same held, stacked,
+auto-reset env at the same batch, fixed actions), both measured in the same process. The `flagship` preset's cost
+is its DAgger warm start: one round of one seed and of S seeds is timed too. A decision is one env-step of the
+actor: ``decision_period`` steps of dt.
 """
 
 from __future__ import annotations
@@ -15,86 +23,304 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
+import sys
 import time
+from pathlib import Path
 
-import jax
-
-from packhunt.io import atomic_write_text
-from packhunt.train.clone import Cloner
-from packhunt.train.config import make_config
-from packhunt.train.mappo import Trainer
+RESULT = "RESULT "
+MARK_BEGIN, MARK_END = "<!-- bench-train: begin -->", "<!-- bench-train: end -->"
 
 
-def measure(preset: str, num_seeds: int, chunks: int, clone: bool = False, **overrides) -> dict:
-    trainer = Trainer(make_config(preset, num_seeds=num_seeds, **overrides))
+def timed(fn, *args, repeats: int = 3) -> float:
+    """The best of ``repeats`` wall times [s] of ``fn(*args)``, run once first (to compile)."""
+    import jax
+
+    jax.block_until_ready(fn(*args))
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def update_flops(trainer) -> float:
+    """FLOPs of one update's minibatch steps: every dense layer's forward product (2 m n k), its weight gradient
+    (2 m n k) and, past the first layer, its input gradient (2 m n k), for the actor on every UAV sample and the
+    critic on every env-step, over every epoch. Elementwise work is not counted."""
+    cfg, env = trainer.config, trainer.env
+    actor = [env.obs_size] + [cfg.hidden] * cfg.layers + [env.n_actions]
+    critic = [env.global_state_size * cfg.groups] + [cfg.hidden] * cfg.layers + [4 * cfg.groups]
+
+    def per_sample(widths):
+        macs = [a * b for a, b in zip(widths[:-1], widths[1:])]
+        return 2 * (2 * sum(macs) + sum(macs[1:]))
+
+    return cfg.num_epochs * cfg.steps_per_update * (trainer.n_uavs * per_sample(actor) + per_sample(critic))
+
+
+def matmul_gflops(rows: int, width: int) -> float:
+    """GFLOP/s of a jitted float32 ``[rows, width] @ [width, width]``."""
+    import jax
+    import jax.numpy as jnp
+
+    a, b = jnp.ones((rows, width), jnp.float32), jnp.ones((width, width), jnp.float32)
+    return 2 * rows * width * width / timed(jax.jit(jnp.dot), a, b, repeats=10) / 1e9
+
+
+def split(trainer, runner) -> dict:
+    """Seconds per update of each part of one seed's PPO update, each a jitted program of its own."""
+    import jax
+    import jax.numpy as jnp
+
+    from packhunt.train.losses import ppo_loss
+
     cfg = trainer.config
-    runner = trainer.init(trainer.seed_keys())
-    t0 = time.perf_counter()
-    chunk = trainer.chunk.lower(runner).compile()
-    compile_s = time.perf_counter() - t0
-    print(f"  {preset} seeds {num_seeds}: the PPO chunk compiled in {compile_s:.1f} s", flush=True)
-    runner, _ = chunk(runner)
-    jax.block_until_ready(runner)
-    jax.block_until_ready(trainer.rollouts(runner))  # compile the rollout-only program
-    t0 = time.perf_counter()
-    for _ in range(chunks):
-        runner, _ = chunk(runner)
-    jax.block_until_ready(runner)
-    train_s = (time.perf_counter() - t0) / chunks
-    t0 = time.perf_counter()
-    for _ in range(chunks):
-        jax.block_until_ready(trainer.rollouts(runner))
-    rollout_s = (time.perf_counter() - t0) / chunks
-    steps = cfg.updates_per_chunk * cfg.steps_per_update * num_seeds
-    row = dict(
-        preset=preset, seeds=num_seeds, num_envs=cfg.num_envs, rollout_len=cfg.rollout_len, hidden=cfg.hidden,
-        epochs=cfg.num_epochs, minibatches=cfg.num_minibatches, decision_period=cfg.decision_period,
-        env_steps_per_s=steps / train_s, rollout_share=min(1.0, rollout_s / train_s), compile_s=compile_s,
-        traces=trainer.trace_count,
+    one = jax.tree_util.tree_map(lambda x: x[0], runner)
+    rollout = jax.jit(trainer._rollout)
+    _, traj = rollout(one)
+    batch = jax.jit(trainer._batch)
+    flat = batch(traj)
+    minibatches = jax.tree_util.tree_map(lambda x: x.reshape((cfg.num_minibatches, -1) + x.shape[1:]), flat)
+    imitation = 0.0 if trainer.teacher is None else cfg.pull_coef
+
+    def loss(params, mb):
+        return ppo_loss(params, trainer.actor.apply, trainer.critic.apply, mb, cfg.clip_eps, cfg.vf_coef,
+                        cfg.ent_coef, 1.0, imitation, cfg.clip_value)[0]
+
+    def forward(params, mbs):  # one epoch of the loss alone
+        return jax.lax.scan(lambda c, mb: (c + loss(params, mb), None), 0.0, mbs)[0]
+
+    def backward(params, mbs):  # one epoch of the loss and its gradient
+        def body(acc, mb):
+            return jax.tree_util.tree_map(jnp.add, acc, jax.grad(loss)(params, mb)), None
+        return jax.lax.scan(body, jax.tree_util.tree_map(jnp.zeros_like, params), mbs)[0]
+
+    def shuffle(key, flat):
+        order = jax.random.permutation(key, flat.action.shape[0])
+        return jax.tree_util.tree_map(lambda x: x[order], flat)
+
+    learn = jax.jit(lambda p, o, f, k: trainer._learn(p, o, f, k, False))
+    parts = dict(
+        rollout=timed(rollout, one),
+        gae=timed(batch, traj),
+        shuffle=cfg.num_epochs * timed(jax.jit(shuffle), one.key, flat),
+        forward=cfg.num_epochs * timed(jax.jit(forward), one.params, minibatches),
+        learn=timed(learn, one.params, one.opt_state, flat, one.key),
     )
-    return dict(row, **(clone_round_time(trainer, runner) if clone and cfg.teacher != "none" else {}))
+    fwd_bwd = cfg.num_epochs * timed(jax.jit(backward), one.params, minibatches)
+    parts["backward"] = fwd_bwd - parts["forward"]
+    parts["adam"] = max(parts["learn"] - fwd_bwd - parts["shuffle"], 0.0)
+    return parts
 
 
-def clone_round_time(trainer: Trainer, runner) -> dict:
-    """One DAgger round of ``trainer``'s config: its compile time and its run time [s]."""
-    cloner = Cloner(trainer)
-    state = cloner.init(runner)
+def bare_env_decisions_per_s(trainer, runner) -> float:
+    """Decisions/s of the rollout's env alone, vmapped over ``num_envs``, fixed actions, ``rollout_len`` decisions
+    in one ``lax.scan`` (the rollout's limit)."""
+    import jax
+    import jax.numpy as jnp
+
+    cfg, env = trainer.config, trainer.env
+    params, axes = trainer.rollout_params_at(runner.level[0])
+    state = jax.tree_util.tree_map(lambda x: x[0], runner.env_state)
+    actions = jnp.zeros((cfg.num_envs, trainer.n_uavs), jnp.int32)
+
+    @jax.jit
+    def run(state, key):
+        def body(s, k):
+            _, s, r, *_ = jax.vmap(env.step, in_axes=(0, 0, 0, axes))(jax.random.split(k, cfg.num_envs), s, actions, params)
+            return s, r.sum()
+        return jax.lax.scan(body, state, jax.random.split(key, cfg.rollout_len))
+
+    return cfg.num_envs * cfg.rollout_len / timed(run, state, jax.random.PRNGKey(0))
+
+
+def emit(**row) -> None:
+    print(RESULT + json.dumps(row, default=float), flush=True)
+
+
+def one_preset(preset: str, seeds: int, axes: list[str], updates: int, repeats: int) -> None:
+    """The child's work for one preset: chunk rates alternated, the split and the ratios, DAgger rounds."""
+    import jax
+
+    from packhunt.train.clone import Cloner
+    from packhunt.train.config import make_config
+    from packhunt.train.mappo import Trainer
+
+    def build(num_seeds, axis):
+        trainer = Trainer(make_config(preset, num_seeds=num_seeds, seed_axis=axis, updates_per_chunk=updates))
+        runner = trainer.init(trainer.seed_keys())
+        t0 = time.perf_counter()
+        chunk = trainer.chunk.lower(runner).compile()
+        emit(preset=preset, what="compile", seeds=num_seeds, axis=axis, seconds=time.perf_counter() - t0)
+        return trainer, runner, chunk
+
+    single = build(1, "vmap")
+    multi = {axis: build(seeds, axis) for axis in axes}
+    cfg = single[0].config
+    decisions = cfg.updates_per_chunk * cfg.steps_per_update
+    for axis, (_, runner, chunk) in multi.items():
+        ones, many = [], []
+        for _ in range(repeats):
+            ones.append(timed(single[2], single[1], repeats=1))
+            many.append(timed(chunk, runner, repeats=1))
+            ones.append(timed(single[2], single[1], repeats=1))
+        one_rate = decisions / (sum(ones) / len(ones))
+        emit(preset=preset, what="seeds", seeds=seeds, axis=axis, decision_period=cfg.decision_period,
+             one_seed_decisions_per_s=one_rate, decisions_per_s=decisions * seeds / min(many),
+             ratio=decisions * seeds / min(many) / one_rate, one_seed_chunk_s=min(ones), chunk_s=min(many))
+    trainer, runner, _ = single
+    parts = split(trainer, runner)
+    flops = update_flops(trainer)
+    emit(preset=preset, what="split", parts=parts, update_gflops=flops / parts["learn"] / 1e9,
+         matmul_gflops=matmul_gflops(cfg.minibatch_size * trainer.n_uavs, cfg.hidden),
+         rollout_decisions_per_s=cfg.steps_per_update / parts["rollout"],
+         bare_env_decisions_per_s=bare_env_decisions_per_s(trainer, runner),
+         eval_s=timed(trainer.evaluate, runner, trainer.eval_key(), repeats=1),
+         curriculum_check_s=(timed(trainer.curriculum_check, runner, trainer.curriculum_key(), repeats=1)
+                             if cfg.curriculum_start else None))
+    if cfg.teacher != "none" and preset == "flagship":
+        for num_seeds in (1, seeds):
+            tr = Trainer(make_config(preset, num_seeds=num_seeds))
+            cloner = Cloner(tr)
+            state = cloner.init(tr.init(tr.seed_keys()))
+            t0 = time.perf_counter()
+            compiled = cloner.round.lower(state).compile()
+            compile_s = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            jax.block_until_ready(compiled(state))
+            emit(preset=preset, what="dagger", seeds=num_seeds, compile_s=compile_s, seconds=time.perf_counter() - t0,
+                 rounds=tr.config.clone_rounds)
+
+
+def run_child(preset: str, args) -> tuple[list[dict], bool]:
+    """Run one preset in a child process under ``args.budget``: its results, and whether it ran over."""
+    cmd = [sys.executable, __file__, "--one", preset, "--seeds", str(args.seeds), "--axes", args.axes,
+           "--updates", str(args.updates), "--repeats", str(args.repeats)]
+    rows, over = [], False
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
     t0 = time.perf_counter()
-    one_round = cloner.round.lower(state).compile()
-    compile_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    jax.block_until_ready(one_round(state))
-    return dict(clone_round_compile_s=compile_s, clone_round_s=time.perf_counter() - t0,
-                clone_rounds=trainer.config.clone_rounds)
+    try:
+        out, _ = proc.communicate(timeout=args.budget)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+        over = True
+    for line in out.splitlines():
+        if line.startswith(RESULT):
+            rows.append(json.loads(line[len(RESULT):]))
+            print(describe(rows[-1]), flush=True)
+    print(f"  {preset}: {time.perf_counter() - t0:.0f} s" + (f", over its budget of {args.budget:.0f} s" if over else ""),
+          flush=True)
+    return rows, over
+
+
+def describe(row: dict) -> str:
+    what = row["what"]
+    if what == "compile":
+        return f"  {row['preset']} {row['seeds']} seed(s), {row['axis']}: chunk compiled in {row['seconds']:.1f} s"
+    if what == "seeds":
+        return (f"  {row['preset']} {row['seeds']} seeds ({row['axis']}): {row['decisions_per_s']:,.0f} decisions/s "
+                f"against one seed's {row['one_seed_decisions_per_s']:,.0f}: {row['ratio']:.2f}x")
+    if what == "dagger":
+        return f"  {row['preset']} {row['seeds']} seed(s): one DAgger round {row['seconds']:.1f} s (compile {row['compile_s']:.1f} s)"
+    p = row["parts"]
+    return (f"  {row['preset']} split [ms/update]: " + ", ".join(f"{k} {v * 1e3:.0f}" for k, v in p.items())
+            + f"; update {row['update_gflops']:.0f} GFLOP/s vs matmul {row['matmul_gflops']:.0f}; rollout "
+            f"{row['rollout_decisions_per_s']:,.0f} vs bare env {row['bare_env_decisions_per_s']:,.0f} decisions/s")
+
+
+def table(results: dict, args, stamp: str) -> str:
+    """docs/performance.md's table of the results by preset (``{preset: (rows, over)}``)."""
+    lines = [f"Made by `make bench-train` (`{' '.join(['benchmarks/train_throughput.py'] + sys.argv[1:])}`) at {stamp}; "
+             f"jax {args.jax}, {args.cpus} CPUs. Decisions/s are of the PPO chunk ({args.updates} updates), seeds "
+             "in one program against one seed alternated; the split is of one seed's update, each part alone.", "",
+             "| preset | seeds | decisions/s (steps of dt/s) | vs one seed | rollout / GAE / shuffle / forward / backward / "
+             "Adam [ms an update] | update vs matmul [GFLOP/s] | rollout vs bare env [decisions/s] | held-out eval, "
+             "curriculum check [s] |", "|---|---|---|---|---|---|---|---|"]
+    for preset, (rows, over) in results.items():
+        by = {r["what"]: r for r in rows if r["what"] != "dagger"}
+        seeds = [r for r in rows if r["what"] == "seeds"]
+        s = by.get("split")
+        cells = [preset]
+        if seeds:
+            r = seeds[0]
+            k = r["decision_period"]
+            cells += [f"1 / {r['seeds']} ({r['axis']})",
+                      f"{r['one_seed_decisions_per_s']:,.0f} ({r['one_seed_decisions_per_s'] * k:,.0f}) / "
+                      f"{r['decisions_per_s']:,.0f} ({r['decisions_per_s'] * k:,.0f})", f"{r['ratio']:.2f}x"]
+        else:
+            cells += [f"1 / {args.seeds}", f"> {args.budget:.0f} s", ""]
+        if s:
+            p = s["parts"]
+            cells += [" / ".join(f"{p[k] * 1e3:.0f}" for k in ("rollout", "gae", "shuffle", "forward", "backward", "adam")),
+                      f"{s['update_gflops']:.0f} vs {s['matmul_gflops']:.0f} ({s['update_gflops'] / s['matmul_gflops']:.0%})",
+                      f"{s['rollout_decisions_per_s']:,.0f} vs {s['bare_env_decisions_per_s']:,.0f} "
+                      f"({s['rollout_decisions_per_s'] / s['bare_env_decisions_per_s']:.0%})",
+                      f"{s['eval_s']:.2f}" + (f", {s['curriculum_check_s']:.2f}" if s.get("curriculum_check_s") else "")]
+        else:
+            cells += [f"> {args.budget:.0f} s" if over else ""] * 4
+        lines.append("| " + " | ".join(cells) + " |")
+    dagger = [r for rows, _ in results.values() for r in rows if r["what"] == "dagger"]
+    if dagger:
+        lines += ["", "DAgger rounds (the flagship's warm start, 12 rounds): " + "; ".join(
+            f"{r['seeds']} seed(s) {r['seconds']:.1f} s a round" for r in dagger)]
+        if len(dagger) < 2:
+            lines[-1] += f"; {args.seeds} seeds > the preset's budget of {args.budget:.0f} s"
+    return "\n".join(lines)
+
+
+def stamp() -> str:
+    """The commit the figures come from, '+dirty' with uncommitted changes."""
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True).stdout
+        return f"commit {head}" + ("+dirty" if dirty.strip() else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "an unknown commit"
+
+
+def write_table(path: Path, text: str) -> None:
+    """Replace the block between the bench-train marks of ``path`` (atomically)."""
+    from packhunt.io import atomic_write_text
+
+    doc = path.read_text()
+    if MARK_BEGIN not in doc or MARK_END not in doc:
+        raise SystemExit(f"{path}: no {MARK_BEGIN} ... {MARK_END} block to fill")
+    head, rest = doc.split(MARK_BEGIN, 1)
+    _, tail = rest.split(MARK_END, 1)
+    atomic_write_text(path, f"{head}{MARK_BEGIN}\n{text}\n{MARK_END}{tail}")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--chunks", type=int, default=3, help="timed chunks per configuration")
-    ap.add_argument("--presets", default="fast,paper")
-    ap.add_argument("--seeds", default="1,4")
-    ap.add_argument("--clone", action="store_true", help="also time one DAgger round of presets with a teacher")
-    ap.add_argument("--json", default=None, help="also write the results here")
+    ap.add_argument("--presets", default="fast,scratch,flagship,paper")
+    ap.add_argument("--seeds", type=int, default=4, help="seeds of the multi-seed program (against one)")
+    ap.add_argument("--axes", default="vmap", help="seed axes to time: vmap, map or vmap,map")
+    ap.add_argument("--updates", type=int, default=2, help="updates in each timed chunk")
+    ap.add_argument("--repeats", type=int, default=2, help="alternated rounds of one seed, S seeds, one seed")
+    ap.add_argument("--budget", type=float, default=140.0, help="seconds a preset may take (its child is then stopped)")
+    ap.add_argument("--write", default=None, help="fill the bench-train block of this Markdown file")
+    ap.add_argument("--json", default=None, help="also write every result here")
+    ap.add_argument("--one", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
-    print(f"jax {jax.__version__} | {jax.default_backend()} | CPUs {len(os.sched_getaffinity(0))}", flush=True)
-    rows = []
-    for preset in args.presets.split(","):
-        for seeds in (int(s) for s in args.seeds.split(",")):
-            row = measure(preset, seeds, args.chunks, args.clone)
-            rows.append(row)
-            clone = (f", DAgger round {row['clone_round_s']:.1f} s (compile {row['clone_round_compile_s']:.1f} s) "
-                     f"x {row['clone_rounds']}" if "clone_round_s" in row else "")
-            print(f"  {preset:5s} seeds {seeds}: {row['env_steps_per_s']:,.0f} env-steps/s "
-                  f"(rollout {row['rollout_share']:.0%}, compile {row['compile_s']:.1f} s, traces {row['traces']}{clone})",
-                  flush=True)
-    print("\n| preset | seeds | envs x steps | hidden | epochs x minibatches | env-steps/s | rollout | update | compile s |")
-    print("|---|---:|---|---:|---|---:|---:|---:|---:|")
-    for r in rows:
-        print(f"| {r['preset']} | {r['seeds']} | {r['num_envs']} x {r['rollout_len']} | {r['hidden']} | "
-              f"{r['epochs']} x {r['minibatches']} | {r['env_steps_per_s']:,.0f} | {r['rollout_share']:.0%} | "
-              f"{1 - r['rollout_share']:.0%} | {r['compile_s']:.1f} |")
+    if args.one:
+        one_preset(args.one, args.seeds, args.axes.split(","), args.updates, args.repeats)
+        return
+    import jax
+
+    args.jax, args.cpus = jax.__version__, len(os.sched_getaffinity(0))
+    print(f"jax {args.jax} | {jax.default_backend()} | CPUs {args.cpus}", flush=True)
+    results = {preset: run_child(preset, args) for preset in args.presets.split(",")}
+    text = table(results, args, stamp())
+    print("\n" + text)
+    if args.write:
+        write_table(Path(args.write), text)
     if args.json:
-        atomic_write_text(args.json, json.dumps(rows, indent=1))
+        from packhunt.io import atomic_write_text
+
+        atomic_write_text(args.json, json.dumps({p: rows for p, (rows, _) in results.items()}, indent=1, default=float))
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ import optax
 from packhunt import swarm as swarm_lib
 from packhunt.params import UAVS_PER_GROUP
 from packhunt.train.losses import categorical, imitation_loss
+from packhunt.train.seeds import over_seeds
 
 
 class CloneState(NamedTuple):
@@ -55,8 +56,8 @@ class Cloner:
         self.samples_per_round = (cfg.num_envs * trainer.n_uavs + swarm_uavs) * cfg.clone_rollout
         self.capacity = self.samples_per_round * cfg.clone_buffer_rounds
         self.optimizer = optax.adam(cfg.clone_lr)
-        self.init = jax.jit(jax.vmap(self._init_one))
-        self.round = jax.jit(jax.vmap(self._round_one))
+        self.init = jax.jit(over_seeds(self._init_one, "map"))  # as the trainer's init (docs/performance.md)
+        self.round = jax.jit(over_seeds(self._round_one, cfg.seed_axis))
 
     def _init_one(self, runner) -> CloneState:
         cap = self.capacity
@@ -132,7 +133,14 @@ class Cloner:
     def _round_one(self, state: CloneState):
         cfg = self.trainer.config
         beta = jnp.clip(1.0 - state.round / max(cfg.clone_beta_rounds, 1), 0.0, 1.0)
-        state, seen, labels, agree, used = self._collect(state, beta)
+        with jax.named_scope("clone_rollout"):
+            state, seen, labels, agree, used = self._collect(state, beta)
+        with jax.named_scope("clone_fit"):
+            return self._fit(state, seen, labels, agree, used)
+
+    def _fit(self, state: CloneState, seen, labels, agree, used):
+        """The round's labels into the replay, then ``clone_steps`` Adam steps of cross-entropy on it."""
+        cfg = self.trainer.config
         rows = (state.cursor + jnp.arange(self.samples_per_round)) % self.capacity
         buffer_obs = state.buffer_obs.at[rows].set(seen)
         buffer_action = state.buffer_action.at[rows].set(labels.astype(jnp.int32))

@@ -8,6 +8,7 @@ from typing import Any
 from packhunt.fields import FieldError, kind_of
 from packhunt.fields import coerce as coerce_value
 from packhunt.params import UAVS_PER_GROUP, ConfigError, field_docs
+from packhunt.train.seeds import SEED_AXES
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,7 +72,10 @@ class TrainConfig:
     seed: int = 0
     """PRNG seed of the networks, the episodes and the sampling."""
     num_seeds: int = 1
-    """independent runs trained at once by vmap over seeds (seed, seed+1, ...)."""
+    """independent runs trained at once in one program (seed, seed+1, ...), by seed_axis."""
+    seed_axis: str = "vmap"
+    """how a chunk runs its seeds: 'vmap' (batched: on this project's 2-core CPU at least one seed's total rate,
+    docs/performance.md) or 'map' (one after another inside the program: seed s bit for bit the one-seed run of s)."""
     total_steps: int = 2_000_000
     """environment steps to train for (each step moves all 4 UAVs of one env)."""
     num_envs: int = 512
@@ -228,6 +232,7 @@ class TrainConfig:
             accels = (-1.0,)
         need(all(a > 0 for a in accels), "eval_enemy_max_accels", "'' or comma-separated numbers > 0, e.g. 0.45,0.75,0.9")
         need(self.actor_input in ACTOR_INPUTS, "actor_input", "'frames' or 'motion'")
+        need(self.seed_axis in SEED_AXES, "seed_axis", "'vmap' or 'map'")
         need(self.actor_input == "frames" or self.obs_stack >= 2, "actor_input", "'frames' with obs_stack = 1 "
              "('motion' needs obs_stack >= 2)")
         need(self.teacher in TEACHERS, "teacher", " or ".join(repr(t) for t in TEACHERS))

@@ -23,6 +23,7 @@ from packhunt.sim.outcome import Outcome
 from packhunt.train.config import TrainConfig
 from packhunt.train.losses import Batch, LossInfo, categorical, gae, ppo_loss
 from packhunt.train.networks import Actor, Critic
+from packhunt.train.seeds import over_seeds
 
 
 # The sparse reward of the §3.3.3 ablation: eq. (48) with every dense term's weight at 0.
@@ -193,7 +194,9 @@ class Trainer:
         )
 
     def _init_seeds(self, keys) -> RunnerState:
-        return jax.vmap(self._init_one)(keys)
+        # One seed after another: the vmapped init of the `paper` preset's 2 x 512 networks beside its env resets
+        # deadlocked XLA's CPU runtime (every thread idle) with 2 or more seeds (docs/performance.md).
+        return jax.lax.map(self._init_one, keys)
 
     def seed_keys(self):
         return jnp.stack([jax.random.PRNGKey(self.config.seed + i) for i in range(self.config.num_seeds)])
@@ -221,6 +224,10 @@ class Trainer:
         return self.env_params.replace(enemy_max_accel=accels), batch_axes(self.env_params, "enemy_max_accel")
 
     def _rollout(self, runner: RunnerState):
+        with jax.named_scope("rollout"):
+            return self._rollout_scan(runner)
+
+    def _rollout_scan(self, runner: RunnerState):
         cfg, env = self.config, self.env
         env_params, axes = self.rollout_params_at(runner.level)
         global_state = jax.vmap(lambda s: env.global_state(s).reshape(-1))  # [E, 23 G]
@@ -272,23 +279,38 @@ class Trainer:
     def _update(self, runner: RunnerState, _, warmup: bool = False):
         """One rollout and its update: PPO, or (``warmup``) the critic alone with the actor trained toward the
         teacher's labels of its own states."""
-        cfg = self.config
         runner, traj = self._rollout(runner)
+        with jax.named_scope("gae"):
+            flat = self._batch(traj)
+        with jax.named_scope("update"):
+            key, k_epochs = jax.random.split(runner.key)
+            (params, opt_state), infos = self._learn(runner.params, runner.opt_state, flat, k_epochs, warmup)
+        runner = runner._replace(params=params, opt_state=opt_state, key=key, update=runner.update + 1)
+        return runner, self._metrics(traj, infos)
+
+    def _batch(self, traj: Transition) -> Batch:
+        """The rollout's advantages and value targets (GAE), flattened to ``[rollout_len num_envs, k, ...]``."""
+        cfg = self.config
         done4 = jnp.broadcast_to(traj.done[..., None], traj.reward.shape)
         term4 = jnp.broadcast_to(traj.terminated[..., None], traj.reward.shape)
         advantage, target = gae(traj.reward, traj.value, traj.bootstrap, term4, done4, cfg.gamma, cfg.gae_lambda)
         n, k = cfg.rollout_len * cfg.num_envs, self.n_uavs
-        flat = Batch(
+        return Batch(
             obs=traj.obs.reshape(n, k, -1), state=traj.state.reshape(n, -1), action=traj.action.reshape(n, k),
             log_prob=traj.log_prob.reshape(n, k), value=traj.value.reshape(n, k),
             advantage=advantage.reshape(n, k), target=target.reshape(n, k),
             teacher_action=None if self.teacher is None else traj.teacher_action.reshape(n, k),
         )
+
+    def _learn(self, params, opt_state, flat: Batch, key, warmup: bool):
+        """``num_epochs`` passes of ``num_minibatches`` Adam steps of the PPO loss over ``flat``, shuffled each epoch.
+        Returns ``((params, opt_state), LossInfo [epochs, minibatches])``."""
+        cfg = self.config
         grad_fn = jax.value_and_grad(ppo_loss, has_aux=True)
         policy_coef = 0.0 if warmup else 1.0
         ent_coef = 0.0 if warmup else cfg.ent_coef
         imitation_coef = 0.0 if self.teacher is None else (1.0 if warmup else cfg.pull_coef)
-        num_epochs, num_minibatches = cfg.num_epochs, cfg.num_minibatches
+        n, num_minibatches = flat.action.shape[0], cfg.num_minibatches
 
         def minibatch_step(carry, batch):
             params, opt_state = carry
@@ -296,21 +318,21 @@ class Trainer:
                 params, self.actor.apply, self.critic.apply, batch, cfg.clip_eps, cfg.vf_coef, ent_coef,
                 policy_coef, imitation_coef, cfg.clip_value,
             )
-            updates, opt_state = self.optimizer.update(grads, opt_state, params)
-            return (optax.apply_updates(params, updates), opt_state), info
+            with jax.named_scope("adam"):
+                updates, opt_state = self.optimizer.update(grads, opt_state, params)
+                return (optax.apply_updates(params, updates), opt_state), info
 
         def epoch(carry, key):
-            order = jax.random.permutation(key, n)
-            shuffled = jax.tree_util.tree_map(lambda x: x[order].reshape((num_minibatches, -1) + x.shape[1:]), flat)
+            with jax.named_scope("shuffle"):
+                order = jax.random.permutation(key, n)
+                shuffled = jax.tree_util.tree_map(lambda x: x[order].reshape((num_minibatches, -1) + x.shape[1:]), flat)
             return jax.lax.scan(minibatch_step, carry, shuffled)
 
-        key, k_epochs = jax.random.split(runner.key)
-        (params, opt_state), infos = jax.lax.scan(
-            epoch, (runner.params, runner.opt_state), jax.random.split(k_epochs, num_epochs)
-        )
-        runner = runner._replace(params=params, opt_state=opt_state, key=key, update=runner.update + 1)
+        return jax.lax.scan(epoch, (params, opt_state), jax.random.split(key, cfg.num_epochs))
+
+    def _metrics(self, traj: Transition, infos: LossInfo) -> Metrics:
         done = traj.done
-        metrics = Metrics(
+        return Metrics(
             episodes=done.sum(),
             successes=jnp.sum(traj.outcome == Outcome.SUCCESS),
             exposed=jnp.sum(traj.outcome == Outcome.EXPOSED),
@@ -321,19 +343,19 @@ class Trainer:
             loss=jax.tree_util.tree_map(jnp.mean, infos),
             outcomes=traj.outcome.astype(jnp.int8),
         )
-        return runner, metrics
 
     def _chunk_one(self, runner: RunnerState):
         return jax.lax.scan(self._update, runner, None, length=self.config.updates_per_chunk)
 
     def _chunk_seeds(self, runner: RunnerState):
         self.trace_count += 1
-        return jax.vmap(self._chunk_one)(runner)
+        return over_seeds(self._chunk_one, self.config.seed_axis)(runner)
 
     def _warmup_chunk_seeds(self, runner: RunnerState):
         self.warmup_trace_count += 1
         update = lambda r, x: self._update(r, x, warmup=True)  # noqa: E731
-        return jax.vmap(lambda r: jax.lax.scan(update, r, None, length=self.config.updates_per_chunk))(runner)
+        return over_seeds(lambda r: jax.lax.scan(update, r, None, length=self.config.updates_per_chunk),
+                          self.config.seed_axis)(runner)
 
     # -- held-out greedy evaluation -------------------------------------------------------
     def eval_key(self):

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import linen as nn
@@ -42,9 +43,49 @@ def input_map(obs_stack: int) -> np.ndarray:
     return m.astype(np.float32)
 
 
+@jax.custom_vjp
+def dense(x, kernel, bias):
+    """``x [..., in] @ kernel [in, out] + bias [out]``, as ``flax.linen.Dense`` computes it, with a gradient written
+    out so that XLA's CPU backend never meets its slow case (docs/performance.md): the kernel's gradient is the
+    product over the rows whose narrow side comes last (``[in, out]`` as ``x^T g``, or ``[out, in]`` as ``g^T x``
+    then transposed; ``[12, 128]`` with the rows contracted ran at 2 GFLOP/s, batched over seeds at less), and the
+    bias's is ``ones @ g``, a product instead of a tree reduction."""
+    return jax.lax.dot_general(x, kernel, (((x.ndim - 1,), (0,)), ((), ()))) + bias
+
+
+def _dense_fwd(x, kernel, bias):
+    return dense(x, kernel, bias), (x, kernel)
+
+
+def _dense_bwd(residual, g):
+    x, kernel = residual
+    rows_x, rows_g = x.reshape(-1, x.shape[-1]), g.reshape(-1, g.shape[-1])
+    contract_rows = (((0,), (0,)), ((), ()))
+    if kernel.shape[0] >= kernel.shape[1]:  # the narrow side last: [in, out] as x^T g, [out, in] as g^T x
+        d_kernel = jax.lax.dot_general(rows_x, rows_g, contract_rows)
+    else:
+        d_kernel = jax.lax.dot_general(rows_g, rows_x, contract_rows).T
+    d_bias = jnp.ones((rows_g.shape[0],), g.dtype) @ rows_g
+    d_x = jax.lax.dot_general(g, kernel, (((g.ndim - 1,), (1,)), ((), ())))
+    return d_x, d_kernel, d_bias
+
+
+dense.defvjp(_dense_fwd, _dense_bwd)
+
+
+class Dense(nn.Dense):
+    """``flax.linen.Dense`` (the same parameters, names and forward values) through :func:`dense`."""
+
+    @nn.compact
+    def __call__(self, inputs):
+        kernel = self.param("kernel", self.kernel_init, (jnp.shape(inputs)[-1], self.features), self.param_dtype)
+        bias = self.param("bias", self.bias_init, (self.features,), self.param_dtype)
+        return dense(inputs, kernel, bias)
+
+
 def _mlp(x, hidden: int, layers: int):
     for _ in range(layers):
-        x = nn.tanh(nn.Dense(hidden, kernel_init=nn.initializers.orthogonal(np.sqrt(2)))(x))
+        x = nn.tanh(Dense(hidden, kernel_init=nn.initializers.orthogonal(np.sqrt(2)))(x))
     return x
 
 
@@ -69,7 +110,7 @@ class Actor(nn.Module):
                               f"{obs.shape[-1]}: play it in packhunt.stack(env, {self.obs_stack})")
         x = obs @ input_map(self.obs_stack) if self.motion else obs / np.tile(OBS_SCALE, self.obs_stack)
         x = _mlp(x, self.hidden, self.layers)
-        return nn.Dense(self.n_actions, kernel_init=nn.initializers.orthogonal(0.01))(x)
+        return Dense(self.n_actions, kernel_init=nn.initializers.orthogonal(0.01))(x)
 
 
 class Critic(nn.Module):
@@ -86,4 +127,4 @@ class Critic(nn.Module):
     @nn.compact
     def __call__(self, state):
         x = _mlp(state / jnp.tile(STATE_SCALE, self.groups), self.hidden, self.layers)
-        return nn.Dense(UAVS_PER_GROUP * self.groups, kernel_init=nn.initializers.orthogonal(1.0))(x)
+        return Dense(UAVS_PER_GROUP * self.groups, kernel_init=nn.initializers.orthogonal(1.0))(x)
