@@ -140,7 +140,7 @@ def emit(**row) -> None:
     print(RESULT + json.dumps(row, default=float), flush=True)
 
 
-def one_preset(preset: str, seeds: int, axes: list[str], updates: int, repeats: int) -> None:
+def one_preset(preset: str, seed_counts: list[int], axes: list[str], updates: int, repeats: int) -> None:
     """The child's work for one preset: chunk rates alternated, the split and the ratios, DAgger rounds."""
     import jax
 
@@ -157,10 +157,10 @@ def one_preset(preset: str, seeds: int, axes: list[str], updates: int, repeats: 
         return trainer, runner, chunk
 
     single = build(1, "vmap")
-    multi = {axis: build(seeds, axis) for axis in axes}
     cfg = single[0].config
     decisions = cfg.updates_per_chunk * cfg.steps_per_update
-    for axis, (_, runner, chunk) in multi.items():
+    for seeds, axis in ((s, a) for s in seed_counts for a in axes):
+        _, runner, chunk = build(seeds, axis)
         ones, many = [], []
         for _ in range(repeats):
             ones.append(timed(single[2], single[1], repeats=1))
@@ -181,7 +181,7 @@ def one_preset(preset: str, seeds: int, axes: list[str], updates: int, repeats: 
          curriculum_check_s=(timed(trainer.curriculum_check, runner, trainer.curriculum_key(), repeats=1)
                              if cfg.curriculum_start else None))
     if cfg.teacher != "none" and preset == "flagship":
-        for num_seeds in (1, seeds):
+        for num_seeds in (1, max(seed_counts)):
             tr = Trainer(make_config(preset, num_seeds=num_seeds))
             cloner = Cloner(tr)
             state = cloner.init(tr.init(tr.seed_keys()))
@@ -196,7 +196,7 @@ def one_preset(preset: str, seeds: int, axes: list[str], updates: int, repeats: 
 
 def run_child(preset: str, args) -> tuple[list[dict], bool]:
     """Run one preset in a child process under ``args.budget``: its results, and whether it ran over."""
-    cmd = [sys.executable, __file__, "--one", preset, "--seeds", str(args.seeds), "--axes", args.axes,
+    cmd = [sys.executable, __file__, "--one", preset, "--seeds", args.seeds, "--axes", args.axes,
            "--updates", str(args.updates), "--repeats", str(args.repeats)]
     rows, over = [], False
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
@@ -240,34 +240,33 @@ def table(results: dict, args, stamp: str) -> str:
              "Adam [ms an update] | update vs matmul [GFLOP/s] | rollout vs bare env [decisions/s] | held-out eval, "
              "curriculum check [s] |", "|---|---|---|---|---|---|---|---|"]
     for preset, (rows, over) in results.items():
-        by = {r["what"]: r for r in rows if r["what"] != "dagger"}
-        seeds = [r for r in rows if r["what"] == "seeds"]
-        s = by.get("split")
-        cells = [preset]
-        if seeds:
-            r = seeds[0]
-            k = r["decision_period"]
-            cells += [f"1 / {r['seeds']} ({r['axis']})",
-                      f"{r['one_seed_decisions_per_s']:,.0f} ({r['one_seed_decisions_per_s'] * k:,.0f}) / "
-                      f"{r['decisions_per_s']:,.0f} ({r['decisions_per_s'] * k:,.0f})", f"{r['ratio']:.2f}x"]
-        else:
-            cells += [f"1 / {args.seeds}", f"> {args.budget:.0f} s", ""]
-        if s:
-            p = s["parts"]
-            cells += [" / ".join(f"{p[k] * 1e3:.0f}" for k in ("rollout", "gae", "shuffle", "forward", "backward", "adam")),
-                      f"{s['update_gflops']:.0f} vs {s['matmul_gflops']:.0f} ({s['update_gflops'] / s['matmul_gflops']:.0%})",
-                      f"{s['rollout_decisions_per_s']:,.0f} vs {s['bare_env_decisions_per_s']:,.0f} "
-                      f"({s['rollout_decisions_per_s'] / s['bare_env_decisions_per_s']:.0%})",
-                      f"{s['eval_s']:.2f}" + (f", {s['curriculum_check_s']:.2f}" if s.get("curriculum_check_s") else "")]
-        else:
-            cells += [f"> {args.budget:.0f} s" if over else ""] * 4
-        lines.append("| " + " | ".join(cells) + " |")
-    dagger = [r for rows, _ in results.values() for r in rows if r["what"] == "dagger"]
-    if dagger:
-        lines += ["", "DAgger rounds (the flagship's warm start, 12 rounds): " + "; ".join(
-            f"{r['seeds']} seed(s) {r['seconds']:.1f} s a round" for r in dagger)]
-        if len(dagger) < 2:
-            lines[-1] += f"; {args.seeds} seeds > the preset's budget of {args.budget:.0f} s"
+        s = next((r for r in rows if r["what"] == "split"), None)
+        seeds = [r for r in rows if r["what"] == "seeds"] or [None]
+        for i, r in enumerate(seeds):
+            cells = [preset if i == 0 else ""]
+            if r is None:
+                cells += [f"1 / {args.seeds}", f"> {args.budget:.0f} s", ""]
+            else:
+                k = r["decision_period"]
+                cells += [f"1 / {r['seeds']} ({r['axis']})",
+                          f"{r['one_seed_decisions_per_s']:,.0f} ({r['one_seed_decisions_per_s'] * k:,.0f}) / "
+                          f"{r['decisions_per_s']:,.0f} ({r['decisions_per_s'] * k:,.0f})", f"{r['ratio']:.2f}x"]
+            if s and i == 0:
+                p = s["parts"]
+                cells += [" / ".join(f"{p[k] * 1e3:.0f}" for k in ("rollout", "gae", "shuffle", "forward", "backward", "adam")),
+                          f"{s['update_gflops']:.0f} vs {s['matmul_gflops']:.0f} ({s['update_gflops'] / s['matmul_gflops']:.0%})",
+                          f"{s['rollout_decisions_per_s']:,.0f} vs {s['bare_env_decisions_per_s']:,.0f} "
+                          f"({s['rollout_decisions_per_s'] / s['bare_env_decisions_per_s']:.0%})",
+                          f"{s['eval_s']:.2f}" + (f", {s['curriculum_check_s']:.2f}" if s.get("curriculum_check_s") else "")]
+            else:
+                cells += [f"> {args.budget:.0f} s" if over and i == 0 else ""] * 4
+            lines.append("| " + " | ".join(cells) + " |")
+    if "flagship" in results:
+        measured = {r["seeds"]: r for r in results["flagship"][0] if r["what"] == "dagger"}
+        counts = (1, max(int(x) for x in args.seeds.split(",")))
+        lines += ["", "One DAgger round of the `flagship` preset (it runs 12 before its one PPO chunk): " + "; ".join(
+            f"{n} seed(s) {measured[n]['seconds']:.1f} s (compile {measured[n]['compile_s']:.1f} s)" if n in measured
+            else f"{n} seed(s) > the preset's budget of {args.budget:.0f} s" for n in counts) + "."]
     return "\n".join(lines)
 
 
@@ -296,7 +295,7 @@ def write_table(path: Path, text: str) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--presets", default="fast,scratch,flagship,paper")
-    ap.add_argument("--seeds", type=int, default=4, help="seeds of the multi-seed program (against one)")
+    ap.add_argument("--seeds", default="2,3,4", help="seed counts of the multi-seed programs, each against one seed (e.g. 2,3,4)")
     ap.add_argument("--axes", default="vmap", help="seed axes to time: vmap, map or vmap,map")
     ap.add_argument("--updates", type=int, default=2, help="updates in each timed chunk")
     ap.add_argument("--repeats", type=int, default=2, help="alternated rounds of one seed, S seeds, one seed")
@@ -306,7 +305,7 @@ def main() -> None:
     ap.add_argument("--one", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
-        one_preset(args.one, args.seeds, args.axes.split(","), args.updates, args.repeats)
+        one_preset(args.one, [int(s) for s in args.seeds.split(",")], args.axes.split(","), args.updates, args.repeats)
         return
     import jax
 

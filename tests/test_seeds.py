@@ -67,6 +67,13 @@ def test_a_seed_of_a_vmapped_run_is_its_one_seed_run_up_to_rounding():
         np.testing.assert_array_equal(got[1], want[0])  # the init runs one seed after another: exact
 
 
+def test_the_written_gradient_serves_where_autodiffs_is_slow():
+    # one vmapped seed keeps autodiff's own gradient, so its runs are those of the commits before (decision T20)
+    for seeds, axis, written in ((1, "vmap", False), (2, "vmap", True), (1, "map", True), (3, "map", True)):
+        trainer = Trainer(make_config("scratch", num_seeds=seeds, seed_axis=axis, **TINY_SCRATCH))
+        assert trainer.actor.written_grad is written and trainer.critic.written_grad is written
+
+
 def test_seed_axis_is_checked():
     with pytest.raises(ConfigError, match="seed_axis = 'pmap' is out of range; allowed: 'vmap' or 'map'"):
         make_config("scratch", seed_axis="pmap")

@@ -149,8 +149,12 @@ class Trainer:
         self.eval_env, self.eval_params = self.eval_sets[0]
         self.teacher = None if config.teacher == "none" else on_world(get_policy(config.teacher, env), env)
         self.swarm = _clone_swarm(config, reward) if config.clone_swarm_envs and self.teacher is not None else None
-        self.actor = Actor(env.n_actions, config.hidden, config.layers, config.obs_stack, config.actor_input == "motion")
-        self.critic = Critic(config.hidden, config.layers, config.groups)
+        # The written-out gradient where XLA's CPU backend runs autodiff's own slowly: seeds batched by vmap and
+        # programs of one seed unbatched (lax.map); one vmapped seed keeps autodiff's, bit for bit (decision T20).
+        written = config.num_seeds > 1 or config.seed_axis == "map"
+        self.actor = Actor(env.n_actions, config.hidden, config.layers, config.obs_stack, config.actor_input == "motion",
+                           written_grad=written)
+        self.critic = Critic(config.hidden, config.layers, config.groups, written_grad=written)
         self.n_uavs = env.n_uavs
         total = config.num_chunks * config.updates_per_chunk * config.num_epochs * config.num_minibatches
         lr = optax.linear_schedule(config.lr, 0.0, total) if config.anneal_lr else config.lr

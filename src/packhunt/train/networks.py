@@ -83,9 +83,15 @@ class Dense(nn.Dense):
         return dense(inputs, kernel, bias)
 
 
-def _mlp(x, hidden: int, layers: int):
+def _layer(written_grad: bool):
+    """The dense layer: :class:`Dense` (the gradient written out) or ``flax.linen.Dense`` (autodiff's own, whose
+    float order every run before the written gradient had)."""
+    return Dense if written_grad else nn.Dense
+
+
+def _mlp(x, hidden: int, layers: int, written_grad: bool):
     for _ in range(layers):
-        x = nn.tanh(Dense(hidden, kernel_init=nn.initializers.orthogonal(np.sqrt(2)))(x))
+        x = nn.tanh(_layer(written_grad)(hidden, kernel_init=nn.initializers.orthogonal(np.sqrt(2)))(x))
     return x
 
 
@@ -101,6 +107,7 @@ class Actor(nn.Module):
     layers: int = 2
     obs_stack: int = 1
     motion: bool = False
+    written_grad: bool = False  # the same function and parameters either way; only the gradient's float order differs
 
     @nn.compact
     def __call__(self, obs):
@@ -109,8 +116,8 @@ class Actor(nn.Module):
             raise ConfigError(f"the actor takes observations of {width} values ({self.obs_stack} of eq. (40)); got "
                               f"{obs.shape[-1]}: play it in packhunt.stack(env, {self.obs_stack})")
         x = obs @ input_map(self.obs_stack) if self.motion else obs / np.tile(OBS_SCALE, self.obs_stack)
-        x = _mlp(x, self.hidden, self.layers)
-        return Dense(self.n_actions, kernel_init=nn.initializers.orthogonal(0.01))(x)
+        x = _mlp(x, self.hidden, self.layers, self.written_grad)
+        return _layer(self.written_grad)(self.n_actions, kernel_init=nn.initializers.orthogonal(0.01))(x)
 
 
 class Critic(nn.Module):
@@ -123,8 +130,9 @@ class Critic(nn.Module):
     hidden: int = 128
     layers: int = 2
     groups: int = 1
+    written_grad: bool = False
 
     @nn.compact
     def __call__(self, state):
-        x = _mlp(state / jnp.tile(STATE_SCALE, self.groups), self.hidden, self.layers)
-        return Dense(UAVS_PER_GROUP * self.groups, kernel_init=nn.initializers.orthogonal(1.0))(x)
+        x = _mlp(state / jnp.tile(STATE_SCALE, self.groups), self.hidden, self.layers, self.written_grad)
+        return _layer(self.written_grad)(UAVS_PER_GROUP * self.groups, kernel_init=nn.initializers.orthogonal(1.0))(x)
