@@ -39,7 +39,7 @@ bench-env: $(STAMP)
 	$(PIP) install -q -c constraints.txt -e '.[dev,bench]'
 	$(BIN)/python benchmarks/env_throughput.py
 
-# Every shipped preset, one seed against 2, 3 and 4 in one program, the split of an update and its distance to the machine's
+# Every shipped preset, one seed against 4 in one program, the split of an update and its distance to the machine's
 # limit, in about 10 min: fills the table of docs/performance.md.
 bench-train: $(STAMP)
 	$(BIN)/python benchmarks/train_throughput.py --write docs/performance.md

@@ -70,19 +70,20 @@ def matmul_gflops(rows: int, width: int) -> float:
 
 
 def split(trainer, runner) -> dict:
-    """Seconds per update of each part of one seed's PPO update, each a jitted program of its own."""
+    """Seconds per update of each part of one seed's PPO update, each a jitted program of its own, vmapped over the
+    runner's seed axis of 1 as the chunk is (XLA picks its products' layouts by that form)."""
     import jax
     import jax.numpy as jnp
 
     from packhunt.train.losses import ppo_loss
 
     cfg = trainer.config
-    one = jax.tree_util.tree_map(lambda x: x[0], runner)
-    rollout = jax.jit(trainer._rollout)
-    _, traj = rollout(one)
-    batch = jax.jit(trainer._batch)
+    seeds = lambda fn: jax.jit(jax.vmap(fn))  # noqa: E731
+    rollout = seeds(trainer._rollout)
+    _, traj = rollout(runner)
+    batch = seeds(trainer._batch)
     flat = batch(traj)
-    minibatches = jax.tree_util.tree_map(lambda x: x.reshape((cfg.num_minibatches, -1) + x.shape[1:]), flat)
+    minibatches = jax.tree_util.tree_map(lambda x: x.reshape((x.shape[0], cfg.num_minibatches, -1) + x.shape[2:]), flat)
     imitation = 0.0 if trainer.teacher is None else cfg.pull_coef
 
     def loss(params, mb):
@@ -101,39 +102,39 @@ def split(trainer, runner) -> dict:
         order = jax.random.permutation(key, flat.action.shape[0])
         return jax.tree_util.tree_map(lambda x: x[order], flat)
 
-    learn = jax.jit(lambda p, o, f, k: trainer._learn(p, o, f, k, False))
+    learn = seeds(lambda p, o, f, k: trainer._learn(p, o, f, k, False))
     parts = dict(
-        rollout=timed(rollout, one),
+        rollout=timed(rollout, runner),
         gae=timed(batch, traj),
-        shuffle=cfg.num_epochs * timed(jax.jit(shuffle), one.key, flat),
-        forward=cfg.num_epochs * timed(jax.jit(forward), one.params, minibatches),
-        learn=timed(learn, one.params, one.opt_state, flat, one.key),
+        shuffle=cfg.num_epochs * timed(seeds(shuffle), runner.key, flat),
+        forward=cfg.num_epochs * timed(seeds(forward), runner.params, minibatches),
+        learn=timed(learn, runner.params, runner.opt_state, flat, runner.key),
     )
-    fwd_bwd = cfg.num_epochs * timed(jax.jit(backward), one.params, minibatches)
+    fwd_bwd = cfg.num_epochs * timed(seeds(backward), runner.params, minibatches)
     parts["backward"] = fwd_bwd - parts["forward"]
     parts["adam"] = max(parts["learn"] - fwd_bwd - parts["shuffle"], 0.0)
     return parts
 
 
 def bare_env_decisions_per_s(trainer, runner) -> float:
-    """Decisions/s of the rollout's env alone, vmapped over ``num_envs``, fixed actions, ``rollout_len`` decisions
-    in one ``lax.scan`` (the rollout's limit)."""
+    """Decisions/s of the rollout's env alone, vmapped over ``num_envs`` (and the seed axis of 1), fixed actions,
+    ``rollout_len`` decisions in one ``lax.scan`` (the rollout's limit)."""
     import jax
     import jax.numpy as jnp
 
     cfg, env = trainer.config, trainer.env
-    params, axes = trainer.rollout_params_at(runner.level[0])
-    state = jax.tree_util.tree_map(lambda x: x[0], runner.env_state)
     actions = jnp.zeros((cfg.num_envs, trainer.n_uavs), jnp.int32)
 
-    @jax.jit
-    def run(state, key):
+    def one(state, level, key):
+        params, axes = trainer.rollout_params_at(level)
+
         def body(s, k):
             _, s, r, *_ = jax.vmap(env.step, in_axes=(0, 0, 0, axes))(jax.random.split(k, cfg.num_envs), s, actions, params)
             return s, r.sum()
         return jax.lax.scan(body, state, jax.random.split(key, cfg.rollout_len))
 
-    return cfg.num_envs * cfg.rollout_len / timed(run, state, jax.random.PRNGKey(0))
+    keys = jax.random.split(jax.random.PRNGKey(0), runner.level.shape[0])
+    return cfg.num_envs * cfg.rollout_len / timed(jax.jit(jax.vmap(one)), runner.env_state, runner.level, keys)
 
 
 def emit(**row) -> None:
@@ -295,11 +296,11 @@ def write_table(path: Path, text: str) -> None:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--presets", default="fast,scratch,flagship,paper")
-    ap.add_argument("--seeds", default="2,3,4", help="seed counts of the multi-seed programs, each against one seed (e.g. 2,3,4)")
+    ap.add_argument("--seeds", default="4", help="seed counts of the multi-seed programs, each against one seed (e.g. 2,3,4)")
     ap.add_argument("--axes", default="vmap", help="seed axes to time: vmap, map or vmap,map")
     ap.add_argument("--updates", type=int, default=2, help="updates in each timed chunk")
     ap.add_argument("--repeats", type=int, default=2, help="alternated rounds of one seed, S seeds, one seed")
-    ap.add_argument("--budget", type=float, default=140.0, help="seconds a preset may take (its child is then stopped)")
+    ap.add_argument("--budget", type=float, default=145.0, help="seconds a preset may take (its child is then stopped)")
     ap.add_argument("--write", default=None, help="fill the bench-train block of this Markdown file")
     ap.add_argument("--json", default=None, help="also write every result here")
     ap.add_argument("--one", default=None, help=argparse.SUPPRESS)
