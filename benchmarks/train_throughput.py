@@ -143,9 +143,6 @@ def emit(**row) -> None:
 
 def one_preset(preset: str, seed_counts: list[int], axes: list[str], updates: int, repeats: int) -> None:
     """The child's work for one preset: chunk rates alternated, the split and the ratios, DAgger rounds."""
-    import jax
-
-    from packhunt.train.clone import Cloner
     from packhunt.train.config import make_config
     from packhunt.train.mappo import Trainer
 
@@ -182,17 +179,12 @@ def one_preset(preset: str, seed_counts: list[int], axes: list[str], updates: in
          curriculum_check_s=(timed(trainer.curriculum_check, runner, trainer.curriculum_key(), repeats=1)
                              if cfg.curriculum_start else None))
     if cfg.teacher != "none" and preset == "flagship":
+        from dagger_round import time_round  # beside this file
+
         for num_seeds in (1, max(seed_counts)):
-            tr = Trainer(make_config(preset, num_seeds=num_seeds))
-            cloner = Cloner(tr)
-            state = cloner.init(tr.init(tr.seed_keys()))
-            t0 = time.perf_counter()
-            compiled = cloner.round.lower(state).compile()
-            compile_s = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            jax.block_until_ready(compiled(state))
-            emit(preset=preset, what="dagger", seeds=num_seeds, compile_s=compile_s, seconds=time.perf_counter() - t0,
-                 rounds=tr.config.clone_rounds)
+            run_s, compile_s, config = time_round(preset, num_seeds)
+            emit(preset=preset, what="dagger", seeds=num_seeds, compile_s=compile_s, seconds=run_s,
+                 rounds=config.clone_rounds)
 
 
 def run_child(preset: str, args) -> tuple[list[dict], bool]:

@@ -74,8 +74,9 @@ class TrainConfig:
     num_seeds: int = 1
     """independent runs trained at once in one program (seed, seed+1, ...), by seed_axis."""
     seed_axis: str = "vmap"
-    """how a chunk runs its seeds: 'vmap' (batched: on this project's 2-core CPU at least one seed's total rate,
-    docs/performance.md) or 'map' (one after another inside the program: seed s bit for bit the one-seed run of s)."""
+    """how a chunk runs its seeds: 'vmap' (batched; on a 2-core CPU about one seed's total rate, docs/performance.md)
+    or 'map' (one after another inside the program: seed s is bit for bit the one-seed 'map' run of seed s). One
+    vmapped seed keeps autodiff's gradient and the float order of earlier runs; the others write it out (T20)."""
     total_steps: int = 2_000_000
     """environment steps to train for (each step moves all 4 UAVs of one env)."""
     num_envs: int = 512

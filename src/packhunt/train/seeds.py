@@ -10,8 +10,8 @@ SEED_AXES = ("vmap", "map")
 
 def over_seeds(fn, axis: str):
     """``fn`` of one seed's pytrees as a function of pytrees with a leading seed axis, by ``axis`` ('vmap' or
-    'map'). With 'map' each seed runs the one-seed program, so seed s of a run is bit for bit the one-seed run of
-    seed s; 'vmap' batches the seeds' matrix products, which round differently."""
+    'map'). With 'map' each seed runs the one-seed program, so seed s of a run is bit for bit the one-seed 'map' run
+    of seed s; 'vmap' batches the seeds' matrix products, which round differently."""
     if axis == "vmap":
         return jax.vmap(fn)
     if axis == "map":
