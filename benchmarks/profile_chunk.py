@@ -126,7 +126,8 @@ def measure(preset: str, seeds: int, updates: int, **overrides) -> dict:
     else:
         compiled, args, program = trainer.chunk.lower(runner).compile(), (runner,), f"one PPO chunk of {updates} updates"
     wall, parts = profile(compiled, *args)
-    return dict(preset=preset, seeds=seeds, seed_axis=trainer.config.seed_axis, program=program, wall_s=wall,
+    axis = getattr(trainer.config, "seed_axis", "vmap")  # (commits before it had vmap alone)
+    return dict(preset=preset, seeds=seeds, seed_axis=axis, program=program, wall_s=wall,
                 parts=parts, top=top_ops(compiled, *args))
 
 
