@@ -48,7 +48,7 @@ def dense(x, kernel, bias):
     """``x [..., in] @ kernel [in, out] + bias [out]``, as ``flax.linen.Dense`` computes it, with a gradient written
     out so that XLA's CPU backend never meets its slow case (docs/performance.md): the kernel's gradient is the
     product over the rows whose narrow side comes last (``[in, out]`` as ``x^T g``, or ``[out, in]`` as ``g^T x``
-    then transposed; ``[12, 128]`` with the rows contracted ran at 2 GFLOP/s, batched over seeds at less), and the
+    then transposed; ``[12, 128]`` with the rows contracted ran at a few GFLOP/s, batched over seeds at less), and the
     bias's is ``ones @ g``, a product instead of a tree reduction."""
     return jax.lax.dot_general(x, kernel, (((x.ndim - 1,), (0,)), ((), ()))) + bias
 
