@@ -8,19 +8,9 @@ minibatch contracted, in the two orientations XLA may pick, unbatched and batche
 
 from __future__ import annotations
 
-import time
-
 import jax
 
-
-def best_ms(fn, *args, repeats: int = 10) -> float:
-    jax.block_until_ready(fn(*args))
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        best = min(best, time.perf_counter() - t0)
-    return best * 1e3
+from train_throughput import timed  # beside this file
 
 
 def main() -> None:
@@ -32,9 +22,9 @@ def main() -> None:
     slow = jax.jit(lambda x, g: jax.lax.dot_general(x, g, (((0,), (1,)), ((), ()))))  # [12, 128]
     fast = jax.jit(lambda x, g: jax.lax.dot_general(g, x, (((1,), (0,)), ((), ()))))  # [128, 12]
     slow2 = jax.jit(lambda x, g: jax.lax.dot_general(x, g, (((1,), (2,)), ((0,), (0,)))))  # [2, 12, 128]
-    print(f"[12, 128] = x^T g, rows contracted: {best_ms(slow, x, g_t):.2f} ms")
-    print(f"[128, 12] = g x, the same numbers:   {best_ms(fast, x, g_t):.2f} ms")
-    print(f"[2, 12, 128], batched over 2 seeds:  {best_ms(slow2, xs, gs_t):.2f} ms")
+    print(f"[12, 128] = x^T g, rows contracted: {1e3 * timed(slow, x, g_t, repeats=10):.2f} ms")
+    print(f"[128, 12] = g x, the same numbers:   {1e3 * timed(fast, x, g_t, repeats=10):.2f} ms")
+    print(f"[2, 12, 128], batched over 2 seeds:  {1e3 * timed(slow2, xs, gs_t, repeats=10):.2f} ms")
 
 
 if __name__ == "__main__":
