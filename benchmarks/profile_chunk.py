@@ -28,8 +28,6 @@ from packhunt.train.clone import Cloner
 from packhunt.train.config import coerce, make_config
 from packhunt.train.mappo import Trainer
 
-PARTS = ("rollout/env", "rollout/actor", "rollout/critic", "gae", "update/shuffle", "update/forward",
-         "update/backward", "update/adam", "clone/rollout", "clone/fit", "other")
 
 
 def part_of(op_name: str) -> str:
