@@ -29,7 +29,6 @@ from packhunt.train.config import coerce, make_config
 from packhunt.train.mappo import Trainer
 
 
-
 def part_of(op_name: str) -> str:
     """The trainer's part an XLA op belongs to, from its ``op_name`` metadata (the jax call path)."""
     if "/rollout/" in op_name or op_name.endswith("/rollout"):
