@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from packhunt import swarm
-from packhunt.params import MODES, UAVS_PER_GROUP, ConfigError, batch_axes
+from packhunt.params import MODES, ConfigError, batch_axes
 from packhunt.sim.outcome import Outcome
 
 
@@ -196,7 +196,7 @@ def actor_policy(logits_fn, actor_params, env, mode: str = "greedy"):
     def policy(key, state, params):
         if n_groups == 1 or not env.config.grouping:
             return choose(key, env.observe(state))
-        first = swarm.attack_group(state.enemy_pos[0], params.field_length, n_groups) * UAVS_PER_GROUP
+        first = swarm.attack_first(state.enemy_pos[0], params.field_length, n_groups)
         acts = choose(key, env.observe_group(state, first))
         return jax.lax.dynamic_update_slice_in_dim(jnp.zeros(env.n_uavs, jnp.int32), acts, first, 0)
 

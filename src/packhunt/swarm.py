@@ -30,6 +30,11 @@ def attack_group(enemy_x, field_length, n_groups: int):
     return jnp.sum(jnp.asarray(enemy_x)[..., None] >= edges, axis=-1).astype(jnp.int32)
 
 
+def attack_first(enemy_x, field_length, n_groups: int):
+    """The swarm index of the attack group's first UAV (its UAVs are ``first .. first + 3``): ``[]`` int32."""
+    return attack_group(enemy_x, field_length, n_groups) * UAVS_PER_GROUP
+
+
 def roles(enemy_x, field_length, n_groups: int, grouping=True):
     """The attack group and the backup mask: ``(attacker [], group_is_backup [G], uav_is_backup [4G])``.
 

@@ -124,7 +124,7 @@ def first_acting(core: PackHuntEnv, state: EnvState, params: EnvParams):
     UAV; 0 where every UAV acts), ``[]`` int32; the acting UAVs are ``first .. first + A - 1``."""
     if all_act(core):
         return jnp.zeros((), jnp.int32)
-    return swarm.attack_group(state.enemy_pos[0], params.field_length, core.n_groups) * UAVS_PER_GROUP
+    return swarm.attack_first(state.enemy_pos[0], params.field_length, core.n_groups)
 
 
 def acting_uavs(core: PackHuntEnv, state: EnvState, params: EnvParams):

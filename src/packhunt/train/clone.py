@@ -112,7 +112,7 @@ class Cloner:
 
         def one(key, state, params):  # one swarm, one step
             k_teacher, k_mix, k_env = jax.random.split(key, 3)
-            first = swarm_lib.attack_group(sw.env.core_state(state).enemy_pos[0], params.field_length, groups) * UAVS_PER_GROUP
+            first = swarm_lib.attack_first(sw.env.core_state(state).enemy_pos[0], params.field_length, groups)
             obs = sw.env.observe_group(state, first)  # [4, 12 obs_stack]
             teacher_all = sw.teacher(k_teacher, state, params)
             teacher = jax.lax.dynamic_slice_in_dim(teacher_all, first, UAVS_PER_GROUP)
