@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 PIP := $(BIN)/python -m pip
 PYTEST_WORKERS ?= 2
 
-.PHONY: venv test test-all reproduce demo bench-env bench-train baselines train-curves train-check train-scratch-check stability-check ablation-reward ablation-grouping bench-vector test-clients clean
+.PHONY: venv test test-all reproduce demo bench-env bench-train baselines train-curves train-check train-scratch-check scratch-runs stability-check ablation-reward ablation-grouping bench-vector test-clients clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -73,13 +73,19 @@ train-curves: $(STAMP)
 train-check: $(STAMP)
 	$(BIN)/python benchmarks/train_check.py --out runs/train-check
 
-# Acceptance (issue 14): one bio seed of the scratch preset, no teacher and no demonstrations anywhere, then 1000
-# fresh episodes at a_max 0.45; fails below 97%.
+# Acceptance (issues 14, 22): one bio seed of the scratch preset, no teacher and no demonstrations anywhere, then 1000
+# fresh episodes at a_max 0.45, greedy and sampled; fails below the paper's 97% in either mode.
 train-scratch-check: $(STAMP)
 	$(BIN)/python benchmarks/train_check.py --preset scratch --out runs/train-scratch-check
 
-# Plain PPO with the scratch recipe's update and no pull, started from checkpoints/bio-eq40 (>= 97%), must stay >= 97%
-# held-out over 5M env-steps; fails otherwise.
+# The shipped runs from scratch (issue 22): seeds 0, 1, 2 of SPACE (bio or original), each its own resumable run of the
+# scratch preset (runs/SPACE-scratch-sN), then stacked into checkpoints/SPACE-scratch with its COMMAND.md.
+SPACE ?= bio
+scratch-runs: $(STAMP)
+	$(BIN)/python benchmarks/ship_scratch.py --space $(SPACE) --seeds 0,1,2
+
+# Plain PPO with the scratch recipe's update, started from the shipped scratch policy and its critic at a fixed enemy
+# a_max 0.45: the sampled policy must stay >= 95% on 1000 fresh group episodes after every chunk of 5M decisions.
 stability-check: $(STAMP)
 	$(BIN)/python benchmarks/stability_check.py --json runs/stability-check.json
 

@@ -80,9 +80,9 @@ def split(trainer, runner) -> dict:
     cfg = trainer.config
     seeds = lambda fn: jax.jit(jax.vmap(fn))  # noqa: E731
     rollout = seeds(trainer._rollout)
-    _, traj = rollout(runner)
+    _, (traj, swarm_traj) = rollout(runner)
     batch = seeds(trainer._batch)
-    flat = batch(traj)
+    flat = batch(traj, swarm_traj)
     minibatches = jax.tree_util.tree_map(lambda x: x.reshape((x.shape[0], cfg.num_minibatches, -1) + x.shape[2:]), flat)
     imitation = 0.0 if trainer.teacher is None else cfg.pull_coef
 
@@ -105,7 +105,7 @@ def split(trainer, runner) -> dict:
     learn = seeds(lambda p, o, f, k: trainer._learn(p, o, f, k, False))
     parts = dict(
         rollout=timed(rollout, runner),
-        gae=timed(batch, traj),
+        gae=timed(batch, traj, swarm_traj),
         shuffle=cfg.num_epochs * timed(seeds(shuffle), runner.key, flat),
         forward=cfg.num_epochs * timed(seeds(forward), runner.params, minibatches),
         learn=timed(learn, runner.params, runner.opt_state, flat, runner.key),

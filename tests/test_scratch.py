@@ -83,13 +83,16 @@ def test_curriculum_spreads_and_validates():
 
 
 class FakeTrainer:
-    """A trainer whose curriculum check returns fixed success rates."""
+    """A trainer whose curriculum checks return fixed success rates (the group's, and the swarm's where given)."""
 
-    def __init__(self, config, success):
-        self.config, self.success = config, np.asarray(success)
+    def __init__(self, config, success, swarm=None):
+        self.config, self.success, self.swarm = config, np.asarray(success), swarm
 
     def curriculum_check(self, runner, key):
         return self.success
+
+    def curriculum_swarm_check(self, runner, key):
+        return np.asarray(self.swarm)
 
     def curriculum_key(self):
         return Trainer.curriculum_key(self)
@@ -106,6 +109,26 @@ def test_curriculum_advances_on_the_check():
     np.testing.assert_allclose(runner.level, [0.35, 0.30, 0.45], rtol=1e-6)
     assert [r["curriculum_level"] for r in rows] == pytest.approx([0.30, 0.30, 0.43])
     assert [r["curriculum_success"] for r in rows] == pytest.approx([0.8, 0.79, 0.9])
+
+
+def test_curriculum_both_needs_the_swarm_to_pass_too():
+    # both scenarios at threshold 0.8: seed 0 passes both (0.9, 0.8) and rises; seed 1 passes the group (0.95) but not
+    # the swarm (0.6) and stays; seed 2 passes the swarm (0.85) but not the group (0.7) and stays
+    config = make_config("fast", **dict(SCRATCH, num_seeds=3, curriculum_start=0.15, curriculum_scenario="both"))
+    runner = Trainer(config).init(Trainer(config).seed_keys())
+    runner = runner._replace(level=jnp.asarray([0.30, 0.30, 0.30], jnp.float32))
+    rows = [{}, {}, {}]
+    runner = _advance_curriculum(FakeTrainer(config, [0.9, 0.95, 0.7], [0.8, 0.6, 0.85]), runner, 0, rows)
+    np.testing.assert_allclose(runner.level, [0.35, 0.30, 0.30], rtol=1e-6)
+    assert [r["curriculum_swarm_success"] for r in rows] == pytest.approx([0.8, 0.6, 0.85])
+
+
+def test_the_scratch_preset_per_action_space():
+    # eq. (48) as printed for bio; its potential form for the original space (decision T24); --param wins over both
+    assert make_config("scratch").reward == "dense"
+    assert make_config("scratch", action_space="original").reward == "potential"
+    assert make_config("scratch", action_space="original", reward="dense").reward == "dense"
+    assert make_config("fast", action_space="original").reward == "dense"
 
 
 def test_episode_rows_keep_the_order_episodes_ended():

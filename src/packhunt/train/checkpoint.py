@@ -75,10 +75,12 @@ def read_header(path) -> tuple[dict[str, Any], bytes]:
 
 
 def restore(path, template):
-    """``(runner, header)`` from ``path``, shaped like ``template``."""
+    """``(runner, header)`` from ``path``, shaped like ``template``. A field of ``template`` that is None and absent
+    from the file (added to the runner state since it was written, e.g. ``swarm``) restores as None."""
     meta, payload = read_header(path)
     try:
-        return serialization.from_bytes(template, payload), meta
+        state = _with_added_fields(serialization.to_state_dict(template), serialization.msgpack_restore(payload))
+        return serialization.from_state_dict(template, state), meta
     except (ValueError, KeyError, TypeError) as err:
         raise CheckpointError(f"checkpoint {path}: does not match this configuration ({err})") from None
 
@@ -169,8 +171,18 @@ def stack_seeds(paths, out) -> Path:
     return save(out, stacked, header)
 
 
+def _with_added_fields(template, state):
+    """``state`` (a restored state dict) with the None fields of ``template`` it lacks added as None."""
+    if not isinstance(template, dict) or not isinstance(state, dict):
+        return state
+    added = {k: None for k, v in template.items() if v is None and k not in state}
+    return {**{k: _with_added_fields(template.get(k), v) for k, v in state.items()}, **added}
+
+
 def _concat_seeds(trees):
-    """Nested dicts of arrays with a leading seed axis (restored msgpack), joined on it."""
+    """Nested dicts of arrays with a leading seed axis (restored msgpack), joined on it (None stays None)."""
+    if trees[0] is None:
+        return None
     if isinstance(trees[0], dict):
         return {k: _concat_seeds([t[k] for t in trees]) for k in trees[0]}
     return np.concatenate([np.asarray(t) for t in trees], axis=0)

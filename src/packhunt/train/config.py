@@ -36,6 +36,9 @@ class TrainConfig:
     argmax can pass it)."""
     curriculum_episodes: int = 256
     """the fresh episodes of each curriculum check."""
+    curriculum_scenario: str = "group"
+    """where the curriculum's check plays: 'group' (the paper's group of 4) or 'both' (also curriculum_episodes
+    swarms of swarm_groups groups, the policy playing the attack group; both must pass curriculum_threshold)."""
     potential_from: float = 0.0
     """with reward 'potential' and a curriculum: the level (enemy a_max) from which the potential form pays; below it
     eq. (48) pays as printed, whose dense terms teach the first approach (decision T18). 0: the potential form always."""
@@ -61,6 +64,14 @@ class TrainConfig:
     G > 1 = one MAPPO policy trained directly on the whole swarm of 4G UAVs, every UAV acting (no zones, no
     backups), the critic on the whole swarm's state: the ablation of grouping. Its held-out evaluation is that
     swarm, without grouping."""
+    swarm_envs: int = 0
+    """swarms (of swarm_groups groups in zones, the backups on the PD controller, handovers as the enemy crosses a
+    zone edge) rolled out by PPO beside the num_envs groups, in one batch: their attack group's 4 UAVs act on the
+    shared actor and are transitions, the backups are part of the dynamics; a handover ends the old group's 4
+    transitions as truncated (decision T22). Their enemy a_max follows the groups' (curriculum, spread). 0: the
+    group alone, the paper's training."""
+    swarm_groups: int = 3
+    """groups of each PPO swarm (swarm_envs)."""
     eval_scenario: str = "group"
     """held-out evaluation in 'group' (the paper's group of 4), 'swarm' (eval_groups groups, the policy playing
     the attack group) or 'both' (scored by the mean of the two)."""
@@ -159,7 +170,11 @@ class TrainConfig:
     eval_every: int = 1
     """chunks between greedy evaluations on held-out episodes; the best policy is kept as best.ckpt (0: never)."""
     eval_episodes: int = 256
-    """held-out episodes of each greedy evaluation."""
+    """held-out episodes of each evaluation."""
+    eval_mode: str = "greedy"
+    """the actions of the held-out evaluation that chooses best.ckpt: 'greedy' (argmax) or 'sampled' (drawn from the
+    policy, as ML-Agents plays a policy unless DeterministicInference is set; decision T23). With 'sampled' the
+    greedy policy plays the same episodes too, logged beside it (eval_greedy)."""
     updates_per_chunk: int = 10
     """updates per jitted chunk; logging, checkpoints and the progress bar run between chunks."""
     checkpoint_every: int = 5
@@ -174,7 +189,8 @@ class TrainConfig:
 
     @property
     def steps_per_update(self) -> int:
-        return self.num_envs * self.rollout_len
+        """decisions per update: every group's and every swarm's (its attack group's) in the rollout."""
+        return (self.num_envs + self.swarm_envs) * self.rollout_len
 
     @property
     def num_updates(self) -> int:
@@ -260,8 +276,12 @@ class TrainConfig:
         need(self.vf_coef >= 0, "vf_coef", ">= 0")
         need(self.max_grad_norm > 0, "max_grad_norm", "> 0")
         need(self.reward_scale > 0, "reward_scale", "> 0")
+        need(isinstance(self.swarm_envs, int) and self.swarm_envs >= 0, "swarm_envs", "an integer >= 0")
+        need(self.groups == 1 or self.swarm_envs == 0, "swarm_envs", "0 with groups > 1 (no zones, no attack group)")
+        need(isinstance(self.swarm_groups, int) and self.swarm_groups >= 2, "swarm_groups", "an integer >= 2")
         need(self.steps_per_update % self.num_minibatches == 0, "num_minibatches",
-             f"a divisor of num_envs * rollout_len = {self.steps_per_update}")
+             f"a divisor of (num_envs + swarm_envs) * rollout_len = {self.steps_per_update}")
+        need(self.eval_mode in EVAL_MODES, "eval_mode", "'greedy' or 'sampled'")
         self._validate_curriculum(need)
         return self
 
@@ -282,10 +302,13 @@ class TrainConfig:
         need(self.curriculum_spread >= 0, "curriculum_spread", ">= 0")
         need(self.curriculum_spread_from >= 0, "curriculum_spread_from", ">= 0")
         need(0 <= self.curriculum_replay <= 1, "curriculum_replay", ">= 0 and <= 1")
+        need(self.curriculum_scenario in CURRICULUM_SCENARIOS, "curriculum_scenario", "'group' or 'both'")
 
 
 TEACHERS = ("formation", "formation-tuned", "heuristic", "none")
 EVAL_SCENARIOS = ("group", "swarm", "both")
+EVAL_MODES = ("greedy", "sampled")
+CURRICULUM_SCENARIOS = ("group", "both")
 ACTOR_INPUTS = ("frames", "motion")
 REWARDS = ("dense", "sparse", "potential")
 
@@ -302,22 +325,41 @@ PRESETS: dict[str, dict[str, Any]] = {
         clone_rounds=12, clone_steps=4000, clone_buffer_rounds=10, clone_beta_rounds=3, warmup_chunks=0,
         eval_scenario="both", eval_enemy_max_accels="0.45,0.75,0.9", eval_every=1, total_steps=81_920,
     ),
-    # Learning from scratch (issue 14, decisions T18, T19): no teacher; a decision every 5 steps (1 s); a curriculum
-    # on the enemy's a_max from 0.15 (our UAVs then twice as fast) up to enemy_max_accel = 0.6 (past the paper's
-    # 0.45, so that the policy holds at 0.55), raised by 0.05 each time the sampled policy wins 80% of fresh
-    # episodes at its level, the top played over [0.45, 0.6]; eq. (48) as printed; a stronger PPO update than fast's (4 epochs x 8 minibatches, no
-    # value clipping, constant learning rate); 10M decisions; best.ckpt chosen on the greedy held-out episodes at
-    # 0.45 and 0.55.
+    # Learning from scratch (issues 14 and 22, decisions T18, T19, T22-T25): no teacher; a decision every 5 steps (1 s);
+    # a curriculum on the enemy's a_max from 0.15 (our UAVs then twice as fast) up to 1.0, raised by 0.05 each time the
+    # sampled policy wins 80% of fresh episodes at its level in the group and in the swarm of 12, from 0.6 on played
+    # over [level - 0.15, level]; 128 swarms of 3 groups (zones, PD backups, handovers) beside the 512 groups in
+    # PPO's rollout; eq. (48) as printed (its potential form in the original space, SPACE_PRESETS); a stronger PPO
+    # update than fast's (4 epochs x 8 minibatches, no value clipping, constant learning rate); 16M decisions;
+    # best.ckpt chosen on the sampled held-out episodes of the group and the swarm at 0.45 and 0.75.
     "scratch": dict(
-        teacher="none", decision_period=5, curriculum_start=0.15, enemy_max_accel=0.6, curriculum_spread=0.15,
-        curriculum_spread_from=0.6, eval_enemy_max_accels="0.45,0.55", num_epochs=4, num_minibatches=8, clip_value=False, anneal_lr=False,
-        total_steps=10_000_000,
+        teacher="none", decision_period=5, curriculum_start=0.15, enemy_max_accel=1.0, curriculum_spread=0.15,
+        curriculum_spread_from=0.6, curriculum_scenario="both", swarm_envs=128, eval_mode="sampled",
+        eval_scenario="both", eval_enemy_max_accels="0.45,0.75", num_epochs=4, num_minibatches=8, clip_value=False,
+        anneal_lr=False, total_steps=16_000_000,
     ),
     "paper": dict(
         num_envs=40, rollout_len=64, num_epochs=3, num_minibatches=10, lr=5e-5, anneal_lr=True, gamma=0.99,
         gae_lambda=0.95, clip_eps=0.2, ent_coef=5e-3, hidden=512, layers=2, reward_scale=1.0,
     ),
 }
+
+
+# A preset's settings for one action space on top of its own (the space as given, or the preset's: bio by default);
+# --param overrides both.
+SPACE_PRESETS: dict[str, dict[str, dict[str, Any]]] = {
+    # Eq. (48) as printed pays the original space's UAVs for hovering round the enemy to the timeout; its potential
+    # form does not (decision T24): bio keeps eq. (48).
+    "scratch": {"original": dict(reward="potential")},
+}
+
+
+def preset_values(preset: str, action_space: str | None = None) -> dict[str, Any]:
+    """The settings of ``preset`` for ``action_space`` (None: the preset's own): :data:`PRESETS`, then
+    :data:`SPACE_PRESETS`."""
+    values = dict(PRESETS[preset])
+    space = action_space or values.get("action_space", TrainConfig.action_space)
+    return {**values, **SPACE_PRESETS.get(preset, {}).get(space, {})}
 
 
 # Names a field had before the Python API took one name per concept: stored checkpoint configs,
@@ -368,7 +410,7 @@ def _make_config(preset: str, overrides: dict[str, Any]) -> TrainConfig:
     unknown = set(overrides) - known
     if unknown:
         raise ConfigError(f"training parameter {sorted(unknown)[0]!r} is not known; allowed: {', '.join(sorted(known))}")
-    return TrainConfig(preset=preset, **{**PRESETS[preset], **overrides}).validate()
+    return TrainConfig(preset=preset, **{**preset_values(preset, overrides.get("action_space")), **overrides}).validate()
 
 
 def coerce(name: str, value: Any, text: bool = True, label: str | None = None) -> Any:

@@ -14,9 +14,10 @@ import jax.numpy as jnp
 import optax
 
 from packhunt import reward as reward_fn
+from packhunt import swarm as swarm_lib
 from packhunt.env import AutoResetWrapper, actor_env, hold, make, stack
 from packhunt.evaluate import actor_policy, run_episodes
-from packhunt.params import ZONE_LENGTH, batch_axes
+from packhunt.params import UAVS_PER_GROUP, ZONE_LENGTH, batch_axes
 from packhunt.policies import get_policy
 from packhunt.reward import TERMS
 from packhunt.sim.outcome import Outcome
@@ -42,6 +43,15 @@ class RunnerState(NamedTuple):
     episode_return: jnp.ndarray  # [num_envs] running return (mean over the k UAVs, unscaled)
     episode_length: jnp.ndarray  # [num_envs] int32
     level: jnp.ndarray  # [] float32: the curriculum's enemy a_max (enemy_max_accel without a curriculum)
+    swarm: object = None  # SwarmRunner of the swarm_envs swarms; None without (a checkpoint from before loads so)
+
+
+class SwarmRunner(NamedTuple):
+    """The PPO rollout's swarms (``swarm_envs``): their states and each one's running episode."""
+
+    env_state: object  # the swarms' (stacked) EnvState, [swarm_envs]; every UAV's frames, backups' included
+    episode_return: jnp.ndarray  # [swarm_envs] running return (mean over the attack group's 4 UAVs, unscaled)
+    episode_length: jnp.ndarray  # [swarm_envs] int32, steps of dt
 
 
 class Transition(NamedTuple):
@@ -54,8 +64,8 @@ class Transition(NamedTuple):
     bootstrap: jnp.ndarray  # [E, k] V(next state of the same episode)
     reward: jnp.ndarray  # [E, k] scaled
     terminated: jnp.ndarray  # [E]
-    done: jnp.ndarray  # [E]
-    outcome: jnp.ndarray  # [E] final outcome where done
+    done: jnp.ndarray  # [E] the trace ends: the episode ended, or (a swarm) the attack group handed over
+    outcome: jnp.ndarray  # [E] final outcome where the episode ended, RUNNING elsewhere
     finished_return: jnp.ndarray  # [E] the episode's return where done
     finished_length: jnp.ndarray  # [E]
     terms: dict  # {term: [E]} mean over UAVs
@@ -73,6 +83,9 @@ class Metrics(NamedTuple):
     terms: dict
     loss: LossInfo
     outcomes: jnp.ndarray  # [T, E] int8: the outcome of each env's episode that ended at each step, RUNNING where none
+    swarm_episodes: jnp.ndarray | None = None  # the swarms' episodes that ended (None without swarm_envs)
+    swarm_successes: jnp.ndarray | None = None
+    handovers: jnp.ndarray | None = None  # the swarms' handovers (traces cut without an episode's end)
 
 
 def on_world(policy, env):
@@ -119,13 +132,45 @@ class CloneSwarm(NamedTuple):
     teacher: object
 
 
+def _stacked_swarm(config: TrainConfig, groups: int, reward: dict):
+    """``(env, params)`` of a swarm of ``groups`` groups at the training a_max, every UAV seeing its own
+    ``obs_stack`` frames (a group that takes over attacks with its own past)."""
+    env, params = make("swarm", groups=groups, action_space=config.action_space, enemy_max_accel=config.enemy_max_accel,
+                       **reward)
+    return stack(env, config.obs_stack), params
+
+
 def _clone_swarm(config: TrainConfig, reward: dict) -> CloneSwarm:
-    env, params = make("swarm", groups=config.clone_swarm_groups, action_space=config.action_space,
-                       enemy_max_accel=config.enemy_max_accel, **reward)
-    env = stack(env, config.obs_stack)  # each UAV's own frames: a group that takes over attacks with its own past
+    env, params = _stacked_swarm(config, config.clone_swarm_groups, reward)
     params, axes = spread_enemy(params, config, config.clone_swarm_envs)
     teacher = get_policy(config.clone_swarm_teacher or config.teacher, env)
     return CloneSwarm(AutoResetWrapper(hold(env, config.decision_period)), params, axes, on_world(teacher, env))
+
+
+class RolloutSwarm(NamedTuple):
+    """The swarms of PPO's rollout (``swarm_envs``): an auto-resetting held, stacked swarm env, its params, the
+    teacher on its states (None without), and its number of groups."""
+
+    env: object
+    params: object
+    teacher: object
+    groups: int
+
+
+def _rollout_swarm(config: TrainConfig, reward: dict) -> RolloutSwarm:
+    env, params = _stacked_swarm(config, config.swarm_groups, reward)
+    teacher = None if config.teacher == "none" else on_world(get_policy(config.teacher, env), env)
+    return RolloutSwarm(AutoResetWrapper(hold(env, config.decision_period)), params, teacher, config.swarm_groups)
+
+
+def attack_first(env, state, params, groups: int):
+    """:func:`packhunt.swarm.attack_first` of a state of ``env`` (stacked or not)."""
+    return swarm_lib.attack_first(env.core_state(state).enemy_pos[0], params.field_length, groups)
+
+
+def group_slice(x, first):
+    """UAVs ``first .. first + 3`` of ``x [n_uavs, ...]``: ``[4, ...]``."""
+    return jax.lax.dynamic_slice_in_dim(x, first, UAVS_PER_GROUP)
 
 
 class Trainer:
@@ -149,6 +194,9 @@ class Trainer:
         self.eval_env, self.eval_params = self.eval_sets[0]
         self.teacher = None if config.teacher == "none" else on_world(get_policy(config.teacher, env), env)
         self.swarm = _clone_swarm(config, reward) if config.clone_swarm_envs and self.teacher is not None else None
+        self.ppo_swarm = _rollout_swarm(config, reward) if config.swarm_envs else None
+        if self.ppo_swarm is not None:
+            self.swarm_rollout_params, self.swarm_axes = spread_enemy(self.ppo_swarm.params, config, config.swarm_envs)
         # The written-out gradient where XLA's CPU backend runs autodiff's own slowly: seeds batched by vmap and
         # programs of one seed unbatched (lax.map); one vmapped seed keeps autodiff's, bit for bit (decision T20).
         written = config.num_seeds > 1 or config.seed_axis == "map"
@@ -169,8 +217,9 @@ class Trainer:
         self.chunk = jax.jit(self._chunk_seeds)
         self.warmup_chunk = jax.jit(self._warmup_chunk_seeds)
         self.rollouts = jax.jit(self._rollouts_seeds)  # rollout only, for timing the split
-        self.evaluate = jax.jit(self._evaluate_seeds)
+        self.evaluate = jax.jit(self._evaluate_seeds, static_argnames=("mode",))
         self.curriculum_check = jax.jit(self._curriculum_seeds)
+        self.curriculum_swarm_check = jax.jit(lambda runner, key: self._curriculum_seeds(runner, key, "swarm"))
         self.trace_count = 0  # how often the PPO chunk was traced (compiled): once per Trainer
         self.warmup_trace_count = 0
 
@@ -185,6 +234,13 @@ class Trainer:
         level = jnp.asarray(cfg.curriculum_start or cfg.enemy_max_accel, jnp.float32)
         env_params, axes = self.rollout_params_at(level)
         obs, env_state = jax.vmap(self.env.reset, in_axes=(0, axes))(jax.random.split(k_env, cfg.num_envs), env_params)
+        swarm = None
+        if self.ppo_swarm is not None:  # its key split off apart, so that a run without swarms draws as before
+            key, k_swarm = jax.random.split(key)
+            swarm_params, swarm_axes = self.swarm_params_at(level)
+            _, swarm_state = jax.vmap(self.ppo_swarm.env.reset, in_axes=(0, swarm_axes))(
+                jax.random.split(k_swarm, cfg.swarm_envs), swarm_params)
+            swarm = SwarmRunner(swarm_state, jnp.zeros(cfg.swarm_envs), jnp.zeros(cfg.swarm_envs, jnp.int32))
         return RunnerState(
             params=params,
             opt_state=self.optimizer.init(params),
@@ -195,6 +251,7 @@ class Trainer:
             episode_return=jnp.zeros(cfg.num_envs),
             episode_length=jnp.zeros(cfg.num_envs, jnp.int32),
             level=level,
+            swarm=swarm,
         )
 
     def _init_seeds(self, keys) -> RunnerState:
@@ -213,19 +270,27 @@ class Trainer:
     def rollout_params_at(self, level):
         """``(params, vmap axes)`` of the rollout envs at curriculum ``level`` (traced): without a curriculum the
         fixed rollout params; with one, every env's enemy a_max spread over ``[level - curriculum_spread, level]``
-        (not below ``curriculum_start``; at the level itself below ``curriculum_spread_from``), but the first ``curriculum_replay`` of the envs spread over
-        ``[curriculum_start, level]``."""
+        (not below ``curriculum_start``; at the level itself below ``curriculum_spread_from``), but the first
+        ``curriculum_replay`` of the envs spread over ``[curriculum_start, level]``."""
+        return self._params_at(self.env_params, self.rollout_params, self.params_axes, self.config.num_envs, level)
+
+    def swarm_params_at(self, level):
+        """``(params, vmap axes)`` of the rollout's swarms at curriculum ``level``, spread as the groups'."""
+        return self._params_at(self.ppo_swarm.params, self.swarm_rollout_params, self.swarm_axes,
+                               self.config.swarm_envs, level)
+
+    def _params_at(self, params, fixed, fixed_axes, n_envs: int, level):
         cfg = self.config
         if not cfg.curriculum_start:
-            return self.rollout_params, self.params_axes
+            return fixed, fixed_axes
         spread = jnp.where(level >= cfg.curriculum_spread_from, cfg.curriculum_spread, 0.0)
         low = jnp.maximum(cfg.curriculum_start, level - spread)
-        accels = low + (level - low) * jnp.linspace(0.0, 1.0, cfg.num_envs, dtype=jnp.float32)
-        n_replay = round(cfg.curriculum_replay * cfg.num_envs)
+        accels = low + (level - low) * jnp.linspace(0.0, 1.0, n_envs, dtype=jnp.float32)
+        n_replay = round(cfg.curriculum_replay * n_envs)
         if n_replay:
             start = jnp.float32(cfg.curriculum_start)
             accels = accels.at[:n_replay].set(start + (level - start) * jnp.linspace(0.0, 1.0, n_replay, dtype=jnp.float32))
-        return self.env_params.replace(enemy_max_accel=accels), batch_axes(self.env_params, "enemy_max_accel")
+        return params.replace(enemy_max_accel=accels), batch_axes(params, "enemy_max_accel")
 
     def _rollout(self, runner: RunnerState):
         with jax.named_scope("rollout"):
@@ -234,6 +299,7 @@ class Trainer:
     def _rollout_scan(self, runner: RunnerState):
         cfg, env = self.config, self.env
         env_params, axes = self.rollout_params_at(runner.level)
+        swarm_params = None if self.ppo_swarm is None else self.swarm_params_at(runner.level)
         global_state = jax.vmap(lambda s: env.global_state(s).reshape(-1))  # [E, 23 G]
 
         def step(carry, _):
@@ -254,12 +320,7 @@ class Trainer:
                 jax.random.split(k_env, cfg.num_envs), runner.env_state, action, env_params
             )
             bootstrap = self.critic.apply(runner.params["critic"], info["final_global_state"].reshape(cfg.num_envs, -1))
-            if cfg.reward == "potential":  # eq. (48)'s dense terms as gamma Phi(s') - Phi(s) (decision T16)
-                phi_now = jax.vmap(lambda s, p: reward_fn.potential(env.reward_terms(env.core_state(s), p), p),
-                                   in_axes=(0, axes))(runner.env_state, env_params)
-                shaped = jax.vmap(reward_fn.potential_reward, in_axes=(0, 0, 0, None, axes))(
-                    info["reward_terms"], phi_now, terminated, cfg.gamma, env_params)
-                reward = jnp.where(runner.level >= cfg.potential_from, shaped, reward)  # eq. (48) below potential_from
+            reward = self._shaped(env, runner.env_state, info, reward, terminated, env_params, axes, runner.level)
             done = terminated | truncated
             ep_return = runner.episode_return + reward.mean(axis=-1)
             ep_length = runner.episode_length + info.get("substeps", 1)  # steps of dt, held ones included
@@ -271,34 +332,106 @@ class Trainer:
                 finished_return=jnp.where(done, ep_return, 0.0), finished_length=jnp.where(done, ep_length, 0),
                 terms={t: v.mean(axis=-1) for t, v in info["reward_terms"].items()},
             )
+            swarm, swarm_transition = runner.swarm, None
+            if self.ppo_swarm is not None:  # its key split off apart, so that a run without swarms draws as before
+                key, k_swarm = jax.random.split(key)
+                swarm, swarm_transition = self._swarm_step(runner.params, swarm, k_swarm, swarm_params, runner.level)
             runner = runner._replace(
-                env_state=env_state, obs=obs, key=key,
+                env_state=env_state, obs=obs, key=key, swarm=swarm,
                 episode_return=jnp.where(done, 0.0, ep_return), episode_length=jnp.where(done, 0, ep_length),
             )
-            return runner, transition
+            return runner, (transition, swarm_transition)
 
         return jax.lax.scan(step, runner, None, length=cfg.rollout_len)
+
+    def _shaped(self, env, state, info, reward, terminated, params, axes, level):
+        """A step's ``reward [E, k]`` from ``state`` as training pays it: eq. (48), or with reward 'potential' its
+        dense terms as gamma Phi(s') - Phi(s) from ``potential_from`` on (decision T16)."""
+        cfg = self.config
+        if cfg.reward != "potential":
+            return reward
+        phi_now = jax.vmap(lambda s, p: reward_fn.potential(env.reward_terms(env.core_state(s), p), p),
+                           in_axes=(0, axes))(state, params)
+        shaped = jax.vmap(reward_fn.potential_reward, in_axes=(0, 0, 0, None, axes))(
+            info["reward_terms"], phi_now, terminated, cfg.gamma, params)
+        return jnp.where(level >= cfg.potential_from, shaped, reward)  # eq. (48) below potential_from
+
+    def _swarm_step(self, params, swarm: SwarmRunner, key, swarm_params, level):
+        """One decision of the rollout's swarms: ``(swarm, Transition [S, 4, ...])`` of their attack groups.
+
+        The attack group's 4 UAVs act on the actor (the backups' actions are 0 and ignored, as ``actor_policy``
+        deploys it); the critic sees that group's global state (23 values, as a group env's). A handover (the
+        attack group after the step is another, the episode going on) ends the old group's 4 transitions as
+        truncated: ``done`` cuts their trace, and they bootstrap from V of their own group's state after the step,
+        never from the new group's. The new group starts a fresh trace from its own stacked frames.
+        """
+        cfg, sw = self.config, self.ppo_swarm
+        env, (env_params, axes) = sw.env, swarm_params
+        first_of = jax.vmap(lambda s, p: attack_first(env, s, p, sw.groups), in_axes=(0, axes))
+        own_state = jax.vmap(lambda g, f: g[f // UAVS_PER_GROUP])  # [S, G, 23] -> the attack group's [S, 23]
+        k_act, k_teacher, k_env = jax.random.split(key, 3)
+        first = first_of(swarm.env_state, env_params)  # [S]
+        obs = jax.vmap(env.observe_group)(swarm.env_state, first)  # [S, 4, 12 obs_stack]
+        logits = self.actor.apply(params["actor"], obs)
+        action = jax.random.categorical(k_act, logits)  # [S, 4]
+        full = jax.vmap(lambda a, f: jax.lax.dynamic_update_slice_in_dim(
+            jnp.zeros(env.n_uavs, jnp.int32), a.astype(jnp.int32), f, 0))(action, first)
+        if sw.teacher is None:
+            teacher_action = action
+        else:
+            teacher_action = jax.vmap(lambda s, p, f: group_slice(sw.teacher(k_teacher, s, p), f), in_axes=(0, axes, 0))(
+                swarm.env_state, env_params, first)
+        log_p, _ = categorical(logits)
+        log_prob = jnp.take_along_axis(log_p, action[..., None], axis=-1)[..., 0]
+        state = own_state(jax.vmap(env.global_state)(swarm.env_state), first)
+        value = self.critic.apply(params["critic"], state)
+        _, env_state, reward, terminated, truncated, info = jax.vmap(env.step, in_axes=(0, 0, 0, axes))(
+            jax.random.split(k_env, cfg.swarm_envs), swarm.env_state, full, env_params)
+        reward = jax.vmap(group_slice)(self._shaped(env, swarm.env_state, info, reward, terminated, env_params, axes,
+                                                    level), first)  # the old group's, held steps summed
+        bootstrap = self.critic.apply(params["critic"], own_state(info["final_global_state"], first))
+        done = terminated | truncated
+        handover = ~done & (first_of(env_state, env_params) != first)  # no reset: env_state is the state after
+        ep_return = swarm.episode_return + reward.mean(axis=-1)
+        ep_length = swarm.episode_length + info.get("substeps", 1)
+        transition = Transition(
+            obs=obs, state=state, action=action, teacher_action=teacher_action, log_prob=log_prob, value=value,
+            bootstrap=bootstrap, reward=reward * cfg.reward_scale, terminated=terminated.astype(jnp.float32),
+            done=(done | handover).astype(jnp.float32), outcome=jnp.where(done, info["final_outcome"], Outcome.RUNNING),
+            finished_return=jnp.where(done, ep_return, 0.0), finished_length=jnp.where(done, ep_length, 0),
+            terms={t: jax.vmap(group_slice)(v, first).mean(axis=-1) for t, v in info["reward_terms"].items()},
+        )
+        swarm = SwarmRunner(env_state, jnp.where(done, 0.0, ep_return), jnp.where(done, 0, ep_length))
+        return swarm, transition
 
     # -- update ------------------------------------------------------------------------------
     def _update(self, runner: RunnerState, _, warmup: bool = False):
         """One rollout and its update: PPO, or (``warmup``) the critic alone with the actor trained toward the
         teacher's labels of its own states."""
-        runner, traj = self._rollout(runner)
+        runner, (traj, swarm_traj) = self._rollout(runner)
         with jax.named_scope("gae"):
-            flat = self._batch(traj)
+            flat = self._batch(traj, swarm_traj)
         with jax.named_scope("update"):
             key, k_epochs = jax.random.split(runner.key)
             (params, opt_state), infos = self._learn(runner.params, runner.opt_state, flat, k_epochs, warmup)
         runner = runner._replace(params=params, opt_state=opt_state, key=key, update=runner.update + 1)
-        return runner, self._metrics(traj, infos)
+        return runner, self._metrics(traj, infos, swarm_traj)
 
-    def _batch(self, traj: Transition) -> Batch:
-        """The rollout's advantages and value targets (GAE), flattened to ``[rollout_len num_envs, k, ...]``."""
+    def _batch(self, traj: Transition, swarm_traj: Transition | None = None) -> Batch:
+        """The rollout's advantages and value targets (GAE), flattened to ``[rollout_len (num_envs + swarm_envs), k,
+        ...]``: the groups' samples, then the swarms' (each trace's GAE computed on its own env's steps)."""
+        flat = self._flat(traj)
+        if swarm_traj is None:
+            return flat
+        return jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a, b]), flat, self._flat(swarm_traj))
+
+    def _flat(self, traj: Transition) -> Batch:
+        """GAE over one part of the rollout, ``[T, E, k]``, flattened to ``[T E, k, ...]``."""
         cfg = self.config
         done4 = jnp.broadcast_to(traj.done[..., None], traj.reward.shape)
         term4 = jnp.broadcast_to(traj.terminated[..., None], traj.reward.shape)
         advantage, target = gae(traj.reward, traj.value, traj.bootstrap, term4, done4, cfg.gamma, cfg.gae_lambda)
-        n, k = cfg.rollout_len * cfg.num_envs, self.n_uavs
+        n, k = traj.action.shape[0] * traj.action.shape[1], traj.action.shape[2]
         return Batch(
             obs=traj.obs.reshape(n, k, -1), state=traj.state.reshape(n, -1), action=traj.action.reshape(n, k),
             log_prob=traj.log_prob.reshape(n, k), value=traj.value.reshape(n, k),
@@ -334,8 +467,13 @@ class Trainer:
 
         return jax.lax.scan(epoch, (params, opt_state), jax.random.split(key, cfg.num_epochs))
 
-    def _metrics(self, traj: Transition, infos: LossInfo) -> Metrics:
+    def _metrics(self, traj: Transition, infos: LossInfo, swarm_traj: Transition | None = None) -> Metrics:
         done = traj.done
+        swarm = {}
+        if swarm_traj is not None:
+            ended = jnp.sum(swarm_traj.outcome != Outcome.RUNNING)
+            swarm = dict(swarm_episodes=ended, swarm_successes=jnp.sum(swarm_traj.outcome == Outcome.SUCCESS),
+                         handovers=jnp.sum(swarm_traj.done) - ended)
         return Metrics(
             episodes=done.sum(),
             successes=jnp.sum(traj.outcome == Outcome.SUCCESS),
@@ -346,6 +484,7 @@ class Trainer:
             terms={t: traj.terms[t].mean() for t in TERMS},
             loss=jax.tree_util.tree_map(jnp.mean, infos),
             outcomes=traj.outcome.astype(jnp.int8),
+            **swarm,
         )
 
     def _chunk_one(self, runner: RunnerState):
@@ -370,15 +509,15 @@ class Trainer:
         """The curriculum checks' episodes (folded with the chunk): fresh at every check, apart from the others."""
         return jax.random.PRNGKey(3_000_017 + self.config.seed)
 
-    def _evaluate_seeds(self, runner: RunnerState, key):
-        """Each seed's greedy actor on ``eval_episodes`` fresh episodes at each of ``eval_enemy_max_accels`` (in
-        ``eval_scenario``, each of the two for 'both'): ``(success rate, mean interception time [s])`` over all of them, each ``[num_seeds]``;
-        the time is ``inf`` without a success."""
+    def _evaluate_seeds(self, runner: RunnerState, key, mode: str = "greedy"):
+        """Each seed's actor (``mode``: 'greedy' or 'sampled') on ``eval_episodes`` fresh episodes at each of
+        ``eval_enemy_max_accels`` (in ``eval_scenario``, each of the two for 'both'): ``(success rate, mean
+        interception time [s])`` over all of them, each ``[num_seeds]``; the time is ``inf`` without a success."""
 
         def one(actor_params):
             successes, steps = [], []
             for env, params in self.eval_sets:  # 'both': the group, then the swarm, on the same episode keys
-                policy = actor_policy(self.actor.apply, actor_params, env, "greedy")
+                policy = actor_policy(self.actor.apply, actor_params, env, mode)
                 result = jax.vmap(lambda p: run_episodes(env, p, policy, key, self.config.eval_episodes),
                                   in_axes=(batch_axes(params, "enemy_max_accel"),))(params)
                 successes.append(result.outcome == Outcome.SUCCESS)
@@ -389,15 +528,17 @@ class Trainer:
 
         return jax.vmap(one)(runner.params["actor"])
 
-    def _curriculum_seeds(self, runner: RunnerState, key):
-        """Each seed's sampled actor on ``curriculum_episodes`` fresh group episodes at its curriculum level, each run
-        to its end: the success rate, ``[num_seeds]`` (the curriculum's advance signal, decision T17)."""
-        env, group_params = make("group", action_space=self.config.action_space)  # the paper's group, as eval's
+    def _curriculum_seeds(self, runner: RunnerState, key, scenario: str = "group"):
+        """Each seed's sampled actor on ``curriculum_episodes`` fresh episodes at its curriculum level, each run to its
+        end, in the paper's group (``scenario`` 'group') or a swarm of ``swarm_groups`` groups ('swarm'): the success
+        rate, ``[num_seeds]`` (the curriculum's advance signal, decision T17)."""
+        groups = self.config.swarm_groups if scenario == "swarm" else 1
+        env, base_params = make(scenario, groups=groups, action_space=self.config.action_space)  # as eval's
         env = actor_env(env, self.config.obs_stack, self.config.decision_period)
 
         def one(actor_params, level):
             policy = actor_policy(self.actor.apply, actor_params, env, "sampled")
-            params = group_params.replace(enemy_max_accel=level)
+            params = base_params.replace(enemy_max_accel=level)
             result = run_episodes(env, params, policy, key, self.config.curriculum_episodes)
             return jnp.mean(result.outcome == Outcome.SUCCESS)
 
@@ -408,7 +549,7 @@ class Trainer:
 
         def one(runner):
             def body(r, _):
-                r, traj = self._rollout(r)
+                r, (traj, _) = self._rollout(r)
                 return r, traj.reward.sum()
 
             return jax.lax.scan(body, runner, None, length=self.config.updates_per_chunk)

@@ -27,7 +27,8 @@ METRIC_FIELDS = (
      "timeout_rate", "mean_return", "mean_length"]
     + [f"score_{t}" for t in TERMS]
     + ["loss", "policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "imitation_loss", "teacher_agreement",
-       "eval_success", "curriculum_level", "curriculum_success"]
+       "eval_success", "eval_greedy", "eval_sampled", "curriculum_level", "curriculum_success", "curriculum_swarm_success",
+       "swarm_episodes", "swarm_success_rate", "handovers"]
 )
 BEST = checkpoint.BEST
 CLONE = "clone.ckpt"
@@ -56,9 +57,20 @@ def summarize(metrics: Metrics, seed: int, chunk: int, updates: int, env_steps: 
     row.update(loss=float(np.mean(loss.total)), policy_loss=float(np.mean(loss.policy)), value_loss=float(np.mean(loss.value)),
                entropy=float(np.mean(loss.entropy)), approx_kl=float(np.mean(loss.approx_kl)),
                clip_frac=float(np.mean(loss.clip_frac)), imitation_loss=float(np.mean(loss.imitation)),
-               teacher_agreement=float(np.mean(loss.agreement)), eval_success=float("nan"),
-               curriculum_level=float("nan"), curriculum_success=float("nan"))
+               teacher_agreement=float(np.mean(loss.agreement)), eval_success=float("nan"), eval_greedy=float("nan"),
+               eval_sampled=float("nan"), curriculum_level=float("nan"), curriculum_success=float("nan"),
+               curriculum_swarm_success=float("nan"))
+    row.update(_swarm_columns(metrics))
     return row
+
+
+def _swarm_columns(metrics: Metrics) -> dict:
+    """The PPO swarms' episodes, success rate and handovers in a chunk (NaN without swarm_envs)."""
+    if metrics.swarm_episodes is None:
+        return dict(swarm_episodes=float("nan"), swarm_success_rate=float("nan"), handovers=float("nan"))
+    episodes = int(np.sum(metrics.swarm_episodes))
+    return dict(swarm_episodes=episodes, handovers=int(np.sum(metrics.handovers)),
+                swarm_success_rate=int(np.sum(metrics.swarm_successes)) / episodes if episodes else float("nan"))
 
 
 def _clone_row(metrics, seed: int, round_: int, rounds: int, env_steps: int, wall_s: float, rate: float,
@@ -83,7 +95,8 @@ class _Start(NamedTuple):
 
 
 class BestTracker:
-    """Each seed's best greedy policy so far on the held-out episodes, kept in ``path`` (``best.ckpt``).
+    """Each seed's best policy so far on the held-out episodes (in the config's ``eval_mode``), kept in ``path``
+    (``best.ckpt``).
 
     The best is the highest success rate, ties broken by the shorter mean interception time. The
     runner state holds each seed's slice from the chunk where that seed did best.
@@ -252,8 +265,8 @@ def train(
     """Train ``config`` into the run folder ``out``; returns the metrics rows, the final checkpoint, the runner.
 
     ``max_chunks`` / ``time_limit_s`` stop early (after a whole chunk), with a checkpoint at the stop.
-    Every ``eval_every`` chunks (and after each DAgger round) each seed's greedy policy plays the same
-    held-out episodes; the runner state holding each seed's best policy so far (the highest success
+    Every ``eval_every`` chunks (and after each DAgger round) each seed's policy plays the same held-out
+    episodes (``eval_mode``: greedy, or sampled with greedy beside it); the runner state holding each seed's best policy so far (the highest success
     rate, ties broken by the shorter mean interception time) is written to ``best.ckpt``.
     """
     started = time.perf_counter()
@@ -353,10 +366,9 @@ def _train_chunk(trainer: Trainer, runner, chunk: int, elapsed: float, eval_key,
             row["phase"] = "warmup"
     if config.eval_every and (chunk + 1) % config.eval_every == 0:
         t_eval = time.perf_counter()
-        evaluation = tuple(map(np.asarray, trainer.evaluate(runner, eval_key)))
+        evaluation = held_out(trainer, runner, eval_key, rows)
         elapsed += time.perf_counter() - t_eval  # wall-clock counts the held-out evaluations too
-        for row, score in zip(rows, evaluation[0]):
-            row["eval_success"] = float(score)
+        for row in rows:
             row["wall_s"] = round(elapsed, 3)
         best.update(runner, evaluation, chunk + 1, _header(config, chunk + 1, updates, env_steps, elapsed))
     if config.curriculum_start:
@@ -369,17 +381,36 @@ def _train_chunk(trainer: Trainer, runner, chunk: int, elapsed: float, eval_key,
     return runner, elapsed, rows, rate, episodes
 
 
+def held_out(trainer: Trainer, runner, eval_key, rows: list[dict]):
+    """The held-out evaluation of every seed: ``(success [S], time [S])`` in ``eval_mode``, which chooses best.ckpt.
+    Each row gets it as ``eval_success``, and each mode's success as ``eval_greedy`` / ``eval_sampled`` (with
+    'sampled' the greedy policy plays the same episodes beside it)."""
+    modes = ("sampled", "greedy") if trainer.config.eval_mode == "sampled" else ("greedy",)
+    results = {mode: tuple(map(np.asarray, trainer.evaluate(runner, eval_key, mode=mode))) for mode in modes}
+    for i, row in enumerate(rows):
+        row["eval_success"] = float(results[modes[0]][0][i])
+        row.update({f"eval_{mode}": float(result[0][i]) for mode, result in results.items()})
+    return results[modes[0]]
+
+
 def _advance_curriculum(trainer: Trainer, runner, chunk: int, rows: list[dict]):
     """The curriculum's check after a chunk (decision T17): each seed whose sampled policy succeeds in at least
     ``curriculum_threshold`` of fresh episodes at its level moves up by ``curriculum_step`` (to ``enemy_max_accel`` at
-    most). Each row gets the level its chunk trained at and the check's success rate."""
+    most); with ``curriculum_scenario`` 'both' its policy must pass in the swarm as well. Each row gets the level its
+    chunk trained at and the checks' success rates."""
     config = trainer.config
-    success = np.asarray(trainer.curriculum_check(runner, jax.random.fold_in(trainer.curriculum_key(), chunk)))
+    key = jax.random.fold_in(trainer.curriculum_key(), chunk)
+    success = np.asarray(trainer.curriculum_check(runner, key))
     level = np.asarray(runner.level, np.float64)
     passed = success >= config.curriculum_threshold
+    swarm = np.full_like(success, np.nan)
+    if config.curriculum_scenario == "both":
+        swarm = np.asarray(trainer.curriculum_swarm_check(runner, key))
+        passed &= swarm >= config.curriculum_threshold
     raised = np.round(np.where(passed, np.minimum(level + config.curriculum_step, config.enemy_max_accel), level), 6)
-    for row, trained_at, score in zip(rows, level, success):
-        row.update(curriculum_level=round(float(trained_at), 6), curriculum_success=float(score))
+    for row, trained_at, score, swarm_score in zip(rows, level, success, swarm):
+        row.update(curriculum_level=round(float(trained_at), 6), curriculum_success=float(score),
+                   curriculum_swarm_success=float(swarm_score))
     return runner._replace(level=jnp.asarray(raised, jnp.float32))
 
 
@@ -402,7 +433,8 @@ def _warm_start(trainer: Trainer, runner, metrics_csv: MetricsCsv, eval_key, bes
         dt = time.perf_counter() - t0
         elapsed += dt
         runner = runner._replace(params=dict(runner.params, actor=state.actor))
-        evaluation = tuple(map(np.asarray, trainer.evaluate(runner, eval_key))) if config.eval_every else None
+        evaluation = (tuple(map(np.asarray, trainer.evaluate(runner, eval_key, mode=config.eval_mode)))
+                      if config.eval_every else None)
         scores = evaluation[0] if evaluation else np.full(config.num_seeds, np.nan)
         elapsed += time.perf_counter() - t0 - dt  # wall-clock counts the held-out evaluations too
         env_steps = (round_ + 1) * steps_per_round
