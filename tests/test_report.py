@@ -49,11 +49,14 @@ def test_report_on_a_tiny_grid(tmp_path):
     for section in ("Table 3", "with teacher", "Table 4", "Table 5", "Beyond the teacher", "Off the paper's table",
                     "Figure 17", "Figures 20-23", "Scale", "Stage times"):
         assert section in text
-    # every learned row of Tables 4 and 5, and issue 13's targets with their margins
-    for label in ("flagship", "eq. (40), trained at a_max 0.45 only", "stacked, trained at a_max 0.45 only",
-                  "≥ 85% at 0.75", "≥ 97% at every a_max up to 0.75", "worst margin", "learned from scratch (no teacher), eq. (40)",
-                  # issue 14: Table 3's "ours" from scratch, its target, and Figure 17 from the runs' episodes
-                  "from scratch (no teacher) (`checkpoints/bio-scratch`)", "Target (issue 14)",
+    # every learned row of Tables 4 and 5 in both modes (ours: every seed), the paper's row, the targets and margins
+    for label in ("| **paper** |", "ours: from scratch, seed index 0 [sampled]", "ours: from scratch, seed index 2 [greedy]",
+                  "flagship (stacked, group + swarm states, a_max spread) [sampled]", "worst margin",
+                  "at or above the flagship in every cell", "≥ 99% at every a_max from 0.45 to 0.75", "≥ 95% at 0.9",
+                  "≥ 90% at every a_max from 0.45 to 0.9", "compared with the paper on sampled actions",
+                  # Table 3's "ours" from scratch, its targets in both modes, and Figure 17 from the runs' episodes
+                  "from scratch (no teacher) (`checkpoints/bio-scratch`)", "Targets from scratch (issue 22)",
+                  "original, sampled: ≥ 89% in every seed", "on the seed means at 0.45",
                   "ours: fresh sampled at a_max 0.45", "training curves, from scratch", "bio-inspired slower early"):
         assert label in text, label
     assert any("Table 5" in line and " s" in line for line in lines)  # each stage prints its time

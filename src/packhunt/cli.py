@@ -146,10 +146,14 @@ def _add_reproduce(sub) -> None:
     rp.add_argument("--scale-episodes", type=int, default=100, help="episodes per cell of the scale study (default 100)")
     rp.add_argument("--seed", type=int, default=0, help="PRNG seed of the evaluation episodes (default 0)")
     rp.add_argument("--train", action="store_true",
+                    help="retrain Table 3's ours first: one seed of each action space from scratch (the scratch preset, "
+                         "seed 0), into OUT/train/bio-scratch and OUT/train/original-scratch; the report then uses them")
+    rp.add_argument("--train-flagship", action="store_true",
                     help="retrain the flagship of both action spaces first (one seed each, the flagship preset; "
                          "about 25 min each on 2 cores); the eq. (40) and 0.45-only rows stay the shipped checkpoints")
-    rp.add_argument("--train-steps", type=int, default=PRESETS["flagship"]["total_steps"],
-                    help="PPO env-steps of each --train run (default: the flagship preset's, %(default)s)")
+    rp.add_argument("--train-steps", type=int, default=None,
+                    help="env-steps (decisions) of each run that --train or --train-flagship trains (default: each "
+                         "preset's own)")
     rp.set_defaults(func=cmd_reproduce)
 
 
@@ -211,7 +215,7 @@ def cmd_train(args) -> int:
               f"{row['episodes']} episodes; checkpoint {result['checkpoint']}")
     if result.get("best"):
         scores = ", ".join(f"{s:.1%}" for s in result["best_eval_success"])
-        print(f"best greedy policy per seed: {result['best']} (held-out success {scores}); "
+        print(f"best {config.eval_mode} policy per seed: {result['best']} (held-out success {scores}); "
               f"packhunt eval --checkpoint {args.out} reads it")
     return 0
 
@@ -281,22 +285,32 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+# What ``reproduce --train`` / ``--train-flagship`` retrain: (flag, preset, ReportConfig field of each action space).
+RETRAIN = (("train", "scratch", {"bio": "bio_scratch", "original": "original_scratch"}),
+           ("train_flagship", "flagship", {"bio": "bio", "original": "original"}))
+
+
 def cmd_reproduce(args) -> int:
     for name in ("episodes", "scale_episodes", "train_steps"):
-        if getattr(args, name) < 1:
-            raise ConfigError(f"--{name.replace('_', '-')} {getattr(args, name)} is out of range; allowed: >= 1")
+        value = getattr(args, name)
+        if value is not None and value < 1:
+            raise ConfigError(f"--{name.replace('_', '-')} {value} is out of range; allowed: >= 1")
     folders = {}
-    if args.train:
-        for space in ACTION_SPACES:
-            folder = Path(args.out) / "train" / space
-            config = make_config("flagship", action_space=space, num_seeds=1, seed=0, total_steps=args.train_steps)
-            print(f"training {space} (the flagship preset, seed 0, {args.train_steps} PPO env-steps) into {folder}",
+    for flag, preset, fields in RETRAIN:
+        if not getattr(args, flag):
+            continue
+        for space, field in fields.items():
+            folder = Path(args.out) / "train" / f"{space}-{preset}"
+            steps = {} if args.train_steps is None else dict(total_steps=args.train_steps)
+            config = make_config(preset, action_space=space, num_seeds=1, seed=0, **steps)
+            print(f"training {space} (the {preset} preset, seed 0, {config.total_steps} env-steps) into {folder}",
                   flush=True)
             train(config, folder, resume=True, progress=False)  # a second --train continues (or reuses) the run
-            folders[space] = str(folder)
+            folders[field] = str(folder)
     cfg = ReportConfig(out=args.out, episodes=args.episodes, scale_episodes=args.scale_episodes, seed=args.seed, **folders)
     command = (f"packhunt reproduce --out {args.out} --episodes {args.episodes} --scale-episodes {args.scale_episodes} "
-               f"--seed {args.seed}" + (f" --train --train-steps {args.train_steps}" if args.train else ""))
+               f"--seed {args.seed}" + "".join(f" --{flag.replace('_', '-')}" for flag, _, _ in RETRAIN if getattr(args, flag))
+               + (f" --train-steps {args.train_steps}" if args.train_steps is not None else ""))
     build_report(cfg, echo=lambda m: print(m, flush=True), command=command)
     return 0
 

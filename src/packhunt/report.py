@@ -106,7 +106,11 @@ class ReportConfig:
 
 RUN_FOLDERS = ("bio", "original", "bio_eq40", "original_eq40", "bio_stack_045", "bio_scratch", "original_scratch")
 SCRATCH = "from scratch (no teacher)"
-SCRATCH_ROW = "learned from scratch (no teacher), eq. (40), trained on the group alone"
+OURS = "ours: from scratch"
+# The modes every learned policy plays in Tables 3-5: sampled, the mode compared with the paper (ML-Agents samples at
+# inference unless DeterministicInference is set; decision T23), and greedy beside it.
+MODES = ("sampled", "greedy")
+HARDER_TABLE3 = (0.55, 0.65, 0.75)  # where Table 3's spaces are compared when both are at >= 99% at 0.45
 
 
 class _Stages:
@@ -136,11 +140,19 @@ def scale_t_max(groups: int, base_t_max: float = 500.0) -> float:
 # -- stages ---------------------------------------------------------------------------------------
 def table3(cfg: ReportConfig):
     """Final training success of the runs from scratch, the flagship runs and the eq. (40) runs (their logs), and a
-    fresh greedy and sampled evaluation of every seed at 0.45."""
+    fresh greedy and sampled evaluation of every seed at 0.45. Where both spaces from scratch are at >= 99% sampled
+    (seed means), their seeds also play :data:`HARDER_TABLE3` sampled (``harder``: per seed, the cells)."""
     runs = (("bio", SCRATCH, cfg.bio_scratch), ("original", SCRATCH, cfg.original_scratch),
             ("bio", "flagship", cfg.bio), ("original", "flagship", cfg.original),
             ("bio", "eq. (40), a_max 0.45", cfg.bio_eq40), ("original", "eq. (40), a_max 0.45", cfg.original_eq40))
-    return [_table3_row(space, recipe, folder, cfg) for space, recipe, folder in runs]
+    rows = [_table3_row(space, recipe, folder, cfg) for space, recipe, folder in runs]
+    scratch = [r for r in rows if r["recipe"] == SCRATCH]
+    if all(np.mean([c["success_rate"] for c in r["sampled"]]) >= 0.99 for r in scratch):
+        for r in scratch:
+            env, params = make("group", action_space=r["space"])
+            r["harder"] = [policy.load(r["folder"], i).grid(env, params, "sampled", cfg.seed, cfg.episodes, HARDER_TABLE3)
+                           for i in range(r["seeds"])]
+    return rows
 
 
 def _table3_row(space: str, recipe: str, folder: str, cfg: ReportConfig) -> dict:
@@ -162,11 +174,24 @@ def _table3_row(space: str, recipe: str, folder: str, cfg: ReportConfig) -> dict
                 sampled=sampled, paper=PAPER_TABLE3[space])
 
 
-def learned_rows(cfg: ReportConfig) -> list[tuple[str, str]]:
-    """The learned policies of Tables 4 and 5, ``[(label, checkpoint)]``, each at its seed index 0: the flagship
-    (its run's best.ckpt) and the two policies trained at 0.45 only."""
-    return [(FLAGSHIP, cfg.bio), ("eq. (40), trained at a_max 0.45 only (the paper's setting)", cfg.bio_eq40),
-            ("stacked, trained at a_max 0.45 only", cfg.bio_stack_045), (SCRATCH_ROW, cfg.bio_scratch)]
+def learned_rows(cfg: ReportConfig) -> list[tuple[str, str, int, tuple]]:
+    """The learned policies of Tables 4 and 5, ``[(label, checkpoint, seed index, modes)]``: ours (every seed of the run
+    from scratch, seed index 0 first), then the flagship (its seed index 0), which copied a scripted teacher; each in
+    both modes."""
+    seeds = policy.load(cfg.bio_scratch).config.num_seeds
+    ours = [(f"{OURS}, seed index {i}", cfg.bio_scratch, i, MODES) for i in range(seeds)]
+    return ours + [(FLAGSHIP, cfg.bio, 0, MODES)]
+
+
+def mode_label(label: str, mode: str) -> str:
+    """A learned policy's column in Tables 4 and 5 for one mode: 'LABEL [sampled]' or 'LABEL [greedy]'."""
+    return f"{label} [{mode}]"
+
+
+def _both_modes(learned: policy.TrainedPolicy, env, params, cfg: ReportConfig, accels, label: str,
+                modes: tuple = MODES) -> dict:
+    """``{mode_label(label, mode): cells}`` for ``modes`` (the report's: the compared one, sampled, first)."""
+    return {mode_label(label, mode): learned.grid(env, params, mode, cfg.seed, cfg.episodes, accels) for mode in modes}
 
 
 def run_stages(cfg: ReportConfig) -> list[tuple[str, str]]:
@@ -182,14 +207,14 @@ TEACHER_LABELS = {"formation": "scripted formation (the teacher)",
 
 
 def success_vs_accel(cfg: ReportConfig, scenario: str, groups: int):
-    """Every policy of Tables 4/5 over ``cfg.enemy_max_accels``: {label: [cells]}."""
+    """Every policy of Tables 4/5 over ``cfg.enemy_max_accels``: {label: [cells]}, each learned policy in both modes."""
     accels = cfg.enemy_max_accels
     out = {}
     env, params = make(scenario, groups=groups, action_space="bio")
-    for label, folder in learned_rows(cfg):
-        learned = policy.load(folder, 0)
+    for label, folder, index, modes in learned_rows(cfg):
+        learned = policy.load(folder, index)
         space_env, space_params = make(scenario, groups=groups, action_space=learned.config.action_space)
-        out[label] = _greedy_grid(learned, space_env, space_params, cfg, accels)
+        out.update(_both_modes(learned, space_env, space_params, cfg, accels, label, modes))
     for name in cfg.baselines:
         label = TEACHER_LABELS.get(name, f"scripted {name}")
         out[label] = evaluate_grid(env, params, get_policy(name, env), cfg.seed, cfg.episodes, accels)
@@ -208,7 +233,8 @@ def beyond_teacher(cfg: ReportConfig, table4: dict, table5: dict) -> dict:
         for label, folder in [(FLAGSHIP, cfg.bio)] + run_stages(cfg):
             learned = policy.load(folder, 0)
             space_env, space_params = make(scenario, groups=groups, action_space=learned.config.action_space)
-            rows[label] = _cells_at(table.get(label), accels) or _greedy_grid(learned, space_env, space_params, cfg, accels)
+            rows[label] = (_cells_at(table.get(mode_label(label, "greedy")), accels)
+                           or _greedy_grid(learned, space_env, space_params, cfg, accels))
         out[scenario] = rows
     return out
 
@@ -220,12 +246,16 @@ def _cells_at(cells, accels):
 
 
 def off_table(cfg: ReportConfig):
-    """The flagship and the teacher in the swarm of 12 past the paper's fastest enemy: {label: [cells]}."""
-    learned = policy.load(cfg.bio, 0)
-    env, params = make("swarm", groups=3, action_space=learned.config.action_space)
-    out = {FLAGSHIP: _greedy_grid(learned, env, params, cfg, cfg.off_table_enemy_max_accels)}
+    """Ours (seed index 0), the flagship and the teacher in the swarm of 12 past the paper's fastest enemy, the learned
+    ones in both modes: {label: [cells]}."""
+    out = {}
+    for label, folder in ((f"{OURS}, seed index 0", cfg.bio_scratch), (FLAGSHIP, cfg.bio)):
+        learned = policy.load(folder, 0)
+        env, params = make("swarm", groups=3, action_space=learned.config.action_space)
+        out.update(_both_modes(learned, env, params, cfg, cfg.off_table_enemy_max_accels, label))
+    env, params = make("swarm", groups=3, action_space="bio")
     out[TEACHER_LABELS["formation"]] = evaluate_grid(env, params, get_policy("formation", env), cfg.seed,
-                                                            cfg.episodes, cfg.off_table_enemy_max_accels)
+                                                     cfg.episodes, cfg.off_table_enemy_max_accels)
     return out
 
 
@@ -356,27 +386,31 @@ def plot_scale_figure(rows, path) -> None:
 
 # -- the report ------------------------------------------------------------------------------------------------
 def _table_vs_paper(curves: dict, paper: dict) -> list[str]:
-    labels = list(curves)
-    lines = ["| enemy a_max [m/s²] | ratio | paper | " + " | ".join(labels) + " |",
-             "|---:|---:|---:|" + "---|" * len(labels)]
-    for i, a in enumerate(curves[labels[0]]):
-        accel = a["enemy_max_accel"]
-        ref = paper.get(round(accel, 4))
-        cells = []
-        for label in labels:
-            c = curves[label][i]
-            diff = "" if ref is None else f" ({100 * (c['success_rate'] - ref):+.1f})"
-            cells.append(format_cell(c) + diff)
-        lines.append(f"| {accel:.2f} | {accel / 0.3:.2f} | {pct(ref)} | " + " | ".join(cells) + " |")
+    """One row per policy (each learned one in both modes), one column per enemy a_max; the paper's row first."""
+    accels = [c["enemy_max_accel"] for c in next(iter(curves.values()))]
+    lines = ["| policy | " + " | ".join(f"{a:.2f} ({a / 0.3:.2f})" for a in accels) + " |",
+             "|---|" + "---|" * len(accels),
+             "| **paper** | " + " | ".join(pct(paper.get(round(a, 4))) for a in accels) + " |"]
+    for label, cells in curves.items():
+        row = []
+        for c in cells:
+            ref = paper.get(round(c["enemy_max_accel"], 4))
+            row.append(format_cell(c) + ("" if ref is None else f" ({100 * (c['success_rate'] - ref):+.1f})"))
+        lines.append(f"| {label} | " + " | ".join(row) + " |")
     return lines
 
 
-# Issue 13's targets beyond "no row below the paper's": (a_max the floor holds at, floor).
-TABLE4_TARGETS = (((0.75,), 0.85), ((0.9,), 0.50))
-TABLE5_TARGETS = ((tuple(a for a in PAPER_ACCELS if a <= 0.75), 0.97), ((0.9,), 0.90))
+def compared(curves: dict) -> dict:
+    """The policies compared with the paper: each learned one's sampled cells, and the scripted ones."""
+    return {label: cells for label, cells in curves.items() if not label.endswith(f"[{MODES[1]}]")}
 
 
-def _targets(curves: dict, paper: dict, floors) -> list[str]:
+# The aims beyond the paper for ours (issue 22): (a_max the floor holds at, floor).
+TABLE4_AIMS = ((PAPER_ACCELS, 0.90),)
+TABLE5_AIMS = ((tuple(a for a in PAPER_ACCELS if a <= 0.75), 0.99), ((0.9,), 0.95))
+
+
+def _targets(curves: dict, paper: dict, floors=()) -> list[str]:
     """Per policy: every row at or above the paper's (a 100% row needs >= 99%), and each ``(a_max, floor)`` of
     ``floors``: met or not, with the margin of its worst cell in points."""
     out = []
@@ -387,13 +421,36 @@ def _targets(curves: dict, paper: dict, floors) -> list[str]:
         margin = min(by[a] - floor for (a,), floor in paper_floors) if paper_floors else float("nan")
         checks = [f"no row below the paper's: {'yes' if not below else 'no (' + ', '.join(f'{a:g}' for a in below) + ')'}"
                   f" (worst margin {100 * margin:+.1f} points)"]
-        for accels, floor in floors:
-            have = [by[a] for a in accels if a in by]
-            if have:
-                where = f"at {accels[0]:g}" if len(accels) == 1 else f"at every a_max up to {accels[-1]:g}"
-                checks.append(f"≥ {floor:.0%} {where}: {'yes' if min(have) >= floor else 'no'} "
-                              f"(worst {pct(min(have))}, {100 * (min(have) - floor):+.1f} points)")
+        checks += _floors(by, floors)
         out.append(f"- **{label}**: " + "; ".join(checks))
+    return out
+
+
+def _floors(by: dict, floors) -> list[str]:
+    checks = []
+    for accels, floor in floors:
+        have = [by[round(a, 4)] for a in accels if round(a, 4) in by]
+        if have:
+            where = f"at {accels[0]:g}" if len(accels) == 1 else f"at every a_max from {accels[0]:g} to {accels[-1]:g}"
+            checks.append(f"≥ {floor:.0%} {where}: {'yes' if min(have) >= floor else 'no'} "
+                          f"(worst {pct(min(have))}, {100 * (min(have) - floor):+.1f} points)")
+    return checks
+
+
+def _beyond_paper(curves: dict, floors) -> list[str]:
+    """Ours (seed index 0) against the flagship, the teacher's copy, cell by cell, and the aims' floors, in each mode."""
+    out = []
+    ours = f"{OURS}, seed index 0"
+    for mode in MODES:
+        mine, theirs = curves.get(mode_label(ours, mode)), curves.get(mode_label(FLAGSHIP, mode))
+        if mine is None or theirs is None:
+            continue
+        gaps = [(c["enemy_max_accel"], c["success_rate"] - f["success_rate"]) for c, f in zip(mine, theirs)]
+        behind = [a for a, gap in gaps if gap < 0]
+        by = {round(c["enemy_max_accel"], 4): c["success_rate"] for c in mine}
+        checks = [f"at or above the flagship in every cell: {'yes' if not behind else 'no (' + ', '.join(f'{a:g}' for a in behind) + ')'}"
+                  f" (worst {100 * min(g for _, g in gaps):+.1f} points)"] + _floors(by, floors)
+        out.append(f"- **{ours}, {mode}**: " + "; ".join(checks))
     return out
 
 
@@ -407,21 +464,28 @@ def write_report(out: Path, cfg: ReportConfig, data: dict, times: dict, command:
         f"({folders}); the paper's numbers are copied from its tables. "
         f"Episodes: {cfg.episodes} a cell (episode seed {cfg.seed}; the same episodes for every policy of a table); "
         "intervals are Wilson 95%. Our UAVs' a_max is 0.3 m/s² (Table 1), so the ratio is a_max^enemy / 0.3. "
-        "Learned policies act greedily (argmax), each at seed index 0 of its checkpoint. Table 3's ours, Figure 17 "
-        "and the rows 'learned from scratch' are learned without any teacher (`--preset scratch`); every other "
-        "learned policy started from a scripted teacher (DAgger of `formation`, then PPO with a pull toward it).",
+        "**Learned policies are compared with the paper on sampled actions** (drawn from the policy's distribution), "
+        "the mode the paper's tool most likely reported: Unity ML-Agents samples at inference unless "
+        "`BehaviorParameters.DeterministicInference` is set, and it is off by default (decision T23). Each learned "
+        "policy's greedy (argmax) success is shown beside it. A paper row of 100% counts as met at ≥ 99%. "
+        f"\"{OURS}\" (Table 3's ours, Figure 17, the first rows of Tables 4 and 5) is learned without any teacher, "
+        "demonstration or scripted policy (`--preset scratch`); the flagship and the other runs of Table 3 started from a "
+        "scripted teacher (DAgger of `formation`, then PPO with a pull toward it), and are labelled so.",
         "",
     ]
     lines += _table3_section(data["table3"])
     lines += ["## Table 4: the attack group of 4 vs the enemy's a_max (Figure 18)", ""]
     lines += _table_vs_paper(t4, PAPER_TABLE4)
-    lines += ["", "Brackets after a cell: ours minus the paper's, in percentage points.", "", "Targets (issue 13):"]
-    lines += _targets(t4, PAPER_TABLE4, TABLE4_TARGETS)
+    lines += ["", "Columns: enemy a_max [m/s²] (ratio). Brackets after a cell: it minus the paper's, in percentage "
+              "points.", "", "Against the paper (sampled; the scripted policies as they are):"]
+    lines += _targets(compared(t4), PAPER_TABLE4)
+    lines += ["", "Beyond the paper (aims of issue 22):"] + _beyond_paper(t4, TABLE4_AIMS)
     lines += ["", "![Figure 18](fig18_group_success.png)", ""]
     lines += ["## Table 5: the swarm of 12 in 3 groups vs the enemy's a_max (Figure 19)", ""]
     lines += _table_vs_paper(t5, PAPER_TABLE5)
-    lines += ["", "Targets (issue 13):"]
-    lines += _targets(t5, PAPER_TABLE5, TABLE5_TARGETS)
+    lines += ["", "Against the paper (sampled; the scripted policies as they are):"]
+    lines += _targets(compared(t5), PAPER_TABLE5)
+    lines += ["", "Beyond the paper (aims of issue 22):"] + _beyond_paper(t5, TABLE5_AIMS)
     lines += ["", "![Figure 19](fig19_swarm_success.png)", ""]
     lines += _beyond_teacher_section(data["beyond_teacher"])
     lines += _off_table_section(data["off_table"])
@@ -443,8 +507,8 @@ def _table3_section(t3) -> list[str]:
     lines = ["## Table 3: final success rate of the two action spaces", "",
              f"Ours is learned **{SCRATCH}**: no teacher, no demonstrations, a curriculum on the enemy's a_max "
              "(`--preset scratch`). The runs that started from the scripted teacher follow, labelled.", "",
-             "| action space | run | paper | ours: training log (last chunk) | ours: fresh greedy at a_max 0.45, per seed "
-             "| ours: fresh sampled at a_max 0.45, per seed |",
+             "| action space | run | paper | ours: training log (last chunk) | ours: fresh sampled at a_max 0.45, per seed "
+             "| ours: fresh greedy at a_max 0.45, per seed |",
              "|---|---|---:|---:|---|---|"]
     for r in t3:
         fresh = ", ".join(f"seed {f['train_seed']}: {format_cell(f)}" for f in r["fresh"])
@@ -452,26 +516,46 @@ def _table3_section(t3) -> list[str]:
         label = r["recipe"] if r["recipe"] == SCRATCH else f"with teacher: {r['recipe']}"
         lines.append(f"| {r['space']} | {label} (`{r['folder']}`) | {pct(r['paper'])} | {pct(r['logged_success'])} "
                      f"over {r['logged_episodes']} sampled episodes, {r['seeds']} seed(s), {r['env_steps'] / 1e6:.2f}M "
-                     f"env-steps | {fresh} | {sampled} |")
-
-    def worst(recipe, space):
-        return min(f["success_rate"] for r in t3 if r["space"] == space and r["recipe"] == recipe for f in r["fresh"])
-
-    def mean(recipe, space):
-        return float(np.mean([f["success_rate"] for r in t3 if r["space"] == space and r["recipe"] == recipe
-                              for f in r["fresh"]]))
+                     f"env-steps | {sampled} | {fresh} |")
 
     lines += ["", "The training log counts the training episodes of the last PPO chunk (sampled actions) of all seeds, at "
               "the enemy a_max the run trained at then: the curriculum's level for the runs from scratch, a spread over "
-              "[0.45, 1.0] for the flagship. The fresh columns are 1000 new episodes at 0.45 for each seed's best.ckpt.", "",
-              f"Target (issue 14), ≥ 97% greedy at 0.45 in every seed, from scratch, bio-inspired: "
-              f"{'yes' if worst(SCRATCH, 'bio') >= 0.97 else 'no'} (worst seed {pct(worst(SCRATCH, 'bio'))}). "
-              f"Bio-inspired above original from scratch, as in the paper (97% vs 89%): "
-              f"{'yes' if mean(SCRATCH, 'bio') > mean(SCRATCH, 'original') else 'no'} (mean over seeds: bio "
-              f"{pct(mean(SCRATCH, 'bio'))}, original {pct(mean(SCRATCH, 'original'))}).", "",
-              "Target (issue 13), ≥ 99% at 0.45 in every seed of the flagship, both spaces: "
-              + "; ".join(f"{s}: {'yes' if worst('flagship', s) >= 0.99 else 'no'} (worst seed "
-                          f"{pct(worst('flagship', s))})" for s in ("bio", "original")), ""]
+              "[0.45, 1.0] for the flagship. The fresh columns are 1000 new episodes at 0.45 for each seed's best.ckpt.", ""]
+    lines += _table3_targets(t3) + [""]
+    return lines
+
+
+def _table3_cells(t3, recipe: str, space: str, mode: str) -> list:
+    key = "fresh" if mode == "greedy" else "sampled"
+    return [c for r in t3 if r["space"] == space and r["recipe"] == recipe for c in r[key]]
+
+
+def _table3_targets(t3) -> list[str]:
+    """Issue 22's Table 3 targets from scratch (every seed, both modes, bio ≥ 97% and original ≥ 89%), the two spaces'
+    seed means (and at the harder a_max when both are ≥ 99%), and issue 13's target for the flagship."""
+    lines = ["Targets from scratch (issue 22), every seed at 0.45 in both modes:"]
+    for space in ACTION_SPACES:
+        for mode in MODES:
+            rates = [c["success_rate"] for c in _table3_cells(t3, SCRATCH, space, mode)]
+            if rates:
+                floor = PAPER_TABLE3[space]
+                lines.append(f"- {space}, {mode}: ≥ {floor:.0%} in every seed: {'yes' if min(rates) >= floor else 'no'} "
+                             f"(worst seed {pct(min(rates))}, {100 * (min(rates) - floor):+.1f} points)")
+    means = {(s, m): float(np.mean([c["success_rate"] for c in _table3_cells(t3, SCRATCH, s, m)]))
+             for s in ACTION_SPACES for m in MODES if _table3_cells(t3, SCRATCH, s, m)}
+    if ("bio", "sampled") in means and ("original", "sampled") in means:
+        lines += ["", "Bio-inspired against original from scratch, on the seed means at 0.45 (the paper: 97% against "
+                  "89%): " + "; ".join(f"{m}: bio {pct(means['bio', m])}, original {pct(means['original', m])}"
+                                       for m in MODES if ("bio", m) in means)]
+    harder = [r for r in t3 if r.get("harder")]
+    if harder:
+        lines.append("Both at ≥ 99%, so compared at harder enemies too (sampled, seed means): " + "; ".join(
+            f"a_max {a:g}: " + ", ".join(f"{r['space']} {pct(np.mean([cells[i]['success_rate'] for cells in r['harder']]))}"
+                                         for r in harder) for i, a in enumerate(HARDER_TABLE3)))
+    flagship = [c["success_rate"] for s in ACTION_SPACES for c in _table3_cells(t3, "flagship", s, "greedy")]
+    if flagship:
+        lines += ["", "Target (issue 13), ≥ 99% at 0.45 in every seed of the flagship, both spaces, greedy: "
+                  + ("yes" if min(flagship) >= 0.99 else "no") + f" (worst seed {pct(min(flagship))})."]
     return lines
 
 
@@ -607,10 +691,10 @@ def build_report(cfg: ReportConfig, echo=print, command: str = "packhunt reprodu
     data["table5"] = stages.run("Table 5 (swarm sweep)", success_vs_accel, cfg, "swarm", 3)
 
     def figures():
-        plot_table_figure(data["table4"], PAPER_TABLE4, out / "fig18_group_success.png",
-                          "Figure 18: attack group of 4 vs the enemy's acceleration")
-        plot_table_figure(data["table5"], PAPER_TABLE5, out / "fig19_swarm_success.png",
-                          "Figure 19: swarm of 12 (3 groups) vs the enemy's acceleration")
+        plot_table_figure(compared(data["table4"]), PAPER_TABLE4, out / "fig18_group_success.png",
+                          "Figure 18: attack group of 4 vs the enemy's acceleration (learned: sampled)")
+        plot_table_figure(compared(data["table5"]), PAPER_TABLE5, out / "fig19_swarm_success.png",
+                          "Figure 19: swarm of 12 (3 groups) vs the enemy's acceleration (learned: sampled)")
         runs = {"bio-inspired": Path(cfg.bio_scratch) / EPISODES, "original": Path(cfg.original_scratch) / EPISODES}
         plot_figure17_episodes(runs, out / "fig17_training.png")
         data["figure17"] = _figure17_facts(runs)
@@ -622,7 +706,8 @@ def build_report(cfg: ReportConfig, echo=print, command: str = "packhunt reprodu
     data["demos"] = stages.run("Figures 20-23 and GIFs", demos, cfg, out, cfg.bio, cfg.bio)
     data["scale"] = stages.run("scale study", scale_study, cfg, cfg.bio)
     stages.run("scale plot", plot_scale_figure, data["scale"], out / "scale.png")
-    data["backups"] = stages.run("backup ablation", backup_ablation, cfg, cfg.bio, data["table5"][FLAGSHIP])
+    data["backups"] = stages.run("backup ablation", backup_ablation, cfg, cfg.bio,
+                                 data["table5"][mode_label(FLAGSHIP, "greedy")])
     path = write_report(out, cfg, data, stages.times, command)
     echo(f"wrote {path} ({sum(stages.times.values()):.1f} s)")
     return path
