@@ -30,7 +30,8 @@ def train_and_evaluate(config, run: Path, env, params, episodes: int, target: fl
     """Train ``config`` afresh into ``run`` (or, with ``reuse``, take that finished run of the same config); each
     seed's ``best.ckpt`` policy plays ``episodes`` episodes of ``env`` (``packhunt eval``'s seed 0), in the env of its
     obs_stack and decision period. Returns the training time, the PPO env-steps/s, the held-out scores and one
-    summary per seed with ``first_at_s`` (the wall time to ``target`` on the held-out episodes)."""
+    summary per seed (greedy) with ``first_at_s`` (the wall time to ``target`` on the held-out episodes), and one
+    summary per seed of the sampled policy on the same episodes (``sampled_cells``)."""
     if reuse is None:
         shutil.rmtree(run, ignore_errors=True)
         t0 = time.perf_counter()
@@ -39,18 +40,20 @@ def train_and_evaluate(config, run: Path, env, params, episodes: int, target: fl
     else:
         run, rows, best = reuse, *finished_run(reuse, config)
         train_s = float(rows[-1]["wall_s"])
-    cells = []
+    cells, sampled = [], []
     for i in range(config.num_seeds):
         learned = load(run, i)
         played = learned.wrap(env)
-        policy = learned.policy(played, "greedy")
-        res = jax.jit(lambda p, k, policy=policy: run_episodes(played, p, policy, k, episodes))(params, jax.random.PRNGKey(0))
         seed = config.seed + i
-        cells.append(dict(seed=seed, **summarize_results(res.outcome, res.steps, env.config.dt),
-                          first_at_s=first_at(rows, seed, target)))
+        for mode, out in (("greedy", cells), ("sampled", sampled)):
+            policy = learned.policy(played, mode)
+            res = jax.jit(lambda p, k, policy=policy: run_episodes(played, p, policy, k, episodes))(
+                params, jax.random.PRNGKey(0))
+            out.append(dict(seed=seed, **summarize_results(res.outcome, res.steps, env.config.dt)))
+        cells[-1]["first_at_s"] = first_at(rows, seed, target)
     ppo = [float(r["env_steps_per_s"]) for r in rows if r["phase"] == "ppo"]
     return dict(train_s=round(train_s, 1), env_steps_per_s=sum(ppo) / max(len(ppo), 1),
-                best_held_out=best, cells=cells, reused=None if reuse is None else str(reuse))
+                best_held_out=best, cells=cells, sampled_cells=sampled, reused=None if reuse is None else str(reuse))
 
 
 def finished_run(run: Path, config) -> tuple[list[dict], list[float]]:

@@ -10,8 +10,8 @@ held-out evaluation at or above ``--target`` (or none).
     .venv/bin/python benchmarks/reward_ablation.py --out docs/ablations      # make ablation-reward
 
 ``--reuse-dense runs/bio-scratch-s{seed}`` takes the dense arm from runs already trained with exactly that config
-(checked; the shipped ``checkpoints/bio-scratch`` runs are the scratch preset's dense arm) instead of training it
-again. Writes ``reward.json`` and ``reward.md`` under ``--out``; the runs go to ``--runs`` (not committed).
+(checked, so runs of a preset since changed are refused; the runs of ``make scratch-runs`` are the scratch preset's
+dense arm) instead of training it again. Each seed's policy plays greedy and sampled on the same episodes. Writes ``reward.json`` and ``reward.md`` under ``--out``; the runs go to ``--runs`` (not committed).
 """
 
 from __future__ import annotations
@@ -36,15 +36,17 @@ def markdown(results: dict) -> str:
         "; the dense arm's runs are " + ", ".join(f"`{r}`" for r in results["dense"]["reused"]) + " (same config, checked)")
     lines = [f"The `{results['preset']}` preset, {results['total_steps']:,} env-steps a seed (a decision every "
              f"{results['decision_period']} steps of 0.2 s), each seed trained alone{reused}.", "",
-             "| reward | seed | success, 1000 episodes [95% CI] | exposed | timeout | best held-out | first held-out ≥ "
-             f"{results['target']:.0%} |", "|---|---:|---:|---:|---:|---:|---:|"]
+             "| reward | seed | success, greedy, 1000 episodes [95% CI] | exposed | timeout | success, sampled | "
+             f"best held-out | first held-out ≥ {results['target']:.0%} |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for reward in REWARDS:
         r = results[reward]
-        for cell, best in zip(r["cells"], r["best_held_out"]):
+        sampled = r.get("sampled_cells") or [None] * len(r["cells"])
+        for cell, drawn, best in zip(r["cells"], sampled, r["best_held_out"]):
             first = "never" if cell["first_at_s"] is None else f"{cell['first_at_s']:.0f} s"
             n, split = cell["episodes"], cell["outcomes"]
             lines.append(f"| {reward} | {cell['seed']} | {format_cell(cell)} | "
-                         f"{split['exposed'] / n:.1%} | {split['timeout'] / n:.1%} | {best:.1%} | {first} |")
+                         f"{split['exposed'] / n:.1%} | {split['timeout'] / n:.1%} | "
+                         f"{'-' if drawn is None else format_cell(drawn)} | {best:.1%} | {first} |")
     return "\n".join(lines) + "\n"
 
 
@@ -74,7 +76,8 @@ def main() -> int:
         results["total_steps"] = config.total_steps
         results["decision_period"] = config.decision_period
         results[reward] = r = dict(train_s=[x["train_s"] for x in runs], best_held_out=[x["best_held_out"][0] for x in runs],
-                                   cells=[x["cells"][0] for x in runs], reused=[x["reused"] for x in runs])
+                                   cells=[x["cells"][0] for x in runs], sampled_cells=[x["sampled_cells"][0] for x in runs],
+                                   reused=[x["reused"] for x in runs])
         print(f"{reward}: trained {sum(r['train_s']):.0f} s; success " + ", ".join(f"{c['success_rate']:.1%}" for c in r["cells"]),
               flush=True)
     out_dir = Path(args.out)

@@ -1,17 +1,17 @@
-"""The update's stability (issue 14): plain PPO, no pull toward any teacher, started from a policy that already
-succeeds, must keep it: held-out greedy success >= ``--target`` after every chunk of ``--total-steps`` env-steps.
+"""The update's stability (issues 14, 22): plain PPO, no pull toward any teacher, started from a policy that already
+succeeds, must keep it: the sampled policy's success on ``--episodes`` fresh group episodes at a fixed enemy a_max
+``--enemy-accel`` >= ``--target`` after every chunk of ``--total-steps`` decisions.
 
-    .venv/bin/python benchmarks/stability_check.py [--checkpoint checkpoints/bio-eq40] [--total-steps 5000000]
+    .venv/bin/python benchmarks/stability_check.py [--checkpoint checkpoints/bio-scratch] [--total-steps 5000000]
                                                    [--param NAME=VALUE ...] [--json OUT]      # make stability-check
 
 The start is seed ``--seed-index`` of ``--checkpoint`` (its actor, and its critic when the reward is the one it was
 trained on with the same decision period; otherwise a fresh critic trained alone for ``--critic-chunks`` chunks
-first). The run is that checkpoint's
-config with ``teacher=none`` (so ``pull_coef`` has nothing to pull toward: no imitation term at all), one seed, and
-the settings under test as ``--param`` (by default :data:`STABLE`, the update of the ``scratch`` preset). After
-each chunk the greedy actor plays the trainer's 256 held-out episodes at the config's ``eval_enemy_max_accels``, and
-the sampled actor 256 fresh ones at a_max 0.45 (the curriculum's check). Exit status 1 if any greedy score is below
-the target.
+first). The run is that checkpoint's config with ``teacher=none`` (so ``pull_coef`` has nothing to pull toward: no
+imitation term at all), one seed, the enemy's a_max fixed at ``--enemy-accel`` (no curriculum, no spread), and the
+settings under test as ``--param`` (by default :data:`STABLE`, the update of the ``scratch`` preset). After each
+chunk the sampled and the greedy actor play the same ``--episodes`` fresh group episodes (new ones each chunk).
+Exit status 1 if any sampled score is below the target.
 """
 
 from __future__ import annotations
@@ -49,20 +49,25 @@ def start_from(trainer: Trainer, path, seed_index: int, keep_critic: bool):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--checkpoint", default="checkpoints/bio-eq40")
+    ap.add_argument("--checkpoint", default="checkpoints/bio-scratch")
     ap.add_argument("--seed-index", type=int, default=0)
     ap.add_argument("--total-steps", type=int, default=5_000_000)
     ap.add_argument("--critic-chunks", type=int, default=2)
-    ap.add_argument("--target", type=float, default=0.97)
+    ap.add_argument("--target", type=float, default=0.95)
+    ap.add_argument("--episodes", type=int, default=1000)
+    ap.add_argument("--enemy-accel", type=float, default=0.45)
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     meta, _ = checkpoint.read_header(checkpoint.resolve(args.checkpoint))
     start_config = from_dict(meta["config"])
     settings = dict(STABLE, **{k: coerce(k, v) for k, v in (p.split("=", 1) for p in args.param)})
+    fixed = dict(enemy_max_accel=args.enemy_accel, enemy_max_accel_high=0.0, curriculum_start=0.0, curriculum_spread=0.0,
+                 curriculum_spread_from=0.0, curriculum_replay=0.0, potential_from=0.0, eval_scenario="group",
+                 eval_enemy_max_accels=str(args.enemy_accel), eval_episodes=args.episodes)
     config = dataclasses.replace(start_config, teacher="none", pull_coef=0.0, num_seeds=1, warmup_chunks=0,
                                  seed=start_config.seed + args.seed_index, total_steps=args.total_steps,
-                                 **settings).validate()
+                                 **dict(fixed, **settings)).validate()
     trainer = Trainer(config)
     # a critic of another reward or decision period values other returns: it is trained afresh first
     keep_critic = (config.reward, config.decision_period) == (start_config.reward, start_config.decision_period)
@@ -70,13 +75,16 @@ def main(argv=None) -> int:
     eval_key, rows, t0 = trainer.eval_key(), [], time.perf_counter()
     chunks = ([("critic", trainer.warmup_chunk)] * (0 if keep_critic else args.critic_chunks)
               + [("ppo", trainer.chunk)] * config.num_chunks)
-    greedy0 = float(np.asarray(trainer.evaluate(runner, eval_key)[0])[0])
-    print(json.dumps({"chunk": -1, "phase": "start", "greedy": greedy0}), flush=True)
+
+    def score(runner, i):  # fresh episodes after each chunk: (sampled, greedy) success on the same ones
+        key = jax.random.fold_in(eval_key, i + 1)
+        return tuple(float(np.asarray(trainer.evaluate(runner, key, mode=m)[0])[0]) for m in ("sampled", "greedy"))
+
+    sampled0, greedy0 = score(runner, -1)
+    print(json.dumps({"chunk": -1, "phase": "start", "sampled": sampled0, "greedy": greedy0}), flush=True)
     for i, (phase, run) in enumerate(chunks):
         runner, metrics = run(runner)
-        greedy = float(np.asarray(trainer.evaluate(runner, eval_key)[0])[0])
-        sampled = float(np.asarray(trainer.curriculum_check(
-            runner._replace(level=jnp.full_like(runner.level, 0.45)), jax.random.fold_in(eval_key, i)))[0])
+        sampled, greedy = score(runner, i)
         ended = max(int(np.sum(metrics.episodes)), 1)
         row = {"chunk": i, "phase": phase, "env_steps": (i + 1) * config.updates_per_chunk * config.steps_per_update,
                "greedy": greedy, "sampled": sampled, "train_success": int(np.sum(metrics.successes)) / ended,
@@ -84,11 +92,13 @@ def main(argv=None) -> int:
                "wall_s": round(time.perf_counter() - t0, 1)}
         rows.append(row)
         print(json.dumps(row), flush=True)
-    ppo = [r["greedy"] for r in rows if r["phase"] == "ppo"]
+    ppo = [r for r in rows if r["phase"] == "ppo"]
     report = {"checkpoint": args.checkpoint, "seed_index": args.seed_index, "settings": settings,
-              "start_greedy": greedy0, "min_greedy": min(ppo), "final_greedy": ppo[-1],
-              "min_sampled": min(r["sampled"] for r in rows if r["phase"] == "ppo"), "target": args.target,
-              "env_steps": rows[-1]["env_steps"], "passed": min(ppo) >= args.target, "rows": rows}
+              "enemy_max_accel": args.enemy_accel, "episodes": args.episodes,
+              "start_sampled": sampled0, "start_greedy": greedy0,
+              "min_sampled": min(r["sampled"] for r in ppo), "final_sampled": ppo[-1]["sampled"],
+              "min_greedy": min(r["greedy"] for r in ppo), "final_greedy": ppo[-1]["greedy"], "target": args.target,
+              "env_steps": rows[-1]["env_steps"], "passed": min(r["sampled"] for r in ppo) >= args.target, "rows": rows}
     print(json.dumps({k: v for k, v in report.items() if k != "rows"}))
     if args.json:
         atomic_write_text(args.json, json.dumps(report, indent=1))

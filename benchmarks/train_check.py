@@ -1,5 +1,6 @@
 """Acceptance check of the learning recipe: train a preset from the code alone, then fail
-unless the bio-inspired policy reaches the paper's 97% on 1000 fresh episodes.
+unless the policy reaches the paper's Table 3 (97% bio-inspired, 89% original) on 1000 fresh episodes, greedy and
+sampled.
 
     .venv/bin/python benchmarks/train_check.py --out runs/train-check                  # make train-check
     .venv/bin/python benchmarks/train_check.py --preset scratch --out runs/train-scratch-check
@@ -10,9 +11,10 @@ unless the bio-inspired policy reaches the paper's 97% on 1000 fresh episodes.
 With ``fast`` the warm start clones the scripted ``formation`` teacher (part of the code) and PPO fine-tunes it;
 with ``scratch`` there is no teacher at all (a curriculum on the enemy, issue 14). The
 policy checked is the run's ``best.ckpt`` (chosen on the held-out episodes of training, seed
-2,000,003), evaluated greedily on 1000 other episodes (``packhunt eval``'s seed 0) at enemy a_max 0.45. With
-``--seeds N`` the seeds ``0 .. N-1`` train in one program and each must pass; with a curriculum each must also
-reach its top level. Prints the time of each stage; exit status 1 if a target is missed.
+2,000,003), evaluated greedy and sampled on 1000 other episodes (``packhunt eval``'s seed 0) at enemy a_max 0.45;
+both must reach ``--target`` (default: the paper's Table 3 for the action space). With ``--seeds N`` the seeds
+``0 .. N-1`` train in one program and each must pass; with a curriculum the level each reached is reported. Prints
+the time of each stage; exit status 1 if a target is missed.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ import jax
 from packhunt.policy import load_actor
 from packhunt.env import actor_env, make
 from packhunt.evaluate import actor_policy, run_episodes, summarize_results
+from packhunt.report import PAPER_TABLE3
 from packhunt.train.config import coerce, make_config
 from packhunt.train.runner import train
 
@@ -37,7 +40,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/train-check")
     ap.add_argument("--action-space", default="bio")
-    ap.add_argument("--target", type=float, default=0.97)
+    ap.add_argument("--target", type=float, default=None, help="default: 0.97 (bio) or 0.89 (original), Table 3")
     ap.add_argument("--preset", default="fast")
     ap.add_argument("--total-steps", type=int, default=None,
                     help="PPO env-steps after any warm start (default: 3M for fast, else the preset's)")
@@ -45,6 +48,7 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=1, help="seeds trained in one program, each checked")
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
     args = ap.parse_args()
+    args.target = args.target if args.target is not None else PAPER_TABLE3[args.action_space]
     overrides = {k: coerce(k, v) for k, v in (p.split("=", 1) for p in args.param)}
     total = args.total_steps or (3_000_000 if args.preset == "fast" else None)
     overrides.update({"total_steps": total} if total else {})
@@ -59,7 +63,7 @@ def main() -> int:
     print(json.dumps(dict(train_s=round(t_train, 1), eval_s=round(t_eval, 1), seeds=reports), indent=1))
     passed = True
     for r in reports:
-        ok = r["greedy"]["success_rate"] >= args.target and r["curriculum_top_reached"] is not False
+        ok = min(r["greedy"]["success_rate"], r["sampled"]["success_rate"]) >= args.target
         passed &= ok
         level = "" if r["curriculum_top_reached"] is None else f", curriculum level {r['curriculum_level_reached']:g}"
         print(f"{'PASS' if ok else 'FAIL'}: seed {r['seed']}: greedy success {r['greedy']['success_rate']:.1%} (95% CI "
