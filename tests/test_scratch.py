@@ -123,12 +123,10 @@ def test_curriculum_both_needs_the_swarm_to_pass_too():
     assert [r["curriculum_swarm_success"] for r in rows] == pytest.approx([0.8, 0.6, 0.85])
 
 
-def test_the_scratch_preset_per_action_space():
-    # eq. (48) as printed for bio; its potential form for the original space (decision T24); --param wins over both
-    assert make_config("scratch").reward == "dense"
-    assert make_config("scratch", action_space="original").reward == "potential"
-    assert make_config("scratch", action_space="original", reward="dense").reward == "dense"
-    assert make_config("fast", action_space="original").reward == "dense"
+def test_the_scratch_preset_pays_the_potential_form():
+    # eq. (48)'s potential form in both action spaces (decision T24); eq. (48) as printed one setting away
+    assert make_config("scratch").reward == make_config("scratch", action_space="original").reward == "potential"
+    assert make_config("scratch", reward="dense").reward == "dense"
 
 
 def test_episode_rows_keep_the_order_episodes_ended():

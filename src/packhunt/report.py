@@ -174,13 +174,20 @@ def _table3_row(space: str, recipe: str, folder: str, cfg: ReportConfig) -> dict
                 sampled=sampled, paper=PAPER_TABLE3[space])
 
 
-def learned_rows(cfg: ReportConfig) -> list[tuple[str, str, int, tuple]]:
-    """The learned policies of Tables 4 and 5, ``[(label, checkpoint, seed index, modes)]``: ours (every seed of the run
-    from scratch, seed index 0 first), then the flagship (its seed index 0), which copied a scripted teacher; each in
-    both modes."""
-    seeds = policy.load(cfg.bio_scratch).config.num_seeds
-    ours = [(f"{OURS}, seed index {i}", cfg.bio_scratch, i, MODES) for i in range(seeds)]
-    return ours + [(FLAGSHIP, cfg.bio, 0, MODES)]
+def learned_rows(cfg: ReportConfig) -> list[tuple[str, str, int]]:
+    """The learned policies of Tables 4 and 5, ``[(label, checkpoint, seed index)]``: ours (every seed of each action
+    space's run from scratch, seed index 0 first), then the flagship (its seed index 0), which copied a scripted
+    teacher. Each plays in both modes."""
+    rows = []
+    for space, folder in (("bio", cfg.bio_scratch), ("original", cfg.original_scratch)):
+        seeds = policy.load(folder).config.num_seeds
+        rows += [(ours_label(space, i), folder, i) for i in range(seeds)]
+    return rows + [(FLAGSHIP, cfg.bio, 0)]
+
+
+def ours_label(space: str, index: int) -> str:
+    """Ours in Tables 4 and 5: a seed of the run from scratch in ``space``."""
+    return f"{OURS}, {'bio-inspired' if space == 'bio' else 'original'} space, seed index {index}"
 
 
 def mode_label(label: str, mode: str) -> str:
@@ -188,10 +195,9 @@ def mode_label(label: str, mode: str) -> str:
     return f"{label} [{mode}]"
 
 
-def _both_modes(learned: policy.TrainedPolicy, env, params, cfg: ReportConfig, accels, label: str,
-                modes: tuple = MODES) -> dict:
-    """``{mode_label(label, mode): cells}`` for ``modes`` (the report's: the compared one, sampled, first)."""
-    return {mode_label(label, mode): learned.grid(env, params, mode, cfg.seed, cfg.episodes, accels) for mode in modes}
+def _both_modes(learned: policy.TrainedPolicy, env, params, cfg: ReportConfig, accels, label: str) -> dict:
+    """``{mode_label(label, mode): cells}`` for the report's modes, the compared one (sampled) first."""
+    return {mode_label(label, mode): learned.grid(env, params, mode, cfg.seed, cfg.episodes, accels) for mode in MODES}
 
 
 def run_stages(cfg: ReportConfig) -> list[tuple[str, str]]:
@@ -211,10 +217,10 @@ def success_vs_accel(cfg: ReportConfig, scenario: str, groups: int):
     accels = cfg.enemy_max_accels
     out = {}
     env, params = make(scenario, groups=groups, action_space="bio")
-    for label, folder, index, modes in learned_rows(cfg):
+    for label, folder, index in learned_rows(cfg):
         learned = policy.load(folder, index)
         space_env, space_params = make(scenario, groups=groups, action_space=learned.config.action_space)
-        out.update(_both_modes(learned, space_env, space_params, cfg, accels, label, modes))
+        out.update(_both_modes(learned, space_env, space_params, cfg, accels, label))
     for name in cfg.baselines:
         label = TEACHER_LABELS.get(name, f"scripted {name}")
         out[label] = evaluate_grid(env, params, get_policy(name, env), cfg.seed, cfg.episodes, accels)
@@ -249,7 +255,8 @@ def off_table(cfg: ReportConfig):
     """Ours (seed index 0), the flagship and the teacher in the swarm of 12 past the paper's fastest enemy, the learned
     ones in both modes: {label: [cells]}."""
     out = {}
-    for label, folder in ((f"{OURS}, seed index 0", cfg.bio_scratch), (FLAGSHIP, cfg.bio)):
+    for label, folder in ((ours_label("bio", 0), cfg.bio_scratch), (ours_label("original", 0), cfg.original_scratch),
+                          (FLAGSHIP, cfg.bio)):
         learned = policy.load(folder, 0)
         env, params = make("swarm", groups=3, action_space=learned.config.action_space)
         out.update(_both_modes(learned, env, params, cfg, cfg.off_table_enemy_max_accels, label))
@@ -440,8 +447,7 @@ def _floors(by: dict, floors) -> list[str]:
 def _beyond_paper(curves: dict, floors) -> list[str]:
     """Ours (seed index 0) against the flagship, the teacher's copy, cell by cell, and the aims' floors, in each mode."""
     out = []
-    ours = f"{OURS}, seed index 0"
-    for mode in MODES:
+    for ours, mode in ((ours_label(space, 0), mode) for space in ACTION_SPACES for mode in MODES):
         mine, theirs = curves.get(mode_label(ours, mode)), curves.get(mode_label(FLAGSHIP, mode))
         if mine is None or theirs is None:
             continue

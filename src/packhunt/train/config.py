@@ -329,12 +329,12 @@ PRESETS: dict[str, dict[str, Any]] = {
     # a curriculum on the enemy's a_max from 0.15 (our UAVs then twice as fast) up to 1.0, raised by 0.05 each time the
     # sampled policy wins 80% of fresh episodes at its level in the group and in the swarm of 12, from 0.6 on played
     # over [level - 0.15, level]; 128 swarms of 3 groups (zones, PD backups, handovers) beside the 512 groups in
-    # PPO's rollout; eq. (48) as printed (its potential form in the original space, SPACE_PRESETS); a stronger PPO
-    # update than fast's (4 epochs x 8 minibatches, no value clipping, constant learning rate); 16M decisions;
-    # best.ckpt chosen on the sampled held-out episodes of the group and the swarm at 0.45 and 0.75.
+    # PPO's rollout; eq. (48)'s potential form, which pays no stand-off (decision T24); a stronger PPO update than
+    # fast's (4 epochs x 8 minibatches, no value clipping, constant learning rate); 16M decisions; best.ckpt chosen on
+    # the sampled held-out episodes of the group and the swarm at 0.45 and 0.75.
     "scratch": dict(
-        teacher="none", decision_period=5, curriculum_start=0.15, enemy_max_accel=1.0, curriculum_spread=0.15,
-        curriculum_spread_from=0.6, curriculum_scenario="both", swarm_envs=128, eval_mode="sampled",
+        teacher="none", reward="potential", decision_period=5, curriculum_start=0.15, enemy_max_accel=1.0,
+        curriculum_spread=0.15, curriculum_spread_from=0.6, curriculum_scenario="both", swarm_envs=128, eval_mode="sampled",
         eval_scenario="both", eval_enemy_max_accels="0.45,0.75", num_epochs=4, num_minibatches=8, clip_value=False,
         anneal_lr=False, total_steps=16_000_000,
     ),
@@ -343,23 +343,6 @@ PRESETS: dict[str, dict[str, Any]] = {
         gae_lambda=0.95, clip_eps=0.2, ent_coef=5e-3, hidden=512, layers=2, reward_scale=1.0,
     ),
 }
-
-
-# A preset's settings for one action space on top of its own (the space as given, or the preset's: bio by default);
-# --param overrides both.
-SPACE_PRESETS: dict[str, dict[str, dict[str, Any]]] = {
-    # Eq. (48) as printed pays the original space's UAVs for hovering round the enemy to the timeout; its potential
-    # form does not (decision T24): bio keeps eq. (48).
-    "scratch": {"original": dict(reward="potential")},
-}
-
-
-def preset_values(preset: str, action_space: str | None = None) -> dict[str, Any]:
-    """The settings of ``preset`` for ``action_space`` (None: the preset's own): :data:`PRESETS`, then
-    :data:`SPACE_PRESETS`."""
-    values = dict(PRESETS[preset])
-    space = action_space or values.get("action_space", TrainConfig.action_space)
-    return {**values, **SPACE_PRESETS.get(preset, {}).get(space, {})}
 
 
 # Names a field had before the Python API took one name per concept: stored checkpoint configs,
@@ -410,7 +393,7 @@ def _make_config(preset: str, overrides: dict[str, Any]) -> TrainConfig:
     unknown = set(overrides) - known
     if unknown:
         raise ConfigError(f"training parameter {sorted(unknown)[0]!r} is not known; allowed: {', '.join(sorted(known))}")
-    return TrainConfig(preset=preset, **{**preset_values(preset, overrides.get("action_space")), **overrides}).validate()
+    return TrainConfig(preset=preset, **{**PRESETS[preset], **overrides}).validate()
 
 
 def coerce(name: str, value: Any, text: bool = True, label: str | None = None) -> Any:
