@@ -157,3 +157,18 @@ def test_ship_scratch_trains_each_seed_and_stacks(tmp_path):
     before = (out / "best.ckpt").read_bytes()
     subprocess.run(cmd, check=True, capture_output=True)  # the runs are finished: resumed, nothing trained
     assert (out / "best.ckpt").read_bytes() == before
+
+
+def test_a_checkpoint_from_before_the_swarm_field_restores(tmp_path):
+    """A runner state saved before RunnerState had ``swarm`` (its fields without it) restores with ``swarm`` None."""
+    from typing import NamedTuple
+
+    from packhunt.train.mappo import RunnerState
+
+    Before = NamedTuple("RunnerState", [(f, object) for f in RunnerState._fields if f != "swarm"])
+    trainer = Trainer(make_config("fast", **dict(MIXED, swarm_envs=0)))
+    runner = trainer.init(trainer.seed_keys())
+    checkpoint.save(tmp_path / "old.ckpt", Before(*runner[:-1]), {"chunk": 0})
+    restored, _ = checkpoint.restore(tmp_path / "old.ckpt", runner)
+    assert restored.swarm is None
+    np.testing.assert_array_equal(restored.obs, runner.obs)
