@@ -44,9 +44,7 @@ def run_episodes(env, params, policy, key, n_episodes: int, lanes: int | None = 
         raise ConfigError(f"lanes = {lanes} is out of range; allowed: 1 to n_episodes = {n_episodes}")
 
     # Every episode's start and policy key are drawn once, up front; a lane gathers them when it takes an episode.
-    episode_keys = jax.vmap(lambda i: jax.random.fold_in(key, i))(jnp.arange(n_episodes))
-    starts = jax.vmap(lambda k: env.reset(jax.random.fold_in(k, 0), params)[1])(episode_keys)
-    policy_keys = jax.vmap(lambda k: jax.random.fold_in(k, 1))(episode_keys)
+    starts, policy_keys = jax.vmap(lambda i: episode_start(env, params, key, i))(jnp.arange(n_episodes))
 
     def start(i):
         return jax.tree_util.tree_map(lambda x: x[i], starts)
@@ -90,13 +88,24 @@ def run_episodes(env, params, policy, key, n_episodes: int, lanes: int | None = 
     return EpisodeResults(outcomes, steps)
 
 
+def episode_start(env, params, key, index):
+    """Episode ``index`` of :func:`run_episodes` under ``key``: ``(start state, policy key)``; at step ``t`` the policy
+    and the env take ``fold_in(policy key, t)``. The one place an episode's keys are drawn (``index`` may be traced)."""
+    episode_key = jax.random.fold_in(key, index)
+    return env.reset(jax.random.fold_in(episode_key, 0), params)[1], jax.random.fold_in(episode_key, 1)
+
+
 def _lanes(mask, like):
     """``mask [L]`` broadcast against a leaf ``[L, ...]``."""
     return mask.reshape(mask.shape + (1,) * (like.ndim - 1))
 
 
 class Trajectory(NamedTuple):
-    """One episode, ``T`` steps: positions and velocities ``[T+1, ...]``, the rest ``[T, ...]``."""
+    """One episode, ``T`` steps: positions and velocities ``[T+1, ...]``, the rest ``[T, ...]``.
+
+    ``step [T+1]`` is the env's step count (of ``dt``) at each position: ``0 .. T``, but a multiple of ``k`` in an env
+    that decides every ``k`` steps (:class:`~packhunt.env.HeldEnv`, whose one step is up to ``k`` of ``dt``); None
+    in a trajectory made without it, read as ``0 .. T``."""
 
     uav_pos: np.ndarray
     uav_vel: np.ndarray
@@ -107,29 +116,39 @@ class Trajectory(NamedTuple):
     attack_group: np.ndarray
     outcome: int
     steps: int
+    step: np.ndarray | None = None
 
 
-def rollout(env, params, policy, key, state, n_steps: int):
-    """Scan ``n_steps`` from ``state`` recording everything (jittable; ``n_steps`` static)."""
+def rollout(env, params, policy, key, state, n_steps: int, by_step: bool = False):
+    """Scan ``n_steps`` from ``state`` recording everything (jittable; ``n_steps`` and ``by_step`` static).
 
-    def body(carry, key):
+    The policy and the env at each step take the halves of one of ``split(key, n_steps)``; with ``by_step`` both
+    take ``fold_in(key, state.step)``, as :func:`run_episodes` does (see :func:`episode_start`)."""
+
+    def body(carry, key_t):
         state, done = carry
-        key_act, key_step = jax.random.split(key)
+        if by_step:
+            key_act = key_step = jax.random.fold_in(key, state.step)
+        else:
+            key_act, key_step = jax.random.split(key_t)
         actions = policy(key_act, state, params)
         _, nxt, rew, terminated, truncated, info = env.step(key_step, state, actions, params)
         nxt = jax.tree_util.tree_map(lambda old, new: jnp.where(done, old, new), state, nxt)
-        record = (nxt.uav_pos, nxt.uav_vel, nxt.enemy_pos, nxt.enemy_vel, actions, rew, info["attack_group"], nxt.outcome, done)
+        record = (nxt.uav_pos, nxt.uav_vel, nxt.enemy_pos, nxt.enemy_vel, actions, rew, info["attack_group"], nxt.outcome,
+                  done, nxt.step)
         return (nxt, done | terminated | truncated), record
 
     (_, _), record = jax.lax.scan(body, (state, jnp.zeros((), bool)), jax.random.split(key, n_steps))
     return record
 
 
-def simulate(env, params, policy, key, state, n_steps: int | None = None) -> Trajectory:
-    """One episode from ``state`` for at most ``n_steps`` (default: up to t_max), cut at its end."""
+def simulate(env, params, policy, key, state, n_steps: int | None = None, *, by_step: bool = False) -> Trajectory:
+    """One episode from ``state`` for at most ``n_steps`` (default: up to t_max), cut at its end (``by_step``: the
+    keys of :func:`rollout`)."""
     n_steps = env.max_steps if n_steps is None else n_steps
-    record = jax.jit(rollout, static_argnums=(0, 2, 5))(env, params, policy, key, state, n_steps)
-    uav_pos, uav_vel, enemy_pos, enemy_vel, actions, rew, attack_group, outcomes, was_done = map(np.asarray, record)
+    record = jax.jit(rollout, static_argnums=(0, 2, 5, 6))(env, params, policy, key, state, n_steps, by_step)
+    (uav_pos, uav_vel, enemy_pos, enemy_vel, actions, rew, attack_group, outcomes, was_done,
+     step) = map(np.asarray, record)
     steps = int(np.sum(~was_done))
 
     def with_start(start, seq):
@@ -146,7 +165,17 @@ def simulate(env, params, policy, key, state, n_steps: int | None = None) -> Tra
         attack_group=attack_group[:steps],
         outcome=final_outcome,
         steps=steps,
+        step=with_start(state.step, step).astype(np.int64),
     )
+
+
+def replay_episode(env, params, policy, key, index: int, n_steps: int | None = None):
+    """Episode ``index`` of :func:`run_episodes` ``(env, params, policy, key, n)`` (any ``n > index``) as a
+    :class:`Trajectory`, with its start state: ``(trajectory, state)``. Its start and keys are those episode's
+    (:func:`episode_start`), so its outcome and its last ``step`` are the run's outcome and steps, bit for bit for a
+    policy without matrix products (a network's products may round differently at another batch shape)."""
+    state, policy_key = episode_start(env, params, key, index)
+    return simulate(env, params, policy, policy_key, state, n_steps, by_step=True), state
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
