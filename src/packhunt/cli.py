@@ -13,7 +13,7 @@ import numpy as np
 
 from packhunt import policy, results
 from packhunt.env import make
-from packhunt.evaluate import evaluate_grid, simulate
+from packhunt.evaluate import evaluate_grid, replay_episode, simulate
 from packhunt.export import export_checkpoint
 from packhunt.io import atomic_write_bytes
 from packhunt.params import ACTION_SPACES, MODES, SCENARIOS, ConfigError, EnvParams, field_docs, param_names
@@ -26,6 +26,7 @@ from packhunt.sweep import load_config, print_table, run_sweep
 from packhunt.train.config import PRESETS, coerce, help_text, make_config
 from packhunt.train.runner import train
 from packhunt.viz.animate import animate_trajectory
+from packhunt.viz.html import write_episode_html
 from packhunt.viz.plots import plot_state_curves, plot_trajectory
 
 
@@ -81,6 +82,7 @@ def _add_simulate(sub) -> None:
     sim.add_argument("--plot", metavar="OUT.png", help="draw the trajectories (like Figures 20/22)")
     sim.add_argument("--curves", metavar="OUT.png", help="draw speeds and distances over time (like Figures 21/23)")
     sim.add_argument("--animate", metavar="OUT.gif", help="animate the episode (like Videos S1/S2)")
+    sim.add_argument("--html", metavar="OUT.html", help="a self-contained page that plays the episode in a browser, offline")
     sim.add_argument("--json", action="store_true", help="print one JSON object instead of a summary")
     sim.set_defaults(func=cmd_simulate)
 
@@ -132,6 +134,10 @@ def _add_eval(sub) -> None:
     ev.add_argument("--seed-index", type=int, default=0, help="which of a multi-seed run's policies (default 0)")
     ev.add_argument("--param", action="append", metavar="NAME=VALUE", help="override an environment parameter")
     ev.add_argument("--json", action="store_true", help="print one JSON object")
+    ev.add_argument("--html", metavar="OUT.html",
+                    help="a self-contained page that plays episode --html-episode of the grid's one cell, offline")
+    ev.add_argument("--html-episode", type=int, default=None, metavar="N",
+                    help="which episode --html plays: 0 to --episodes - 1 (default 0)")
     ev.set_defaults(func=cmd_eval)
 
 
@@ -237,6 +243,36 @@ def _eval_grids(args, learned, accels, groups, space, modes):
     return grids
 
 
+def _check_html_flags(args, accels, groups) -> None:
+    """``--html`` plays one episode of one cell: :class:`ConfigError` naming the flags otherwise (before anything runs)."""
+    if args.html is None:
+        if args.html_episode is not None:
+            raise ConfigError("--html-episode needs --html OUT.html")
+        return
+    n_modes = 2 if args.checkpoint and args.mode == "both" else 1
+    why = [f"{flag} gives {n}" for flag, n in (("--enemy-accel", len(accels)), ("--groups", len(groups)),
+                                                 ("--mode both", n_modes)) if n > 1]
+    if why:
+        raise ConfigError(f"--html plays an episode of one cell, and this grid has {len(accels) * len(groups) * n_modes} "
+                          f"({', '.join(why)}); allowed: one value of --enemy-accel and --groups, one --mode")
+    episode = 0 if args.html_episode is None else args.html_episode
+    if not 0 <= episode < args.episodes:
+        raise ConfigError(f"--html-episode {episode} is out of range; allowed: 0 to {args.episodes - 1} (--episodes "
+                          f"{args.episodes})")
+
+
+def _write_eval_html(args, grid, mode: str, label: str) -> None:
+    """The page of episode ``--html-episode`` of the one cell ``grid`` (its start and keys are the evaluation's)."""
+    scenario, env, params, policies = grid
+    episode = args.html_episode or 0
+    traj, state = replay_episode(env, params, policies[mode], jax.random.PRNGKey(args.seed), episode)
+    title = (f"packhunt eval: {label} [{mode}], {scenario} of {env.n_uavs} UAVs, a_max^enemy "
+             f"{float(params.enemy_max_accel):g} m/s\u00b2, episode {episode} of seed {args.seed}: "
+             f"{OUTCOME_NAMES[traj.outcome]} after {int(traj.step[-1]) * env.config.dt:.1f} s")
+    size = write_episode_html(traj, env, params, args.html, base=np.asarray(state.base), title=title)
+    print(f"wrote {args.html} ({size} bytes): episode {episode}, {OUTCOME_NAMES[traj.outcome]}", file=sys.stderr)
+
+
 def cmd_eval(args) -> int:
     if args.episodes < 1:
         raise ConfigError(f"--episodes {args.episodes} is out of range; allowed: >= 1")
@@ -245,6 +281,7 @@ def cmd_eval(args) -> int:
     groups = parse_values(args.groups or default_groups, "--groups", int, low=1)
     if args.scenario == "group" and any(g != 1 for g in groups):
         raise ConfigError(f"--groups {args.groups} is out of range for the group scenario; allowed: 1")
+    _check_html_flags(args, accels, groups)
     learned = policy.load(args.checkpoint, args.seed_index, _warner("eval")) if args.checkpoint else None
     if learned is not None:
         space, label = learned.config.action_space, str(args.checkpoint)
@@ -252,10 +289,13 @@ def cmd_eval(args) -> int:
     else:
         space, label, modes = args.action_space, args.policy, ["scripted"]
     cells = []
-    for scenario, env, params, policies in _eval_grids(args, learned, accels, groups, space, modes):
+    grids = _eval_grids(args, learned, accels, groups, space, modes)
+    for scenario, env, params, policies in grids:
         for mode in modes:
             for cell in evaluate_grid(env, params, policies[mode], args.seed, args.episodes, accels):
                 cells.append(dict(cell, policy=label, mode=mode, scenario=scenario, action_space=space))
+    if args.html:
+        _write_eval_html(args, grids[0], modes[0], label)
     if args.out:
         results.write_cells(args.out, cells, f"packhunt eval {' '.join(sys.argv[2:])}".strip())
     if not args.json:
@@ -343,7 +383,7 @@ def cmd_simulate(args) -> int:
 
 
 def _write_episode_files(args, traj, state, env, params) -> None:
-    """What ``simulate`` was asked to write: the arrays, the trajectory plot, the curves, the GIF."""
+    """What ``simulate`` was asked to write: the arrays, the trajectory plot, the curves, the GIF, the page."""
     dt, base = env.config.dt, np.asarray(state.base)
     if args.trajectory:
         _save_trajectory(args.trajectory, traj, state, dt)
@@ -353,6 +393,10 @@ def _write_episode_files(args, traj, state, env, params) -> None:
         plot_state_curves(traj, env.n_groups, args.curves, dt=dt, attack_range=float(params.attack_range))
     if args.animate:
         animate_trajectory(traj, params, env.n_groups, args.animate, dt=dt, base=base)
+    if args.html:
+        write_episode_html(traj, env, params, args.html, base=base,
+                           title=f"packhunt simulate: {args.scenario} of {env.n_uavs} UAVs, policy {args.policy}, "
+                                 f"a_max^enemy {float(params.enemy_max_accel):g} m/s\u00b2, seed {args.seed}")
 
 
 def _episode_summary(args, traj, env, params) -> dict:

@@ -26,6 +26,7 @@ from packhunt.results import format_cell, outcome_share, pct, seconds
 from packhunt.sim.outcome import OUTCOME_NAMES, Outcome
 from packhunt.train.runner import EPISODES
 from packhunt.viz.animate import animate_trajectory
+from packhunt.viz.html import write_episode_html
 from packhunt.viz.plots import plot_state_curves, plot_trajectory
 from packhunt.viz.success import Curve, plot_scale, plot_success_vs_ratio
 from packhunt.viz.training import episode_outcomes, plot_figure17_episodes, success_per_block
@@ -308,12 +309,15 @@ def backup_ablation(cfg: ReportConfig, folder: str, table5=None):
     return out
 
 
-def _draw_episode(traj, state, env, params, out: Path, figures: tuple[str, str, str], cfg: ReportConfig) -> None:
-    """The trajectory figure, the curves figure and the GIF of one episode, named ``figures``."""
+def _draw_episode(traj, state, env, params, out: Path, figures: tuple[str, str, str, str], cfg: ReportConfig,
+                  title: str) -> None:
+    """The trajectory figure, the curves figure, the GIF and the browser page (titled ``title``) of one episode,
+    named ``figures``."""
     dt, base, groups = env.config.dt, np.asarray(state.base), env.n_groups
     plot_trajectory(traj, params, groups, out / figures[0], dt=dt, base=base)
     plot_state_curves(traj, groups, out / figures[1], dt=dt, attack_range=float(params.attack_range))
     animate_trajectory(traj, params, groups, out / figures[2], dt=dt, max_frames=cfg.gif_frames, base=base)
+    write_episode_html(traj, env, params, out / figures[3], base=base, title=title)
 
 
 def _group_demo(cfg: ReportConfig, out: Path, folder: str) -> dict:
@@ -325,7 +329,8 @@ def _group_demo(cfg: ReportConfig, out: Path, folder: str) -> dict:
     _, state = env.reset(key_layout, params)
     traj = simulate(env, params, learned.policy(env), key_run, state)
     _draw_episode(traj, state, env, params, out, ("fig20_group_trajectory.png", "fig21_group_curves.png",
-                                                  "group_episode.gif"), cfg)
+                                                  "group_episode.gif", "group_episode.html"), cfg,
+                  f"Figures 20-21: {folder}, group of 4, a_max^enemy 0.45 m/s\u00b2, layout seed {cfg.seed}")
     return dict(seed=cfg.seed, outcome=OUTCOME_NAMES[traj.outcome], time_s=traj.steps * env.config.dt,
                 surround=_surround(traj), paper_time_s=PAPER_GROUP_DEMO_TIME_S)
 
@@ -349,7 +354,8 @@ def _swarm_demo(cfg: ReportConfig, out: Path, folder: str) -> dict:
             break
     seed, state, traj = chosen or first
     _draw_episode(traj, state, env, params, out, ("fig22_swarm_trajectory.png", "fig23_swarm_curves.png",
-                                                  "swarm_episode.gif"), cfg)
+                                                  "swarm_episode.gif", "swarm_episode.html"), cfg,
+                  f"Figures 22-23: {folder}, swarm of 12, a_max^enemy 0.75 m/s\u00b2, layout seed {seed}")
     handovers = [int(g) + 1 for g in dict.fromkeys(int(g) for g in traj.attack_group)]
     return dict(seed=seed, outcome=OUTCOME_NAMES[traj.outcome], time_s=traj.steps * env.config.dt,
                 attack_groups=handovers, found=chosen is not None, searched=cfg.demo_seeds,
@@ -614,14 +620,16 @@ def _demo_section(d) -> list[str]:
              f"({'they surround it' if g['surround']['surrounded'] else 'they do not surround it'}; the paper describes "
              "a U-shaped formation closing round the enemy).", "",
              "![Figure 20](fig20_group_trajectory.png)", "", "![Figure 21](fig21_group_curves.png)", "",
-             "![group episode](group_episode.gif)", ""]
+             "![group episode](group_episode.gif)", "",
+             "[The group's episode in the browser](group_episode.html): a page that plays it, offline.", ""]
     found = ("found" if s["found"] else f"not found in {s['searched']} seeds; shown: the first seed")
     lines += [f"Swarm of 12, a_max^enemy = 0.75, layout seed {s['seed']} (an episode where the enemy breaks through "
               f"group 3 and group 2 intercepts, as in the paper: {found}): **{s['outcome']}** after {s['time_s']:.1f} s "
               f"(paper: near {s['paper_time_s']:.0f} s; ours {s['time_s'] - s['paper_time_s']:+.1f} s); attack groups in "
               f"order: {' → '.join(map(str, s['attack_groups']))}.", "",
               "![Figure 22](fig22_swarm_trajectory.png)", "", "![Figure 23](fig23_swarm_curves.png)", "",
-              "![swarm episode](swarm_episode.gif)", ""]
+              "![swarm episode](swarm_episode.gif)", "",
+              "[The swarm's episode in the browser](swarm_episode.html): a page that plays it, offline.", ""]
     return lines
 
 
