@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 PIP := $(BIN)/python -m pip
 PYTEST_WORKERS ?= 2
 
-.PHONY: venv test test-all reproduce demo bench-env bench-train baselines train-curves train-check train-scratch-check scratch-runs stability-check ablation-reward ablation-grouping bench-vector test-clients clean
+.PHONY: venv test test-all reproduce demo bench-env bench-train baselines train-curves train-check train-scratch-check scratch-runs stability-check ablation-reward ablation-grouping bench-vector test-clients test-viewer clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -61,6 +61,17 @@ $(CLIENTS_STAMP): pyproject.toml constraints.txt requirements-clients.txt
 # tests/test_clients.py (it skips in .venv): SB3's VecEnv conventions, a short PPO, the README recipes, RLlib.
 test-clients: $(CLIENTS_STAMP)
 	$(CLIENTS)/bin/python -m pytest tests/test_clients.py
+
+# The episode viewer (packhunt simulate/eval --html) in headless Chromium: Debian's chromium package, installed here
+# where it can be (root with apt-get), driven by Playwright's Python API through its executable_path, so no browser
+# is downloaded; tests/browser, which `make test` does not collect.
+CHROMIUM ?= /usr/bin/chromium
+test-viewer: $(STAMP)
+	@test -x $(CHROMIUM) || { [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null && \
+		{ apt-get install -y -q chromium || { apt-get update -q && apt-get install -y -q chromium; }; }; } || true
+	@test -x $(CHROMIUM) || { echo "make test-viewer: no $(CHROMIUM): install Debian's package chromium (apt-get install chromium)" >&2; exit 1; }
+	$(PIP) install -q "playwright>=1.40,<2"
+	PACKHUNT_BROWSER_TESTS=1 PACKHUNT_CHROMIUM=$(CHROMIUM) $(BIN)/python -m pytest tests/browser
 
 # Eight minutes of training from scratch (no warm start) with the fast preset, and the curves (docs/training_curves.png).
 TRAIN_MINUTES ?= 8
