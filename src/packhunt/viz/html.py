@@ -11,8 +11,9 @@ each UAV's distance to the enemy [m] and the terms of eq. (48) for one UAV, agai
 
 The data (:func:`episode_data`) holds positions as integers of 0.01 m, accelerations of 0.001 m/s^2 and reward
 terms of 0.001 (``scale``); a term's column shared by several UAVs (every shared term of eq. (48), a group's
-encirclement) is stored once. A 12-UAV episode of 2,500 steps is about 0.7 MB. :func:`read_episode_data` parses
-the data back out of a page, :func:`decode_positions` and :func:`decode_term` turn it into arrays.
+encirclement) is stored once. A 12-UAV episode of 2,500 steps is about 0.65 MB (tests/test_viewer.py).
+:func:`read_episode_data` parses the data back out of a page, :func:`decode_positions` and :func:`decode_term` turn
+it into arrays.
 """
 
 from __future__ import annotations
