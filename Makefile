@@ -104,11 +104,14 @@ stability-check: $(STAMP)
 baselines: $(STAMP)
 	$(BIN)/python benchmarks/scripted_baselines.py --episodes 1000 --out docs/baselines
 
-# The §3.3.3 ablation: PPO from scratch (the scratch preset) with the dense reward of eq. (48) vs its success term
-# alone, 3 seeds each, one seed a run: about 45 min (--reuse-dense 'runs/bio-scratch-s{seed}' takes the dense arm from
-# the runs of checkpoints/bio-scratch, checked to be the same config).
+# The §3.3.3 ablation: PPO from scratch (the scratch preset) with eq. (48)'s potential form (the preset's), eq. (48) as
+# printed and its success term alone, SEEDS seeds each, one seed a run of about 15 min. The potential arm's seeds are
+# the runs of `make scratch-runs SPACE=bio`, the dense arm's seed 0 runs/bio-dense-s0 where they exist (their config
+# checked to be the ablation's); the others are trained.
+SEEDS ?= 3
 ablation-reward: $(STAMP)
-	$(BIN)/python benchmarks/reward_ablation.py --out docs/ablations --runs runs/ablation-reward
+	$(BIN)/python benchmarks/reward_ablation.py --out docs/ablations --runs runs/ablation-reward --seeds $(SEEDS) \
+		--reuse 'potential=runs/bio-scratch-s{seed}' --reuse 'dense=runs/bio-dense-s{seed}'
 
 # The grouping mechanism vs one MAPPO policy trained directly on 8 and 12 UAVs, the same budget, 3 seeds each.
 ablation-grouping: $(STAMP)

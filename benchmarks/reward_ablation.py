@@ -1,17 +1,17 @@
 """The §3.3.3 claim, tested: "an effective strategy can be obtained after adding dense rewards".
 
 PPO from scratch (no teacher, no warm start: the reward is all the learner has), the same recipe (``--preset``, by
-default the from-scratch one), budget and seeds for the dense reward of eq. (48) and for the sparse one (its success
-term alone). Each seed trains alone (one run a seed: on this 2-core CPU three seeds vmapped run slower than one).
+default the from-scratch one), budget and seeds for three rewards: eq. (48)'s potential form (the scratch preset's,
+decision T24), eq. (48) as printed (``dense``) and its success term alone (``sparse``). Each seed trains alone (one run a seed: on this 2-core CPU three seeds vmapped run slower than one).
 Each seed's best held-out policy (greedy, chosen on training's held-out episodes) plays 1000 fresh episodes at enemy
 a_max 0.45; the table gives each seed's success with its Wilson 95% interval, and the training time to the first
 held-out evaluation at or above ``--target`` (or none).
 
     .venv/bin/python benchmarks/reward_ablation.py --out docs/ablations      # make ablation-reward
 
-``--reuse-dense runs/bio-scratch-s{seed}`` takes the dense arm from runs already trained with exactly that config
-(checked, so runs of a preset since changed are refused; the runs of ``make scratch-runs`` are the scratch preset's
-dense arm) instead of training it again. Each seed's policy plays greedy and sampled on the same episodes. Writes ``reward.json`` and ``reward.md`` under ``--out``; the runs go to ``--runs`` (not committed).
+``--reuse potential=runs/bio-scratch-s{seed}`` (repeatable, one per reward) takes that arm's seeds from runs already
+trained with exactly that config (checked: a run of a preset since changed is refused, naming the fields; the runs of
+``make scratch-runs`` are the scratch preset's potential arm); a seed whose folder does not exist is trained. Each seed's policy plays greedy and sampled on the same episodes. Writes ``reward.json`` and ``reward.md`` under ``--out``; the runs go to ``--runs`` (not committed).
 """
 
 from __future__ import annotations
@@ -28,12 +28,12 @@ from packhunt.io import atomic_write_text
 from packhunt.train.config import make_config
 from packhunt.results import format_cell
 
-REWARDS = ("dense", "sparse")
+REWARDS = ("potential", "dense", "sparse")
 
 
 def markdown(results: dict) -> str:
-    reused = "" if not any(results["dense"].get("reused") or []) else (
-        "; the dense arm's runs are " + ", ".join(f"`{r}`" for r in results["dense"]["reused"]) + " (same config, checked)")
+    reused = [r for reward in REWARDS for r in results[reward]["reused"] if r]
+    reused = "" if not reused else "; reused runs (same config, checked): " + ", ".join(f"`{r}`" for r in reused)
     lines = [f"The `{results['preset']}` preset, {results['total_steps']:,} env-steps a seed (a decision every "
              f"{results['decision_period']} steps of 0.2 s), each seed trained alone{reused}.", "",
              "| reward | seed | success, greedy, 1000 episodes [95% CI] | exposed | timeout | success, sampled | "
@@ -50,6 +50,18 @@ def markdown(results: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def reuse_patterns(ap, given: list[str]) -> dict[str, str]:
+    """``{reward: folder pattern}`` from ``--reuse REWARD=PATTERN``; exits 2 naming the flag on a bad one."""
+    out = {}
+    for item in given:
+        reward, sep, pattern = item.partition("=")
+        if not sep or reward not in REWARDS or "{seed}" not in pattern:
+            ap.error(f"--reuse {item!r}: wanted REWARD=PATTERN, REWARD one of {', '.join(REWARDS)}, "
+                     "PATTERN with '{seed}' in it")
+        out[reward] = pattern
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="docs/ablations")
@@ -59,9 +71,10 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--episodes", type=int, default=1000)
     ap.add_argument("--target", type=float, default=0.3)
-    ap.add_argument("--reuse-dense", default=None, metavar="PATTERN",
-                    help="run folders of the dense arm, '{seed}' in the name (e.g. runs/bio-scratch-s{seed})")
+    ap.add_argument("--reuse", action="append", default=[], metavar="REWARD=PATTERN",
+                    help="finished run folders of one arm, '{seed}' in the name (e.g. potential=runs/bio-scratch-s{seed})")
     args = ap.parse_args()
+    reuse = reuse_patterns(ap, args.reuse)
     budget = {} if args.total_steps is None else {"total_steps": args.total_steps}
     results = dict(preset=args.preset, seeds=args.seeds, episodes=args.episodes, target=args.target, enemy_accel=0.45,
                    teacher="none", command=" ".join(["benchmarks/reward_ablation.py"] + sys.argv[1:]))
@@ -70,9 +83,9 @@ def main() -> int:
         for seed in range(args.seeds):
             config = make_config(args.preset, teacher="none", reward=reward, seed=seed, num_seeds=1, **budget)
             env, params = make("group", action_space=config.action_space, enemy_max_accel=0.45)
-            reuse = Path(args.reuse_dense.format(seed=seed)) if reward == "dense" and args.reuse_dense else None
+            found = Path(reuse[reward].format(seed=seed)) if reward in reuse else None
             runs.append(train_and_evaluate(config, Path(args.runs) / f"{reward}-s{seed}", env, params, args.episodes,
-                                           args.target, reuse))
+                                           args.target, found if found is not None and found.exists() else None))
         results["total_steps"] = config.total_steps
         results["decision_period"] = config.decision_period
         results[reward] = r = dict(train_s=[x["train_s"] for x in runs], best_held_out=[x["best_held_out"][0] for x in runs],
