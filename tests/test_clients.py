@@ -10,6 +10,7 @@ tagged, and test_readme_recipes_are_the_tested_code checks that the README's tex
 
 from __future__ import annotations
 
+import json
 import re
 import textwrap
 from pathlib import Path
@@ -37,10 +38,11 @@ SB3_RECIPE = textwrap.dedent('''\
     from packhunt.vector import make_vector_env
 
     torch.set_num_threads(1)  # torch's default threads made PPO's update ~60x slower on a loaded 2-core CPU
-    venv = VecMonitor(PackHuntSB3VecEnv(make_vector_env("group", num_worlds=16)))  # 64 sub-envs: one per UAV
-    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=1024, seed=0)  # seed=0 seeds the worlds at reset
+    sb3_env = PackHuntSB3VecEnv(make_vector_env("group", num_worlds=16, decision_period=5))  # 64 sub-envs: one per UAV
+    model = PPO("MlpPolicy", VecMonitor(sb3_env), n_steps=64, batch_size=1024, seed=0)  # a step: a decision held 1 s
     model.learn(total_timesteps=8192)
-    env, params = packhunt.make("group")  # packhunt eval's episodes, with the actor exported to jax.numpy
+    env, params = packhunt.make("group")
+    env = sb3_env.wrap(env)  # packhunt eval's episodes, held as in training, the actor exported to jax.numpy
     cells = evaluate_grid(env, params, sb3_policy(model, env), seed=0, n_episodes=100, enemy_max_accels=[0.45])
     print(f"greedy success at a_max 0.45: {cells[0]['success_rate']:.1%}")
     ''')
@@ -243,6 +245,74 @@ def test_sb3_recipe_runs_as_written(capsys):
     namespace = run_recipe(SB3_RECIPE)
     assert namespace["model"].num_timesteps >= 8192
     assert "greedy success at a_max 0.45" in capsys.readouterr().out
+
+
+def test_sb3_decision_period_holds_and_sums():
+    """With decision_period 5 one SB3 step is 5 steps of dt: its observation the one after them, its reward their
+    sum (the same batched env deciding every step, given the action 5 times); the adapter and SB3's wrappers hand
+    the period on, and ``wrap`` gives the held env that packhunt eval's episodes of such a policy run in."""
+    adapter = sb3()
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from packhunt.env import HeldEnv
+
+    held = adapter.PackHuntSB3VecEnv(make_vector_env("group", num_worlds=2, decision_period=5))
+    every = adapter.PackHuntSB3VecEnv(make_vector_env("group", num_worlds=2))
+    held.seed(7), every.seed(7)
+    np.testing.assert_array_equal(held.reset(), every.reset())
+    actions = np.array([1, 2, 3, 4, 5, 6, 7, 8])
+    obs, rewards, dones, _ = held.step(actions)
+    steps = [every.step(actions) for _ in range(5)]
+    np.testing.assert_allclose(rewards, sum(step[1] for step in steps), rtol=1e-5, atol=1e-4)
+    np.testing.assert_allclose(obs, steps[-1][0], rtol=1e-5, atol=1e-5)
+    assert not dones.any() and not any(step[2].any() for step in steps)
+    wrapped = VecNormalize(VecMonitor(held))
+    assert held.decision_period == 5 and wrapped.decision_period == 5 and wrapped.get_attr("decision_period")[0] == 5
+    core, _ = packhunt.make("group")
+    env = wrapped.wrap(core)
+    assert isinstance(env, HeldEnv) and env.decision_period == 5 and env.env is core
+    assert every.wrap(core) is core
+    stacked = adapter.PackHuntSB3VecEnv(make_vector_env("group", num_worlds=1, obs_stack=2, decision_period=3))
+    assert stacked.wrap(core).decision_period == 3 and stacked.wrap(core).obs_size == 24
+    with pytest.raises(packhunt.ConfigError, match="env = "):
+        held.wrap(held.venv)
+
+
+def test_sb3_policy_plays_the_held_env():
+    """sb3_policy of the SB3 env or of its batched env is the policy of ``wrap(core)``: in that env, the same
+    outcomes and steps (counted in dt) as the policy made from the held env itself."""
+    adapter = sb3()
+    from stable_baselines3 import PPO
+
+    sb3_env = adapter.PackHuntSB3VecEnv(make_vector_env("group", num_worlds=2, decision_period=5))
+    model = PPO("MlpPolicy", sb3_env, seed=0)
+    core, params = packhunt.make("group", t_max=20.0)
+    env = sb3_env.wrap(core)
+    runs = [evaluate_grid(env, params, adapter.sb3_policy(model, source), seed=0, n_episodes=16,
+                          enemy_max_accels=[0.45])[0] for source in (env, sb3_env, sb3_env.venv)]
+    assert runs[0] == runs[1] == runs[2] and runs[0]["episodes"] == 16 and runs[0]["t_max"] == 20.0
+
+
+def test_sb3_example_runs_end_to_end(capsys):
+    """examples/sb3_ppo.py with its decision period on a tiny budget: it trains, keeps the best sampled policy,
+    and reports sampled and greedy success at each a_max beside constant:approach."""
+    sb3()
+    import importlib.util
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "sb3_ppo.py"
+    spec = importlib.util.spec_from_file_location("sb3_ppo_example", path)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    with pytest.raises(SystemExit):
+        example.parse_args(["--decision-period", "0"])
+    assert "--decision-period 0 is out of range" in capsys.readouterr().err
+    assert example.main(["--minutes", "0.05", "--worlds", "4", "--n-steps", "16", "--batch-size", "64",
+                         "--episodes", "8", "--eval-every", "1", "--check-every", "1"]) == 0
+    out = capsys.readouterr().out
+    result = json.loads(next(line for line in out.splitlines() if line.startswith('{"sampled_success"')))
+    assert result["decision_period"] == 5 and result["episodes"] == 8
+    assert set(result["by_accel"]) == {"0.45", "0.5", "0.55", "0.6"}
+    assert 0.0 <= result["sampled_success"] <= 1.0 and 0.0 <= result["best_held_out_sampled"] <= 1.0
 
 
 # -- RLlib ----------------------------------------------------------------------------------------

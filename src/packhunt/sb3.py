@@ -7,12 +7,17 @@ test-clients``). Use it as::
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
+    import packhunt
+    from packhunt.evaluate import evaluate_grid
     from packhunt.sb3 import PackHuntSB3VecEnv, sb3_policy
     from packhunt.vector import make_vector_env
 
     torch.set_num_threads(1)
-    venv = VecMonitor(PackHuntSB3VecEnv(make_vector_env("group", num_worlds=64)))
-    model = PPO("MlpPolicy", venv, seed=0).learn(100_000)
+    sb3_env = PackHuntSB3VecEnv(make_vector_env("group", num_worlds=64, decision_period=5))  # a decision every 1 s
+    model = PPO("MlpPolicy", VecMonitor(sb3_env), gamma=0.99, seed=0).learn(100_000)  # gamma counts decisions
+    env, params = packhunt.make("group")
+    env = sb3_env.wrap(env)  # packhunt eval's episodes, played as the model was trained: held for 5 steps
+    cells = evaluate_grid(env, params, sb3_policy(model, env), seed=0, n_episodes=1000, enemy_max_accels=[0.45])
 
 * :class:`PackHuntSB3VecEnv`: SB3's ``VecEnv`` over a :class:`~packhunt.vector.PackHuntVectorEnv`, one SB3
   env per sub-env (acting UAV). ``reset()`` returns the observations only; ``step_wait()`` gives
@@ -21,11 +26,16 @@ test-clients``). Use it as::
   for a truncation that is not a termination (the timeout, and the swarm's handover, so SB3 bootstraps
   from the last observation); an episode that ended by the task's rules also has ``is_success``, which
   SB3 logs as ``rollout/success_rate``, and ``outcome``. ``seed(s)`` applies at the next ``reset()``, as
-  SB3 expects.
+  SB3 expects. One SB3 step is one step of the batched env: with its ``decision_period`` k > 1 one decision,
+  the action held for up to k steps of dt and the rewards summed (so SB3's ``gamma``, ``n_steps`` and
+  ``num_timesteps`` count decisions). :meth:`PackHuntSB3VecEnv.wrap` gives the env a policy trained on it
+  plays ``packhunt eval``'s episodes in: :func:`packhunt.env.actor_env` of its ``obs_stack`` and
+  ``decision_period``, as :meth:`packhunt.policy.TrainedPolicy.wrap` does for a checkpoint.
 * :func:`sb3_policy`: an SB3 ``ActorCriticPolicy`` (``MlpPolicy``) on a ``Discrete`` action space, exported
   into a pure ``jax.numpy`` function of the observation (its ``Linear`` layers as arrays, the observation
   normalisation of a ``VecNormalize`` if given), as a packhunt policy for
-  :func:`packhunt.evaluate.evaluate_grid`'s vmapped episodes.
+  :func:`packhunt.evaluate.evaluate_grid`'s vmapped episodes; run them in ``wrap(env)`` (for a decision
+  period of 1 and no stack, ``env`` itself).
 """
 
 from __future__ import annotations
@@ -39,7 +49,7 @@ import torch
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from packhunt.env import PackHuntEnv, StackedEnv
+from packhunt.env import HeldEnv, PackHuntEnv, StackedEnv, actor_env
 from packhunt.evaluate import actor_policy
 from packhunt.params import ConfigError
 from packhunt.sim.outcome import Outcome
@@ -59,7 +69,8 @@ class PackHuntSB3VecEnv(VecEnv):
 
     The sub-envs share one batched env, so ``get_attr`` reads ``venv``'s attribute once for every index,
     ``set_attr`` sets it on ``venv`` (for all sub-envs) and ``env_method`` calls it once on ``venv`` and hands
-    every index the result; no sub-env is wrapped in a gymnasium wrapper.
+    every index the result; no sub-env is wrapped in a gymnasium wrapper. ``obs_stack`` and ``decision_period``
+    are ``venv``'s (SB3's wrappers, ``VecMonitor`` and ``VecNormalize``, hand them and :meth:`wrap` on).
     """
 
     def __init__(self, venv: PackHuntVectorEnv):
@@ -69,6 +80,24 @@ class PackHuntSB3VecEnv(VecEnv):
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions: np.ndarray | None = None
         self._seed: int | None = None
+
+    @property
+    def obs_stack(self) -> int:
+        return self.venv.obs_stack
+
+    @property
+    def decision_period(self) -> int:
+        """Steps of dt one SB3 step holds the actions for (``venv.decision_period``)."""
+        return self.venv.decision_period
+
+    def wrap(self, env):
+        """The env a policy trained on this one plays in, from ``env`` (a core, e.g. ``packhunt.make``'s):
+        :func:`packhunt.env.actor_env` of ``venv``'s ``obs_stack`` and ``decision_period`` (``env``'s core itself
+        for 1 and 1). Run :func:`sb3_policy`'s episodes in it."""
+        if not isinstance(env, (PackHuntEnv, StackedEnv, HeldEnv)):
+            raise ConfigError(f"env = {env!r} is not a PackHuntEnv (or its stack or held env); allowed: e.g. "
+                              "packhunt.make(...)[0]")
+        return actor_env(env, self.obs_stack, self.decision_period)
 
     def reset(self) -> np.ndarray:
         obs, infos = self.venv.reset(seed=self._seed)
@@ -196,18 +225,23 @@ def sb3_actor(model, normalizer=None):
 def sb3_policy(model, env, normalizer=None, mode: str = "greedy"):
     """A packhunt policy ``policy(key, state, params) -> actions`` from an SB3 model trained on the batched env.
 
-    ``env`` is the core :class:`~packhunt.env.PackHuntEnv` the episodes run in, its
-    :class:`~packhunt.env.StackedEnv` for a model trained with ``obs_stack`` > 1 (or a
-    :class:`~packhunt.vector.PackHuntVectorEnv`, whose core, stacked as it is, is taken); ``normalizer`` the ``VecNormalize`` the
-    model was trained behind, if any. As :func:`packhunt.evaluate.actor_policy`: in the group every UAV
+    ``env`` is the core env the episodes run in: for a model trained on a :class:`PackHuntSB3VecEnv`
+    ``sb3_env``, ``sb3_env.wrap(core)`` (its stack and its decision period; a :class:`~packhunt.env.PackHuntEnv`
+    for 1 and 1), or a :class:`~packhunt.vector.PackHuntVectorEnv` or :class:`PackHuntSB3VecEnv`, whose wrapped
+    core is taken (run the episodes in that env: ``sb3_env.wrap(core)``). ``normalizer`` is the ``VecNormalize``
+    the model was trained behind, if any. As :func:`packhunt.evaluate.actor_policy`: in the group every UAV
     runs the actor on its own observation, in a swarm the attack group's four do, ``mode`` ``"greedy"``
-    (argmax) or ``"sampled"``. Pass it to :func:`packhunt.evaluate.evaluate_grid`.
+    (argmax) or ``"sampled"``. Pass it to :func:`packhunt.evaluate.evaluate_grid` with the same env.
     """
-    core = env.core if isinstance(env, PackHuntVectorEnv) else env
-    if not isinstance(core, (PackHuntEnv, StackedEnv)):
-        raise ConfigError(f"env = {env!r} is neither a PackHuntEnv (or its stack) nor a PackHuntVectorEnv")
+    if isinstance(env, PackHuntVectorEnv):
+        env = actor_env(env.core, env.obs_stack, env.decision_period)
+    elif isinstance(env, PackHuntSB3VecEnv):
+        env = env.wrap(env.venv.core)
+    if not isinstance(env, (PackHuntEnv, StackedEnv, HeldEnv)):
+        raise ConfigError(f"env = {env!r} is none of a PackHuntEnv (or its stack or held env), a PackHuntVectorEnv "
+                          "or a PackHuntSB3VecEnv")
     logits_fn, actor = sb3_actor(model, normalizer)
-    return actor_policy(logits_fn, actor, core, mode)
+    return actor_policy(logits_fn, actor, env, mode)
 
 
 __all__ = ["PackHuntSB3VecEnv", "export_actor", "make_logits_fn", "normalizer_params", "sb3_actor", "sb3_policy"]
