@@ -1,6 +1,10 @@
 import os
 import shutil
+import subprocess
+import sys
 import tempfile
+
+import pytest
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=1")
@@ -29,3 +33,21 @@ SLOW_FIRST = ("test_kill_and_resume_is_bit_identical", "test_ray_backend_equals_
 def pytest_collection_modifyitems(config, items):
     rank = {name: i for i, name in enumerate(SLOW_FIRST)}
     items.sort(key=lambda item: next((r for name, r in rank.items() if item.name.startswith(name)), len(rank)))
+
+
+@pytest.fixture
+def rerun_without_fma():
+    """``rerun(test_file, flag, select, marks="") -> (returncode, output)``: pytest on ``select`` (a ``-k`` expression)
+    of ``test_file`` in a process whose XLA emits no fused multiply-add (``--xla_cpu_max_isa=AVX``), with the env
+    variable ``flag`` set to 1 so the file knows it is the inner run. FMA contraction depends on the fusion an
+    expression lands in, so two programs computing the same float agree bit for bit only without it."""
+
+    def rerun(test_file, flag: str, select: str, marks: str = "", timeout: int = 1200):
+        env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
+        env.update({flag: "1", "XLA_FLAGS": "--xla_cpu_max_isa=AVX", "JAX_PLATFORMS": "cpu"})
+        command = [sys.executable, "-m", "pytest", "-o", "addopts=", "-q", "-p", "no:cacheprovider", "-k", select]
+        run = subprocess.run(command + (["-m", marks] if marks else []) + [str(test_file)], env=env,
+                             capture_output=True, text=True, timeout=timeout)
+        return run.returncode, run.stdout[-3000:] + run.stderr[-3000:]
+
+    return rerun

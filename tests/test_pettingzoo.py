@@ -5,6 +5,7 @@ the swarm's ignored backup actions, episode ends and parameter errors."""
 from __future__ import annotations
 
 import functools
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -14,6 +15,7 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 from packhunt import ConfigError
 from packhunt.pettingzoo import RELATIVE_MARGIN, observation_bounds, parallel_env
 
+SCRATCH = Path(__file__).resolve().parents[1] / "checkpoints" / "bio-scratch"  # decides every 5 steps of dt
 CONFIGS = [("group", "bio"), ("group", "original"), ("swarm", "bio"), ("swarm", "original")]
 RANDOM_STEPS_PER_CONFIG = 2_500  # 10,000 over the four configs
 # matplotlib's tab10 colours of groups 1-3 and the enemy's red (see viz.plots).
@@ -43,6 +45,35 @@ def assert_obs_in_spaces(env, observations):
 def test_pettingzoo_api_and_seed_tests(scenario, action_space):
     parallel_api_test(parallel_env(scenario, action_space=action_space), num_cycles=30)
     parallel_seed_test(lambda: parallel_env(scenario, action_space=action_space))
+
+
+@pytest.mark.filterwarnings("error")
+@pytest.mark.parametrize("scenario", ["group", "swarm"])
+def test_pettingzoo_api_and_seed_tests_with_a_decision_period(scenario):
+    """A step holds the actions for 5 steps of dt; t_max = 3 s (15 steps, 3 decisions) ends episodes in the test."""
+    parallel_api_test(parallel_env(scenario, decision_period=5, obs_stack=2, t_max=3.0), num_cycles=20)
+    parallel_seed_test(lambda: parallel_env(scenario, decision_period=5))
+
+
+def test_a_held_step_is_k_steps_and_a_checkpoint_sets_the_period():
+    """One step of decision_period 5 is 5 steps of dt with the same actions: the same observation and steps as five
+    steps of a period-1 env, the rewards summed; checkpoint= reads the period and rejects another."""
+    held, plain = parallel_env("group", decision_period=5), parallel_env("group")
+    held.reset(seed=4), plain.reset(seed=4)
+    actions = {"uav_0": 0, "uav_1": 3, "uav_2": 5, "uav_3": 7}
+    obs, rew, *_, infos = held.step(actions)
+    total = 0.0
+    for _ in range(5):
+        want, plain_rew, *_, plain_infos = plain.step(actions)
+        total += plain_rew["uav_1"]
+    assert infos["uav_0"]["steps"] == plain_infos["uav_0"]["steps"] == 5
+    np.testing.assert_allclose(obs["uav_2"], want["uav_2"], atol=1e-5)
+    assert rew["uav_1"] == pytest.approx(total, rel=1e-5)
+    assert parallel_env("group", checkpoint=SCRATCH).decision_period == 5
+    with pytest.raises(ConfigError, match="decision_period = 2 differs from checkpoint"):
+        parallel_env("group", decision_period=2, checkpoint=SCRATCH)
+    with pytest.raises(ConfigError, match="decision_period = 0 is out of range"):
+        parallel_env("group", decision_period=0)
 
 
 @pytest.mark.filterwarnings("error")

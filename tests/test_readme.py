@@ -22,8 +22,10 @@ def test_readme_python_snippets_run():
         namespace: dict = {}
         exec(compile(block, str(README), "exec"), namespace)
         results.append(namespace)
-    jax_api, pettingzoo, vector = results[0], results[1], results[2]
+    jax_api, pettingzoo, trained, vector = results[0], results[1], results[2], results[3]
     assert jax_api["obs"].shape == (4, 12, 12)
     assert pettingzoo["env"].agents == [] and pettingzoo["frame"].ndim == 3
     assert pettingzoo["infos"]["uav_0"]["outcome"] in ("success", "exposed", "timeout")
+    assert trained["env"].decision_period == 5 and trained["env"].agents == []
+    assert trained["infos"]["uav_0"]["outcome"] in ("success", "exposed", "timeout")
     assert vector["obs"].shape == (1024, 12)

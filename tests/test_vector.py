@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import functools
 import os
-import subprocess
-import sys
 
 import jax
 import jax.numpy as jnp
@@ -127,16 +125,13 @@ def test_step_equals_the_cores_step(scenario):
 
 
 @pytest.mark.slow
-def test_step_equals_the_cores_step_bit_for_bit():
+def test_step_equals_the_cores_step_bit_for_bit(rerun_without_fma):
     """The test above, bit for bit, in a process whose XLA emits no fused multiply-add."""
     if EXACT:
         pytest.skip("this is the inner run")
-    env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
-    env.update(PACKHUNT_VECTOR_EXACT="1", XLA_FLAGS="--xla_cpu_max_isa=AVX", JAX_PLATFORMS="cpu")
-    run = subprocess.run([sys.executable, "-m", "pytest", "-o", "addopts=", "-q", "-p", "no:cacheprovider", "-k",
-                          "test_step_equals_the_cores_step and not bit_for_bit", __file__],
-                         env=env, capture_output=True, text=True, timeout=600)
-    assert run.returncode == 0 and "2 passed" in run.stdout, run.stdout[-3000:] + run.stderr[-3000:]
+    returncode, output = rerun_without_fma(__file__, "PACKHUNT_VECTOR_EXACT",
+                                           "test_step_equals_the_cores_step and not bit_for_bit", timeout=600)
+    assert returncode == 0 and "2 passed" in output, output
 
 
 def test_backup_actions_are_ignored():

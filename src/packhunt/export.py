@@ -5,7 +5,11 @@ The graph is built with ``onnx.helper`` straight from the flax weights, op for o
 checkpoint's ``obs_stack`` k observations of eq. 40, newest first; k = 1 is eq. 40 alone) divided by
 ``OBS_SCALE`` tiled k times, then ``MatMul``+``Add``+``Tanh`` per hidden layer, then ``MatMul``+``Add``
 to ``logits [batch, n_actions]``, and ``ArgMax`` (first index on ties, like ``jnp.argmax``) to the
-greedy ``action [batch]`` (int64). (jax2onnx 0.17 also converts this actor under the pinned jax, but it
+greedy ``action [batch]`` (int64). onnxruntime sums the products in another order than XLA, so the logits
+differ by ~1e-5 (on logits of ~20): where the best two are within :data:`ARGMAX_TOLERANCE` of each other, the
+model's greedy action may be the other of the two. A policy deciding every ``decision_period`` steps (in the
+metadata) holds its action in between: play it in ``packhunt.pettingzoo.parallel_env(..., checkpoint=path)``.
+(jax2onnx 0.17 also converts this actor under the pinned jax, but it
 pulls in some twenty packages, orbax and huggingface_hub among them, for a few dense layers.)
 
 Python API::
@@ -32,6 +36,9 @@ from packhunt.params import ConfigError, EnvConfig
 from packhunt.train import checkpoint
 from packhunt.train.networks import OBS_SCALE, input_map
 from packhunt.version import __version__
+
+# The gap between the best two logits under which the ONNX model's greedy action may differ from JAX's.
+ARGMAX_TOLERANCE = 1e-4
 
 OPSET = 17  # onnxruntime >= 1.14 runs it
 IR_VERSION = 8  # the IR of opset 17 (onnx 1.12 and later read it; onnxruntime accepts up to its own maximum)

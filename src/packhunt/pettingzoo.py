@@ -7,7 +7,9 @@
 Agents are ``uav_0 .. uav_{k-1}`` (``k = 4 G``; UAVs ``4g .. 4g+3`` form group ``g``). Each observation
 is eq. (40) as ``np.float32 [obs_size]`` (12 values) in raw metres and m/s, or with ``obs_stack = n`` the
 last ``n`` of them, newest first (``12 n`` values, :func:`packhunt.env.stack`), each action an id of the env's action space
-(9 bio-inspired or 5 original actions), each reward a Python float. Every UAV ends together, so at the
+(9 bio-inspired or 5 original actions), each reward a Python float. With ``decision_period=k`` a step holds the
+actions for ``k`` steps of dt (:func:`packhunt.env.hold`); ``checkpoint=path`` sets the space, the stack and the
+period as that checkpoint's policy was trained. Every UAV ends together, so at the
 end of an episode every agent is terminated (success or exposure) or truncated (timeout) and
 ``agents`` becomes empty.
 
@@ -31,18 +33,19 @@ from pettingzoo import ParallelEnv
 
 from packhunt import swarm
 from packhunt.actions import ACTION_NAMES
-from packhunt.env import PackHuntEnv, StackedState, check_obs_stack, make, stack
+from packhunt.env import PackHuntEnv, StackedState, actor_env, check_decision_period, check_obs_stack, make, stack
 from packhunt.params import UAVS_PER_GROUP, ConfigError, EnvConfig, EnvParams
 from packhunt.sim.outcome import OUTCOME_NAMES
 from packhunt.sim.state import EnvState
+from packhunt.train.checkpoint import play_settings
 from packhunt.viz import plots
 
 # Float32 rounding (of L and W, of differences, of clip_norm's rescale) moves values by a few ulps,
 # ~1e-7 relative; the spaces are widened by far more than that.
 RELATIVE_MARGIN = 1e-4
 RENDER_DPI = 80
-# The head of _pack's int array: terminated, truncated, the outcome, the attack group.
-_N_FLAGS = 4
+# The head of _pack's int array: terminated, truncated, the outcome, the attack group, the steps of dt so far.
+_N_FLAGS = 5
 
 
 # -- spaces -----------------------------------------------------------------------------------
@@ -137,12 +140,13 @@ def _pack(core, state, params: EnvParams, obs, reward, terminated, truncated):
     """What the wrapper hands out, in two arrays (one transfer each, not seven).
 
     ``floats [k, obs_size + 1]``: the observation and the reward of each UAV. ``ints [_N_FLAGS + k]``:
-    terminated, truncated, the outcome, the attack group, then whether each UAV is a backup. The roles
+    terminated, truncated, the outcome, the attack group, the steps of dt so far, then whether each UAV is a
+    backup. The roles
     are those the next step gives, from the enemy's x in ``state``.
     """
     attacker, _, is_backup = swarm.roles(state.enemy_pos[0], params.field_length, core.n_groups, core.config.grouping)
     floats = jnp.concatenate([obs, jnp.reshape(reward, (-1, 1))], axis=1).astype(jnp.float32)
-    flags = jnp.stack([terminated, truncated, state.outcome, attacker]).astype(jnp.int32)
+    flags = jnp.stack([terminated, truncated, state.outcome, attacker, state.step]).astype(jnp.int32)
     return floats, jnp.concatenate([flags, is_backup.astype(jnp.int32)])
 
 
@@ -150,7 +154,7 @@ def _unpack(packed) -> dict:
     floats, ints = jax.device_get(packed)
     return {"obs": np.array(floats[:, :-1]), "reward": floats[:, -1], "terminated": bool(ints[0]),
             "truncated": bool(ints[1]), "outcome": int(ints[2]), "attack_group": int(ints[3]),
-            "is_backup": ints[_N_FLAGS:].astype(bool)}
+            "steps": int(ints[4]), "is_backup": ints[_N_FLAGS:].astype(bool)}
 
 
 # Layouts depend only on the scenario and the number of groups, so the action spaces, dt and t_max
@@ -178,8 +182,8 @@ def _compiled_reset(scenario: str, groups: int, grouping: bool = True, obs_stack
 
 @functools.lru_cache(maxsize=None)
 def _compiled_step(core):
-    """``(step, global_state)`` jitted for ``core``'s config and stack (a PackHuntEnv or a StackedEnv; equal ones
-    share them).
+    """``(step, global_state)`` jitted for ``core``'s config, stack and period (a PackHuntEnv, a StackedEnv or a
+    HeldEnv of either; equal ones share them).
 
     * ``step(key, state, actions [k], params) -> (key, state, packed)`` with ``packed`` from :func:`_pack`;
     * ``global_state(state) -> [G * global_state_size]``.
@@ -196,6 +200,19 @@ def _compiled_step(core):
     return jax.jit(step), jax.jit(global_state)
 
 
+def actor_settings(action_space: str | None, obs_stack: int | None, decision_period: int | None,
+                   checkpoint=None) -> tuple[str, int, int]:
+    """``(action_space, obs_stack, decision_period)`` of a wrapper: a checkpoint's own (``checkpoint``, a file or run
+    folder; a value also given must agree, else :class:`ConfigError` naming it), else those given, else ``'bio'``,
+    1 and 1. Checked before anything is compiled."""
+    given = dict(action_space=action_space, obs_stack=obs_stack, decision_period=decision_period)
+    if checkpoint is not None:
+        given = play_settings(checkpoint, given)
+    action_space = "bio" if given["action_space"] is None else given["action_space"]
+    obs_stack = check_obs_stack(1 if given["obs_stack"] is None else given["obs_stack"])
+    return action_space, obs_stack, check_decision_period(1 if given["decision_period"] is None else given["decision_period"])
+
+
 # -- the environment --------------------------------------------------------------------------
 class PackHuntParallelEnv(ParallelEnv):
     """The attack-defense world for PettingZoo; every UAV is an agent.
@@ -206,33 +223,45 @@ class PackHuntParallelEnv(ParallelEnv):
     ``Discrete(9)`` (bio) or ``Discrete(5)`` (original); ``state()`` is the critic's input of every
     group flattened, ``[G * global_state_size]``, in ``state_space``.
 
-    Actions: an agent missing from the dict of :meth:`step` takes the ``void`` action (no thrust);
-    an unknown agent or an id outside the action space raises ``ValueError``.
+    Actions: an agent missing from the dict of :meth:`step` takes the ``void`` action (no thrust), or id 0
+    while it is a backup (see Decisions); an unknown agent or an id outside the action space raises ``ValueError``.
+
+    Decisions: with ``decision_period = k`` one :meth:`step` holds every agent's action for up to ``k`` steps of
+    ``dt`` and returns each agent's reward summed over them, ending early where the episode ends
+    (:func:`packhunt.env.hold`, as training and ``packhunt eval`` play such a policy); the observation stack
+    (``obs_stack``) still shifts every ``dt``. A group that takes over the attack inside a held step flies the
+    actions its agents were given (a backup's action is ignored only while it is a backup), by default id 0, as
+    ``packhunt eval`` and the trainer fly it. ``checkpoint=path`` takes the action space, the stack and the
+    period from a checkpoint, so that its policy plays here as the report measured it.
 
     Backup groups (swarm): every UAV is an agent and gets its observation, but while its group is a
     backup group (the enemy is outside its zone) the PD controller of §3.2 drives it and its action
     is ignored. ``infos[agent]`` of :meth:`reset` and of every :meth:`step` holds ``"is_backup"``
     (bool) and ``"attack_group"`` (int): the roles of the state just observed, i.e. whether the
-    action chosen from that observation will be ignored. Once the episode ends each info also holds
+    action chosen from that observation will be ignored, and ``"steps"`` (int): the steps of dt of the episode
+    so far. Once the episode ends each info also holds
     ``"outcome"``: ``"success"``, ``"exposed"`` or ``"timeout"``.
     """
 
     metadata = {"name": "packhunt_v0", "render_modes": ["rgb_array", "human"], "is_parallelizable": True,
                 "render_fps": 5.0}
 
-    def __init__(self, scenario: str = "group", groups: int | None = None, action_space: str = "bio",
-                 render_mode: str | None = None, obs_stack: int = 1, **params):
+    def __init__(self, scenario: str = "group", groups: int | None = None, action_space: str | None = None,
+                 render_mode: str | None = None, obs_stack: int | None = None, decision_period: int | None = None,
+                 checkpoint=None, **params):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ConfigError(f"render_mode = {render_mode!r} is not known; allowed: None, 'rgb_array' or 'human'")
+        action_space, self.obs_stack, self.decision_period = actor_settings(action_space, obs_stack, decision_period,
+                                                                            checkpoint)
         self.core, env_params = make(scenario, groups=groups, action_space=action_space, **params)
-        self.obs_stack = check_obs_stack(obs_stack)
-        self._env = stack(self.core, self.obs_stack)  # what reset and step run: the core, or its stack
+        # what reset and step run: the core, or its stack, held for the period
+        self._env = actor_env(self.core, self.obs_stack, self.decision_period)
         # float32 leaves: every wrapper of a config calls one compiled program, whatever the values;
         # on the device once, rather than copied there at every step.
         self.params = jax.device_put(jax.tree_util.tree_map(np.float32, env_params))
         self.render_mode = render_mode
         config = self.core.config
-        self.metadata = dict(self.metadata, render_fps=1.0 / config.dt)
+        self.metadata = dict(self.metadata, render_fps=1.0 / (config.dt * self.decision_period))
         self.possible_agents = [f"uav_{i}" for i in range(self.core.n_uavs)]
         self.agents: list[str] = []
         bounds = np.tile(observation_bounds(env_params, config.scenario, config.groups), self.obs_stack)
@@ -241,6 +270,7 @@ class PackHuntParallelEnv(ParallelEnv):
         low, high = state_bounds(env_params, config.scenario, config.groups, config.max_steps, config.dt, config.t_max)
         self.state_space = spaces.Box(low, high, dtype=np.float32)
         self._void_action = ACTION_NAMES[config.action_space].index("void")
+        self._is_backup = np.zeros(self.core.n_uavs, bool)  # the roles of the state observed last
         self._compile()
         self._rng = np.random.default_rng()
         self._state: EnvState | StackedState | None = None
@@ -296,10 +326,12 @@ class PackHuntParallelEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         self._history = [(state.uav_pos, state.enemy_pos)] if self.render_mode else []
         host = _unpack(self._describe_fn(state, self.params))
+        self._is_backup = host["is_backup"]
         return self._per_agent_obs(host["obs"]), self._infos(host)
 
     def step(self, actions: dict):
-        """Advance every UAV by ``dt``: ``(observations, rewards, terminations, truncations, infos)``.
+        """Advance every UAV by ``dt`` (``decision_period`` times, or to the episode's end):
+        ``(observations, rewards, terminations, truncations, infos)``.
 
         ``actions``: ``{agent: action id}``; missing agents take ``void``; backup UAVs' actions are
         ignored (see the class docstring).
@@ -309,6 +341,7 @@ class PackHuntParallelEnv(ParallelEnv):
         action_array = self._action_array(actions)
         self._key, self._state, packed = self._step_fn(self._key, self._state, action_array, self.params)
         host = _unpack(packed)
+        self._is_backup = host["is_backup"]
         if self.render_mode:
             self._history.append((self._state.uav_pos, self._state.enemy_pos))
         terminated, truncated = host["terminated"], host["truncated"]
@@ -330,11 +363,13 @@ class PackHuntParallelEnv(ParallelEnv):
         return np.array(self._global_state_fn(self._state), dtype=np.float32)
 
     def _action_array(self, actions: dict) -> np.ndarray:
-        """``[k]`` int32 action ids in agent order, ``void`` for agents without one."""
+        """``[k]`` int32 action ids in agent order; an agent without one takes ``void``, or id 0 while it is a backup
+        (the id ``packhunt eval`` and the trainer give a backup: it flies it only if its group takes over the attack
+        inside a held step)."""
         unknown = set(actions) - set(self.agents)
         if unknown:
             raise ValueError(f"actions for agents that are not live: {sorted(unknown)}; live: {self.agents}")
-        ids = np.full(self.core.n_uavs, self._void_action, np.int32)
+        ids = np.where(self._is_backup, 0, self._void_action).astype(np.int32)
         for i, agent in enumerate(self.possible_agents):
             if agent in actions:
                 action = actions[agent]
@@ -350,7 +385,8 @@ class PackHuntParallelEnv(ParallelEnv):
     def _infos(self, host: dict) -> dict[str, dict]:
         attack_group = host["attack_group"]
         extra = {} if self._outcome is None else {"outcome": OUTCOME_NAMES[self._outcome]}
-        return {agent: {"is_backup": bool(host["is_backup"][i]), "attack_group": attack_group, **extra}
+        return {agent: {"is_backup": bool(host["is_backup"][i]), "attack_group": attack_group, "steps": host["steps"],
+                        **extra}
                 for i, agent in enumerate(self.possible_agents)}
 
     # -- rendering ----------------------------------------------------------------------------
@@ -410,15 +446,18 @@ def _pyplot():
     return plt
 
 
-def parallel_env(scenario: str = "group", groups: int | None = None, action_space: str = "bio",
-                 render_mode: str | None = None, obs_stack: int = 1, **params) -> PackHuntParallelEnv:
-    """A :class:`PackHuntParallelEnv`; ``obs_stack`` observations of eq. (40) per observation (newest first,
-    ``12 obs_stack`` values; a policy trained with ``obs_stack`` k plays with k); ``params`` set
+def parallel_env(scenario: str = "group", groups: int | None = None, action_space: str | None = None,
+                 render_mode: str | None = None, obs_stack: int | None = None, decision_period: int | None = None,
+                 checkpoint=None, **params) -> PackHuntParallelEnv:
+    """A :class:`PackHuntParallelEnv`; ``action_space`` 'bio' (default) or 'original'; ``obs_stack`` observations of
+    eq. (40) per observation (newest first, ``12 obs_stack`` values; default 1); one decision every
+    ``decision_period`` steps of dt (default 1); ``checkpoint`` (a file or run folder) sets those three as its
+    policy was trained (``parallel_env("swarm", checkpoint="checkpoints/bio-scratch")``); ``params`` set
     :class:`~packhunt.params.EnvParams` fields (or ``dt``, ``t_max``) by name. All are checked before anything is
     compiled (``ConfigError``)."""
     return PackHuntParallelEnv(scenario, groups=groups, action_space=action_space, render_mode=render_mode,
-                               obs_stack=obs_stack, **params)
+                               obs_stack=obs_stack, decision_period=decision_period, checkpoint=checkpoint, **params)
 
 
-__all__ = ["PackHuntParallelEnv", "observation_bounds", "parallel_env", "position_box", "speed_limits",
+__all__ = ["PackHuntParallelEnv", "actor_settings", "observation_bounds", "parallel_env", "position_box", "speed_limits",
            "state_bounds"]

@@ -21,6 +21,11 @@ over the attack sees its own members' past;
 ``single_action_space`` is ``Discrete(9)`` (bio) or ``Discrete(5)`` (original), ``action_space`` a
 ``MultiDiscrete``. Rewards are the acting UAVs' own rewards of eq. (48), unscaled, float32.
 
+Decisions: with ``decision_period=p`` one step holds the acting UAVs' actions for up to p steps of dt and returns
+their rewards summed, ending early where the episode ends (:func:`packhunt.env.hold`, as ``packhunt eval`` plays);
+``checkpoint=path`` takes the action space, the stack and the period from a checkpoint. A handover inside a held
+step ends the old group's sub-envs as below, after the held step; the new attack group flies action 0 until then.
+
 One step is ONE jitted, vmapped call: the core's step of every world, the autoreset of the worlds that
 ended, the gather of the acting UAVs' observations and rewards, packed into one float32 array
 ``[num_envs, 35]`` (observation, final observation, reward and 10 integer columns, exact as floats below
@@ -36,7 +41,7 @@ The other keys of ``infos``, each ``[num_envs]`` with an all-true mask, describe
 ``world`` (e), ``slot`` (k), ``uav`` (the swarm index of the UAV this sub-env is now), ``group`` (its
 group), ``attack_group``, ``is_backup`` (its role in the state observed: False for every acting UAV),
 ``outcome`` (0, running: an ended episode has been reset; its outcome is in ``final_info``), ``handover``
-and ``steps`` (decision steps of the world's episode so far).
+and ``steps`` (steps of dt of the world's episode so far).
 
 The handover (swarm): when the enemy crosses a zone edge, the attack group changes and its 4 sub-envs
 would go on as other UAVs. We end those 4 sub-envs' episodes as **truncated** (``handover`` True):
@@ -72,9 +77,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from packhunt import reward, swarm
-from packhunt.env import PackHuntEnv, StackedEnv, StackedState, check_obs_stack, make, stack
+from packhunt.env import PackHuntEnv, StackedEnv, StackedState, hold, make, stack
 from packhunt.params import SCENARIOS, UAVS_PER_GROUP, ConfigError, EnvParams, param_names
-from packhunt.pettingzoo import observation_bounds
+from packhunt.pettingzoo import actor_settings, observation_bounds
 from packhunt.sim.outcome import Outcome
 from packhunt.sim.state import EnvState
 from packhunt.viz import plots
@@ -176,17 +181,20 @@ def _starts(core: PackHuntEnv, key, first, params: EnvParams) -> EnvState:
     return jax.vmap(lambda j: core.reset(jax.random.fold_in(key, j), params)[1])(episodes)
 
 
-def _world_step(core: PackHuntEnv, state: EnvState, starts: EnvState, used, actions, params: EnvParams):
+def _world_step(core: PackHuntEnv, decision_period: int, state: EnvState, starts: EnvState, used, actions,
+                params: EnvParams):
     """One world's step with autoreset: ``(state, used, packed [A, packed_width(12 k)])``.
 
-    ``actions [A]`` go to the acting UAVs of ``state``; the others take 0 (ignored by the core). A world whose
-    episode ends takes its next queued start.
+    ``actions [A]`` go to the acting UAVs of ``state``; the others take 0 (ignored by the core). With a
+    ``decision_period`` p > 1 they hold for up to p steps of dt (:func:`packhunt.env.hold`, as ``packhunt eval``
+    plays: a group that takes over the attack inside them flies action 0, under its PD controller before), the
+    acting UAVs' rewards summed. A world whose episode ends takes its next queued start.
     """
     first = first_acting(core, state, params)
     actions = actions.astype(jnp.int32)
     full = actions if all_act(core) else jax.lax.dynamic_update_slice_in_dim(
         jnp.zeros(core.n_uavs, jnp.int32), actions, first, 0)
-    obs, after, rew, terminated, truncated, _ = core.step(None, state, full, params)
+    obs, after, rew, terminated, truncated, _ = hold(core, decision_period).step(None, state, full, params)
     ended = terminated | truncated
     fresh = jax.tree_util.tree_map(lambda x: x[jnp.minimum(used, QUEUED_STARTS - 1)], starts)
     nxt = jax.tree_util.tree_map(lambda f, a: jnp.where(ended, f, a), fresh, after)
@@ -194,8 +202,12 @@ def _world_step(core: PackHuntEnv, state: EnvState, starts: EnvState, used, acti
     if all_act(core):
         final_obs, final_reward = obs, rew
         next_obs = jnp.where(ended, core.observe(fresh), obs)
-    else:  # the core's observation and reward of all 4G UAVs go unused, and XLA drops them
+    elif decision_period == 1:  # the core's observation and reward of all 4G UAVs go unused, and XLA drops them
         final_obs, final_reward = acting_view(core, after, first, params)
+        next_obs = acting_view(core, nxt, next_first, params)[0]
+    else:  # the held steps' rewards of the UAVs that acted, summed (each UAV's reward is its own)
+        final_obs = core.observe_group(after, first)
+        final_reward = jax.lax.dynamic_slice_in_dim(rew, first, UAVS_PER_GROUP)
         next_obs = acting_view(core, nxt, next_first, params)[0]
     handover = first_acting(core, after, params) != first
     final_attacker = swarm.attack_group(after.enemy_pos[0], params.field_length, core.n_groups)
@@ -207,9 +219,10 @@ def _world_step(core: PackHuntEnv, state: EnvState, starts: EnvState, used, acti
 
 
 @functools.lru_cache(maxsize=None)
-def compiled_programs(core: PackHuntEnv):
-    """``(begin, step, refill, describe)`` jitted over a batch of worlds for ``core``'s config (equal configs
-    share them). ``shared`` is the float32 vector of :data:`SHARED_FIELDS`, ``accels`` the worlds' enemy a_max
+def compiled_programs(core: PackHuntEnv, decision_period: int = 1):
+    """``(begin, step, refill, describe)`` jitted over a batch of worlds for ``core``'s config and a policy deciding
+    every ``decision_period`` steps (equal ones share them).
+    ``shared`` is the float32 vector of :data:`SHARED_FIELDS`, ``accels`` the worlds' enemy a_max
     ``[N]``.
 
     * ``begin(worlds, shared, accels) -> (worlds, packed [N A, packed_width(12 k)])``: after a refill from episode 0 (a
@@ -236,7 +249,7 @@ def compiled_programs(core: PackHuntEnv):
         return worlds._replace(state=states, used=jnp.ones_like(worlds.used)), describe(states, shared, accels)
 
     def step(states, starts, used, actions, shared, accels):
-        states, used, packed = batched(functools.partial(_world_step, core))(
+        states, used, packed = batched(functools.partial(_world_step, core, decision_period))(
             states, starts, used, actions, shared, accels)
         return states, used, packed.reshape(-1, width)
 
@@ -341,10 +354,11 @@ class PackHuntVectorEnv(gymnasium.vector.VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP, "render_modes": ["rgb_array"], "render_fps": 5.0}
 
     def __init__(self, scenario: str = "group", num_worlds: int = 1, groups: int | None = None,
-                 action_space: str = "bio", render_mode: str | None = None, enemy_accel_limit: float | None = None,
-                 obs_stack: int = 1, **params):
+                 action_space: str | None = None, render_mode: str | None = None, enemy_accel_limit: float | None = None,
+                 obs_stack: int | None = None, decision_period: int | None = None, checkpoint=None, **params):
         self.num_worlds = check_worlds(num_worlds)
-        self.obs_stack = check_obs_stack(obs_stack)
+        action_space, self.obs_stack, self.decision_period = actor_settings(action_space, obs_stack, decision_period,
+                                                                            checkpoint)
         if scenario not in SCENARIOS:
             raise ConfigError(f"scenario = {scenario!r} is not known; allowed: 'group' or 'swarm'")
         if render_mode not in (None, "rgb_array"):
@@ -366,13 +380,14 @@ class PackHuntVectorEnv(gymnasium.vector.VectorEnv):
         self.single_action_space = spaces.Discrete(self.core.n_actions)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.metadata = dict(self.metadata, render_fps=1.0 / self.core.config.dt)
+        self.metadata = dict(self.metadata, render_fps=1.0 / (self.core.config.dt * self.decision_period))
         self.render_mode = render_mode
         self.world = np.repeat(np.arange(self.num_worlds, dtype=np.int32), self.agents_per_world)
         self.world.flags.writeable = False  # handed out in every infos: read-only
         self.slot = np.tile(np.arange(self.agents_per_world, dtype=np.int32), self.num_worlds)
         self.slot.flags.writeable = False
-        self._begin_fn, self._step_fn, self._refill_fn, self._describe_fn = compiled_programs(self.core)
+        self._begin_fn, self._step_fn, self._refill_fn, self._describe_fn = compiled_programs(self.core,
+                                                                                             self.decision_period)
         self._worlds: Worlds | None = None
         self._used = np.zeros(self.num_worlds, np.int64)  # the host's count of Worlds.used, to refill in time
         self._figure = None
@@ -499,10 +514,11 @@ def draw_world(figure, state: EnvState, params: EnvParams, core: PackHuntEnv) ->
 
 
 def make_vector_env(scenario: str = "group", num_worlds: int = 1, groups: int | None = None,
-                    action_space: str = "bio", **params) -> PackHuntVectorEnv:
+                    action_space: str | None = None, **params) -> PackHuntVectorEnv:
     """A :class:`PackHuntVectorEnv` of ``num_worlds`` worlds (``num_envs`` = 4 per world with grouping);
     ``params`` set :class:`~packhunt.params.EnvParams` fields, ``dt``, ``t_max``, ``grouping``, ``render_mode``,
-    ``enemy_accel_limit`` or ``obs_stack`` by name, checked before anything is compiled (``ConfigError``)."""
+    ``enemy_accel_limit``, ``obs_stack``, ``decision_period`` or ``checkpoint`` (a file or run folder: its policy's
+    action space, stack and period) by name, checked before anything is compiled (``ConfigError``)."""
     return PackHuntVectorEnv(scenario, num_worlds, groups=groups, action_space=action_space, **params)
 
 

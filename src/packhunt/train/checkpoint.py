@@ -21,6 +21,7 @@ from flax import serialization
 
 from packhunt.io import atomic_write_bytes
 from packhunt.params import ConfigError
+from packhunt.train.config import from_dict
 from packhunt.version import __version__
 
 MAGIC = b"PACKHUNT-CKPT\n"
@@ -186,3 +187,21 @@ def _concat_seeds(trees):
     if isinstance(trees[0], dict):
         return {k: _concat_seeds([t[k] for t in trees]) for k in trees[0]}
     return np.concatenate([np.asarray(t) for t in trees], axis=0)
+
+
+PLAY_SETTINGS = ("action_space", "obs_stack", "decision_period")
+
+
+def play_settings(path, given: dict[str, Any] | None = None) -> dict[str, Any]:
+    """What an env must be for the policy of a checkpoint (file or run folder) to play as it was trained and
+    evaluated: ``{action_space, obs_stack, decision_period}`` from its stored config (a config older than a field:
+    that field's default). ``given`` holds the values a caller set itself (None: not set); one that differs from
+    the checkpoint's raises :class:`ConfigError` naming the field."""
+    source = resolve(path)
+    config = from_dict(read_header(source)[0]["config"])
+    settings = {name: getattr(config, name) for name in PLAY_SETTINGS}
+    for name, value in (given or {}).items():
+        if value is not None and value != settings[name]:
+            raise ConfigError(f"{name} = {value!r} differs from checkpoint {source}'s {settings[name]!r}; "
+                              f"allowed: {settings[name]!r} or leave it unset")
+    return settings
