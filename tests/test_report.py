@@ -51,7 +51,7 @@ def test_report_on_a_tiny_grid(tmp_path):
         assert section in text
     # every learned row of Tables 4 and 5 in both modes (ours: every seed), the paper's row, the targets and margins
     for label in ("| **paper** |", "ours: from scratch, bio-inspired space, seed index 0 [sampled]",
-                  "ours: from scratch, original space, seed index 1 [greedy]", "ours: from scratch, original space, seed index 0, sampled",
+                  "ours: from scratch, original space, seed index 2 [greedy]", "ours: from scratch, original space, seed index 0, sampled",
                   "flagship (stacked, group + swarm states, a_max spread) [sampled]", "worst margin",
                   "at or above the flagship in every cell", "≥ 99% at every a_max from 0.45 to 0.75", "≥ 95% at 0.9",
                   "≥ 90% at every a_max from 0.45 to 0.9", "compared with the paper on sampled actions",
