@@ -677,7 +677,8 @@ def _ablation_section(data, cfg) -> list[str]:
 
 # The ablations that train: (results file stem, title, make target).
 TRAINING_ABLATIONS = (
-    ("reward", "Dense vs sparse reward (§3.3.3): eq. (48)'s potential form, as printed, its success term alone; PPO from scratch, group of 4 at a_max 0.45", "ablation-reward"),
+    ("reward", "Dense vs sparse reward (§3.3.3): eq. (48)'s potential form, as printed, its success term alone; "
+     "PPO from scratch, group of 4 at a_max 0.45", "ablation-reward"),
     ("grouping", "Grouping vs one MAPPO policy trained directly on 8 and 12 UAVs (§3.2), a_max 0.45",
      "ablation-grouping"),
 )
