@@ -23,7 +23,9 @@ step of 0.2 s, this example got 7.4% greedy at a_max 0.45 after 15 min (the READ
   MlpPolicy 64 x 64 tanh, narrower than the preset's 128: at 128 SB3's update took 2.5x the CPU (measured: 2.8 s
   against 7.0 s for three updates), so 64 buys about twice the decisions in the 15 min (the critic sees the UAV's
   own observation, not the group's state as packhunt's does);
-* reward: eq. (48) as printed (``--weight-suc`` 10), scaled by SB3's ``VecNormalize`` (a running estimate of the
+* reward: eq. (48)'s potential form (``--reward potential``, the batched env's ``reward_form``: its success term plus
+  its dense terms as gamma Phi(s') - Phi(s), as packhunt's ``scratch`` preset pays it; ``--reward dense`` is eq. (48)
+  as printed, which pays a stand-off round the enemy, decision T24; ``--weight-suc`` 10), scaled by SB3's ``VecNormalize`` (a running estimate of the
   return's spread, with the same gamma), which also normalises the observations; torch on one thread; SB3's ``seed``;
 * model selection on the *sampled* policy (decision T23): every ``--eval-every`` (30) seconds the sampled policy
   plays 256 held-out episodes at a_max 0.45 (their own seed, not the final one's), the greedy policy the same
@@ -168,8 +170,8 @@ def train(args):
     """PPO under the curriculum for ``--minutes``; the best held-out policy loaded back into the model."""
     torch.set_num_threads(1)
     vector = make_vector_env("group", args.worlds, enemy_accel_limit=max(args.top_accel, TARGET_ACCEL),
-                             decision_period=args.decision_period, weight_suc=args.weight_suc,
-                             weight_time=args.weight_time)
+                             decision_period=args.decision_period, reward_form=args.reward, gamma=args.gamma,
+                             weight_suc=args.weight_suc, weight_time=args.weight_time)
     vector.set_enemy_max_accel(accel_spread(args.start_accel, args, args.worlds))
     sb3_env = PackHuntSB3VecEnv(vector)
     normalizer = VecNormalize(VecMonitor(sb3_env), gamma=args.gamma)
@@ -247,6 +249,8 @@ def parse_args(argv=None):
     add("--first-lr", type=float, default=3e-4, help="learning rate at the first level")
     add("--lr", type=float, default=3e-4, help="learning rate once a_max has risen")
     add("--gamma", type=float, default=0.99, help="discount per decision")
+    add("--reward", choices=("potential", "dense"), default="potential",
+        help="eq. (48)'s potential form, as packhunt's scratch preset pays it (decision T24), or 'dense': as printed")
     add("--gae-lambda", type=float, default=0.95)
     add("--ent-coef", type=float, default=0.01)
     add("--hidden", type=int, default=64, help="units of the two hidden layers, actor and critic apart")

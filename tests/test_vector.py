@@ -15,6 +15,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from packhunt import ConfigError
+from packhunt import reward as reward_lib
 from packhunt.params import batch_axes
 from packhunt.sim.outcome import Outcome
 from packhunt.vector import PackHuntVectorEnv, make_vector_env
@@ -398,3 +399,41 @@ def test_a_new_attack_group_sees_its_own_past():
     assert truncated[:4].all() and list(infos["uav"][:4]) == [4, 5, 6, 7]
     np.testing.assert_array_equal(obs[:4, 12:], before[4:8])
     assert not np.array_equal(obs[:4, 12:], before[8:12])
+
+
+@pytest.mark.parametrize("scenario,period", [("group", 1), ("swarm", 5)])
+def test_the_potential_reward_form(scenario, period):
+    """reward_form='potential' pays each acting UAV omega_s suc(s') + gamma Phi(s') - Phi(s) over its (held) step,
+    Phi the weighted dense terms of eq. (48) of that UAV before and after (Phi(s') = 0 after a success or exposure),
+    here worked out from the worlds' states with packhunt.reward; the observations are those of reward_form 'dense'."""
+    env = make_vector_env(scenario, num_worlds=3, decision_period=period, reward_form="potential", gamma=0.9)
+    plain = make_vector_env(scenario, num_worlds=3, decision_period=period)
+    _, infos = env.reset(seed=4)
+    plain.reset(seed=4)
+    params = jax.tree_util.tree_map(lambda x: np.asarray(x).reshape(-1)[0], env.params)
+    cfg = env.core.config
+    rng = np.random.default_rng(0)
+    for _ in range(6):
+        before, uav = env.states, infos["uav"]
+        actions = rng.integers(0, env.core.n_actions, env.num_envs)
+        obs, rew, terminated, _, infos = env.step(actions)
+        want_obs = plain.step(actions)[0]
+        after = env.states if "final_info" not in infos else None
+        if after is None:
+            continue  # an episode ended: the state after is the next episode's
+        world = np.repeat(np.arange(3), env.agents_per_world)
+
+        def terms(states):
+            pos = np.asarray(states.uav_pos)[world, uav]
+            return reward_lib.reward_terms(pos, np.asarray(states.enemy_pos)[world], np.asarray(states.base)[world],
+                                           np.asarray(states.step)[world], np.asarray(states.outcome)[world], params,
+                                           cfg.dt, cfg.t_max)
+
+        phi_now = reward_lib.potential(terms(before), params)
+        want = reward_lib.potential_reward(terms(after), phi_now, terminated, 0.9, params)
+        np.testing.assert_allclose(rew, want, rtol=1e-5, atol=1e-5)
+        np.testing.assert_array_equal(obs, want_obs)
+    with pytest.raises(ConfigError, match="reward_form = 'shaped' is not known"):
+        make_vector_env("group", reward_form="shaped")
+    with pytest.raises(ConfigError, match="gamma = 1.5 is out of range"):
+        make_vector_env("group", reward_form="potential", gamma=1.5)

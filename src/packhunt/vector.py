@@ -19,7 +19,9 @@ observation is the last k of eq. (40), newest first (``packhunt.stack``, decisio
 are eq. (40)'s tiled, the frames of every UAV (backups included) kept in the worlds' states, so a group that takes
 over the attack sees its own members' past;
 ``single_action_space`` is ``Discrete(9)`` (bio) or ``Discrete(5)`` (original), ``action_space`` a
-``MultiDiscrete``. Rewards are the acting UAVs' own rewards of eq. (48), unscaled, float32.
+``MultiDiscrete``. Rewards are the acting UAVs' own rewards of eq. (48), unscaled, float32;
+``reward_form="potential"`` (with the learner's ``gamma`` per step) pays its potential form instead, as the
+trainer's ``reward='potential'`` does (decision T24: eq. 48 as printed pays a stand-off round the enemy).
 
 Decisions: with ``decision_period=p`` one step holds the acting UAVs' actions for up to p steps of dt and returns
 their rewards summed, ending early where the episode ends (:func:`packhunt.env.hold`, as ``packhunt eval`` plays);
@@ -137,16 +139,20 @@ def acting_uavs(core: PackHuntEnv, state: EnvState, params: EnvParams):
     return first_acting(core, state, params) + jnp.arange(agents_per_world(core), dtype=jnp.int32)
 
 
+def acting_terms(core: PackHuntEnv, state: EnvState, first, params: EnvParams) -> dict:
+    """The terms of eq. (48) of the UAVs ``first .. first + A - 1`` in ``state`` (:func:`packhunt.reward.reward_terms`),
+    each ``[A]``."""
+    pos = jax.lax.dynamic_slice_in_dim(state.uav_pos, first, agents_per_world(core))
+    cfg = core.config
+    return reward.reward_terms(pos, state.enemy_pos, state.base, state.step, state.outcome, params, cfg.dt, cfg.t_max)
+
+
 def acting_view(core: PackHuntEnv, state: EnvState, first, params: EnvParams):
     """``(obs [A, 12 k], reward [A])`` of the UAVs ``first .. first + A - 1`` after a step to ``state``: eq. (40)
     (stacked, for a :class:`~packhunt.env.StackedEnv`) and eq. (48) as the core's step computes them
     (``core.observe_group``, :mod:`packhunt.reward`), for these UAVs only, so that a swarm's step costs no
     reward of its backups (and, for k = 1, no observation of them)."""
-    pos = jax.lax.dynamic_slice_in_dim(state.uav_pos, first, UAVS_PER_GROUP)
-    obs = core.observe_group(state, first)
-    cfg = core.config
-    terms = reward.reward_terms(pos, state.enemy_pos, state.base, state.step, state.outcome, params, cfg.dt, cfg.t_max)
-    return obs, reward.total_reward(terms, params)
+    return core.observe_group(state, first), reward.total_reward(acting_terms(core, state, first, params), params)
 
 
 def world_params(shared, enemy_max_accel) -> EnvParams:
@@ -181,14 +187,16 @@ def _starts(core: PackHuntEnv, key, first, params: EnvParams) -> EnvState:
     return jax.vmap(lambda j: core.reset(jax.random.fold_in(key, j), params)[1])(episodes)
 
 
-def _world_step(core: PackHuntEnv, decision_period: int, state: EnvState, starts: EnvState, used, actions,
-                params: EnvParams):
+def _world_step(core: PackHuntEnv, decision_period: int, potential_gamma: float | None, state: EnvState,
+                starts: EnvState, used, actions, params: EnvParams):
     """One world's step with autoreset: ``(state, used, packed [A, packed_width(12 k)])``.
 
     ``actions [A]`` go to the acting UAVs of ``state``; the others take 0 (ignored by the core). With a
     ``decision_period`` p > 1 they hold for up to p steps of dt (:func:`packhunt.env.hold`, as ``packhunt eval``
     plays: a group that takes over the attack inside them flies action 0, under its PD controller before), the
-    acting UAVs' rewards summed. A world whose episode ends takes its next queued start.
+    acting UAVs' rewards summed. With ``potential_gamma`` the acting UAVs are paid eq. (48)'s potential form
+    instead, ``omega_s suc(s') + gamma Phi(s') - Phi(s)`` over the (held) step (:func:`packhunt.reward.potential_reward`,
+    as the trainer's ``reward='potential'``). A world whose episode ends takes its next queued start.
     """
     first = first_acting(core, state, params)
     actions = actions.astype(jnp.int32)
@@ -209,6 +217,10 @@ def _world_step(core: PackHuntEnv, decision_period: int, state: EnvState, starts
         final_obs = core.observe_group(after, first)
         final_reward = jax.lax.dynamic_slice_in_dim(rew, first, UAVS_PER_GROUP)
         next_obs = acting_view(core, nxt, next_first, params)[0]
+    if potential_gamma is not None:  # the same UAVs' terms before and after: their own potential, never another's
+        phi_now = reward.potential(acting_terms(core, state, first, params), params)
+        final_reward = reward.potential_reward(acting_terms(core, after, first, params), phi_now, terminated,
+                                               potential_gamma, params)
     handover = first_acting(core, after, params) != first
     final_attacker = swarm.attack_group(after.enemy_pos[0], params.field_length, core.n_groups)
     attacker = swarm.attack_group(nxt.enemy_pos[0], params.field_length, core.n_groups)
@@ -219,9 +231,9 @@ def _world_step(core: PackHuntEnv, decision_period: int, state: EnvState, starts
 
 
 @functools.lru_cache(maxsize=None)
-def compiled_programs(core: PackHuntEnv, decision_period: int = 1):
+def compiled_programs(core: PackHuntEnv, decision_period: int = 1, potential_gamma: float | None = None):
     """``(begin, step, refill, describe)`` jitted over a batch of worlds for ``core``'s config and a policy deciding
-    every ``decision_period`` steps (equal ones share them).
+    every ``decision_period`` steps, paid eq. (48) or its potential form (``potential_gamma``; equal ones share them).
     ``shared`` is the float32 vector of :data:`SHARED_FIELDS`, ``accels`` the worlds' enemy a_max
     ``[N]``.
 
@@ -249,7 +261,7 @@ def compiled_programs(core: PackHuntEnv, decision_period: int = 1):
         return worlds._replace(state=states, used=jnp.ones_like(worlds.used)), describe(states, shared, accels)
 
     def step(states, starts, used, actions, shared, accels):
-        states, used, packed = batched(functools.partial(_world_step, core, decision_period))(
+        states, used, packed = batched(functools.partial(_world_step, core, decision_period, potential_gamma))(
             states, starts, used, actions, shared, accels)
         return states, used, packed.reshape(-1, width)
 
@@ -271,6 +283,20 @@ def unpack(packed) -> dict[str, np.ndarray]:
     out["terminated"], out["truncated"], out["handover"] = (out[k].astype(bool) for k in
                                                             ("terminated", "truncated", "handover"))
     return out
+
+
+REWARD_FORMS = ("dense", "potential")
+
+
+def check_reward_form(reward_form, gamma) -> float | None:
+    """The discount of the potential form (None for eq. 48 as printed, ``reward_form='dense'``); ConfigError naming
+    the field otherwise."""
+    if reward_form not in REWARD_FORMS:
+        raise ConfigError(f"reward_form = {reward_form!r} is not known; allowed: 'dense' (eq. 48 as printed) or "
+                          "'potential' (its dense terms as gamma Phi(s') - Phi(s), decision T16)")
+    if isinstance(gamma, bool) or not isinstance(gamma, (int, float)) or not 0.0 < gamma <= 1.0:
+        raise ConfigError(f"gamma = {gamma!r} is out of range; allowed: 0 < gamma <= 1 (the learner's discount per step)")
+    return float(gamma) if reward_form == "potential" else None
 
 
 def check_worlds(num_worlds) -> int:
@@ -355,8 +381,10 @@ class PackHuntVectorEnv(gymnasium.vector.VectorEnv):
 
     def __init__(self, scenario: str = "group", num_worlds: int = 1, groups: int | None = None,
                  action_space: str | None = None, render_mode: str | None = None, enemy_accel_limit: float | None = None,
-                 obs_stack: int | None = None, decision_period: int | None = None, checkpoint=None, **params):
+                 obs_stack: int | None = None, decision_period: int | None = None, checkpoint=None,
+                 reward_form: str = "dense", gamma: float = 0.99, **params):
         self.num_worlds = check_worlds(num_worlds)
+        self.potential_gamma = check_reward_form(reward_form, gamma)
         action_space, self.obs_stack, self.decision_period = actor_settings(action_space, obs_stack, decision_period,
                                                                             checkpoint)
         if scenario not in SCENARIOS:
@@ -386,8 +414,8 @@ class PackHuntVectorEnv(gymnasium.vector.VectorEnv):
         self.world.flags.writeable = False  # handed out in every infos: read-only
         self.slot = np.tile(np.arange(self.agents_per_world, dtype=np.int32), self.num_worlds)
         self.slot.flags.writeable = False
-        self._begin_fn, self._step_fn, self._refill_fn, self._describe_fn = compiled_programs(self.core,
-                                                                                             self.decision_period)
+        self._begin_fn, self._step_fn, self._refill_fn, self._describe_fn = compiled_programs(
+            self.core, self.decision_period, self.potential_gamma)
         self._worlds: Worlds | None = None
         self._used = np.zeros(self.num_worlds, np.int64)  # the host's count of Worlds.used, to refill in time
         self._figure = None
