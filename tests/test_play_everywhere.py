@@ -222,3 +222,21 @@ def test_a_handover_inside_a_held_step():
     np.testing.assert_array_equal(infos["uav"], [4, 5, 6, 7])
     np.testing.assert_allclose(obs, want_obs[4:8], atol=1e-4)
     assert (infos["steps"] == 5).all()
+
+
+if __name__ == "__main__":  # the counts behind the bounds above: .venv/bin/python tests/test_play_everywhere.py
+    for case in CASES:
+        lays, (batch_outcome, batch_steps), (replay_outcome, replay_steps) = eval_reference(*case)
+        zoo = parallel_env(case[1], checkpoint=CHECKPOINTS[case[0]], enemy_max_accel=case[2])
+        played = np.array([play_pettingzoo(zoo, lay, lambda o, n=case[0]: np.asarray(greedy_fn(n)(o))) for lay in lays])
+        vec_outcome, vec_steps = play_vector(*case, lays)
+
+        def count(outcome, steps, want_outcome, want_steps):
+            return int(((outcome == want_outcome) & (steps == want_steps)).sum())
+
+        print(*case, "of 64 matching: eval's batched run vs its replayed episodes",
+              count(batch_outcome, batch_steps, replay_outcome, replay_steps),
+              "| PettingZoo vs replayed", count(played[:, 0], played[:, 1], replay_outcome, replay_steps),
+              "vs batched", count(played[:, 0], played[:, 1], batch_outcome, batch_steps),
+              "| batched env vs replayed", count(vec_outcome, vec_steps, replay_outcome, replay_steps),
+              "vs batched", count(vec_outcome, vec_steps, batch_outcome, batch_steps), flush=True)
