@@ -1,6 +1,11 @@
-import jax.numpy as jnp
+import subprocess
+import sys
 
-from packhunt.sim.outcome import Outcome, outcome, uavs_in_range
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from packhunt.sim.outcome import OUTCOME_NAMES, Outcome, outcome, outcome_name, uavs_in_range
 
 ENEMY = jnp.array([50.0, 50.0])
 BASE = jnp.array([10.0, 50.0])
@@ -42,3 +47,41 @@ def test_timeout_at_max_steps():
     assert int(outcome(far, ENEMY, BASE, 100, 100, 5.0, 5.0)) == Outcome.TIMEOUT
     # success on the last step is success, not timeout
     assert int(outcome(ring(3.0), ENEMY, BASE, 100, 100, 5.0, 5.0)) == Outcome.SUCCESS
+
+
+# -- the codes and their names ----------------------------------------------------------------------
+def test_outcome_is_one_exported_enum_of_codes_and_names():
+    import packhunt
+
+    assert packhunt.Outcome is Outcome and "Outcome" in packhunt.__all__
+    assert [(o.name, int(o)) for o in Outcome] == [("RUNNING", 0), ("SUCCESS", 1), ("EXPOSED", 2), ("TIMEOUT", 3)]
+    for o in Outcome:
+        assert outcome_name(o) == outcome_name(int(o)) == outcome_name(np.int32(o)) == o.name.lower()
+        assert OUTCOME_NAMES[int(o)] == o.name.lower() and Outcome(o.name.lower()) is o and Outcome(int(o)) is o
+    with pytest.raises(ValueError):
+        outcome_name(4)
+    with pytest.raises(ValueError):
+        Outcome("SUCCESS")  # the names are lower case, as every string of an outcome is
+
+
+def test_a_code_equals_its_int_and_its_name():
+    """The old string compare (PettingZoo's ``infos[a]["outcome"] == "success"``) keeps working; a code hashes as
+    its int, so ``OUTCOME_NAMES[code]`` and sets of codes work, and arrays compare element-wise either way round."""
+    for o in Outcome:
+        others = [p for p in Outcome if p is not o]
+        assert o == int(o) and o == o.name.lower() and not o != o.name.lower() and o != "SUCCESS"
+        assert all(o != p.name.lower() and not o == p.name.lower() and o != int(p) for p in others)
+        assert hash(o) == hash(int(o)) and {o: 1}[int(o)] == 1 and o.name.lower() in (o,)
+        assert o == np.int32(o) and np.int32(o) == o and str(o) == str(int(o))
+    codes = np.array([0, 1, 2, 3], np.int32)
+    np.testing.assert_array_equal(codes == Outcome.EXPOSED, [False, False, True, False])
+    np.testing.assert_array_equal(Outcome.EXPOSED == codes, [False, False, True, False])
+    np.testing.assert_array_equal(Outcome.EXPOSED != jnp.asarray(codes), [True, True, False, True])
+
+
+def test_import_packhunt_stays_light():
+    """``import packhunt`` (and so ``packhunt.Outcome``) loads neither a wrapper's dependencies nor torch."""
+    code = ("import sys, packhunt; packhunt.Outcome; "
+            "print(sorted(m for m in ('pettingzoo', 'gymnasium', 'torch', 'stable_baselines3', 'ray') if m in sys.modules))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
+    assert result.stdout.strip() == "[]"

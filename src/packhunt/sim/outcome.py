@@ -1,4 +1,8 @@
-"""The mission's outcome (eqs 1-3), checked on the state after each step."""
+"""The mission's outcome (eqs 1-3), checked on the state after each step.
+
+Every outcome is a code of :class:`Outcome` (``packhunt.Outcome``): the core's ``state.outcome`` and ``info``, the
+wrappers' infos, the trainer's and eval's counts. Where a string appears it is :func:`outcome_name`'s.
+"""
 
 import enum
 
@@ -10,13 +14,43 @@ UAVS_TO_INTERCEPT = 4
 
 
 class Outcome(enum.IntEnum):
+    """An episode's outcome as an integer code: RUNNING 0, SUCCESS 1, EXPOSED 2, TIMEOUT 3.
+
+    A member equals its code (``Outcome.SUCCESS == 1``) and also its name in lower case (``== "success"``, the
+    string PettingZoo's ``infos[agent]["outcome"]`` held before, decision E7); ``Outcome("success")`` is
+    ``Outcome.SUCCESS``. It hashes, prints and serialises as its code, so a set or dict key of names does not match
+    it: for those take :func:`outcome_name` (the infos' ``outcome_name``).
+    """
+
     RUNNING = 0
     SUCCESS = 1
     EXPOSED = 2
     TIMEOUT = 3
 
+    def __eq__(self, other):
+        if isinstance(other, str):
+            return other == self.name.lower()
+        return int.__eq__(self, other)
 
-OUTCOME_NAMES = {o.value: o.name.lower() for o in Outcome}
+    def __ne__(self, other):
+        equal = self.__eq__(other)
+        return equal if equal is NotImplemented else not equal
+
+    __hash__ = int.__hash__
+
+    @classmethod
+    def _missing_(cls, value):
+        """``Outcome("success")``: a member from its name in lower case."""
+        return next((member for member in cls if isinstance(value, str) and member.name.lower() == value), None)
+
+
+def outcome_name(code) -> str:
+    """The name of an outcome code (an :class:`Outcome`, an int or a 0-d array): ``"running"``, ``"success"``,
+    ``"exposed"`` or ``"timeout"``; ValueError for another code."""
+    return Outcome(int(code)).name.lower()
+
+
+OUTCOME_NAMES = {o.value: outcome_name(o) for o in Outcome}
 # One letter per ended episode, as a run's episodes.csv stores them (train/runner.py).
 OUTCOME_CODES = {Outcome.SUCCESS.value: "S", Outcome.EXPOSED.value: "E", Outcome.TIMEOUT.value: "T"}
 
