@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 
 import packhunt
-from packhunt.evaluate import evaluate_grid
+from packhunt.evaluate import evaluate_grid, simulate
+from packhunt.policies import get_policy
 from packhunt.sim.outcome import Outcome
 from packhunt.vector import make_vector_env
 
@@ -158,7 +159,44 @@ def test_sb3_handover_is_a_truncation():
     for info in infos[:4]:
         assert info["TimeLimit.truncated"] is True and info["handover"] is True and "is_success" not in info
         assert info["outcome"] == Outcome.RUNNING and info["terminal_observation"].shape == (12,)
+        assert info["outcome"] is Outcome.RUNNING and info["outcome_name"] == "running"
 
+
+
+def test_sb3_infos_carry_the_cores_outcome_code():
+    """Each world plays one whole episode under the formation controller (world 0 from 2 m round the enemy, world 1
+    with the enemy 2 m from the base, worlds 2 and 3 in the paper's layout; t_max 2 s). Each of its 4 SB3 envs ends
+    with ``outcome`` the :class:`packhunt.Outcome` of the same episode played by the core (``evaluate.simulate``),
+    equal to its name (the PettingZoo wrapper's old string) and ``outcome_name`` that name; ``is_success`` and
+    ``TimeLimit.truncated`` follow from the code."""
+    adapter = sb3()
+    vector = make_vector_env("group", num_worlds=4, t_max=2.0)
+    venv = adapter.PackHuntSB3VecEnv(vector)
+    venv.reset()
+    params = jax.tree_util.tree_map(lambda x: x[0] if np.ndim(x) else x, vector.params)
+    line = np.array([[20.0, 35.0], [20.0, 45.0], [20.0, 55.0], [20.0, 65.0]])
+    layouts = [{"base": [10.0, 50.0], "uav_pos": [[52.0, 50.0], [48.0, 50.0], [50.0, 52.0], [50.0, 48.0]],
+                "enemy_pos": [50.0, 50.0]},
+               {"base": [10.0, 50.0], "uav_pos": line, "enemy_pos": [12.0, 50.0]}]
+    layouts += [{"base": [10.0, 50.0], "uav_pos": line, "enemy_pos": [90.0, 50.0]}] * 2
+    states = [vector.core.reset_to(layout, params)[1] for layout in layouts]
+    vector.set_states(jax.tree_util.tree_map(lambda *xs: np.stack(xs), *states))
+    policy = get_policy("formation", vector.core)
+    want = [Outcome(int(simulate(vector.core, params, policy, jax.random.PRNGKey(0), state).outcome))
+            for state in states]
+    assert set(want) == {Outcome.SUCCESS, Outcome.EXPOSED, Outcome.TIMEOUT}
+    batched = jax.jit(jax.vmap(policy, in_axes=(None, 0, None)))
+    ended: dict[int, dict] = {}
+    while len(ended) < 16:
+        _, _, dones, infos = venv.step(np.asarray(batched(None, vector.states, params)).reshape(-1))
+        for i in np.flatnonzero(dones):
+            ended.setdefault(int(i), infos[i])
+    for i, info in ended.items():
+        code = want[i // 4]
+        assert type(info["outcome"]) is Outcome and info["outcome"] is code and info["outcome"] == int(code)
+        assert info["outcome_name"] == code.name.lower() and info["outcome"] == code.name.lower()
+        assert info["is_success"] is (code == Outcome.SUCCESS) and info["TimeLimit.truncated"] is (code == Outcome.TIMEOUT)
+    venv.close()
 
 def test_sb3_seed_then_reset_is_reproducible():
     adapter = sb3()

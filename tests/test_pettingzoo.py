@@ -12,8 +12,10 @@ import numpy as np
 import pytest
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
-from packhunt import ConfigError
+from packhunt import ConfigError, Outcome
 from packhunt.pettingzoo import RELATIVE_MARGIN, observation_bounds, parallel_env
+from packhunt.policies import get_policy
+from packhunt.sim.outcome import outcome, outcome_name
 
 SCRATCH = Path(__file__).resolve().parents[1] / "checkpoints" / "bio-scratch"  # decides every 5 steps of dt
 CONFIGS = [("group", "bio"), ("group", "original"), ("swarm", "bio"), ("swarm", "original")]
@@ -282,7 +284,9 @@ def test_timeout_truncates_every_agent_and_ends_the_episode():
         _, _, terminations, truncations, infos = env.step({})
     assert env.agents == []
     assert all(truncations.values()) and not any(terminations.values()) and len(truncations) == 4
-    assert {info["outcome"] for info in infos.values()} == {"timeout"}
+    assert {info["outcome"] for info in infos.values()} == {Outcome.TIMEOUT}
+    assert {info["outcome_name"] for info in infos.values()} == {"timeout"}
+    assert all(info["outcome"] == "timeout" for info in infos.values())  # the old string compare
     with pytest.raises(RuntimeError, match="reset"):
         env.step({})
 
@@ -295,8 +299,71 @@ def test_exposure_terminates_every_agent():
     assert "outcome" not in infos["uav_0"]
     _, _, terminations, truncations, infos = env.step({})
     assert all(terminations.values()) and not any(truncations.values())
-    assert infos["uav_3"]["outcome"] == "exposed" and env.agents == []
+    assert infos["uav_3"]["outcome"] == "exposed" and env.agents == []  # the old string compare
+    assert infos["uav_3"]["outcome"] == Outcome.EXPOSED == 2 and infos["uav_3"]["outcome_name"] == "exposed"
 
+
+
+def play_to_the_end(env, policy_name, seed):
+    """One episode of ``env`` under a scripted policy (:mod:`packhunt.policies`, on the wrapper's JAX state) to its
+    end: ``(terminations, truncations, infos)`` of the last step, the core's final state and the outcome code
+    eqs. (1)-(3) give for that state (:func:`packhunt.sim.outcome.outcome`)."""
+    policy = jax.jit(get_policy(policy_name, env.core))
+    env.reset(seed=seed)
+    while env.agents:
+        actions = np.asarray(policy(None, env._state, env.params))
+        _, _, terminations, truncations, infos = env.step(dict(zip(env.possible_agents, actions.tolist())))
+    state, params = env._state, env.params
+    code = outcome(state.uav_pos, state.enemy_pos, state.base, state.step, env.core.config.max_steps,
+                   params.attack_range, params.detect_range)
+    return terminations, truncations, infos, Outcome(int(code))
+
+
+# (scenario, action space, params, scripted policy, the outcome the episode is meant to cover)
+SCRIPTED_EPISODES = [("swarm", "bio", {}, "formation", Outcome.SUCCESS),
+                     ("group", "bio", {}, "constant:void", Outcome.EXPOSED),
+                     ("group", "original", {"t_max": 2.0}, "formation", Outcome.TIMEOUT)]
+
+
+@pytest.mark.parametrize("scenario, action_space, params, policy_name, covers", SCRIPTED_EPISODES)
+def test_the_outcome_of_a_scripted_episode_is_the_enum_code_and_its_name(scenario, action_space, params, policy_name,
+                                                                         covers):
+    """At the end of a whole episode every agent's ``outcome`` is the :class:`packhunt.Outcome` of the final state
+    (eqs. 1-3 on it), equal to its int and to its name (the old string), ``outcome_name`` that name; the
+    terminations and truncations follow from the code (W6)."""
+    env = shared_env(scenario, action_space, **params)
+    terminations, truncations, infos, code = play_to_the_end(env, policy_name, seed=0)
+    assert code == covers, f"the scripted episode ended {code!r}, not {covers!r}: it no longer covers that outcome"
+    name = code.name.lower()
+    others = [o.name.lower() for o in Outcome if o != code]
+    assert set(infos) == set(env.possible_agents)
+    for agent, info in infos.items():
+        assert type(info["outcome"]) is Outcome and info["outcome"] is code and info["outcome"] == int(code)
+        assert info["outcome_name"] == name == outcome_name(int(code))
+        assert info["outcome"] == name and not any(info["outcome"] == other for other in others)  # the old compare
+        assert Outcome(info["outcome_name"]) is code
+        assert terminations[agent] == (code in (Outcome.SUCCESS, Outcome.EXPOSED))
+        assert truncations[agent] == (code == Outcome.TIMEOUT)
+
+
+def test_infos_count_groups_and_uavs_from_0():
+    """``attack_group`` a is the zone ``[a L / G, (a + 1) L / G)`` holding the enemy, counted from 0 at x = 0, and
+    ``uav_i`` is UAV i of group i // 4: the backups are the agents of every other group. With no thrust the enemy
+    flies through every zone to the base."""
+    env = shared_env("swarm", "bio")
+    zone = float(env.params.field_length) / env.core.n_groups
+    _, infos = env.reset(seed=0)
+    seen = set()
+    while True:
+        attack_group = int(float(env._state.enemy_pos[0]) // zone)
+        seen.add(attack_group)
+        for i, agent in enumerate(env.possible_agents):
+            assert agent == f"uav_{i}" and infos[agent]["attack_group"] == attack_group
+            assert infos[agent]["is_backup"] == (i // 4 != attack_group)
+        if not env.agents:
+            break
+        _, _, _, _, infos = env.step({})
+    assert seen == set(range(env.core.n_groups))
 
 # -- render, state, errors ------------------------------------------------------------------------
 @pytest.mark.parametrize("scenario", ["group", "swarm"])

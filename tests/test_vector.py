@@ -16,7 +16,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 
 from packhunt import ConfigError
 from packhunt import reward as reward_lib
+from packhunt.evaluate import simulate
 from packhunt.params import batch_axes
+from packhunt.policies import get_policy
 from packhunt.sim.outcome import Outcome
 from packhunt.vector import PackHuntVectorEnv, make_vector_env
 
@@ -192,6 +194,56 @@ def test_autoreset_keeps_the_final_observation_and_outcome():
     np.testing.assert_array_equal(infos["steps"], np.repeat([0, 0, 1, 1], 4))
     np.testing.assert_array_equal(infos["outcome"], 0)
 
+
+
+def test_a_scripted_episode_ends_with_the_cores_outcome_code():
+    """Every world plays one whole episode under the formation controller (world 0 from 2 m round the enemy, world 1
+    with the enemy 2 m from the base, worlds 2 and 3 in the paper's layout; t_max 4 s). Each world's 4 sub-envs end
+    with ``final_info["outcome"]`` and ``["steps"]`` of the same episode played by the core (``evaluate.simulate``),
+    codes of :class:`packhunt.Outcome`; the infos of what ``obs`` shows say RUNNING."""
+    env = shared_env("group")
+    env.reset(seed=5)
+    env.set_states(group_layouts(env))
+    starts = env.states
+    policy = get_policy("formation", env.core)
+    want = [simulate(env.core, world_params(env, e), policy, jax.random.PRNGKey(0),
+                     jax.tree_util.tree_map(lambda x: x[e], starts)) for e in range(WORLDS)]
+    batched = jax.jit(jax.vmap(policy, in_axes=(None, 0, batch_axes(env.params, "enemy_max_accel"))))
+    ended = {}  # world -> (outcome [4], steps [4]) of its first episode's end
+    while len(ended) < WORLDS:
+        actions = np.asarray(batched(None, env.states, env.params)).reshape(-1)
+        _, _, terminated, truncated, infos = env.step(actions)
+        np.testing.assert_array_equal(infos["outcome"], Outcome.RUNNING)
+        for e in np.unique(env.world[terminated | truncated]):
+            subs = slice(4 * e, 4 * e + 4)
+            ended.setdefault(int(e), (infos["final_info"]["outcome"][subs], infos["final_info"]["steps"][subs]))
+    for e, episode in enumerate(want):
+        code, steps = ended[e]
+        assert code.dtype == np.int32 and set(code.tolist()) <= {int(o) for o in Outcome}
+        np.testing.assert_array_equal(code, int(episode.outcome))
+        np.testing.assert_array_equal(steps, episode.steps)
+    assert {Outcome(int(episode.outcome)) for episode in want} == {Outcome.SUCCESS, Outcome.EXPOSED, Outcome.TIMEOUT}
+
+
+def test_infos_count_worlds_slots_uavs_and_groups_from_0():
+    """Sub-env ``4 e + k`` of the swarm is slot k of world e, UAV ``4 a + k`` (PettingZoo's ``uav_{4a+k}``) of group
+    a, a the zone ``[a L / G, (a + 1) L / G)`` holding world e's enemy, all counted from 0."""
+    env = shared_env("swarm")
+    env.reset(seed=3)
+    params = world_params(env, 0)
+    uav = np.array([[x, 35.0 + 10 * i] for x in (20.0, 78.3, 130.0) for i in range(4)])
+    enemy_x = [30.0, 160.0, 100.0, 70.0]  # zones 0, 2, 1, 1 of 175 m / 3
+    _, infos = env.set_states(stack([env.core.reset_to({"base": [10.0, 50.0], "uav_pos": uav, "enemy_pos": [x, 50.0]},
+                                                       params)[1] for x in enemy_x]))
+    zone = float(params.field_length) / env.core.n_groups
+    attack_group = np.repeat((np.array(enemy_x) // zone).astype(np.int32), 4)
+    assert set(attack_group.tolist()) == set(range(env.core.n_groups))
+    sub = np.arange(env.num_envs)
+    np.testing.assert_array_equal(infos["world"], sub // 4)
+    np.testing.assert_array_equal(infos["slot"], sub % 4)
+    np.testing.assert_array_equal(infos["attack_group"], attack_group)
+    np.testing.assert_array_equal(infos["uav"], 4 * attack_group + sub % 4)
+    np.testing.assert_array_equal(infos["group"], attack_group)
 
 def test_same_step_autoreset_over_many_random_steps():
     """300 random steps: observations in the space, flags consistent with the outcome and the step counts, the

@@ -4,7 +4,8 @@
 ``observations, infos = env.reset(seed=0)``;
 ``observations, rewards, terminations, truncations, infos = env.step({"uav_0": 3, ...})``.
 
-Agents are ``uav_0 .. uav_{k-1}`` (``k = 4 G``; UAVs ``4g .. 4g+3`` form group ``g``). Each observation
+Agents are ``uav_0 .. uav_{k-1}`` (``k = 4 G``; UAVs ``4g .. 4g+3`` form group ``g``, both counted from 0:
+``uav_0 .. uav_3`` are group 0, whose zone starts at x = 0, the base's end). Each observation
 is eq. (40) as ``np.float32 [obs_size]`` (12 values) in raw metres and m/s, or with ``obs_stack = n`` the
 last ``n`` of them, newest first (``12 n`` values, :func:`packhunt.env.stack`), each action an id of the env's action space
 (9 bio-inspired or 5 original actions), each reward a Python float. With ``decision_period=k`` a step holds the
@@ -35,7 +36,7 @@ from packhunt import swarm
 from packhunt.actions import ACTION_NAMES
 from packhunt.env import PackHuntEnv, StackedState, actor_env, check_decision_period, check_obs_stack, make, stack
 from packhunt.params import UAVS_PER_GROUP, ConfigError, EnvConfig, EnvParams
-from packhunt.sim.outcome import OUTCOME_NAMES
+from packhunt.sim.outcome import Outcome, outcome_name
 from packhunt.sim.state import EnvState
 from packhunt.train.checkpoint import play_settings
 from packhunt.viz import plots
@@ -237,10 +238,11 @@ class PackHuntParallelEnv(ParallelEnv):
     Backup groups (swarm): every UAV is an agent and gets its observation, but while its group is a
     backup group (the enemy is outside its zone) the PD controller of §3.2 drives it and its action
     is ignored. ``infos[agent]`` of :meth:`reset` and of every :meth:`step` holds ``"is_backup"``
-    (bool) and ``"attack_group"`` (int): the roles of the state just observed, i.e. whether the
-    action chosen from that observation will be ignored, and ``"steps"`` (int): the steps of dt of the episode
-    so far. Once the episode ends each info also holds
-    ``"outcome"``: ``"success"``, ``"exposed"`` or ``"timeout"``.
+    (bool) and ``"attack_group"`` (int, groups counted from 0): the roles of the state just observed, i.e. whether
+    the action chosen from that observation will be ignored, and ``"steps"`` (int): the steps of dt of the episode
+    so far. Once the episode ends each info also holds ``"outcome"``, the code as :class:`packhunt.Outcome`
+    (``Outcome.SUCCESS``, ``EXPOSED`` or ``TIMEOUT``: it equals its int, 1, 2 or 3, and its old string, ``"success"``
+    ...), and ``"outcome_name"``, that string (:func:`packhunt.sim.outcome.outcome_name`; decision E7).
     """
 
     metadata = {"name": "packhunt_v0", "render_modes": ["rgb_array", "human"], "is_parallelizable": True,
@@ -275,7 +277,7 @@ class PackHuntParallelEnv(ParallelEnv):
         self._rng = np.random.default_rng()
         self._state: EnvState | StackedState | None = None
         self._key = None
-        self._outcome: int | None = None
+        self._outcome: Outcome | None = None
         self._history: list[tuple[Any, Any]] = []  # (uav_pos [k, 2], enemy_pos [2]) per step, for render
         self._figure = None
 
@@ -351,7 +353,7 @@ class PackHuntParallelEnv(ParallelEnv):
         terminations = dict.fromkeys(agents, terminated)
         truncations = dict.fromkeys(agents, truncated)
         if terminated or truncated:
-            self._outcome = host["outcome"]
+            self._outcome = Outcome(host["outcome"])
             self.agents = []
         infos = self._infos(host)
         return observations, rewards, terminations, truncations, infos
@@ -384,7 +386,7 @@ class PackHuntParallelEnv(ParallelEnv):
 
     def _infos(self, host: dict) -> dict[str, dict]:
         attack_group = host["attack_group"]
-        extra = {} if self._outcome is None else {"outcome": OUTCOME_NAMES[self._outcome]}
+        extra = {} if self._outcome is None else {"outcome": self._outcome, "outcome_name": outcome_name(self._outcome)}
         return {agent: {"is_backup": bool(host["is_backup"][i]), "attack_group": attack_group, "steps": host["steps"],
                         **extra}
                 for i, agent in enumerate(self.possible_agents)}
@@ -431,7 +433,7 @@ class PackHuntParallelEnv(ParallelEnv):
         uav = np.stack([np.asarray(u) for u, _ in self._history]).astype(float)  # [T+1, k, 2]
         enemy = np.stack([np.asarray(e) for _, e in self._history]).astype(float)  # [T+1, 2]
         geo = plots.field_geometry(self.params, np.asarray(self._state.base))
-        status = "running" if self._outcome is None else OUTCOME_NAMES[self._outcome]
+        status = outcome_name(Outcome.RUNNING if self._outcome is None else self._outcome)
         figure.clear()
         plots.draw_trajectory(figure.add_subplot(1, 1, 1), uav, enemy, geo, self.core.n_groups,
                               f"{status}, t = {int(self._state.step) * self.core.config.dt:.1f} s")

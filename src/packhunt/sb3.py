@@ -25,7 +25,9 @@ test-clients``). Use it as::
   ``terminal_observation`` (its last observation, before the autoreset) and ``TimeLimit.truncated``: True
   for a truncation that is not a termination (the timeout, and the swarm's handover, so SB3 bootstraps
   from the last observation); an episode that ended by the task's rules also has ``is_success``, which
-  SB3 logs as ``rollout/success_rate``, and ``outcome``. ``seed(s)`` applies at the next ``reset()``, as
+  SB3 logs as ``rollout/success_rate``. Every done sub-env has ``outcome``, the code as :class:`packhunt.Outcome`
+  (``Outcome.RUNNING`` for a handover's truncation), ``outcome_name``, its name (``"success"``, ...), and
+  ``handover``. ``seed(s)`` applies at the next ``reset()``, as
   SB3 expects. One SB3 step is one step of the batched env: with its ``decision_period`` k > 1 one decision,
   the action held for up to k steps of dt and the rewards summed (so SB3's ``gamma``, ``n_steps`` and
   ``num_timesteps`` count decisions). :meth:`PackHuntSB3VecEnv.wrap` gives the env a policy trained on it
@@ -52,7 +54,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 from packhunt.env import HeldEnv, PackHuntEnv, StackedEnv, actor_env
 from packhunt.evaluate import actor_policy
 from packhunt.params import ConfigError
-from packhunt.sim.outcome import Outcome
+from packhunt.sim.outcome import Outcome, outcome_name
 from packhunt.vector import PackHuntVectorEnv
 
 ACTIVATIONS = {
@@ -122,10 +124,10 @@ class PackHuntSB3VecEnv(VecEnv):
             for i in np.flatnonzero(dones):
                 info = out[i]
                 info["terminal_observation"] = final_obs[i]
-                info["outcome"] = int(final["outcome"][i])
-                info["handover"] = bool(final["handover"][i])
-                if final["outcome"][i] != Outcome.RUNNING:  # an episode that ended by the task's rules
-                    info["is_success"] = bool(final["outcome"][i] == Outcome.SUCCESS)
+                code = Outcome(int(final["outcome"][i]))
+                info.update(outcome=code, outcome_name=outcome_name(code), handover=bool(final["handover"][i]))
+                if code != Outcome.RUNNING:  # an episode that ended by the task's rules
+                    info["is_success"] = code == Outcome.SUCCESS
         return obs, reward.astype(np.float32), dones, out
 
     def seed(self, seed: int | None = None) -> list[int | None]:

@@ -43,7 +43,10 @@ The other keys of ``infos``, each ``[num_envs]`` with an all-true mask, describe
 ``world`` (e), ``slot`` (k), ``uav`` (the swarm index of the UAV this sub-env is now), ``group`` (its
 group), ``attack_group``, ``is_backup`` (its role in the state observed: False for every acting UAV),
 ``outcome`` (0, running: an ended episode has been reset; its outcome is in ``final_info``), ``handover``
-and ``steps`` (steps of dt of the world's episode so far).
+and ``steps`` (steps of dt of the world's episode so far). Every index (world, slot, UAV, group) counts from 0,
+as PettingZoo's ``uav_0`` does: UAV u is PettingZoo's ``uav_u`` and flies in group ``u // 4``. ``outcome`` is int32,
+the codes of :class:`packhunt.Outcome` (0 running, 1 success, 2 exposed, 3 timeout): compare it with
+``Outcome.SUCCESS``, and name a code with :func:`packhunt.sim.outcome.outcome_name`.
 
 The handover (swarm): when the enemy crosses a zone edge, the attack group changes and its 4 sub-envs
 would go on as other UAVs. We end those 4 sub-envs' episodes as **truncated** (``handover`` True):
