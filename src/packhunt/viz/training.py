@@ -1,16 +1,22 @@
 """Training curves: success rate per chunk against env-steps and wall-clock, raw and low-pass filtered
-(the paper's Figure 17 smooths with a first-order low-pass filter)."""
+(the paper's Figure 17 smooths with a first-order low-pass filter). Each run's filtered line has its own colour, marker
+and line style (:func:`~packhunt.viz.success.series_style`); the legend sits below the axes, off the curves."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from packhunt.io import atomic_path, read_csv_rows
+from packhunt.io import read_csv_rows
 from packhunt.sim.outcome import OUTCOME_CODES, Outcome
+from packhunt.viz.success import legend_below, new_figure, save_figure, series_style
+
+
+def _smooth_style(i: int, n_points: int) -> dict:
+    """The look of series ``i``'s filtered line of ``n_points``: its series style, bold, markers on about ten points."""
+    return dict(lw=1.8, ms=5, markevery=max(1, n_points // 10), **series_style(i))
 
 
 def low_pass(values, alpha: float = 0.9):
@@ -30,26 +36,28 @@ def read_metrics(path) -> dict[str, np.ndarray]:
     return {k: np.asarray([float(r[k]) for r in rows]) for k in numeric}
 
 
-def plot_training_curves(runs: dict[str, str | Path], path, alpha: float = 0.9, title: str | None = None) -> None:
+def plot_training_curves(runs: dict[str, str | Path], path, alpha: float = 0.9, title: str | None = None) -> Figure:
     """``runs``: label -> metrics.csv. Panels: success vs env-steps, success vs wall-clock, and the mean
-    episode return (eq. 48, unscaled) vs env-steps, which shows learning before any success does."""
-    fig = Figure(figsize=(15, 4.2))
-    FigureCanvasAgg(fig)
+    episode return (eq. 48, unscaled) vs env-steps, which shows learning before any success does. Returns the
+    saved figure."""
+    fig = new_figure(15, 4.2)
     ax_steps, ax_wall, ax_return = fig.subplots(1, 3)
-    for i, (label, csv_path) in enumerate(runs.items()):
+    n_series = 0  # one look per legend entry: each run's seeds apart too
+    for label, csv_path in runs.items():
         m = read_metrics(csv_path)
         if not m:
             continue
-        color = f"C{i}"
         for seed in np.unique(m["seed"]):
             sel = m["seed"] == seed
+            style = _smooth_style(n_series, int(sel.sum()))
+            n_series += 1
             rate = 100 * m["success_rate"][sel]
             name = label if len(np.unique(m["seed"])) == 1 else f"{label} (seed {int(seed)})"
             for ax, x in ((ax_steps, m["env_steps"][sel] / 1e6), (ax_wall, m["wall_s"][sel] / 60)):
-                ax.plot(x, rate, color=color, alpha=0.25, lw=1)
-                ax.plot(x, low_pass(rate, alpha), color=color, lw=2, label=name)
+                ax.plot(x, rate, color=style["color"], alpha=0.25, lw=1)
+                ax.plot(x, low_pass(rate, alpha), label=name, **style)
             if "mean_return" in m:
-                ax_return.plot(m["env_steps"][sel] / 1e6, m["mean_return"][sel], color=color, lw=1.5, label=name)
+                ax_return.plot(m["env_steps"][sel] / 1e6, m["mean_return"][sel], label=name, **style)
     ax_steps.set_xlabel("environment steps [millions]")
     ax_wall.set_xlabel("wall-clock [min]")
     ax_steps.set_ylabel("success rate per chunk [%]")
@@ -60,28 +68,24 @@ def plot_training_curves(runs: dict[str, str | Path], path, alpha: float = 0.9, 
         ax.grid(alpha=0.3)
     ax_return.set_xlabel("environment steps [millions]")
     ax_return.set_ylabel("mean episode return (eq. 48, per UAV)")
-    ax_steps.legend(loc="upper left")
     fig.suptitle(title or f"Training success rate (dim: raw, bright: first-order low-pass, alpha {alpha})")
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
+    legend_below(fig, axes_height=4.2)
+    return save_figure(fig, path)
 
 
-def plot_figure17(runs: dict[str, str | Path], path, alpha: float = 0.5, title: str | None = None) -> None:
+def plot_figure17(runs: dict[str, str | Path], path, alpha: float = 0.5, title: str | None = None) -> Figure:
     """Figure 17: success rate during training of each action space, raw (thin) and low-pass filtered (bold).
 
     ``runs``: label -> metrics.csv of a run (any number of seeds). Left: each seed's greedy policy on
     the held-out episodes, from the warm start (DAgger rounds, shaded) through PPO. Right: the success
     rate of the training episodes themselves (sampled actions, PPO chunks only), as in the paper's figure.
-    Both against environment steps.
+    Both against environment steps. Returns the saved figure.
     """
-    fig = Figure(figsize=(13, 4.6))
-    FigureCanvasAgg(fig)
+    fig = new_figure(13, 4.6)
     ax_eval, ax_train = fig.subplots(1, 2, sharey=True)
     clone_end = 0.0
     for i, (label, csv_path) in enumerate(runs.items()):
         rows = read_csv_rows(csv_path)
-        color = f"C{i}"
         seeds = sorted({int(r["seed"]) for r in rows})
         for j, seed in enumerate(seeds):
             mine = [r for r in rows if int(r["seed"]) == seed]
@@ -92,12 +96,13 @@ def plot_figure17(runs: dict[str, str | Path], path, alpha: float = 0.5, title: 
             ev = 100 * np.asarray([float(r["eval_success"]) for r in mine])
             tr = 100 * np.asarray([np.nan if p == "clone" else float(r["success_rate"]) for p, r in zip(phase, mine)])
             name = label if j == 0 else None
-            ax_eval.plot(steps, ev, color=color, alpha=0.45, lw=0.8)
-            ax_eval.plot(steps, low_pass(ev, alpha), color=color, lw=1.8, label=name)
+            style = _smooth_style(i, len(steps))
+            ax_eval.plot(steps, ev, color=style["color"], alpha=0.45, lw=0.8)
+            ax_eval.plot(steps, low_pass(ev, alpha), label=name, **style)
             keep = ~np.isnan(tr)
-            ax_train.plot(steps[keep], tr[keep], color=color, alpha=0.45, lw=0.8)
+            ax_train.plot(steps[keep], tr[keep], color=style["color"], alpha=0.45, lw=0.8)
             # a marker on each chunk: a run of one PPO chunk (the flagship's) is one point, which a line does not draw
-            ax_train.plot(steps[keep], low_pass(tr[keep], alpha), color=color, lw=1.8, label=name, marker="o", ms=3)
+            ax_train.plot(steps[keep], low_pass(tr[keep], alpha), label=name, **{**style, "markevery": None})
     for ax in (ax_eval, ax_train):
         if clone_end:
             ax.axvspan(0, clone_end, color="0.9", zorder=0, label="warm start (DAgger)" if ax is ax_eval else None)
@@ -107,12 +112,9 @@ def plot_figure17(runs: dict[str, str | Path], path, alpha: float = 0.5, title: 
     ax_eval.set_ylabel("success rate [%]")
     ax_eval.set_title("greedy policy, held-out episodes")
     ax_train.set_title("training episodes (sampled actions)")
-    ax_eval.legend(loc="lower right")
-    ax_train.legend(loc="lower right")
     fig.suptitle(title or f"Figure 17: success rate during training (thin: raw, bold: first-order low-pass, alpha {alpha})")
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
+    legend_below(fig, axes_height=4.6)
+    return save_figure(fig, path)
 
 
 def episode_outcomes(path) -> dict[int, str]:
@@ -133,28 +135,26 @@ def success_per_block(outcomes: str, block: int = 100) -> np.ndarray:
 
 
 def plot_figure17_episodes(runs: dict[str, str | Path], path, block: int = 100, alpha: float = 0.9,
-                           title: str | None = None) -> None:
+                           title: str | None = None) -> Figure:
     """Figure 17 as the paper draws it: the success rate of each ``block`` training episodes (sampled actions, as
     trained) against the episodes so far, raw (thin) and low-pass filtered (bold, ``alpha``), every seed of each run.
 
-    ``runs``: label -> episodes.csv of a run (any number of seeds)."""
-    fig = Figure(figsize=(9, 4.8))
-    FigureCanvasAgg(fig)
+    ``runs``: label -> episodes.csv of a run (any number of seeds). Returns the saved figure."""
+    fig = new_figure(9, 4.8)
     ax = fig.subplots()
     for i, (label, csv_path) in enumerate(runs.items()):
         for j, (seed, outcomes) in enumerate(sorted(episode_outcomes(csv_path).items())):
             rate = 100 * success_per_block(outcomes, block)
             x = (np.arange(len(rate)) + 1) * block / 1000
-            ax.plot(x, rate, color=f"C{i}", alpha=0.3, lw=0.7)
-            ax.plot(x, low_pass(rate, alpha), color=f"C{i}", lw=1.8, label=f"{label}" if j == 0 else None)
+            style = _smooth_style(i, len(x))
+            ax.plot(x, rate, color=style["color"], alpha=0.3, lw=0.7)
+            ax.plot(x, low_pass(rate, alpha), label=f"{label}" if j == 0 else None, **style)
     ax.set_xlabel("training episodes [thousands]")
     ax.set_ylabel(f"success per {block} episodes [%]")
     ax.set_ylim(-2, 102)
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right")
     ax.set_title(title or f"Figure 17: training success per {block} episodes, from scratch\n"
                           f"(thin: raw, bold: first-order low-pass, alpha {alpha}; one line per seed)", fontsize=11)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=110)
+    legend_below(fig, axes_height=4.8)
+    return save_figure(fig, path)
 
