@@ -387,12 +387,14 @@ def _write_episode_files(args, traj, state, env, params) -> None:
     dt, base = env.config.dt, np.asarray(state.base)
     if args.trajectory:
         _save_trajectory(args.trajectory, traj, state, dt)
+    run = dict(policy=args.policy, seed=args.seed)  # the titles name them and the enemy's a_max
     if args.plot:
-        plot_trajectory(traj, params, env.n_groups, args.plot, dt=dt, base=base)
+        plot_trajectory(traj, params, env.n_groups, args.plot, dt=dt, base=base, **run)
     if args.curves:
-        plot_state_curves(traj, env.n_groups, args.curves, dt=dt, attack_range=float(params.attack_range))
+        plot_state_curves(traj, env.n_groups, args.curves, dt=dt, attack_range=float(params.attack_range),
+                          enemy_max_accel=float(params.enemy_max_accel), **run)
     if args.animate:
-        animate_trajectory(traj, params, env.n_groups, args.animate, dt=dt, base=base)
+        animate_trajectory(traj, params, env.n_groups, args.animate, dt=dt, base=base, **run)
     if args.html:
         write_episode_html(traj, env, params, args.html, base=base,
                            title=f"packhunt simulate: {args.scenario} of {env.n_uavs} UAVs, policy {args.policy}, "

@@ -1,9 +1,10 @@
 """An animated GIF of one episode, after the paper's Videos S1/S2.
 
-The static background (field, base with the enemy's detection circle, zones, legend) is drawn
-once on an Agg canvas; each frame restores it and draws only what moves (the attack group's
+The static background (field, base with the enemy's detection circle, zones, legend, title) is
+drawn once on an Agg canvas; each frame restores it and draws only what moves (the attack group's
 shaded zone, fading trails, UAV squares, the enemy with its attack-range circle, the clock), then
-the RGB frames are quantised to one shared palette and written with Pillow.
+the RGB frames are quantised to one shared palette and written with Pillow. Frames are about
+:data:`FRAME_WIDTH_PX` wide, the legend in :data:`LEGEND_PT`-point type; groups are numbered from 0.
 """
 
 from __future__ import annotations
@@ -23,13 +24,18 @@ from packhunt.io import atomic_path
 from packhunt.params import UAVS_PER_GROUP
 from packhunt.viz.plots import (
     ENEMY_COLOR,
+    NUMBERING_NOTE,
     draw_background,
+    episode_facts,
     field_geometry,
-    figure_size,
     group_color,
     legend_handles,
     trajectory_outcome,
 )
+
+FRAME_WIDTH_PX = 1100  # the width a frame aims at
+LEGEND_PT = 12  # the legend's type size
+FRAME_DPI = 100
 
 
 def frame_indices(n_positions: int, max_frames: int) -> np.ndarray:
@@ -67,30 +73,51 @@ class _Scene(NamedTuple):
     clock: object
 
 
-def _scene(geo: dict, n_groups: int, uav, enemy, uav_rgba, enemy_rgba, dpi: int) -> _Scene:
-    """Draw the static background (field, base, zones, legend) once and add the animated artists."""
-    fig = Figure(figsize=figure_size(geo["length"], geo["width"], height=5.0, extra_width=2.3), dpi=dpi)
+def frame_size(length: float, width: float, dpi: float = FRAME_DPI, width_px: float = FRAME_WIDTH_PX,
+               legend_in: float = 4.3, margins_in: float = 1.9) -> tuple[float, float]:
+    """A figure size [in], ``width_px`` wide at ``dpi``, whose field of ``length`` x ``width`` keeps its aspect
+    beside a legend ``legend_in`` wide, with ``margins_in`` for the titles, the clock and the x axis; at most
+    9.5 in tall."""
+    width_in = width_px / dpi
+    return width_in, min(9.5, (width_in - legend_in) * width / length + margins_in)
+
+
+def body_colors(n_uavs: int) -> tuple[np.ndarray, np.ndarray]:
+    """RGBA of each UAV (``[k, 4]``, its group's colour) and of the enemy (``[4]``)."""
+    uav_rgba = np.array([to_rgba(group_color(g)) for g in np.arange(n_uavs) // UAVS_PER_GROUP])
+    return uav_rgba, np.array(to_rgba(ENEMY_COLOR))
+
+
+def animation_scene(geo: dict, n_groups: int, uav, enemy, title: str, dpi: int = FRAME_DPI) -> _Scene:
+    """Draw the static background (field, base, zones, legend, ``title``) once and add the animated artists
+    (at the positions ``uav [T+1, k, 2]`` and ``enemy [T+1, 2]`` of the first step)."""
+    fig = Figure(figsize=frame_size(geo["length"], geo["width"], dpi), dpi=dpi)
     canvas = FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
     draw_background(ax, geo, n_groups)
-    ax.legend(handles=legend_handles(n_groups)[:-2], loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=9,
-              frameon=False)
-    ax.set_title(" ")  # room for the clock above the axes
+    ax.legend(handles=legend_handles(n_groups)[:-2], loc="upper left", bbox_to_anchor=(1.01, 1.0),
+              fontsize=LEGEND_PT, frameon=False, title=NUMBERING_NOTE, title_fontsize=LEGEND_PT - 2, alignment="left")
+    ax.xaxis.label.set_fontsize(12)
+    ax.yaxis.label.set_fontsize(12)
+    ax.tick_params(labelsize=11)
+    fig.suptitle(title, fontsize=14)
+    ax.set_title(" ", fontsize=14)  # room for the clock above the axes
     fig.tight_layout()
+    uav_rgba, enemy_rgba = body_colors(uav.shape[1])
 
     shade = Rectangle((0.0, 0.0), geo["length"] / n_groups, geo["width"], facecolor="0.5", alpha=0.12,
                       edgecolor="none", zorder=0.5, animated=True)
     ax.add_patch(shade)
     trails = LineCollection([], linewidths=1.6, capstyle="round", zorder=2, animated=True)
     ax.add_collection(trails)
-    squares = ax.scatter(uav[0, :, 0], uav[0, :, 1], marker="s", s=40, c=uav_rgba, edgecolors="black", zorder=4,
+    squares = ax.scatter(uav[0, :, 0], uav[0, :, 1], marker="s", s=55, c=uav_rgba, edgecolors="black", zorder=4,
                          animated=True)
     ring = Circle(enemy[0], geo["attack_range"], fill=False, edgecolor=ENEMY_COLOR, linestyle="--", linewidth=1.2,
                   zorder=3, animated=True)
     ax.add_patch(ring)
-    enemy_dot = ax.scatter([enemy[0, 0]], [enemy[0, 1]], marker="o", s=70, c=[enemy_rgba], edgecolors="black",
+    enemy_dot = ax.scatter([enemy[0, 0]], [enemy[0, 1]], marker="o", s=90, c=[enemy_rgba], edgecolors="black",
                            linewidths=0.6, zorder=5, animated=True)
-    clock = ax.text(0.0, 1.015, "", transform=ax.transAxes, ha="left", va="bottom", fontsize=12, animated=True)
+    clock = ax.text(0.0, 1.015, "", transform=ax.transAxes, ha="left", va="bottom", fontsize=13, animated=True)
 
     canvas.draw()
     background = canvas.copy_from_bbox(fig.bbox)
@@ -98,13 +125,15 @@ def _scene(geo: dict, n_groups: int, uav, enemy, uav_rgba, enemy_rgba, dpi: int)
 
 
 def animate_trajectory(traj, params, n_groups: int, path, dt: float = 0.2, max_frames: int = 150, fps: int = 15,
-                       *, base=None, trail_s: float = 12.0, dpi: int = 80, hold_last_s: float = 1.5) -> int:
+                       *, base=None, trail_s: float = 12.0, dpi: int = FRAME_DPI, hold_last_s: float = 1.5,
+                       policy: str | None = None, seed: int | None = None, title: str | None = None) -> int:
     """Write an animated GIF of ``traj`` at ``path``; returns the number of frames rendered.
 
     Frames are ``max_frames`` at most, evenly subsampled, the last position always included (and
     held ``hold_last_s`` seconds). The attack group's UAVs are drawn larger with a thick edge and
     its zone is shaded; each body leaves a trail of the last ``trail_s`` seconds that fades out.
     The base is ``(params.base_x, params.base_y)`` unless ``base`` (e.g. ``state.base``) is given.
+    The title names ``policy`` and ``seed`` where given and the enemy's a_max, unless ``title`` is given.
     """
     geo = field_geometry(params, base)
     uav = np.asarray(traj.uav_pos, dtype=float)  # [T+1, k, 2]
@@ -113,16 +142,17 @@ def animate_trajectory(traj, params, n_groups: int, path, dt: float = 0.2, max_f
     attack = attack_groups_per_position(traj, geo["length"], n_groups)
     outcome = trajectory_outcome(traj)
 
+    if title is None:
+        title = episode_facts(policy, seed, float(np.asarray(params.enemy_max_accel)))
     group_of = np.arange(n_uavs) // UAVS_PER_GROUP
-    uav_rgba = np.array([to_rgba(group_color(g)) for g in group_of])
-    enemy_rgba = np.array(to_rgba(ENEMY_COLOR))
-    scene = _scene(geo, n_groups, uav, enemy, uav_rgba, enemy_rgba, dpi)
+    scene = animation_scene(geo, n_groups, uav, enemy, title, dpi)
+    uav_rgba, enemy_rgba = body_colors(n_uavs)
     trail_steps = max(1, int(round(trail_s / dt)))
 
     images = []
     for i in frame_indices(n_pos, max_frames):
         a = int(attack[i])
-        text = f"t = {i * dt:.1f} s, attack group {a + 1}" + (f"  [{outcome}]" if i == n_pos - 1 else "")
+        text = f"t = {i * dt:.1f} s, attack group {a}" + (f"  [{outcome}]" if i == n_pos - 1 else "")
         segments, colors = _trail(uav, enemy, i, trail_steps, uav_rgba, enemy_rgba)
         _draw_frame(scene, geo["length"] / n_groups if n_groups > 1 else None, a, group_of == a, uav[i], enemy[i],
                     segments, colors, text)
