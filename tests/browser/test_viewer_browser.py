@@ -28,7 +28,7 @@ from packhunt.viz.html import read_episode_data, write_episode_html
 
 CHROMIUM = os.environ.get("PACKHUNT_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"
 HALF_CM = 0.005 + 1e-4  # positions are stored in integers of 0.01 m
-HANDOVER_STEP = 115  # the attack passes from group 3 to group 2 in this episode
+HANDOVER_STEP = 115  # the attack passes from group 2 to group 1 (0-based) in this episode
 VIEWPORT = {"width": 1400, "height": 1000}
 
 
@@ -98,16 +98,33 @@ def test_the_slider_draws_the_bodies_at_step_t(page, episode, t):
     expected = np.array([base["px"], base["py"]]) + (metres - np.array(data["base"])) * np.array([s, -s])
     np.testing.assert_allclose(pixels, expected, atol=1e-6)
     assert page.inner_text("#inrange") == f"{data['in_range_count'][t]} / 4"
-    assert page.inner_text("#attack") == str(data["attack_group"][t] + 1)
+    assert page.inner_text("#attack") == str(data["attack_group"][t])  # 0-based, as the env's infos
     actions = page.eval_on_selector_all("#uavs tbody tr", "rows => rows.map(r => r.cells[2].textContent)")
     if t == traj.steps:  # no action after the last step
         assert actions == ["\u2014"] * 12
     else:
         assert actions == ["PD (backup)" if row[t] == -1 else data["action_names"][row[t]] for row in data["actions"]]
     if t == HANDOVER_STEP:
-        assert "group 3 \u2192 group 2" in page.inner_text("#note")
+        assert "group 2 \u2192 group 1" in page.inner_text("#note")
     if t == traj.steps:
         assert page.inner_text("#outcome") == "exposed"
+    assert page.problems == []
+
+
+def test_groups_and_uavs_are_numbered_from_0(page, episode):
+    """The legend, the table and the UAV menu number groups and UAVs as the env's infos and PettingZoo's agents
+    ``uav_0 ...`` do, and the legend says the paper counts from 1."""
+    _, traj, data = episode
+    legend = page.inner_text("#legend")
+    for g in range(data["n_groups"]):
+        assert f"group {g} (UAVs {4 * g}\u2013{4 * g + 3})" in legend
+    assert "numbered from 0" in legend and "count from 1" in legend
+    uavs = page.eval_on_selector_all("#uavs tbody tr", "rows => rows.map(r => r.cells[0].textContent)")
+    assert uavs == [str(i) for i in range(12)]
+    groups = page.eval_on_selector_all("#uavs tbody tr", "rows => rows.map(r => r.cells[1].textContent.split(' ')[0])")
+    assert groups == [str(i // 4) for i in range(12)]
+    options = page.eval_on_selector_all("#uav option", "os => os.map(o => o.textContent)")
+    assert options == [f"UAV {i} (group {i // 4})" for i in range(12)]
     assert page.problems == []
 
 

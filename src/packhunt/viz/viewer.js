@@ -26,6 +26,8 @@
   const dist = uav.map((u) => u.x.map((x, t) => Math.hypot(x - enemy.x[t], u.y[t] - enemy.y[t])));
   const groupOf = (i) => Math.floor(i / D.uavs_per_group);
   const colorOf = (i) => D.colors.groups[groupOf(i)];
+  // groups and UAVs are numbered from 0, as the env's infos and PettingZoo's uav_0 ... (the paper counts from 1)
+  const groupLabel = (g) => "group " + g + " (UAVs " + g * D.uavs_per_group + "\u2013" + ((g + 1) * D.uavs_per_group - 1) + ")";
   function termOf(term, i) {
     const col = term.columns[term.of_uav[i]], out = new Float64Array(col.length);
     for (let t = 0; t < col.length; t++) out[t] = term.weight * col[t] / D.scale.reward;
@@ -104,12 +106,12 @@
     ctx.setLineDash([]); ctx.font = "12px sans-serif"; ctx.textAlign = "center"; ctx.textBaseline = "top";
     for (let g = 0; g < G; g++) {
       ctx.fillStyle = g === a ? D.colors.groups[g] : "#666";
-      ctx.fillText("zone " + (g + 1) + (g === a ? " \u00b7 attack" : ""), px((g + 0.5) * zone), py(W) + 4);
+      ctx.fillText("zone " + g + (g === a ? " \u00b7 attack" : ""), px((g + 0.5) * zone), py(W) + 4);
     }
     const h = recentHandover(t);
     if (h) {
       ctx.font = "bold 13px sans-serif"; ctx.fillStyle = "#7a5c00";
-      ctx.fillText("handover: group " + (h.from + 1) + " \u2192 group " + (h.to + 1), px((h.to + 0.5) * zone), py(W) + 20);
+      ctx.fillText("handover: group " + h.from + " \u2192 group " + h.to, px((h.to + 0.5) * zone), py(W) + 20);
     }
   }
   function recentHandover(t) {
@@ -173,7 +175,7 @@
   function drawLabels(ctx, t) {
     ctx.font = "10px sans-serif"; ctx.textAlign = "left"; ctx.textBaseline = "bottom"; ctx.lineJoin = "round";
     for (let i = 0; i < K; i++) {
-      const text = (i + 1) + " " + actionName(i, t), x = px(uav[i].x[t]) + 8, y = py(uav[i].y[t]) - 6;
+      const text = i + " " + actionName(i, t), x = px(uav[i].x[t]) + 8, y = py(uav[i].y[t]) - 6;
       ctx.strokeStyle = "rgba(255,255,255,0.85)"; ctx.lineWidth = 3; ctx.strokeText(text, x, y);
       ctx.fillStyle = colorOf(i); ctx.fillText(text, x, y);
     }
@@ -274,7 +276,7 @@
     let lo = 0, hi = 0;
     for (const term of terms) for (const v of term.v) { lo = Math.min(lo, v); hi = Math.max(hi, v); }
     rp.lo = lo - 0.05 * (hi - lo + 1e-9); rp.hi = hi + 0.30 * (hi - lo + 1e-9); // headroom for the legend
-    panelAxes(ctx, rp, "terms of eq. (48), \u03c9 \u00b7 term, UAV " + (selected + 1), "reward [1]");
+    panelAxes(ctx, rp, "terms of eq. (48), \u03c9 \u00b7 term, UAV " + selected, "reward [1]");
     for (const term of terms) { ctx.strokeStyle = term.color; ctx.lineWidth = term.weight === null ? 2 : 1.3; curve(ctx, rp, term.v); }
   }
 
@@ -301,27 +303,28 @@
   const rows = [];
   function buildSide() {
     const legend = [];
-    for (let g = 0; g < G; g++) legend.push('<div><span class="sw" style="background:' + D.colors.groups[g] + '"></span>group ' + (g + 1) + "</div>");
+    for (let g = 0; g < G; g++) legend.push('<div><span class="sw" style="background:' + D.colors.groups[g] + '"></span>' + groupLabel(g) + "</div>");
     legend.push('<div><span class="sw round" style="background:' + D.colors.enemy + '"></span>enemy, its trail</div>');
     legend.push('<div><span style="color:#8b0000;font-weight:700">\u2192</span> enemy\u2019s pull (eqs. 10\u201311)</div>');
     legend.push('<div><span class="sw round" style="background:#fff;border:2px solid #000"></span>base</div>');
     legend.push('<div><span class="sw round" style="background:rgba(150,150,150,.3);border-style:dashed"></span>detection range ' + fmt(D.detect_range) + " m</div>");
     legend.push('<div><span class="sw round" style="background:#fff;border-style:dashed"></span>attack range ' + fmt(RANGE) + " m</div>");
     legend.push('<div><span class="sw" style="border-width:2.5px;width:9px;height:9px"></span>attack group (large)</div>');
+    legend.push('<div class="note">groups, zones and UAVs numbered from 0 (the paper\u2019s figures count from 1)</div>');
     $("legend").innerHTML = legend.join("");
     const body = $("uavs").tBodies[0];
     for (let i = 0; i < K; i++) {
       const tr = body.insertRow(), cells = [0, 1, 2, 3].map(() => tr.insertCell());
-      cells[0].innerHTML = '<span class="sw" style="background:' + colorOf(i) + '"></span>' + (i + 1);
+      cells[0].innerHTML = '<span class="sw" style="background:' + colorOf(i) + '"></span>' + i;
       cells[3].className = "num";
       rows.push({ tr: tr, group: cells[1], action: cells[2], dist: cells[3] });
     }
     const select = $("uav");
-    for (let i = 0; i < K; i++) select.add(new Option("UAV " + (i + 1) + " (group " + (groupOf(i) + 1) + ")", String(i)));
+    for (let i = 0; i < K; i++) select.add(new Option("UAV " + i + " (group " + groupOf(i) + ")", String(i)));
     select.value = String(selected);
     for (const s of SPEEDS) $("speed").add(new Option(s + "\u00d7" + (s === 1 ? " (real time)" : ""), String(s)));
     $("speed").value = "10";
-    const events = D.handovers.map((h) => "t = " + time[h.step].toFixed(1) + " s: the attack passes from group " + (h.from + 1) + " to group " + (h.to + 1));
+    const events = D.handovers.map((h) => "t = " + time[h.step].toFixed(1) + " s: the attack passes from group " + h.from + " to group " + h.to);
     events.push("t = " + TEND.toFixed(1) + " s: " + (D.ended ? D.outcome : "the episode was stopped, still running"));
     $("events").textContent = events.join("  \u00b7  ");
   }
@@ -330,18 +333,18 @@
     const attack = D.attack_group[t], inside = new Set(D.in_range[t]);
     rows.forEach((r, i) => {
       r.tr.className = (groupOf(i) === attack ? "attack" : "") + (inside.has(i) ? " inrange" : "");
-      r.group.textContent = (groupOf(i) + 1) + (groupOf(i) === attack && G > 1 ? " attack" : "");
+      r.group.textContent = groupOf(i) + (groupOf(i) === attack && G > 1 ? " attack" : "");
       r.action.textContent = actionName(i, t);
       r.dist.textContent = dist[i][t].toFixed(1) + " m";
     });
     const n = D.in_range_count[t];
     $("inrange").textContent = n + " / " + D.uavs_to_intercept;
     $("inrange").style.color = n >= D.uavs_to_intercept ? "#2a8a2a" : "";
-    $("attack").textContent = String(attack + 1);
+    $("attack").textContent = String(attack);
     const last = t >= T, name = last ? (D.ended ? D.outcome : "stopped (running)") : "running";
     $("outcome").textContent = name; $("outcome").className = "badge " + (last && D.ended ? D.outcome : "");
     const h = recentHandover(t);
-    $("note").textContent = h ? "handover at t = " + time[h.step].toFixed(1) + " s: group " + (h.from + 1) + " \u2192 group " + (h.to + 1) : "";
+    $("note").textContent = h ? "handover at t = " + time[h.step].toFixed(1) + " s: group " + h.from + " \u2192 group " + h.to : "";
     $("clock").textContent = "t = " + time[t].toFixed(1) + " s of " + TEND.toFixed(1) + " s \u00b7 " +
       (PERIOD > 1 ? "decision " : "step ") + t + " / " + T + (PERIOD > 1 ? " (every " + fmt(PERIOD * DT) + " s)" : "");
   }
