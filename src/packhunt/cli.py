@@ -5,25 +5,35 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import math
+import shlex
 import sys
+import time
+from datetime import timedelta
 from pathlib import Path
 
 import jax
 import numpy as np
+from rich.console import Console
+from rich.markup import escape
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from packhunt import policy, results
 from packhunt.env import make
 from packhunt.evaluate import evaluate_grid, replay_episode, simulate
 from packhunt.export import export_checkpoint
 from packhunt.io import atomic_write_bytes
-from packhunt.params import ACTION_SPACES, MODES, SCENARIOS, ConfigError, EnvParams, field_docs, param_names
+from packhunt.params import (ACTION_SPACES, MODES, SCENARIOS, STATIC_FIELDS, ConfigError, EnvConfig, EnvParams,
+                             default_params, field_docs, param_names)
 from packhunt.policies import get_policy
 from packhunt.report import ReportConfig, build_report
 from packhunt.results import parse_values
 from packhunt.sim.layout import load_layout
 from packhunt.sim.outcome import OUTCOME_NAMES
 from packhunt.sweep import load_config, print_table, run_sweep
-from packhunt.train.config import PRESETS, coerce, help_text, make_config
+from packhunt.train import checkpoint
+from packhunt.train.config import PRESETS, help_text, make_config, training_overrides
+from packhunt.train.interrupt import EXIT_CODE
 from packhunt.train.runner import train
 from packhunt.viz.animate import animate_trajectory
 from packhunt.viz.html import write_episode_html
@@ -37,10 +47,28 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _param_help() -> str:
-    docs = field_docs(EnvParams)
-    lines = [f"  {name} (default {getattr(EnvParams(), name):g}): {docs.get(name, '')}" for name in param_names()]
-    lines += ["  dt (default 0.2): integration step and decision period [s]", "  t_max (default 500): maximum time of the mission [s]"]
-    return "parameters for --param NAME=VALUE:\n" + "\n".join(lines)
+    """``--param``'s fields with the defaults of the code (``default_params``, ``EnvConfig``): the group's, and how a
+    swarm's differs where it does."""
+    docs = {**field_docs(EnvParams), **field_docs(EnvConfig)}
+    swarm_groups = make("swarm")[0].n_groups  # the swarm's default size
+    lines = [f"  {name} (default {_scenario_default(name, swarm_groups)}): {docs.get(name, '')}" for name in param_names()]
+    config = EnvConfig()
+    lines += [f"  {name} (default {getattr(config, name):g}): {docs.get(name, '')}" for name in STATIC_FIELDS]
+    return ("parameters for --param NAME=VALUE (defaults of the group of 4, and of the swarm where they differ):\n"
+            + "\n".join(lines))
+
+
+def _scenario_default(name: str, swarm_groups: int) -> str:
+    """The default of EnvParams field ``name`` in each scenario, from ``default_params``: e.g. ``100 for the group;
+    the swarm's depends on its groups: 58.33 a group, 175 for 3``."""
+    group = getattr(default_params("group", 1), name)
+    one, default = (getattr(default_params("swarm", g), name) for g in (1, swarm_groups))
+    if group == one == default:
+        return f"{group:g}"
+    if one == default:
+        return f"{group:g} for the group, {one:g} for the swarm"
+    per = f"{one:.4g} a group" if math.isclose(default, swarm_groups * one) else f"{one:.4g} for 1 group"
+    return f"{group:g} for the group; the swarm's depends on its groups: {per}, {default:g} for {swarm_groups}"
 
 
 def _parse_overrides(items: list[str] | None) -> dict[str, str]:
@@ -69,11 +97,14 @@ def _add_simulate(sub) -> None:
         epilog=_param_help(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    sim.add_argument("--scenario", choices=SCENARIOS, default="group", help="one group of 4, or a swarm of groups in zones")
-    sim.add_argument("--groups", type=int, default=None, help="number of groups of 4 (swarm; default 3)")
+    swarm_groups, enemy_accel = make("swarm")[0].n_groups, EnvParams().enemy_max_accel
+    sim.add_argument("--scenario", choices=SCENARIOS, default="group",
+                     help="one group of 4, or a swarm of groups in zones (its field_length follows --groups)")
+    sim.add_argument("--groups", type=int, default=None, help=f"number of groups of 4 (swarm; default {swarm_groups})")
     sim.add_argument("--action-space", choices=ACTION_SPACES, default="bio", help="bio-inspired (9) or original (5) actions")
     sim.add_argument("--policy", default="heuristic", help="formation, heuristic, random, or constant:<action> (default heuristic)")
-    sim.add_argument("--enemy-accel", type=float, default=0.45, help="enemy's maximum acceleration [m/s^2] (default 0.45)")
+    sim.add_argument("--enemy-accel", type=float, default=enemy_accel,
+                     help=f"enemy's maximum acceleration [m/s^2] (default {enemy_accel:g})")
     sim.add_argument("--seed", type=int, default=0, help="PRNG seed of the layout and the policy (default 0)")
     sim.add_argument("--init", metavar="FILE.json", help="start from the bodies in this JSON file instead of a seeded layout")
     sim.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a parameter by name (repeatable; see below)")
@@ -93,7 +124,9 @@ def _add_train(sub) -> None:
         help="train a MAPPO policy on one group of 4 (or, --param groups=G, on a whole swarm)",
         description="Train MAPPO (shared actor on local observations, centralised critic) on one group of 4, or with "
                     "--param groups=G directly on a swarm of 4G UAVs without grouping (the ablation of §3.2).",
-        epilog="training parameters for --param NAME=VALUE:\n" + help_text(),
+        epilog="training parameters for --param NAME=VALUE:\n" + help_text() + "\n\nthe world: --param NAME=VALUE (or "
+               "env.NAME=VALUE) for any EnvParams field of `packhunt simulate --help` but enemy_max_accel (the training "
+               "field above), stored in the checkpoint as its world",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     tr.add_argument("--preset", choices=list(PRESETS), default="fast", help="fast (2-core CPU), flagship (the stacked policy of Tables 4-5), scratch (no teacher: a curriculum on the enemy) or paper (Table 2)")
@@ -102,10 +135,18 @@ def _add_train(sub) -> None:
                     help="enemy's maximum acceleration [m/s^2] (default: the preset's, 0.45; the curriculum's end with one)")
     tr.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
     tr.add_argument("--out", required=True, metavar="runs/NAME", help="run folder: metrics.csv, tb/, checkpoints")
-    tr.add_argument("--resume", action="store_true", help="continue the run in --out from its latest valid checkpoint")
-    tr.add_argument("--total-steps", type=int, default=None, help="environment steps to train for")
-    tr.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a training parameter (see below)")
-    tr.add_argument("--no-progress", action="store_true", help="no progress bar")
+    tr.add_argument("--resume", action="store_true",
+                    help="continue the run in --out from its latest valid checkpoint, with the options it was started "
+                         "with; a larger --total-steps extends it (see total_steps below)")
+    tr.add_argument("--total-steps", type=int, default=None,
+                    help="PPO env-steps to train for, rounded up to whole chunks; the warm start's (clone_rounds) come "
+                         "on top; the run says its total before it starts")
+    tr.add_argument("--param", action="append", metavar="NAME=VALUE",
+                    help="override a training parameter, or set the world's EnvParams field NAME (or env.NAME; the "
+                         "fields of `packhunt simulate --help`), e.g. weight_encircle=5 (repeatable; see below)")
+    tr.add_argument("--no-progress", action="store_true",
+                    help="one plain line per DAgger round and PPO chunk instead of the bars (also when stdout is not a "
+                         "terminal)")
     tr.set_defaults(func=cmd_train)
 
 
@@ -113,12 +154,16 @@ def _add_eval(sub) -> None:
     ev = sub.add_parser(
         "eval",
         help="evaluate a checkpoint or a scripted policy over many episodes",
-        description="Evaluate a learned or scripted policy over fresh episodes, all as one vmapped program.",
+        description="Evaluate a learned or scripted policy over fresh episodes. A cell is one (groups, enemy a_max, "
+                    "mode) of the grid: its episodes run as one vmapped program, the cells one after another, each "
+                    "reported as it ends.",
         epilog=_param_help(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     who = ev.add_mutually_exclusive_group(required=True)
-    who.add_argument("--checkpoint", metavar="PATH", help="a checkpoint file, or a run folder (its latest valid one)")
+    who.add_argument("--checkpoint", metavar="PATH",
+                     help="a checkpoint file, or a run folder: its best.ckpt (each seed's best greedy policy on its "
+                          "held-out episodes), else its latest valid checkpoint; the output names the file read")
     who.add_argument("--policy", help="a scripted policy: formation, heuristic, random, constant:<action>")
     ev.add_argument("--action-space", choices=ACTION_SPACES, default="bio", help="for --policy (default bio)")
     ev.add_argument("--scenario", choices=SCENARIOS, default=None,
@@ -126,14 +171,16 @@ def _add_eval(sub) -> None:
     ev.add_argument("--groups", default=None, metavar="G[,G...]",
                     help="number of groups of 4, or a list (e.g. 1,3,6); default 1 (group) or 3 (swarm)")
     ev.add_argument("--enemy-accel", default="0.45", metavar="A | A,B,... | START:STOP:STEP",
-                    help="enemy's maximum acceleration [m/s^2]: a value, a list, or an inclusive range (one vmapped program)")
+                    help="enemy's maximum acceleration [m/s^2]: a value, a list, or an inclusive range (a cell each)")
     ev.add_argument("--out", metavar="DIR", help="write eval.csv, eval.json and eval.md of every cell to DIR")
-    ev.add_argument("--episodes", type=int, default=1000, help="fresh episodes (default 1000)")
+    ev.add_argument("--episodes", type=int, default=1000, help="fresh episodes a cell (default 1000)")
     ev.add_argument("--seed", type=int, default=0, help="PRNG seed of the episodes (default 0)")
     ev.add_argument("--mode", choices=[*MODES, "both"], default="both", help="action selection of a checkpoint")
     ev.add_argument("--seed-index", type=int, default=0, help="which of a multi-seed run's policies (default 0)")
     ev.add_argument("--param", action="append", metavar="NAME=VALUE", help="override an environment parameter")
-    ev.add_argument("--json", action="store_true", help="print one JSON object")
+    ev.add_argument("--json", action="store_true", help="print one JSON object (the progress goes to stderr)")
+    ev.add_argument("--no-progress", action="store_true",
+                    help="one plain line per cell instead of the progress bar (also when the output is not a terminal)")
     ev.add_argument("--html", metavar="OUT.html",
                     help="a self-contained page that plays episode --html-episode of the grid's one cell, offline")
     ev.add_argument("--html-episode", type=int, default=None, metavar="N",
@@ -207,18 +254,43 @@ def cmd_export(args) -> int:
 
 
 def cmd_train(args) -> int:
-    overrides = {name: coerce(name, value) for name, value in _parse_overrides(args.param).items()}
+    overrides = training_overrides(_parse_overrides(args.param))
     overrides.update(action_space=args.action_space, seed=args.seed)
     if args.enemy_accel is not None:  # else the preset's (or --param enemy_max_accel=...)
         overrides["enemy_max_accel"] = args.enemy_accel
     if args.total_steps is not None:
         overrides["total_steps"] = args.total_steps
     config = make_config(args.preset, **overrides)
-    result = train(config, args.out, resume=args.resume, progress=not args.no_progress, warn=_warner("train"))
+    result = train(config, args.out, resume=args.resume, progress="lines" if args.no_progress else True,
+                   warn=_warner("train"))
+    return _report_run(args, config, result)
+
+
+def _resume_command(args) -> str:
+    """The command line of this run with ``--resume`` (added if it was not given)."""
+    argv = ["packhunt", *args.argv]
+    return shlex.join(argv if "--resume" in argv else [*argv, "--resume"])
+
+
+def _report_run(args, config, result) -> int:
+    """What a training run says at its end; 130 after a Ctrl-C."""
+    status = result["result"]
+    if status.status == "interrupted":
+        if status.phase == "warm start":
+            print(f"interrupted during the warm start after {status.env_steps:,} env-steps: no checkpoint written (the "
+                  f"warm start restarts on resume); resume with: {_resume_command(args)}", flush=True)
+        else:
+            print(f"interrupted after PPO chunk {status.chunk} of {config.num_chunks} ({status.env_steps:,} env-steps): "
+                  f"saved {result['checkpoint']}; resume with: {_resume_command(args)}", flush=True)
+        return EXIT_CODE
+    if status.status == "already finished":
+        print(f"already finished: {config.num_chunks} of {config.num_chunks} PPO chunks ({status.env_steps:,} env-steps); "
+              f"its final checkpoint is {result['checkpoint']}; a larger --total-steps with --resume extends it")
+        return 0
     last = [r for r in result["rows"] if int(r["chunk"]) == int(result["rows"][-1]["chunk"])] if result["rows"] else []
     for row in last:
-        print(f"seed {row['seed']}: {row['env_steps']} env-steps, success {float(row['success_rate']):.1%} over the last "
-              f"{row['episodes']} episodes; checkpoint {result['checkpoint']}")
+        print(f"seed {row['seed']}: {int(row['env_steps']):,} env-steps, success {float(row['success_rate']):.1%} over "
+              f"the last {row['episodes']} episodes; checkpoint {result['checkpoint']}")
     if result.get("best"):
         scores = ", ".join(f"{s:.1%}" for s in result["best_eval_success"])
         print(f"best {config.eval_mode} policy per seed: {result['best']} (held-out success {scores}); "
@@ -229,11 +301,10 @@ def cmd_train(args) -> int:
 def _eval_grids(args, learned, accels, groups, space, modes):
     """``[(scenario, env, params, {mode: policy})]`` of every swarm size, all built (and so checked) before
     anything compiles: the policies of the trained policy ``learned``, or of ``args.policy`` if it is None."""
-    overrides = _parse_overrides(args.param)
     grids = []
     for g in groups:
         scenario = args.scenario or ("group" if g == 1 else "swarm")
-        env, params = make(scenario, groups=g, action_space=space, **{"enemy_max_accel": accels[0], **overrides})
+        env, params = _eval_world(args, learned, scenario, g, space, accels[0])
         if learned is None:
             policies = {m: get_policy(args.policy, env) for m in modes}
         else:  # it plays in the env of its checkpoint's obs_stack (env itself for 1)
@@ -241,6 +312,13 @@ def _eval_grids(args, learned, accels, groups, space, modes):
             policies = {m: learned.policy(env, m) for m in modes}
         grids.append((scenario, env, params, policies))
     return grids
+
+
+def _eval_world(args, learned, scenario: str, groups: int, space: str, enemy_max_accel: float):
+    """The plain env and the params of one swarm size: the one place eval builds its world (``--param`` over the
+    scenario's defaults; ``learned``, the checkpoint or None, is where a checkpoint's own world would come from)."""
+    overrides = {"enemy_max_accel": enemy_max_accel, **_parse_overrides(args.param)}
+    return make(scenario, groups=groups, action_space=space, **overrides)
 
 
 def _check_html_flags(args, accels, groups) -> None:
@@ -273,7 +351,48 @@ def _write_eval_html(args, grid, mode: str, label: str) -> None:
     print(f"wrote {args.html} ({size} bytes): episode {episode}, {OUTCOME_NAMES[traj.outcome]}", file=sys.stderr)
 
 
-def cmd_eval(args) -> int:
+class _EvalProgress:
+    """eval's progress, cell by cell: a rich bar on a terminal, else (``--no-progress``, a pipe, a log) one plain line
+    per cell. It writes on stdout, or with ``--json`` on stderr (stdout then holds the JSON alone)."""
+
+    def __init__(self, args, total: int):
+        self.stream = sys.stderr if args.json else sys.stdout
+        self.bars = not args.no_progress and self.stream.isatty()
+        self.total, self.done, self.started, self.bar = total, 0, time.perf_counter(), None
+
+    def say(self, line: str) -> None:
+        if self.bar is not None:
+            self.bar.console.print(escape(line), soft_wrap=True, highlight=False)
+        else:
+            print(line, file=self.stream, flush=True)
+
+    def __enter__(self):
+        self.started = time.perf_counter()
+        if self.bars:
+            self.bar = Progress(TextColumn("[bold]eval"), BarColumn(), MofNCompleteColumn(), TextColumn("cells"),
+                                TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
+                                console=Console(file=self.stream))
+            self.task = self.bar.add_task("eval", total=self.total)
+            self.bar.start()
+        return self
+
+    def cell(self, cell: dict) -> None:
+        """Cell ``cell`` (labelled with its mode) has ended."""
+        self.done += 1
+        elapsed = time.perf_counter() - self.started
+        eta = timedelta(seconds=round(elapsed / self.done * (self.total - self.done)))
+        self.say(f"cell {self.done}/{self.total}: {results.cell_line(cell)}; {elapsed:.1f} s in all, ETA {eta}")
+        if self.bar is not None:
+            self.bar.update(self.task, completed=self.done)
+
+    def __exit__(self, *exc) -> None:
+        if self.bar is not None:
+            self.bar.stop()
+            self.bar = None
+
+
+def _eval_axes(args) -> tuple[list, list]:
+    """The grid's enemy a_max values and swarm sizes: :class:`ConfigError` naming the flag and its range if bad."""
     if args.episodes < 1:
         raise ConfigError(f"--episodes {args.episodes} is out of range; allowed: >= 1")
     accels = parse_values(args.enemy_accel, "--enemy-accel")
@@ -281,32 +400,69 @@ def cmd_eval(args) -> int:
     groups = parse_values(args.groups or default_groups, "--groups", int, low=1)
     if args.scenario == "group" and any(g != 1 for g in groups):
         raise ConfigError(f"--groups {args.groups} is out of range for the group scenario; allowed: 1")
-    _check_html_flags(args, accels, groups)
-    learned = policy.load(args.checkpoint, args.seed_index, _warner("eval")) if args.checkpoint else None
-    if learned is not None:
-        space, label = learned.config.action_space, str(args.checkpoint)
-        modes = list(MODES) if args.mode == "both" else [args.mode]
+    return accels, groups
+
+
+def _eval_header(args, learned, source, space: str, n_cells: int) -> str:
+    """What is evaluated, said before it starts: the checkpoint file read (its full path) or the scripted policy."""
+    if learned is None:
+        who = f"scripted policy {args.policy} ({space} actions)"
     else:
-        space, label, modes = args.action_space, args.policy, ["scripted"]
+        folder = Path(args.checkpoint)
+        which = "best.ckpt" if Path(source).name == checkpoint.BEST else "latest valid checkpoint"
+        how = f" (the {which} of run folder {folder})" if folder.is_dir() else ""
+        who = f"checkpoint {source}{how}, seed index {learned.seed_index}, {space} actions"
+    return f"eval: {who}; {n_cells} cell{'s' if n_cells != 1 else ''} x {args.episodes} episodes, seed {args.seed}"
+
+
+def _run_eval_cells(args, grids, modes, accels, progress, labels: dict) -> list[dict]:
+    """Every cell of the grid in order (swarm size, then mode, then enemy a_max), each reported as it ends."""
     cells = []
-    grids = _eval_grids(args, learned, accels, groups, space, modes)
     for scenario, env, params, policies in grids:
         for mode in modes:
-            for cell in evaluate_grid(env, params, policies[mode], args.seed, args.episodes, accels):
-                cells.append(dict(cell, policy=label, mode=mode, scenario=scenario, action_space=space))
-    if args.html:
-        _write_eval_html(args, grids[0], modes[0], label)
-    if args.out:
-        results.write_cells(args.out, cells, f"packhunt eval {' '.join(sys.argv[2:])}".strip())
+            tag = {"policy": labels["policy"], "mode": mode, "scenario": scenario, **labels}
+
+            def ended(cell, tag=tag):
+                progress.cell(dict(cell, **tag))
+
+            cells += [dict(cell, **tag) for cell in
+                      evaluate_grid(env, params, policies[mode], args.seed, args.episodes, accels, on_cell=ended)]
+    return cells
+
+
+def _print_eval(args, cells, modes, title: str) -> None:
+    """The table, or with ``--json`` one object: a one-cell grid's summary (all modes under "modes"), else the cells."""
     if not args.json:
-        results.print_cells(cells, f"{label}: {args.episodes} episodes a cell, seed {args.seed}")
-    elif len(cells) == len(modes):  # one cell: the summary of the first mode, all modes under "modes"
+        results.print_cells(cells, title)
+    elif len(cells) == len(modes):
         summary = dict(cells[0])
         if len(modes) > 1:
             summary["modes"] = {c["mode"]: c for c in cells}
         print(json.dumps(summary))
     else:
         print(json.dumps({"cells": cells}))
+
+
+def cmd_eval(args) -> int:
+    accels, groups = _eval_axes(args)
+    _check_html_flags(args, accels, groups)
+    learned = policy.load(args.checkpoint, args.seed_index, _warner("eval")) if args.checkpoint else None
+    if learned is not None:
+        space, label, source = learned.config.action_space, str(args.checkpoint), str(Path(learned.source).resolve())
+        modes = list(MODES) if args.mode == "both" else [args.mode]
+    else:
+        space, label, source, modes = args.action_space, args.policy, None, ["scripted"]
+    grids = _eval_grids(args, learned, accels, groups, space, modes)
+    progress = _EvalProgress(args, len(grids) * len(modes) * len(accels))
+    progress.say(_eval_header(args, learned, source, space, progress.total))
+    labels = dict(policy=label, action_space=space, **({"checkpoint": source} if source else {}))
+    with progress:
+        cells = _run_eval_cells(args, grids, modes, accels, progress, labels)
+    if args.html:
+        _write_eval_html(args, grids[0], modes[0], label)
+    if args.out:
+        results.write_cells(args.out, cells, f"packhunt eval {' '.join(sys.argv[2:])}".strip())
+    _print_eval(args, cells, modes, f"{source or label}: {args.episodes} episodes a cell, seed {args.seed}")
     return 0
 
 
@@ -442,8 +598,12 @@ def _save_trajectory(path, traj, state, dt):
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
     try:
         return args.func(args)
+    except KeyboardInterrupt:  # outside a run's own handling (start-up, compilation, another command)
+        print(f"packhunt {args.command}: interrupted", file=sys.stderr)
+        return EXIT_CODE
     except ConfigError as err:
         print(f"packhunt {args.command}: error: {err}", file=sys.stderr)
         return 2

@@ -258,6 +258,19 @@ def default_params(scenario: str, groups: int) -> EnvParams:
 
 
 STATIC_FIELDS = ("dt", "t_max")
+SCENARIO_FIELDS = {"swarm": ("field_length",)}
+"""EnvParams fields whose value follows the scenario: a swarm's field is ZONE_LENGTH a group."""
+
+
+def world_for_scenario(overrides: dict[str, Any], scenario: str, warn=None) -> dict[str, Any]:
+    """``overrides`` (EnvParams fields by name, e.g. a checkpoint's world) as they apply to ``scenario``: a field
+    that follows the scenario (the swarm's field_length) keeps that scenario's default; ``warn(message)`` says so."""
+    kept = SCENARIO_FIELDS.get(scenario, ())
+    dropped = sorted(set(overrides) & set(kept))
+    if dropped and warn is not None:
+        warn(f"{', '.join(f'{n} = {overrides[n]:g}' for n in dropped)} does not apply to the {scenario}: "
+             f"it keeps the {scenario}'s own {', '.join(dropped)}")
+    return {name: value for name, value in overrides.items() if name not in kept}
 
 
 def param_names() -> list[str]:

@@ -135,7 +135,17 @@ def prune(folder, keep: int = KEEP) -> None:
 
 
 def config_dict(config) -> dict[str, Any]:
-    return dataclasses.asdict(config)
+    """A config as a checkpoint's header stores it (its world ``env`` as a table of EnvParams fields)."""
+    out = dataclasses.asdict(config)
+    if "env" in out:
+        out["env"] = dict(out["env"])
+    return out
+
+
+def world_overrides(meta: dict[str, Any]) -> dict[str, float]:
+    """The EnvParams overrides of the world a checkpoint (its header ``meta``) was trained in; {} for the paper's
+    world, and for a checkpoint written before worlds were stored."""
+    return dict(from_dict(meta.get("config", {})).env)
 
 
 def stack_seeds(paths, out) -> Path:

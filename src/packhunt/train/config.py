@@ -7,7 +7,8 @@ from typing import Any
 
 from packhunt.fields import FieldError, kind_of
 from packhunt.fields import coerce as coerce_value
-from packhunt.params import UAVS_PER_GROUP, ConfigError, field_docs
+from packhunt.params import (UAVS_PER_GROUP, ZONE_LENGTH, ConfigError, EnvConfig, apply_overrides, default_params,
+                             field_docs, param_names, validate_params, world_for_scenario)
 from packhunt.train.seeds import SEED_AXES
 
 
@@ -179,6 +180,24 @@ class TrainConfig:
     """updates per jitted chunk; logging, checkpoints and the progress bar run between chunks."""
     checkpoint_every: int = 5
     """chunks between periodic checkpoints (a final one is always written)."""
+    env: tuple = ()
+    """the world's EnvParams overrides, ((name, value), ...), applied to every env the trainer builds (rollout,
+    held-out evaluation, curriculum check, DAgger and PPO swarms; a swarm keeps its own field_length): on the
+    command line ``--param NAME=VALUE`` for any EnvParams field (or ``env.NAME``), in Python ``env={"attack_range":
+    8.0}``, in a sweep an ``[env]`` table. Stored in the checkpoint, and eval, export and the wrappers that load it
+    play in that world. () = the paper's world. The enemy's a_max is the training field enemy_max_accel."""
+    anneal_restart: bool = False
+    """with anneal_lr, when --resume extends a run to a larger total_steps: anneal the rest of the run linearly from
+    the current rate to 0 (then not bit-identical to a run given that total from the start). A resume-time option,
+    not compared against the checkpoint's config."""
+
+    def __post_init__(self):  # env given as a dict or as JSON's list of pairs: one sorted tuple of (name, value)
+        object.__setattr__(self, "env", world_tuple(self.env))
+
+    @property
+    def env_overrides(self) -> dict:
+        """The world's EnvParams overrides as a dict ({} = the paper's world)."""
+        return dict(self.env)
 
     @property
     def eval_enemy_max_accel_values(self) -> tuple[float, ...]:
@@ -283,7 +302,29 @@ class TrainConfig:
              f"a divisor of (num_envs + swarm_envs) * rollout_len = {self.steps_per_update}")
         need(self.eval_mode in EVAL_MODES, "eval_mode", "'greedy' or 'sampled'")
         self._validate_curriculum(need)
+        self._validate_world()
         return self
+
+    def _validate_world(self) -> None:
+        """The EnvParams overrides: known fields, none the config derives itself, and values in range (as
+        ``simulate`` checks them, in the group's and the swarm's world)."""
+        derived = derived_env_fields(self)
+        for name in self.env_overrides:
+            if name == "enemy_max_accel":
+                raise ConfigError("env.enemy_max_accel is the training field enemy_max_accel; set that instead "
+                                  "(--param enemy_max_accel=VALUE or --enemy-accel)")
+            if name not in param_names():
+                raise ConfigError(f"env.{name} is not an EnvParams field; allowed: {', '.join(param_names())}")
+            if name in derived:
+                raise ConfigError(f"env.{name} clashes with {derived[name]}, which sets {name}; change one of them")
+        for scenario in ("group", "swarm"):
+            groups = 1 if scenario == "group" else max(self.eval_groups, self.swarm_groups, self.clone_swarm_groups)
+            world = world_for_scenario(self.env_overrides, scenario)
+            try:
+                params, _ = apply_overrides(default_params(scenario, groups), EnvConfig(scenario, groups), world)
+                validate_params(params)
+            except ConfigError as err:
+                raise ConfigError(f"env.{err}") from None
 
     def _validate_curriculum(self, need) -> None:
         need(self.potential_from >= 0, "potential_from", ">= 0")
@@ -303,6 +344,30 @@ class TrainConfig:
         need(self.curriculum_spread_from >= 0, "curriculum_spread_from", ">= 0")
         need(0 <= self.curriculum_replay <= 1, "curriculum_replay", ">= 0 and <= 1")
         need(self.curriculum_scenario in CURRICULUM_SCENARIOS, "curriculum_scenario", "'group' or 'both'")
+
+
+# The EnvParams fields a training option sets itself: layout 'mixed' sets the pursuit layout's field and share,
+# reward 'sparse' zeroes eq. (48)'s dense weights (train/mappo.py builds them from these).
+MIXED_LAYOUT = dict(field_length=3 * ZONE_LENGTH, pursuit_prob=0.5)
+SPARSE_REWARD = dict(weight_dis=0.0, weight_encircle=0.0, weight_base=0.0, weight_time=0.0)
+
+
+def derived_env_fields(config: "TrainConfig") -> dict[str, str]:
+    """``{EnvParams field: the option that sets it}`` for ``config``'s layout and reward."""
+    out = {name: f"layout = {config.layout!r}" for name in MIXED_LAYOUT} if config.layout == "mixed" else {}
+    if config.reward == "sparse":
+        out.update({name: f"reward = {config.reward!r}" for name in SPARSE_REWARD})
+    return out
+
+
+def world_tuple(env) -> tuple:
+    """EnvParams overrides (a dict, or pairs) as the config stores them: a sorted tuple of ``(name, float)``."""
+    pairs = env.items() if isinstance(env, dict) else env
+    try:
+        out = {str(name): float(value) for name, value in pairs}
+    except (TypeError, ValueError):
+        raise ConfigError(f"env = {env!r} is malformed; allowed: a table of EnvParams field names to numbers") from None
+    return tuple(sorted(out.items()))
 
 
 TEACHERS = ("formation", "formation-tuned", "heuristic", "none")
@@ -408,6 +473,29 @@ def coerce(name: str, value: Any, text: bool = True, label: str | None = None) -
         return coerce_value(value, kind_of(fields[name]), label or name, text=text)
     except FieldError as err:
         raise ConfigError(str(err)) from None
+
+
+def training_overrides(values: dict[str, Any], text: bool = True) -> dict[str, Any]:
+    """``--param NAME=VALUE`` pairs as :func:`make_config`'s overrides: a training parameter (or a legacy name) in
+    its field's type, an EnvParams field (``NAME`` that is no training parameter, or ``env.NAME``) into ``env``.
+    ``enemy_max_accel`` is the training field."""
+    env_names = set(param_names()) - {f.name for f in dataclasses.fields(TrainConfig)} - set(LEGACY_NAMES)
+    out, world = {}, {}
+    for name, value in values.items():
+        if name.startswith("env."):
+            world[name[len("env."):]] = value
+        elif name in env_names:
+            world[name] = value
+        else:
+            out[name] = coerce(name, value, text=text)
+    for name, value in world.items():
+        try:
+            world[name] = float(value)
+        except (TypeError, ValueError):
+            raise ConfigError(f"env.{name} = {value!r} is not a number") from None
+    if world:
+        out["env"] = world
+    return out
 
 
 def help_text() -> str:

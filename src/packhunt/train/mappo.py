@@ -17,18 +17,15 @@ from packhunt import reward as reward_fn
 from packhunt import swarm as swarm_lib
 from packhunt.env import AutoResetWrapper, actor_env, hold, make, stack
 from packhunt.evaluate import actor_policy, run_episodes
-from packhunt.params import UAVS_PER_GROUP, ZONE_LENGTH, batch_axes
+from packhunt.params import UAVS_PER_GROUP, batch_axes, world_for_scenario
 from packhunt.policies import get_policy
 from packhunt.reward import TERMS
 from packhunt.sim.outcome import Outcome
-from packhunt.train.config import TrainConfig
+from packhunt.train.config import MIXED_LAYOUT, SPARSE_REWARD, TrainConfig
 from packhunt.train.losses import Batch, LossInfo, categorical, gae, ppo_loss
 from packhunt.train.networks import Actor, Critic
 from packhunt.train.seeds import over_seeds
 
-
-# The sparse reward of the §3.3.3 ablation: eq. (48) with every dense term's weight at 0.
-SPARSE_REWARD = dict(weight_dis=0.0, weight_encircle=0.0, weight_base=0.0, weight_time=0.0)
 
 
 class RunnerState(NamedTuple):
@@ -108,16 +105,30 @@ def spread_enemy(params, config: TrainConfig, n_envs: int):
     return params.replace(enemy_max_accel=spread), batch_axes(params, "enemy_max_accel")
 
 
+def world(config: TrainConfig, scenario: str) -> dict:
+    """The EnvParams overrides of every env the trainer builds in ``scenario`` ('group' or 'swarm'): the user's
+    world (``config.env``; a swarm keeps its own field_length) and what the layout and the reward set. The one
+    place the trainer's envs get their world: the rollout, the held-out evaluation, the curriculum check and the
+    DAgger and PPO swarms."""
+    out = world_for_scenario(config.env_overrides, scenario)
+    if config.layout == "mixed" and scenario == "group":
+        out.update(MIXED_LAYOUT)
+    if config.reward == "sparse":
+        out.update(SPARSE_REWARD)
+    return out
+
+
 def _eval_sets(config: TrainConfig):
     """The held-out evaluation's ``[(env, params)]``: one per scenario of ``eval_scenario`` ('both': group, swarm),
-    the params at every ``eval_enemy_max_accels``."""
+    the params at every ``eval_enemy_max_accels``, in the user's world (not the layout's or the reward's)."""
     accels = jnp.asarray(config.eval_enemy_max_accel_values, jnp.float32)
     if config.groups > 1:
-        sets = [make("swarm", groups=config.groups, grouping=False, action_space=config.action_space)]
+        sets = [make("swarm", groups=config.groups, grouping=False, action_space=config.action_space,
+                     **world_for_scenario(config.env_overrides, "swarm"))]
     else:
         scenarios = ("group", "swarm") if config.eval_scenario == "both" else (config.eval_scenario,)
-        sets = [make(s, groups=config.eval_groups if s == "swarm" else 1, action_space=config.action_space)
-                for s in scenarios]
+        sets = [make(s, groups=config.eval_groups if s == "swarm" else 1, action_space=config.action_space,
+                     **world_for_scenario(config.env_overrides, s)) for s in scenarios]
     return [(actor_env(env, config.obs_stack, config.decision_period), params.replace(enemy_max_accel=accels))
             for env, params in sets]
 
@@ -132,16 +143,16 @@ class CloneSwarm(NamedTuple):
     teacher: object
 
 
-def _stacked_swarm(config: TrainConfig, groups: int, reward: dict):
+def _stacked_swarm(config: TrainConfig, groups: int):
     """``(env, params)`` of a swarm of ``groups`` groups at the training a_max, every UAV seeing its own
     ``obs_stack`` frames (a group that takes over attacks with its own past)."""
     env, params = make("swarm", groups=groups, action_space=config.action_space, enemy_max_accel=config.enemy_max_accel,
-                       **reward)
+                       **world(config, "swarm"))
     return stack(env, config.obs_stack), params
 
 
-def _clone_swarm(config: TrainConfig, reward: dict) -> CloneSwarm:
-    env, params = _stacked_swarm(config, config.clone_swarm_groups, reward)
+def _clone_swarm(config: TrainConfig) -> CloneSwarm:
+    env, params = _stacked_swarm(config, config.clone_swarm_groups)
     params, axes = spread_enemy(params, config, config.clone_swarm_envs)
     teacher = get_policy(config.clone_swarm_teacher or config.teacher, env)
     return CloneSwarm(AutoResetWrapper(hold(env, config.decision_period)), params, axes, on_world(teacher, env))
@@ -157,8 +168,8 @@ class RolloutSwarm(NamedTuple):
     groups: int
 
 
-def _rollout_swarm(config: TrainConfig, reward: dict) -> RolloutSwarm:
-    env, params = _stacked_swarm(config, config.swarm_groups, reward)
+def _rollout_swarm(config: TrainConfig) -> RolloutSwarm:
+    env, params = _stacked_swarm(config, config.swarm_groups)
     teacher = None if config.teacher == "none" else on_world(get_policy(config.teacher, env), env)
     return RolloutSwarm(AutoResetWrapper(hold(env, config.decision_period)), params, teacher, config.swarm_groups)
 
@@ -173,19 +184,30 @@ def group_slice(x, first):
     return jax.lax.dynamic_slice_in_dim(x, first, UAVS_PER_GROUP)
 
 
+def learning_rate(segments: tuple, constant: float):
+    """Adam's rate: ``constant`` without segments; else linear from each segment's rate at its first optimiser
+    count to 0 at its end, the segments joined at their first counts (one segment: optax's linear decay)."""
+    if not segments:
+        return constant
+    schedules = [optax.linear_schedule(rate, 0.0, end - first) for first, rate, end in segments]
+    if len(schedules) == 1:
+        return schedules[0]
+    return optax.join_schedules(schedules, [first for first, _, _ in segments[1:]])
+
+
 class Trainer:
     """Builds the jitted ``init`` and ``chunk`` of one config."""
 
-    def __init__(self, config: TrainConfig):
+    def __init__(self, config: TrainConfig, lr_segments: tuple | None = None):
+        """``lr_segments``: the annealed learning rate's segments when a resume extended the run
+        (:func:`packhunt.train.runner.lr_segments`); None: one linear decay over the whole run."""
         self.config = config.validate()
-        layout = dict(field_length=3 * ZONE_LENGTH, pursuit_prob=0.5) if config.layout == "mixed" else {}
-        reward = SPARSE_REWARD if config.reward == "sparse" else {}
         if config.groups > 1:  # the ablation of grouping: one policy on the whole swarm
             env, params = make("swarm", groups=config.groups, grouping=False, action_space=config.action_space,
-                               enemy_max_accel=config.enemy_max_accel, **reward)
+                               enemy_max_accel=config.enemy_max_accel, **world(config, "swarm"))
         else:
             env, params = make("group", action_space=config.action_space, enemy_max_accel=config.enemy_max_accel,
-                               **layout, **reward)
+                               **world(config, "group"))
         env = stack(env, config.obs_stack)  # the actor's frames live in the env state (the env itself for 1)
         self.env, self.env_params = AutoResetWrapper(hold(env, config.decision_period)), params
         # The rollout's params, one row per env; the held-out evaluation stays at eval_enemy_max_accels.
@@ -193,8 +215,8 @@ class Trainer:
         self.eval_sets = _eval_sets(config)
         self.eval_env, self.eval_params = self.eval_sets[0]
         self.teacher = None if config.teacher == "none" else on_world(get_policy(config.teacher, env), env)
-        self.swarm = _clone_swarm(config, reward) if config.clone_swarm_envs and self.teacher is not None else None
-        self.ppo_swarm = _rollout_swarm(config, reward) if config.swarm_envs else None
+        self.swarm = _clone_swarm(config) if config.clone_swarm_envs and self.teacher is not None else None
+        self.ppo_swarm = _rollout_swarm(config) if config.swarm_envs else None
         if self.ppo_swarm is not None:
             self.swarm_rollout_params, self.swarm_axes = spread_enemy(self.ppo_swarm.params, config, config.swarm_envs)
         # The written-out gradient where XLA's CPU backend runs autodiff's own slowly: seeds batched by vmap and
@@ -205,7 +227,10 @@ class Trainer:
         self.critic = Critic(config.hidden, config.layers, config.groups, written_grad=written)
         self.n_uavs = env.n_uavs
         total = config.num_chunks * config.updates_per_chunk * config.num_epochs * config.num_minibatches
-        lr = optax.linear_schedule(config.lr, 0.0, total) if config.anneal_lr else config.lr
+        if lr_segments is None:
+            lr_segments = ((0, config.lr, total),) if config.anneal_lr else ()
+        self.lr_segments = tuple(tuple(s) for s in lr_segments)
+        lr = learning_rate(self.lr_segments, config.lr)
         # The actor's and the critic's gradients are clipped apart, so that large value gradients early on
         # (or while cloning) cannot shrink the actor's step to nothing under one global norm.
         clip = optax.multi_transform(
@@ -533,7 +558,8 @@ class Trainer:
         end, in the paper's group (``scenario`` 'group') or a swarm of ``swarm_groups`` groups ('swarm'): the success
         rate, ``[num_seeds]`` (the curriculum's advance signal, decision T17)."""
         groups = self.config.swarm_groups if scenario == "swarm" else 1
-        env, base_params = make(scenario, groups=groups, action_space=self.config.action_space)  # as eval's
+        env, base_params = make(scenario, groups=groups, action_space=self.config.action_space,  # as eval's
+                                **world_for_scenario(self.config.env_overrides, scenario))
         env = actor_env(env, self.config.obs_stack, self.config.decision_period)
 
         def one(actor_params, level):

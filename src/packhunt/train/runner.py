@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import shutil
 import time
 from pathlib import Path
 from typing import Callable, NamedTuple
@@ -11,7 +12,6 @@ from typing import Callable, NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from packhunt.io import atomic_write_text, read_csv_rows
 from packhunt.params import ConfigError
@@ -20,6 +20,8 @@ from packhunt.sim.outcome import OUTCOME_CODES, Outcome
 from packhunt.train import checkpoint
 from packhunt.train.clone import Cloner
 from packhunt.train.config import TrainConfig, from_dict
+from packhunt.train.interrupt import Interrupt
+from packhunt.train.progress import RunProgress, plan_line, progress_mode
 from packhunt.train.mappo import Metrics, RunnerState, Trainer
 
 METRIC_FIELDS = (
@@ -92,6 +94,7 @@ class _Start(NamedTuple):
     rows: list[dict]
     resumed: bool  # from a checkpoint of the run folder
     episodes: list[dict]  # the episodes.csv rows so far
+    path: Path | None  # the checkpoint it resumes (None: a fresh run)
 
 
 class BestTracker:
@@ -170,67 +173,43 @@ class MetricsCsv:
 
 
 class _TensorBoard:
-    """The PPO rows as TensorBoard scalars under ``folder/tb``, if tensorboardX imports."""
+    """Every metrics row (warm start, warm-up and PPO) as TensorBoard scalars under ``folder/tb``, on one step axis
+    (env-steps), if tensorboardX imports (open with ``tensorboard --logdir folder/tb``).
 
-    def __init__(self, folder: Path):
+    A run starts its events afresh from the rows it goes on from (none, or a resume's rows before its checkpoint),
+    so a resumed run's events hold each step once, in one file, never the chunks a killed run logged past it."""
+
+    def __init__(self, folder: Path, rows: list[dict]):
         try:  # optional at run time, and slow to import: metrics.csv has everything
             from tensorboardX import SummaryWriter
         except ImportError:
             self.writer = None
             return
+        shutil.rmtree(folder / "tb", ignore_errors=True)
         self.writer = SummaryWriter(str(folder / "tb"))
+        self.log(rows)
 
     def log(self, rows: list[dict]) -> None:
         if self.writer is None:
             return
         for row in rows:
             for name, value in row.items():
-                if name not in ("seed", "phase", "chunk", "updates", "env_steps") and value == value:
-                    self.writer.add_scalar(f"seed{row['seed']}/{name}", float(value), int(row["env_steps"]))
-            self.writer.flush()
+                if name in ("seed", "phase", "chunk", "updates", "env_steps") or value in ("", None):
+                    continue
+                value = float(value)
+                if value == value:
+                    self.writer.add_scalar(f"seed{row['seed']}/{name}", value, int(row["env_steps"]))
+        self.writer.flush()
 
     def close(self):
         if self.writer is not None:
             self.writer.close()
 
 
-class _ProgressBar:
-    """The rich progress bar (updates of PPO, then rounds of the warm start above them); inert if not ``enabled``."""
-
-    def __init__(self, enabled: bool, total: int, completed: int):
-        self.bar = None
-        if not enabled:
-            return
-        self.bar = Progress(TextColumn("[bold]train"), BarColumn(), TextColumn("{task.completed}/{task.total} updates"),
-                            TextColumn("{task.fields[rate]}"), TextColumn("{task.fields[success]}"), TimeElapsedColumn(),
-                            TextColumn("ETA"), TimeRemainingColumn())
-        self.task = self.bar.add_task("train", total=total, completed=completed, rate="", success="")
-        self.clone_task = None
-        self.bar.start()
-
-    def start_clone(self, rounds: int) -> None:
-        if self.bar is not None:
-            self.clone_task = self.bar.add_task("clone", total=rounds, rate="", success="")
-
-    def clone_round(self, done: int, rate: float, scores) -> None:
-        if self.bar is not None:
-            self.bar.update(self.clone_task, completed=done, rate=f"{rate:,.0f} env-steps/s",
-                            success=f"greedy {np.nanmean(scores):.0%}")
-
-    def chunk(self, updates: int, rate: float, rows: list[dict]) -> None:
-        if self.bar is not None:
-            rates = [r["success_rate"] for r in rows if r["episodes"]]
-            self.bar.update(self.task, completed=updates, rate=f"{rate:,.0f} env-steps/s",
-                            success=f"success {np.mean(rates):.0%}" if rates else "success -")
-
-    def stop(self) -> None:
-        if self.bar is not None:
-            self.bar.stop()
-
-
-def _header(config: TrainConfig, chunk: int, updates: int, env_steps: int, wall_s: float) -> dict:
-    """A checkpoint's header: the config and where the run stands."""
-    return dict(config=checkpoint.config_dict(config), chunk=chunk, updates=updates, env_steps=env_steps, wall_s=wall_s)
+def _header(trainer: Trainer, chunk: int, updates: int, env_steps: int, wall_s: float) -> dict:
+    """A checkpoint's header: the config, where the run stands and the learning rate's segments."""
+    return dict(config=checkpoint.config_dict(trainer.config), chunk=chunk, updates=updates, env_steps=env_steps,
+                wall_s=wall_s, lr_segments=[list(s) for s in trainer.lr_segments])
 
 
 def _seed(tree, i: int):
@@ -253,95 +232,192 @@ def _checkpoint_due(config: TrainConfig, chunk: int, last: bool) -> bool:
     return (chunk + 1) % config.checkpoint_every == 0 or last
 
 
+class RunResult(NamedTuple):
+    """How :func:`train` ended: ``status`` 'finished' (every chunk done), 'already finished' (a resume of a run with
+    nothing left), 'stopped' (``max_chunks`` / ``time_limit_s``) or 'interrupted' (Ctrl-C); ``phase`` 'warm start' or
+    'PPO' (where it was)."""
+
+    status: str
+    phase: str
+    chunk: int  # the PPO chunks done
+    env_steps: int
+
+
 def train(
     config: TrainConfig,
     out: str | Path,
     resume: bool = False,
-    progress: bool = True,
+    progress: bool | str = True,
     warn: Callable[[str], None] = print,
     max_chunks: int | None = None,
     time_limit_s: float | None = None,
 ) -> dict:
-    """Train ``config`` into the run folder ``out``; returns the metrics rows, the final checkpoint, the runner.
+    """Train ``config`` into the run folder ``out``; returns the metrics rows, the final checkpoint, the runner and
+    how it ended (``result``, a :class:`RunResult`).
 
-    ``max_chunks`` / ``time_limit_s`` stop early (after a whole chunk), with a checkpoint at the stop.
+    ``resume`` goes on from the newest valid checkpoint of ``out``; a larger ``total_steps`` than the checkpoint's
+    extends the run (with a constant learning rate bit for bit as a run given that total from the start).
+    ``max_chunks`` / ``time_limit_s`` stop early (after a whole chunk), with a checkpoint at the stop; so does Ctrl-C
+    (in the main thread), whose second press quits at once. ``progress``: bars on a terminal and plain lines
+    elsewhere (True), plain lines ('lines') or nothing (False).
     Every ``eval_every`` chunks (and after each DAgger round) each seed's policy plays the same held-out
-    episodes (``eval_mode``: greedy, or sampled with greedy beside it); the runner state holding each seed's best policy so far (the highest success
-    rate, ties broken by the shorter mean interception time) is written to ``best.ckpt``.
+    episodes (``eval_mode``: greedy, or sampled with greedy beside it); the runner state holding each seed's best
+    policy so far (the highest success rate, ties broken by the shorter mean interception time) is written to
+    ``best.ckpt``.
     """
-    started = time.perf_counter()
     out = Path(out)
-    trainer = Trainer(config)
-    start = _start(trainer, out, resume, warn)
+    trainer, start = _trainer_and_start(config, out, resume, warn)
+    config = trainer.config
     best = BestTracker(out / BEST, config.num_seeds, config.eval_episodes)
-    if resume:
+    if start.resumed:
         best.restore(start.runner, warn)
-    eval_key = trainer.eval_key()
-    tb = _TensorBoard(out)
     out.mkdir(parents=True, exist_ok=True)
-    end_chunk = config.num_chunks if max_chunks is None else min(config.num_chunks, start.chunk + max_chunks)
-    metrics_csv = MetricsCsv(out / METRICS, start.rows)
-    episodes_csv = MetricsCsv(out / EPISODES, start.episodes, EPISODE_FIELDS)
-    bar = _ProgressBar(progress, config.num_chunks * config.updates_per_chunk, start.chunk * config.updates_per_chunk)
-    runner, elapsed, last_ckpt = start.runner, start.elapsed, None
-    try:
-        if config.clone_env_steps and not start.resumed:
-            runner, elapsed = _warm_start(trainer, runner, metrics_csv, eval_key, best, bar)
-            header = _header(config, 0, 0, config.clone_env_steps, elapsed)
-            last_ckpt = checkpoint.save(out / checkpoint.checkpoint_name(0), runner, header)
-            checkpoint.save(out / CLONE, runner, header)  # the warm start alone, kept for comparison (never pruned)
-        for chunk in range(start.chunk, end_chunk):
-            runner, elapsed, new_rows, rate, episodes = _train_chunk(trainer, runner, chunk, elapsed, eval_key, best)
-            metrics_csv.add(new_rows)
-            episodes_csv.add(episodes)
+    run = _Run(trainer, out, start, best, progress_mode(progress), max_chunks, time_limit_s)
+    with Interrupt(boundary="the current DAgger round" if run.warm_start_due else "the current PPO chunk") as stop:
+        stop.last_checkpoint = start.path
+        result = run.go(stop)
+    return {"rows": run.metrics_csv.rows, "checkpoint": run.last_ckpt, "runner": run.runner, "trainer": trainer,
+            "best": best.saved, "best_eval_success": best.score.tolist(), "result": result}
+
+
+class _Run:
+    """One call of :func:`train`: the warm start if due, then the PPO chunks, with their outputs."""
+
+    def __init__(self, trainer, out: Path, start: _Start, best: BestTracker, mode: str, max_chunks, time_limit_s):
+        config = trainer.config
+        self.trainer, self.out, self.start, self.best, self.config = trainer, out, start, best, config
+        self.started, self.time_limit_s = time.perf_counter(), time_limit_s
+        self.end_chunk = config.num_chunks if max_chunks is None else min(config.num_chunks, start.chunk + max_chunks)
+        self.metrics_csv = MetricsCsv(out / METRICS, start.rows)
+        self.episodes_csv = MetricsCsv(out / EPISODES, start.episodes, EPISODE_FIELDS)
+        self.progress = RunProgress(mode)
+        self.runner, self.elapsed, self.last_ckpt = start.runner, start.elapsed, start.path
+        self.warm_start_due = bool(config.clone_env_steps) and not start.resumed
+        self.eval_key = trainer.eval_key()
+
+    def go(self, stop: Interrupt) -> RunResult:
+        config = self.config
+        if self.start.chunk >= config.num_chunks:
+            return RunResult("already finished", "PPO", self.start.chunk, _counts(config, self.start.chunk - 1)[1])
+        self.progress.plan(plan_line(config, self.start.chunk, self.warm_start_due))
+        tb = _TensorBoard(self.out, self.start.rows)
+        try:
+            if self.warm_start_due:
+                done = _warm_start(self, tb, stop)
+                if done < config.clone_rounds:
+                    return RunResult("interrupted", "warm start", 0, done * config.clone_envs * config.clone_rollout)
+                header = _header(self.trainer, 0, 0, config.clone_env_steps, self.elapsed)
+                self.last_ckpt = stop.last_checkpoint = checkpoint.save(
+                    self.out / checkpoint.checkpoint_name(0), self.runner, header)
+                checkpoint.save(self.out / CLONE, self.runner, header)  # the warm start alone, kept for comparison
+            return self._ppo(tb, stop)
+        finally:
+            self.progress.stop()
+            tb.close()
+
+    def _ppo(self, tb: _TensorBoard, stop: Interrupt) -> RunResult:
+        config, done = self.config, self.start.chunk
+        self.progress.start_ppo(config.num_chunks, done)
+        for chunk in range(self.start.chunk, self.end_chunk):
+            self.runner, self.elapsed, new_rows, rate, episodes = _train_chunk(
+                self.trainer, self.runner, chunk, self.elapsed, self.eval_key, self.best)
+            self.metrics_csv.add(new_rows)
+            self.episodes_csv.add(episodes)
             tb.log(new_rows)
-            out_of_time = _out_of_time(started, time_limit_s)
+            halt = _out_of_time(self.started, self.time_limit_s) or stop.requested
             updates, env_steps = _counts(config, chunk)
-            if _checkpoint_due(config, chunk, last=chunk + 1 == end_chunk or out_of_time):
-                header = _header(config, chunk + 1, updates, env_steps, elapsed)
-                last_ckpt = checkpoint.save(out / checkpoint.checkpoint_name(updates), runner, header)
-                checkpoint.prune(out)
-            bar.chunk(updates, rate, new_rows)
-            if out_of_time:
-                break
-    finally:
-        bar.stop()
-        tb.close()
-    return {"rows": metrics_csv.rows, "checkpoint": last_ckpt, "runner": runner, "trainer": trainer,
-            "best": best.saved, "best_eval_success": best.score.tolist()}
+            if _checkpoint_due(config, chunk, last=chunk + 1 == self.end_chunk or halt):
+                header = _header(self.trainer, chunk + 1, updates, env_steps, self.elapsed)
+                self.last_ckpt = stop.last_checkpoint = checkpoint.save(
+                    self.out / checkpoint.checkpoint_name(updates), self.runner, header)
+                checkpoint.prune(self.out)
+            self.progress.ppo_chunk(chunk, env_steps, rate, new_rows)
+            done = chunk + 1
+            if halt:
+                return RunResult("interrupted" if stop.requested else "stopped", "PPO", done, env_steps)
+        status = "finished" if done >= config.num_chunks else "stopped"
+        return RunResult(status, "PPO", done, _counts(config, done - 1)[1])
 
 
-def _start(trainer: Trainer, out: Path, resume: bool, warn: Callable[[str], None]) -> _Start:
-    """A fresh runner, or with ``resume`` the newest valid checkpoint of ``out`` and the metrics rows of the
-    chunks before it. Checkpoints in ``out`` without ``resume`` are an error; temporary files of a write
-    killed midway are removed."""
+def _trainer_and_start(config: TrainConfig, out: Path, resume: bool, warn) -> tuple[Trainer, _Start]:
+    """The trainer of ``config`` and where its run starts: with ``resume``, the newest valid checkpoint of ``out``
+    (its config checked against ``config``; an extension with ``anneal_restart`` anneals on from its rate)."""
     existing = checkpoint.list_checkpoints(out)
     if existing and not resume:
         raise ConfigError(f"--out {out} already holds checkpoints; pass --resume to continue it, or pick a new folder")
+    path = checkpoint.latest_valid(out, warn) if resume and existing else None
+    meta = checkpoint.read_header(path)[0] if path else {}
+    if path:
+        _check_config(path, meta, config)
+    trainer = Trainer(config, lr_segments=lr_segments(config, meta))
+    return trainer, _start(trainer, out, path)
+
+
+def lr_segments(config: TrainConfig, meta: dict) -> tuple:
+    """The learning rate's linear segments ``((first optimiser count, rate there, count where it reaches 0), ...)``
+    with ``anneal_lr``: one over the whole run, plus one each time ``anneal_restart`` extended it (from the count
+    and rate of the checkpoint it resumed, header ``meta``); () without annealing."""
+    if not config.anneal_lr:
+        return ()
+    per_chunk = config.updates_per_chunk * config.num_epochs * config.num_minibatches
+    total = config.num_chunks * per_chunk
+    if not meta:
+        return ((0, config.lr, total),)
+    saved = tuple(tuple(s) for s in meta.get("lr_segments", ()))
+    if not saved:  # a checkpoint from before segments were stored: one segment over its own total
+        saved = ((0, config.lr, from_dict(meta["config"]).num_chunks * per_chunk),)
+    if saved[-1][2] == total:
+        return saved
+    count = int(meta["chunk"]) * per_chunk
+    first, rate, end = saved[-1]
+    return saved + ((count, rate * max(0.0, 1.0 - (count - first) / (end - first)), total),)
+
+
+def _start(trainer: Trainer, out: Path, path: Path | None) -> _Start:
+    """A fresh runner, or the runner of checkpoint ``path`` and the metrics rows of the chunks before it.
+    Temporary files of a write killed midway are removed."""
     runner = trainer.init(trainer.seed_keys())
-    start = _Start(runner, 0, 0.0, [], False, [])
-    if resume and existing:
-        path = checkpoint.latest_valid(out, warn)
+    start = _Start(runner, 0, 0.0, [], False, [], None)
+    if path is not None:
         runner, meta = checkpoint.restore(path, runner)
-        _check_config(path, meta, trainer.config)
         chunk = int(meta["chunk"])
         rows = [r for r in read_csv_rows(out / METRICS, missing_ok=True) if int(r["chunk"]) < chunk]
         episodes = [r for r in read_csv_rows(out / EPISODES, missing_ok=True) if int(r["chunk"]) < chunk]
-        start = _Start(runner, chunk, float(meta.get("wall_s", 0.0)), rows, True, episodes)
+        start = _Start(runner, chunk, float(meta.get("wall_s", 0.0)), rows, True, episodes, path)
     for stale in out.glob(".ckpt-*"):  # temporary files of a run killed while writing
         stale.unlink(missing_ok=True)
     return start
 
 
+RESUME_OPTIONS = ("anneal_restart",)
+"""config fields that say how to resume, not what the run is: never compared with the checkpoint's."""
+
+
 def _check_config(path: Path, meta: dict, config: TrainConfig) -> None:
-    """Resume only with the configuration a checkpoint was made with (its legacy field names mapped,
-    fields added to TrainConfig since at their defaults)."""
+    """Resume only with the configuration a checkpoint was made with (its legacy field names mapped, fields added
+    to TrainConfig since at their defaults), but for a larger ``total_steps``: an extension (with ``anneal_lr``
+    only with ``anneal_restart``). A refusal names every field that differs, with both values."""
     try:
         saved = checkpoint.config_dict(from_dict(meta.get("config", {})))
-    except (TypeError, ConfigError):  # a field this version does not know, or one given twice
-        saved = None
-    if saved != checkpoint.config_dict(config):
-        raise ConfigError(f"checkpoint {path}: was made with another configuration; resume with the same options")
+    except (TypeError, ConfigError) as err:  # a field this version does not know, or one given twice
+        raise ConfigError(f"checkpoint {path}: its configuration is not readable by this version ({err})") from None
+    given = checkpoint.config_dict(config)
+    differ = {k: (saved.get(k), v) for k, v in given.items() if k not in RESUME_OPTIONS and saved.get(k) != v}
+    total = differ.pop("total_steps", None)
+    if differ:
+        fields = "; ".join(f"{k} = {old!r} there, {new!r} here" for k, (old, new) in differ.items())
+        raise ConfigError(f"checkpoint {path}: was made with another configuration ({fields}); resume with its values")
+    if total is None:
+        return
+    old, new = total
+    if new < old:
+        raise ConfigError(f"total_steps = {new} is below checkpoint {path}'s {old}; allowed: >= {old} (a resume "
+                          "extends a run, never shortens it)")
+    if config.anneal_lr and not config.anneal_restart:
+        raise ConfigError(f"total_steps = {new} differs from checkpoint {path}'s {old} with anneal_lr = True (the "
+                          f"rate reaches 0 at {old}); allowed: total_steps {old}, or --param anneal_restart=true to "
+                          "anneal the rest linearly from the current rate (then not bit-identical to a run given "
+                          f"{new} from the start), or anneal_lr = False")
 
 
 def _train_chunk(trainer: Trainer, runner, chunk: int, elapsed: float, eval_key, best: BestTracker):
@@ -370,7 +446,7 @@ def _train_chunk(trainer: Trainer, runner, chunk: int, elapsed: float, eval_key,
         elapsed += time.perf_counter() - t_eval  # wall-clock counts the held-out evaluations too
         for row in rows:
             row["wall_s"] = round(elapsed, 3)
-        best.update(runner, evaluation, chunk + 1, _header(config, chunk + 1, updates, env_steps, elapsed))
+        best.update(runner, evaluation, chunk + 1, _header(trainer, chunk + 1, updates, env_steps, elapsed))
     if config.curriculum_start:
         t_check = time.perf_counter()
         runner = _advance_curriculum(trainer, runner, chunk, rows)
@@ -414,42 +490,44 @@ def _advance_curriculum(trainer: Trainer, runner, chunk: int, rows: list[dict]):
     return runner._replace(level=jnp.asarray(raised, jnp.float32))
 
 
-def _warm_start(trainer: Trainer, runner, metrics_csv: MetricsCsv, eval_key, best: BestTracker, bar: _ProgressBar):
-    """DAgger of the teacher into every seed's actor (:mod:`packhunt.train.clone`); returns the runner and the time.
+def _warm_start(run: _Run, tb: _TensorBoard, stop: Interrupt) -> int:
+    """DAgger of the teacher into every seed's actor (:mod:`packhunt.train.clone`); returns the rounds done (all of
+    them, or fewer after a Ctrl-C: a warm start is not resumable, it restarts). ``run.runner`` and ``run.elapsed``
+    go on from it.
 
     After each round each seed's greedy actor plays the held-out episodes (if ``eval_every``): its
     score goes into the round's metrics row and may become the seed's best policy.
     """
-    config = trainer.config
+    trainer, config = run.trainer, run.config
     cloner = Cloner(trainer)
-    state = cloner.init(runner)
-    elapsed = 0.0
-    bar.start_clone(config.clone_rounds)
+    state = cloner.init(run.runner)
+    run.progress.start_warm(config.clone_rounds)
     steps_per_round = config.clone_envs * config.clone_rollout
     for round_ in range(config.clone_rounds):
         t0 = time.perf_counter()
         state, metrics = cloner.round(state)
         jax.block_until_ready(state)
         dt = time.perf_counter() - t0
-        elapsed += dt
-        runner = runner._replace(params=dict(runner.params, actor=state.actor))
-        evaluation = (tuple(map(np.asarray, trainer.evaluate(runner, eval_key, mode=config.eval_mode)))
+        run.runner = run.runner._replace(params=dict(run.runner.params, actor=state.actor))
+        evaluation = (tuple(map(np.asarray, trainer.evaluate(run.runner, run.eval_key, mode=config.eval_mode)))
                       if config.eval_every else None)
         scores = evaluation[0] if evaluation else np.full(config.num_seeds, np.nan)
-        elapsed += time.perf_counter() - t0 - dt  # wall-clock counts the held-out evaluations too
+        run.elapsed += time.perf_counter() - t0  # wall-clock counts the held-out evaluations too
         env_steps = (round_ + 1) * steps_per_round
         rate = steps_per_round * config.num_seeds / dt
-        metrics_csv.add([
-            _clone_row(_seed(metrics, i), config.seed + i, round_, config.clone_rounds, env_steps, elapsed, rate,
-                       float(scores[i]))
-            for i in range(config.num_seeds)
-        ])
+        rows = [_clone_row(_seed(metrics, i), config.seed + i, round_, config.clone_rounds, env_steps, run.elapsed,
+                           rate, float(scores[i])) for i in range(config.num_seeds)]
+        run.metrics_csv.add(rows)
+        tb.log(rows)
         if config.eval_every:
-            best.update(runner, evaluation, round_ - config.clone_rounds + 1, _header(config, 0, 0, env_steps, elapsed))
-        bar.clone_round(round_ + 1, rate, scores)
+            run.best.update(run.runner, evaluation, round_ - config.clone_rounds + 1,
+                            _header(trainer, 0, 0, env_steps, run.elapsed))
+        run.progress.warm_round(round_ + 1, config.clone_rounds, rate, scores, env_steps)
+        if stop.requested and round_ + 1 < config.clone_rounds:
+            return round_ + 1
     # PPO goes on in the cloned rollout's environments
-    runner = runner._replace(env_state=state.env_state, obs=state.obs)
-    return runner, elapsed
+    run.runner = run.runner._replace(env_state=state.env_state, obs=state.obs)
+    return config.clone_rounds
 
 
 def _merge_seeds(best, runner, take):
