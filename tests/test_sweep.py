@@ -249,3 +249,32 @@ def test_run_one_reads_a_done_folder_back(local):
     out, summary = local
     spec = expand(load_config(out.parent / "tiny.toml"))[0]
     assert run_one(spec, out) == summary["runs"][spec.name]
+
+
+def test_env_table_sets_the_world_of_every_run_and_its_name():
+    text = tiny_toml("/tmp/unused") + "[env]\nattack_range = 8\nweight_encircle = 5.0\n"
+    config = parse_config(text)
+    specs = expand(config)
+    assert [s.name for s in specs] == [n + "-attack_range8-weight_encircle5" for n in NAMES]
+    assert specs[0].train_config().env_overrides == {"attack_range": 8.0, "weight_encircle": 5.0}
+    assert config.to_dict()["env"] == {"attack_range": 8.0, "weight_encircle": 5.0}
+    with pytest.raises(ConfigError, match="env.attack_rang is not a field of the world; allowed: drag"):
+        parse_config(tiny_toml("/tmp/unused") + "[env]\nattack_rang = 8\n")
+    with pytest.raises(ConfigError, match=r"run bio-fast-a0.45-s0-attack_range-1: env.attack_range = -1.0 is out of "
+                                          r"range; allowed: > 0"):
+        parse_config(tiny_toml("/tmp/unused") + "[env]\nattack_range = -1\n")
+
+
+@pytest.mark.slow
+def test_a_done_run_of_another_config_is_refused_and_a_larger_total_extends_it(local, tiny, tmp_path):
+    import shutil
+
+    out = tmp_path / "changed"
+    shutil.copytree(local[0] / NAMES[0], out / NAMES[0])  # DONE included
+    cache = tiny.parent / "jaxcache"
+    one_seed = lambda **train: parse_config(tiny_toml(cache, **train).replace("seeds = [0, 1]", "seeds = [0]"))  # noqa: E731
+    summary = run_sweep(one_seed(lr=1e-4), out, echo=lambda m: None)
+    assert not summary["runs"] and "(lr = 0.0003 there, 0.0001 here)" in summary["failed"][NAMES[0]]
+    summary = run_sweep(one_seed(total_steps=1024, anneal_restart=True), out, echo=lambda m: None)
+    result = summary["runs"][NAMES[0]]
+    assert not summary["info"][NAMES[0]]["skipped"] and result["chunks"] == 4 and result["env_steps"] == 1024

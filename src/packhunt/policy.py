@@ -30,7 +30,7 @@ from packhunt.actions import ACTION_NAMES
 from packhunt.env import actor_env
 from packhunt.evaluate import EpisodeResults, actor_policy, grid_cells, run_episodes_grid
 from packhunt.observe import OBS_SIZE
-from packhunt.params import ConfigError
+from packhunt.params import ConfigError, world_for_scenario
 from packhunt.train import checkpoint
 from packhunt.train.config import TrainConfig, from_dict
 from packhunt.train.networks import Actor
@@ -99,6 +99,16 @@ class TrainedPolicy:
         """The actor as a policy of ``wrap(env)`` (see :func:`packhunt.evaluate.actor_policy`): it takes that
         env's states, so run its episodes in ``wrap(env)`` (for ``obs_stack`` 1, ``env`` itself)."""
         return actor_policy(self.logits_fn, self.actor_params, self.wrap(env), mode)
+
+    @property
+    def world(self) -> dict:
+        """The EnvParams overrides of the world it was trained in ({}: the paper's world, and every checkpoint
+        written before worlds were stored)."""
+        return self.config.env_overrides
+
+    def world_for(self, scenario: str, warn=None) -> dict:
+        """:attr:`world` as it applies to ``scenario``: a swarm keeps its own field_length (``warn`` says so)."""
+        return world_for_scenario(self.world, scenario, warn)
 
     def grid(self, env, params, mode: str, seed: int, n_episodes: int, enemy_max_accels, lanes: int | None = None):
         """:func:`evaluate_actor_grid` of this policy: one result cell per enemy a_max."""

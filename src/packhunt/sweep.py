@@ -2,7 +2,9 @@
 the evaluation grid of its best policy, in-process (``local``) or as Ray tasks on a cluster (``ray``).
 
 Every run writes to its own folder ``DIR/<run-name>/`` (checkpoints, ``metrics.csv``, ``eval.json``,
-``result.json`` and, last, ``DONE``). A run whose ``DONE`` exists is skipped and its result read back; a run
+``result.json`` and, last, ``DONE``; the name holds the ``[env]`` overrides). A run whose ``DONE`` exists is
+skipped and its result read back if its checkpoint's config is the file's; a larger ``total_steps`` extends it, any
+other difference is refused, naming the fields; a run
 that dies is retried (``sweep.retries`` times) and resumes from its latest valid checkpoint, which the trainer
 makes bit-exact. A run's result holds no wall-clock values, so the two backends' results compare equal for
 the same seeds (on the same kind of CPU; see docs/cluster.md). ``DIR/sweep.json`` sums up every run.
@@ -18,6 +20,8 @@ The TOML file (each key's rule is its field's metadata below, read by :mod:`pack
     compile_cache = "/tmp/packhunt-jax-cache" # optional: a persistent JAX compilation cache
     [train]                                    # TrainConfig overrides shared by every run
     total_steps = 100000
+    [env]                                      # optional: the world's EnvParams overrides (TrainConfig.env)
+    attack_range = 8.0
     [eval]
     episodes = 200
     accels = [0.45, 0.6, 0.75, 0.9]
@@ -51,10 +55,10 @@ from packhunt import policy, results
 from packhunt.env import make
 from packhunt.fields import FieldError, field, read_tables, to_table
 from packhunt.io import atomic_write_text
-from packhunt.params import ACTION_SPACES, MODES, ConfigError
+from packhunt.params import ACTION_SPACES, MODES, ConfigError, param_names
 from packhunt.train import checkpoint
-from packhunt.train.config import PRESETS, TrainConfig, coerce, current_name, make_config
-from packhunt.train.runner import train
+from packhunt.train.config import PRESETS, TrainConfig, coerce, current_name, from_dict, make_config
+from packhunt.train.runner import check_resume, train
 
 DONE = "DONE"
 RESULT = "result.json"
@@ -126,10 +130,13 @@ class RunSpec:
     train: tuple[tuple[str, Any], ...] = ()
     eval: EvalSpec = EvalSpec()
     compile_cache: str | None = None
+    env: tuple[tuple[str, float], ...] = ()
+    """the world's EnvParams overrides ([env])."""
 
     def train_config(self) -> TrainConfig:
         return make_config(self.preset, **dict(self.train), action_space=self.action_space, seed=self.seed,
-                           enemy_max_accel=self.enemy_max_accel, enemy_max_accel_high=self.enemy_max_accel_high)
+                           enemy_max_accel=self.enemy_max_accel, enemy_max_accel_high=self.enemy_max_accel_high,
+                           env=dict(self.env))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -152,15 +159,18 @@ class SweepConfig:
     eval: EvalSpec = EvalSpec()
     ray: RayOptions = RayOptions()
     source: str = "sweep.toml"
+    env: tuple[tuple[str, float], ...] = ()
+    """the world's EnvParams overrides shared by every run ([env]; sorted)."""
 
     def to_dict(self) -> dict:
         """The file's tables under their TOML keys (what ``sweep.json`` holds; :func:`parse_config` reads it)."""
-        return {"sweep": to_table(self), "train": dict(self.train), "eval": to_table(self.eval),
+        return {"sweep": to_table(self), "train": dict(self.train), "env": dict(self.env), "eval": to_table(self.eval),
                 "ray": to_table(self.ray)}
 
 
-TABLES = {"sweep": SweepConfig, "train": None, "eval": EvalSpec, "ray": RayOptions}
-"""a sweep file's tables and the dataclass each fills ([train]: TrainConfig fields, see :func:`_train_table`)."""
+TABLES = {"sweep": SweepConfig, "train": None, "env": None, "eval": EvalSpec, "ray": RayOptions}
+"""a sweep file's tables and the dataclass each fills ([train]: TrainConfig fields, see :func:`_train_table`;
+[env]: EnvParams fields, see :func:`_env_table`)."""
 
 
 # --------------------------------------------------------------------------------------------- parsing
@@ -191,7 +201,7 @@ def parse_config(text: str | dict, source: str = "sweep.toml") -> SweepConfig:
     try:
         tables = read_tables(data, TABLES, required={
             "sweep": "it names the grid (seeds, action_spaces, enemy_accel, presets)"})
-        config = SweepConfig(**tables["sweep"], train=_train_table(tables["train"]),
+        config = SweepConfig(**tables["sweep"], train=_train_table(tables["train"]), env=_env_table(tables["env"]),
                              eval=EvalSpec(**tables["eval"]), ray=RayOptions(**tables["ray"]), source=source)
         pair_key = "enemy_max_accel" if "enemy_max_accel" in data["sweep"] else "enemy_accel"
         _check_runs(config, f"sweep.{pair_key}")
@@ -220,6 +230,21 @@ def _train_table(table: dict) -> tuple[tuple[str, Any], ...]:
     return tuple(sorted(out.items()))
 
 
+def _env_table(table: dict) -> tuple[tuple[str, float], ...]:
+    """An [env] table as the world's overrides ``((name, value), ...)``, sorted: EnvParams fields and numbers (the
+    ranges are checked with each run's TrainConfig)."""
+    out = {}
+    for key, value in sorted(table.items()):
+        if key not in param_names() or key == "enemy_max_accel":
+            allowed = ", ".join(n for n in param_names() if n != "enemy_max_accel")
+            raise FieldError(f"env.{key} is not a field of the world; allowed: {allowed} (the enemy's a_max is "
+                             "sweep.enemy_accel)")
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise FieldError(f"env.{key} = {value!r} is not a number")
+        out[key] = float(value)
+    return tuple(out.items())
+
+
 def _check_runs(config: SweepConfig, pair_key: str) -> None:
     """Distinct run names, and every run's TrainConfig valid (:class:`FieldError` naming the run)."""
     specs = expand(config)
@@ -234,18 +259,20 @@ def _check_runs(config: SweepConfig, pair_key: str) -> None:
             raise FieldError(f"run {spec.name}: {err}") from None
 
 
-def run_name(preset: str, action_space: str, accel: float, accel_max: float, seed: int) -> str:
-    """E.g. ``bio-fast-a0.45-s0``, or ``bio-fast-a0.45-0.9-s0`` with domain randomisation up to 0.9."""
+def run_name(preset: str, action_space: str, accel: float, accel_max: float, seed: int, env=()) -> str:
+    """E.g. ``bio-fast-a0.45-s0``, ``bio-fast-a0.45-0.9-s0`` with domain randomisation up to 0.9, or
+    ``bio-fast-a0.45-s0-attack_range8`` in a world with ``[env] attack_range = 8``."""
     span = f"a{accel:g}" + (f"-{accel_max:g}" if accel_max else "")
-    return f"{action_space}-{preset}-{span}-s{seed}"
+    world = "".join(f"-{name}{value:g}" for name, value in env)
+    return f"{action_space}-{preset}-{span}-s{seed}{world}"
 
 
 def expand(config: SweepConfig) -> list[RunSpec]:
     """The grid's runs in a fixed order: presets, action spaces, acceleration ranges, then seeds."""
     return [
-        RunSpec(name=run_name(preset, space, a, a_high, seed), preset=preset, action_space=space, enemy_max_accel=a,
-                enemy_max_accel_high=a_high, seed=seed, train=config.train, eval=config.eval,
-                compile_cache=config.compile_cache)
+        RunSpec(name=run_name(preset, space, a, a_high, seed, config.env), preset=preset, action_space=space,
+                enemy_max_accel=a, enemy_max_accel_high=a_high, seed=seed, train=config.train, eval=config.eval,
+                compile_cache=config.compile_cache, env=config.env)
         for preset in config.presets
         for space in config.action_spaces
         for a, a_high in config.enemy_max_accel
@@ -319,14 +346,15 @@ def run_one(spec: RunSpec, out_dir, warn: Callable[[str], None] | None = None) -
     """Train ``spec`` into ``out_dir/<name>`` (resuming from its latest valid checkpoint if it holds any), then
     evaluate its best policy over the eval grid; returns the run's result (no wall-clock values in it).
 
-    A folder whose ``DONE`` exists is not trained again: its result is read back.
+    A folder whose ``DONE`` exists is not trained again if its checkpoint was made with the spec's config: its
+    result is read back; a larger ``total_steps`` extends it; any other difference raises :class:`ConfigError`.
     """
     folder = Path(out_dir) / spec.name
-    done = read_done(folder)
+    config = spec.train_config()
+    done = done_result(folder, config)
     if done is not None:
         return done
     warn = warn or (lambda msg: None)
-    config = spec.train_config()
     folder.mkdir(parents=True, exist_ok=True)
     resumed = None
     if checkpoint.list_checkpoints(folder):
@@ -356,6 +384,22 @@ def run_one(spec: RunSpec, out_dir, warn: Callable[[str], None] | None = None) -
     return result
 
 
+def done_result(folder: Path, config: TrainConfig) -> dict | None:
+    """The result of the finished run in ``folder`` if it was made with ``config``; None if it is not finished, or
+    if ``config`` extends it (a larger ``total_steps``: its ``DONE`` is removed). A finished run of another config
+    raises :class:`ConfigError` naming each field that differs."""
+    done = read_done(folder)
+    if done is None:
+        return None
+    path = checkpoint.latest_valid(folder)
+    meta = checkpoint.read_header(path)[0]
+    check_resume(path, meta, config)
+    if from_dict(meta["config"]).total_steps == config.total_steps:
+        return done
+    (folder / DONE).unlink()
+    return None
+
+
 def _evaluate(spec: RunSpec, config: TrainConfig, folder: Path, warn) -> dict:
     final_path = checkpoint.latest_valid(folder)
     final_meta, _ = checkpoint.read_header(final_path)
@@ -366,7 +410,8 @@ def _evaluate(spec: RunSpec, config: TrainConfig, folder: Path, warn) -> dict:
     cells = []
     for g in ev.groups:
         scenario = "group" if g == 1 else "swarm"
-        env, params = make(scenario, groups=g, action_space=config.action_space, enemy_max_accel=ev.enemy_max_accels[0])
+        env, params = make(scenario, groups=g, action_space=config.action_space, enemy_max_accel=ev.enemy_max_accels[0],
+                           **learned.world_for(scenario))
         for mode in ev.modes:
             for cell in learned.grid(env, params, mode, ev.seed, ev.episodes, ev.enemy_max_accels):
                 cells.append(dict(cell, policy=spec.name, mode=mode, scenario=scenario, action_space=config.action_space))
@@ -391,9 +436,10 @@ def _task(spec: RunSpec, out_dir: str):
     """One run as a (Ray) task: ``("ok", result, info)``; a bad configuration is ``("error", message, info)``, not
     retried; any other exception (or the worker's death) propagates, so that Ray retries the task."""
     t0 = time.perf_counter()
-    skipped = read_done(Path(out_dir) / spec.name) is not None
     warn = lambda m: print(f"packhunt sweep: warning: {m}", flush=True)  # noqa: E731
+    skipped = False
     try:
+        skipped = done_result(Path(out_dir) / spec.name, spec.train_config()) is not None
         result = run_one(spec, out_dir, warn)
         status = "ok"
     except ConfigError as err:
@@ -437,7 +483,11 @@ def run_sweep(config: SweepConfig, out, backend: str = "local", address: str | N
     runs, failed, info = {}, {}, {}
     todo = []
     for spec in specs:
-        done = read_done(out / spec.name)
+        try:
+            done = done_result(out / spec.name, spec.train_config())
+        except ConfigError as err:  # a finished run of another config: refused, not trained over
+            failed[spec.name] = str(err)
+            continue
         if done is not None:
             runs[spec.name] = done
             info[spec.name] = dict(skipped=True, attempts=len(_read_json(out / spec.name / ATTEMPTS) or []))

@@ -348,7 +348,7 @@ def _trainer_and_start(config: TrainConfig, out: Path, resume: bool, warn) -> tu
     path = checkpoint.latest_valid(out, warn) if resume and existing else None
     meta = checkpoint.read_header(path)[0] if path else {}
     if path:
-        _check_config(path, meta, config)
+        check_resume(path, meta, config)
     trainer = Trainer(config, lr_segments=lr_segments(config, meta))
     return trainer, _start(trainer, out, path)
 
@@ -393,7 +393,7 @@ RESUME_OPTIONS = ("anneal_restart",)
 """config fields that say how to resume, not what the run is: never compared with the checkpoint's."""
 
 
-def _check_config(path: Path, meta: dict, config: TrainConfig) -> None:
+def check_resume(path: Path, meta: dict, config: TrainConfig) -> None:
     """Resume only with the configuration a checkpoint was made with (its legacy field names mapped, fields added
     to TrainConfig since at their defaults), but for a larger ``total_steps``: an extension (with ``anneal_lr``
     only with ``anneal_restart``). A refusal names every field that differs, with both values."""
