@@ -200,9 +200,12 @@ def test_cli_out_is_a_folder(capsys, tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-# The README's ONNX example, as written there.
-README_SNIPPET = next(b for b in re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.S)
-                      if "onnxruntime" in b)
+# The README's ONNX example and the export command before it, as written there.
+README_TEXT = (ROOT / "README.md").read_text()
+README_SNIPPET = next(b for b in re.findall(r"```python\n(.*?)```", README_TEXT, flags=re.S) if "onnxruntime" in b)
+README_EXPORT = next(" ".join(c.split()) for c in re.findall(r"`([^`]+)`", re.sub(r"^```.*?^```", "", README_TEXT, flags=re.M | re.S))
+                     if c.startswith("packhunt export "))
+FRAME = np.array([40.0, 5.0, -1.0, 0.0, -60.0, 0.0, 0.0, 5.0, 0.0, 10.0, 0.0, 15.0], np.float32)  # the snippet's
 
 
 def run_readme_example(folder):
@@ -214,11 +217,27 @@ def run_readme_example(folder):
     return proc.stdout
 
 
-def test_readme_example(capsys, tmp_path):
+def _readme_greedy(name: str, stack: int) -> str:
+    """The JAX actor's greedy action on the snippet's observation, tiled ``stack`` times (a stacked actor at an
+    episode's start)."""
+    logits_fn, actor_params, config = load_actor(str(CKPT / name))
+    assert config.obs_stack == stack
+    return ACTION_NAMES["bio"][int(np.argmax(logits_fn(actor_params, np.tile(FRAME, stack)[None])[0]))]
+
+
+def test_readme_example(capsys, tmp_path, monkeypatch):
+    # The README's command exports checkpoints/bio (the flagship, 2 stacked frames): input [batch, 24], read by the
+    # snippet from the model.
+    assert README_EXPORT == "packhunt export --checkpoint checkpoints/bio --out policy.onnx"
     assert len(README_SNIPPET.strip().splitlines()) <= 12
+    (tmp_path / "checkpoints").symlink_to(CKPT)
+    monkeypatch.chdir(tmp_path)
+    rc, stdout, _ = run(capsys, *README_EXPORT.split()[1:])
+    assert rc == 0 and "obs [batch, 24] (obs_stack 2)" in stdout
+    assert run_readme_example(tmp_path).strip() == f"(1, 9) {_readme_greedy('bio', 2)}"
+
+
+def test_readme_example_on_an_eq40_actor(capsys, tmp_path):
+    # The same snippet on an actor of eq. (40) alone: input [batch, 12].
     assert run(capsys, "export", "--checkpoint", str(CKPT / "bio-eq40"), "--out", str(tmp_path / "policy.onnx"))[0] == 0
-    stdout = run_readme_example(tmp_path)
-    logits_fn, actor_params, _ = load_actor(str(CKPT / "bio-eq40"))
-    obs = np.array([[40.0, 5.0, -1.0, 0.0, -60.0, 0.0, 0.0, 5.0, 0.0, 10.0, 0.0, 15.0]], np.float32)
-    greedy = ACTION_NAMES["bio"][int(np.argmax(logits_fn(actor_params, obs)[0]))]
-    assert stdout.strip() == f"(1, 9) {greedy}"
+    assert run_readme_example(tmp_path).strip() == f"(1, 9) {_readme_greedy('bio-eq40', 1)}"

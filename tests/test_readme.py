@@ -1,31 +1,291 @@
-"""The README's Python snippets run as written."""
+"""The README's examples run as written.
 
+- Every Python block runs here, each in its own test, found by the section it sits in (not by its index): the ONNX
+  one in tests/test_export.py::test_readme_example (beside a model exported by the README's command, without JAX),
+  the blocks tagged ``# readme: ...`` (SB3, RLlib) in tests/test_clients.py (``make test-clients``).
+- Every shell command it shows (the lines of its ```sh blocks, and its inline `packhunt ...`, `make ...` and script
+  commands) is in :data:`PLAN`, parses with the CLI's parser (a make target: ``make -n`` and the commands of its
+  recipe), and names paths that exist (or that a command before it makes). Those that take a minute or less run
+  as written in a fresh clone's folder; the plan says why each other one is only parsed.
+"""
+
+from __future__ import annotations
+
+import json
 import re
+import shlex
+import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
 
-README = Path(__file__).resolve().parents[1] / "README.md"
-CLIENT_TAG = "# readme: "  # blocks that need .venv-clients (SB3, RLlib): tests/test_clients.py runs them
+from packhunt.cli import build_parser, main
 
-def python_blocks() -> list[str]:
-    return re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+CLIENT_TAGS = {"sb3-recipe", "rllib-recipe"}  # tests/test_clients.py runs these (in .venv-clients) and checks their text
+FENCE = re.compile(r"^```(\w*)\n(.*?)^```\n", re.M | re.S)
+HEADING = re.compile(r"^(##+) (.+)$", re.M)
+ENDED = ("success", "exposed", "timeout")
 
 
-@pytest.mark.slow
-def test_readme_python_snippets_run():
-    """Every block but the ONNX one, which tests/test_export.py runs without JAX beside an exported model."""
-    results = []
-    for block in python_blocks():
-        if "onnxruntime" in block or block.startswith(CLIENT_TAG):
-            continue
-        namespace: dict = {}
-        exec(compile(block, str(README), "exec"), namespace)
-        results.append(namespace)
-    jax_api, pettingzoo, trained, vector = results[0], results[1], results[2], results[3]
-    assert jax_api["obs"].shape == (4, 12, 12)
-    assert pettingzoo["env"].agents == [] and pettingzoo["frame"].ndim == 3
-    assert pettingzoo["infos"]["uav_0"]["outcome"] in ("success", "exposed", "timeout")
-    assert trained["env"].decision_period == 5 and trained["env"].agents == []
-    assert trained["infos"]["uav_0"]["outcome"] in ("success", "exposed", "timeout")
-    assert vector["obs"].shape == (1024, 12)
+def fenced_blocks(text: str | None = None) -> list[tuple[str, str, str]]:
+    """``[(section, language, code)]`` of every fenced block; the section is the ``##`` heading above it."""
+    text = README.read_text() if text is None else text
+    out = []
+    for match in FENCE.finditer(text):
+        above = [m.group(2) for m in HEADING.finditer(text, 0, match.start()) if m.group(1) == "##"]
+        out.append((above[-1] if above else "", match.group(1), match.group(2)))
+    return out
+
+
+def python_blocks() -> dict[str, str]:
+    """``{"SECTION #n": code}`` of the Python blocks, n counting the section's Python blocks from 0."""
+    out, seen = {}, {}
+    for section, lang, code in fenced_blocks():
+        if lang == "python":
+            n = seen[section] = seen.get(section, -1) + 1
+            out[f"{section} #{n}"] = code
+    return out
+
+
+def _ended(outcome) -> bool:
+    return outcome in ENDED or outcome in (1, 2, 3)  # a name, or the outcome's integer code
+
+
+def _check_jax_api(ns):
+    assert ns["obs"].shape == (4, 12, 12)
+
+
+def _check_pettingzoo(ns):
+    assert ns["env"].agents == [] and ns["frame"].ndim == 3 and _ended(ns["infos"]["uav_0"]["outcome"])
+
+
+def _check_trained(ns):
+    assert ns["env"].decision_period == 5 and ns["env"].agents == [] and _ended(ns["infos"]["uav_0"]["outcome"])
+
+
+def _check_vector(ns):
+    assert ns["obs"].shape == (1024, 12)
+
+
+# What each Python block of the README must leave behind (the ONNX and the tagged blocks are tested elsewhere).
+BLOCK_CHECKS = {
+    "The JAX API #0": _check_jax_api,
+    "PettingZoo #0": _check_pettingzoo,
+    "PettingZoo #1": _check_trained,
+    "Other learners: the batched env, Stable-Baselines3, RLlib #0": _check_vector,
+}
+
+
+def test_every_python_block_is_tested():
+    blocks = python_blocks()
+    tagged = {re.match(r"# readme: (\S+)", code).group(1) for code in blocks.values() if code.startswith("# readme: ")}
+    onnx = [key for key, code in blocks.items() if "onnxruntime" in code]
+    rest = {key for key, code in blocks.items() if not code.startswith("# readme: ") and key not in onnx}
+    assert tagged == CLIENT_TAGS and onnx == ["ONNX export #0"] and rest == set(BLOCK_CHECKS)
+
+
+@pytest.mark.parametrize("key", list(BLOCK_CHECKS))
+def test_readme_python_block_runs(key, monkeypatch):
+    monkeypatch.chdir(ROOT)  # the paths it names are the checkout's
+    namespace: dict = {}
+    exec(compile(python_blocks()[key], f"README.md: {key}", "exec"), namespace)
+    BLOCK_CHECKS[key](namespace)
+
+
+# -- shell commands ------------------------------------------------------------------------------------------------
+COMMAND = re.compile(r"^(?:nice -n \d+ )?(?:\.venv(?:-clients)?/bin/)?(?:packhunt|make|python) |^[\w./-]+\.py ")
+RUN = "run"  # runs as written here, in a fresh clone's folder
+SLOW = "run, slow"  # the same, over ~10 s
+EXPORT = RUN + " (and tests/test_export.py::test_readme_example runs the ONNX snippet on the model it writes)"
+
+# How each command the README shows is tested: run here, run elsewhere, or only parsed (and why).
+PLAN = {
+    "make reproduce": "parsed: 14.2 min",
+    "make test": "parsed: the test suite itself",
+    "packhunt reproduce --train": "parsed: trains two runs of 15-24 min, then the 14.2 min report",
+    "make demo": SLOW,
+    "make test-all": "parsed: the test suite itself",
+    "packhunt eval --checkpoint checkpoints/bio --enemy-accel 0.45:0.9:0.05 --groups 1,3 --out results/eval-bio":
+        "parsed: 20 cells of 1000 episodes, 1 min 41 s",
+    "make test-clients": "parsed: a test suite (and builds .venv-clients)",
+    "nice -n 5 .venv-clients/bin/python examples/sb3_ppo.py --minutes 15 --seed 0": "parsed: trains for 15 min",
+    "make bench-vector": "parsed: a throughput benchmark (timed repeats; meaningless beside the tests)",
+    "make bench-env": "parsed: a throughput benchmark (timed repeats; meaningless beside the tests)",
+    "packhunt export --checkpoint checkpoints/bio --out policy.onnx": EXPORT,
+    ".venv/bin/packhunt sweep --config examples/sweep.toml --out runs/sweep": "parsed: trains 8 runs of 100k env-steps",
+    ".venv/bin/packhunt sweep --config examples/sweep.toml --out runs/sweep --backend ray":
+        "parsed: trains 8 runs of 100k env-steps on Ray",
+    ".venv/bin/packhunt simulate --scenario swarm --groups 3 --policy formation --enemy-accel 0.45 --seed 0 --plot "
+    "results/swarm.png --curves results/swarm-curves.png --json": SLOW,
+    "packhunt simulate --help": RUN,
+    "packhunt eval --checkpoint checkpoints/bio --mode greedy --enemy-accel 0.75 --scenario swarm --episodes 100 "
+    "--html results/episode.html --html-episode 3": SLOW,
+    "make test-viewer": "parsed: a test suite (headless Chromium)",
+    "make baselines": "parsed: every scripted policy, 20 cells of 1000 episodes each",
+    "benchmarks/scripted_baselines.py --policies formation --out docs/baselines/formation":
+        "parsed: 20 cells of 1000 episodes, and it rewrites the committed docs/baselines/formation",
+    ".venv/bin/packhunt train --preset fast --action-space bio --enemy-accel 0.45 --seed 0 --out runs/bio":
+        "parsed: trains for 5.2 min",
+    ".venv/bin/packhunt eval --checkpoint runs/bio --scenario swarm --groups 3 --enemy-accel 0.45 --episodes 1000 --json":
+        SLOW + " (checkpoints/bio-eq40, a run of the fast preset, stands in for the train command's 5.2 min run)",
+    ".venv/bin/packhunt eval --policy heuristic --scenario group --episodes 1000": SLOW,
+    "packhunt train --help": RUN,
+    "make bench-train": "parsed: about 10 min of training benchmarks",
+    ".venv/bin/packhunt eval --checkpoint checkpoints/bio --groups 1,3 --enemy-accel 0.45:0.9:0.05 --episodes 1000":
+        "parsed: 20 cells of 1000 episodes, 1 min 41 s",
+    "make scratch-runs SPACE=bio": "parsed: trains three runs of 15-24 min",
+    "make stability-check": "parsed: 9.0 min of training",
+    "make train-scratch-check": "parsed: trains a run of the scratch preset (15-24 min)",
+    "make train-check": "parsed: trains a run of the fast preset (minutes)",
+    "make ablation-reward": "parsed: trains runs of about 15 min each",
+    "make ablation-grouping": "parsed: trains 3 seeds of three arms",
+}
+
+
+def readme_commands(text: str | None = None) -> list[str]:
+    """Every shell command the README shows, as ``shlex.join`` of its words: each line of its ```sh blocks
+    (continuations joined, comments dropped), then each inline code span that starts like a command."""
+    text = README.read_text() if text is None else text
+    out = []
+    for _, lang, code in fenced_blocks(text):
+        if lang in ("sh", "bash", "shell"):
+            out += [shlex.join(shlex.split(line, comments=True)) for line in code.replace("\\\n", " ").splitlines()
+                    if shlex.split(line, comments=True)]
+    prose = FENCE.sub("", text)
+    for span in re.findall(r"`([^`]+)`", prose):
+        words = " ".join(span.split())
+        if COMMAND.match(words) and not re.fullmatch(r"(?:\.venv/bin/)?packhunt [\w-]+", words):
+            out.append(shlex.join(shlex.split(words)))
+    return list(dict.fromkeys(out))
+
+
+def test_every_command_has_a_plan():
+    commands = readme_commands()
+    assert sorted(set(commands) - set(PLAN)) == [], "a README command with no plan: add it to PLAN"
+    assert sorted(set(PLAN) - set(commands)) == [], "a PLAN entry the README no longer shows"
+
+
+def _made_by_readme() -> set[str]:
+    """The run folders the README's train commands make (a later command may read them)."""
+    return {vars(build_parser().parse_args(words[1:]))["out"] for words in map(_packhunt_words, readme_commands())
+            if words and words[1:2] == ["train"] and "--help" not in words}
+
+
+def _packhunt_words(command: str) -> list[str] | None:
+    words = shlex.split(command)
+    return ["packhunt", *words[1:]] if Path(words[0]).name == "packhunt" else None
+
+
+def _check_packhunt(argv: list[str]) -> None:
+    """``argv`` (after ``packhunt``) parses with the CLI's parser, and the files it reads exist."""
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exit_:  # --help
+        assert exit_.code == 0 and "--help" in argv, argv
+        return
+    reads = [getattr(args, name, None) for name in ("checkpoint", "config", "init")]
+    reads += list(getattr(args, "checkpoints", None) or [])  # reproduce --checkpoint RUN ...
+    for path in [p for p in reads if isinstance(p, str)]:
+        assert (ROOT / path).exists() or path in _made_by_readme(), f"{shlex.join(argv)}: no {path}"
+
+
+def _check_script(words: list[str]) -> None:
+    """A script command: the script exists and defines each option given."""
+    script = ROOT / words[0]
+    assert script.is_file(), words[0]
+    source = script.read_text()
+    for option in [w.split("=")[0] for w in words[1:] if w.startswith("--")]:
+        assert f'"{option}"' in source, f"{words[0]} has no option {option}"
+
+
+def _make_recipe(words: list[str]) -> list[list[str]]:
+    """The commands ``make -n`` prints for a make command (``make TARGET [VAR=VALUE]``); make fails on an unknown
+    target."""
+    proc = subprocess.run(["make", "-n", "--no-print-directory", *words[1:]], cwd=ROOT, capture_output=True, text=True,
+                          env={"PATH": "/usr/bin:/bin"})
+    assert proc.returncode == 0, proc.stderr
+    return [shlex.split(line) for line in proc.stdout.replace("\\\n", " ").splitlines() if line.strip()]
+
+
+def _check_command(command: str) -> None:
+    words = shlex.split(command)
+    if words[:2] == ["nice", "-n"]:
+        words = words[3:]
+    if Path(words[0]).name == "packhunt":
+        _check_packhunt(words[1:])
+    elif words[0] == "make":
+        for line in _make_recipe(words):
+            if line and Path(line[0]).name == "packhunt":
+                _check_packhunt(line[1:])
+            elif line[:1] and Path(line[0]).name == "python" and line[1:2] and line[1].endswith(".py"):
+                _check_script(line[1:])
+    else:
+        _check_script(words[1:] if Path(words[0]).name.startswith("python") else words)
+
+
+def _id(command: str) -> str:
+    return command.removeprefix(".venv/bin/")[:60]
+
+
+@pytest.mark.parametrize("command", list(PLAN), ids=_id)
+def test_command_parses_and_its_paths_exist(command, capsys):
+    _check_command(command)
+
+
+@pytest.fixture
+def fresh_clone(tmp_path, monkeypatch):
+    """A folder laid out as a fresh clone for the files the commands read (no results/, no runs/); the cwd."""
+    for name in ("checkpoints", "examples"):
+        (tmp_path / name).symlink_to(ROOT / name)
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+def _run_packhunt(argv: list[str], capsys) -> str:
+    try:
+        rc = main(argv)
+    except SystemExit as exit_:  # --help
+        rc = exit_.code
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    return out
+
+
+def _runs(plan: str) -> bool:
+    return plan.startswith(RUN)
+
+
+@pytest.mark.parametrize("command", [pytest.param(c, marks=[pytest.mark.slow] if PLAN[c].startswith(SLOW) else [])
+                                     for c in PLAN if _runs(PLAN[c])], ids=_id)
+def test_command_runs_as_written(command, fresh_clone, capsys):
+    words = shlex.split(command)
+    if words[0] == "make":  # its recipe's packhunt commands
+        lines = [line[1:] for line in _make_recipe(words) if line and Path(line[0]).name == "packhunt"]
+    else:
+        lines = [words[1:]]
+    if "runs/bio" in command:  # what the README's train command makes: checkpoints/bio-eq40 is that command's run
+        (fresh_clone / "runs" / "bio").mkdir(parents=True)
+        for name in ("best.ckpt", "metrics.csv"):
+            shutil.copy(ROOT / "checkpoints" / "bio-eq40" / name, fresh_clone / "runs" / "bio" / name)
+    outputs = [_run_packhunt(argv, capsys) for argv in lines]
+    assert lines and all(outputs)
+    for argv in lines:  # the files it was asked to write
+        args = vars(build_parser().parse_args(argv)) if "--help" not in argv else {}
+        written = [args.get(name) for name in ("plot", "curves", "animate", "trajectory", "html")]
+        written += [args.get("out")] if argv[0] == "eval" else []
+        assert [p for p in written if p and not (fresh_clone / p).exists()] == []
+    if "--json" in words:
+        assert json.loads(outputs[-1].strip().splitlines()[-1])
+
+
+def test_inline_paths_exist():
+    """The checkout's files and folders the README names in code spans exist (outputs excepted)."""
+    prose = FENCE.sub("", README.read_text())
+    named = {" ".join(s.split()) for s in re.findall(r"`([^`]+)`", prose)}
+    named |= set(re.findall(r"\]\(((?:docs|examples|checkpoints|benchmarks|tests)/[^)]+)\)", prose))
+    paths = [p for p in named if re.fullmatch(r"(?:checkpoints|docs|examples|benchmarks|tests)/[\w./-]+", p)]
+    assert len(paths) > 20
+    assert [p for p in sorted(paths) if not (ROOT / p).exists()] == []
