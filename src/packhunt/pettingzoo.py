@@ -21,6 +21,7 @@ compiled once per configuration and shared by every wrapper of that configuratio
 from __future__ import annotations
 
 import functools
+import warnings
 from typing import Any
 
 import gymnasium
@@ -38,7 +39,7 @@ from packhunt.env import PackHuntEnv, StackedState, actor_env, check_decision_pe
 from packhunt.params import UAVS_PER_GROUP, ConfigError, EnvConfig, EnvParams
 from packhunt.sim.outcome import Outcome, outcome_name
 from packhunt.sim.state import EnvState
-from packhunt.train.checkpoint import play_settings
+from packhunt.train.checkpoint import play_settings, play_world
 from packhunt.viz import plots
 
 # Float32 rounding (of L and W, of differences, of clip_norm's rescale) moves values by a few ulps,
@@ -214,6 +215,14 @@ def actor_settings(action_space: str | None, obs_stack: int | None, decision_per
     return action_space, obs_stack, check_decision_period(1 if given["decision_period"] is None else given["decision_period"])
 
 
+def checkpoint_world(checkpoint, scenario: str, params: dict) -> dict:
+    """A wrapper's EnvParams overrides: with ``checkpoint``, the world its policy was trained in (its stored
+    overrides; a swarm keeps its own field_length, with a warning) and ``params`` on top; else ``params``."""
+    if checkpoint is None:
+        return params
+    return play_world(checkpoint, scenario, params, lambda message: warnings.warn(f"checkpoint {checkpoint}: {message}"))
+
+
 # -- the environment --------------------------------------------------------------------------
 class PackHuntParallelEnv(ParallelEnv):
     """The attack-defense world for PettingZoo; every UAV is an agent.
@@ -233,7 +242,8 @@ class PackHuntParallelEnv(ParallelEnv):
     (``obs_stack``) still shifts every ``dt``. A group that takes over the attack inside a held step flies the
     actions its agents were given (a backup's action is ignored only while it is a backup), by default id 0, as
     ``packhunt eval`` and the trainer fly it. ``checkpoint=path`` takes the action space, the stack and the
-    period from a checkpoint, so that its policy plays here as the report measured it.
+    period from a checkpoint, so that its policy plays here as the report measured it, and the world it was
+    trained in (its EnvParams overrides; ``params`` given here go on top).
 
     Backup groups (swarm): every UAV is an agent and gets its observation, but while its group is a
     backup group (the enemy is outside its zone) the PD controller of §3.2 drives it and its action
@@ -255,7 +265,7 @@ class PackHuntParallelEnv(ParallelEnv):
             raise ConfigError(f"render_mode = {render_mode!r} is not known; allowed: None, 'rgb_array' or 'human'")
         action_space, self.obs_stack, self.decision_period = actor_settings(action_space, obs_stack, decision_period,
                                                                             checkpoint)
-        self.core, env_params = make(scenario, groups=groups, action_space=action_space, **params)
+        self.core, env_params = make(scenario, groups=groups, action_space=action_space, **checkpoint_world(checkpoint, scenario, params))
         # what reset and step run: the core, or its stack, held for the period
         self._env = actor_env(self.core, self.obs_stack, self.decision_period)
         # float32 leaves: every wrapper of a config calls one compiled program, whatever the values;

@@ -20,7 +20,7 @@ import numpy as np
 from flax import serialization
 
 from packhunt.io import atomic_write_bytes
-from packhunt.params import ConfigError
+from packhunt.params import ConfigError, world_for_scenario
 from packhunt.train.config import from_dict
 from packhunt.version import __version__
 
@@ -146,6 +146,14 @@ def world_overrides(meta: dict[str, Any]) -> dict[str, float]:
     """The EnvParams overrides of the world a checkpoint (its header ``meta``) was trained in; {} for the paper's
     world, and for a checkpoint written before worlds were stored."""
     return dict(from_dict(meta.get("config", {})).env)
+
+
+def play_world(path, scenario: str, given: dict[str, Any] | None = None, warn=None) -> dict[str, Any]:
+    """The EnvParams overrides an env of ``scenario`` takes for the policy of a checkpoint (file or run folder) to
+    play in the world it was trained in: its stored world (a swarm keeps its own field_length, ``warn`` says so),
+    with ``given`` (a caller's own overrides) on top."""
+    world = world_for_scenario(world_overrides(read_header(resolve(path))[0]), scenario, warn)
+    return {**world, **(given or {})}
 
 
 def stack_seeds(paths, out) -> Path:
