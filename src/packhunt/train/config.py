@@ -22,10 +22,10 @@ class TrainConfig:
     action_space: str = "bio"
     """'bio' (9 bio-inspired actions) or 'original' (up, down, left, right, void)."""
     enemy_max_accel: float = 0.45
-    """enemy's maximum acceleration a_max^enemy during training [m/s^2] (was enemy_accel)."""
+    """enemy's maximum acceleration a_max^enemy during training [m/s^2] (the curriculum's end with one)."""
     enemy_max_accel_high: float = 0.0
     """if above enemy_max_accel: the envs' enemy a_max spread evenly over [enemy_max_accel, enemy_max_accel_high]
-    (domain randomisation); the held-out evaluation stays at eval_enemy_max_accels (was enemy_accel_max)."""
+    (domain randomisation); the held-out evaluation stays at eval_enemy_max_accels."""
     curriculum_start: float = 0.0
     """a curriculum on the enemy (decision T17): training starts with the enemy's a_max at this value [m/s^2] and
     raises it by curriculum_step toward enemy_max_accel each time the policy passes curriculum_threshold; 0: off."""
@@ -80,7 +80,7 @@ class TrainConfig:
     """groups of the swarm of the held-out evaluation (eval_scenario 'swarm')."""
     eval_enemy_max_accels: str = ""
     """comma-separated enemy a_max [m/s^2] of the held-out evaluation, scored by their mean success
-    ('' = enemy_max_accel; was eval_accels)."""
+    ('' = enemy_max_accel)."""
     seed: int = 0
     """PRNG seed of the networks, the episodes and the sampling."""
     num_seeds: int = 1
@@ -90,7 +90,8 @@ class TrainConfig:
     or 'map' (one after another inside the program: seed s is bit for bit the one-seed 'map' run of seed s). One
     vmapped seed keeps autodiff's gradient and the float order of earlier runs; the others write it out (T20)."""
     total_steps: int = 2_000_000
-    """environment steps to train for (each step moves all 4 UAVs of one env)."""
+    """PPO env-steps to train for (each moves all 4 UAVs of one env; with decision_period k, one decision of k
+    steps of dt), rounded up to whole chunks; the warm start's clone_rounds x clone_envs x clone_rollout come on top."""
     num_envs: int = 512
     """parallel environments in the rollout."""
     rollout_len: int = 32
@@ -126,8 +127,8 @@ class TrainConfig:
     """hidden layers, actor and critic."""
     obs_stack: int = 1
     """observations of eq. (40) the actor sees, stacked newest first (12 obs_stack inputs; at a reset the first one
-    repeated): 1 = eq. (40) alone, the paper's actor. The critic keeps the global state. Default 1 for now; the
-    flagship's is chosen by evidence (issue 13). A checkpoint written before it existed loads as 1."""
+    repeated): 1 = eq. (40) alone, the paper's actor. The critic keeps the global state. A checkpoint written
+    before it existed loads as 1."""
     decision_period: int = 1
     """steps of dt (0.2 s) between the actor's decisions: each action is held for that many steps and the rewards
     between two decisions are summed (ML-Agents' DecisionRequester); gamma and rollout_len count decisions.
@@ -499,5 +500,14 @@ def training_overrides(values: dict[str, Any], text: bool = True) -> dict[str, A
 
 
 def help_text() -> str:
+    """Each training parameter with its default, the presets that set another value, and its docstring."""
     docs = field_docs(TrainConfig)
-    return "\n".join(f"  {f.name} (default {f.default!r}): {docs.get(f.name, '')}" for f in dataclasses.fields(TrainConfig))
+    lines = []
+    for f in dataclasses.fields(TrainConfig):
+        if f.name == "preset":
+            continue
+        others = "; ".join(f"{preset}: {values[f.name]!r}" for preset, values in PRESETS.items()
+                           if f.name in values and values[f.name] != f.default)
+        default = f"default {f.default!r}" + (f"; {others}" if others else "")
+        lines.append(f"  {f.name} ({default}): {docs.get(f.name, '')}")
+    return "\n".join(lines)
