@@ -98,3 +98,14 @@ def test_wrappers_loading_the_checkpoint_play_in_its_world(run_in_another_world)
         warnings.simplefilter("always")
         vec = make_vector_env("swarm", num_worlds=2, checkpoint=run_in_another_world)
     assert float(np.asarray(vec.params.attack_range).reshape(-1)[0]) == 8.0 and not caught
+
+
+@pytest.mark.slow
+def test_export_metadata_names_the_world(run_in_another_world, tmp_path):
+    onnx = pytest.importorskip("onnx")
+    from packhunt.export import export_checkpoint
+
+    info = export_checkpoint(run_in_another_world, tmp_path / "policy.onnx")
+    assert info["world"] == {"attack_range": 8.0}
+    props = {p.key: p.value for p in onnx.load(str(tmp_path / "policy.onnx")).metadata_props}
+    assert json.loads(props["world"]) == {"attack_range": 8.0}

@@ -21,6 +21,7 @@ Python API::
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -159,7 +160,8 @@ def export_checkpoint(checkpoint_path, out_path, seed_index: int = 0, warn=None)
     ``checkpoint`` (the file read), ``seed_index``, ``action_space``, ``action_names``, ``n_actions``,
     ``obs_stack`` and ``obs_size`` (the input's width, 12 obs_stack), ``decision_period`` (steps of dt between its
     decisions; the action is held in between, also in the model's metadata), ``hidden`` (the width of each hidden
-    layer) and ``bytes``.
+    layer), ``world`` (the EnvParams overrides it was trained with, {} for the paper's world; the metadata's
+    ``world``, as JSON) and ``bytes``.
 
     A missing or unreadable checkpoint or an out-of-range ``seed_index`` raises :class:`ConfigError`.
     """
@@ -180,6 +182,8 @@ def export_checkpoint(checkpoint_path, out_path, seed_index: int = 0, warn=None)
         # the actor decides every decision_period steps of dt and its action is held in between (decision T19)
         "decision_period": config.decision_period,
         "decision_interval_s": f"{config.decision_period * EnvConfig().dt:g}",
+        # the world it was trained in: its EnvParams overrides as JSON ({} = the paper's world, Table 1)
+        "world": json.dumps(learned.world, sort_keys=True),
     }, obs_stack=config.obs_stack, motion=config.actor_input == "motion")
     data = model.SerializeToString()
     atomic_write_bytes(out_path, data)
@@ -187,4 +191,4 @@ def export_checkpoint(checkpoint_path, out_path, seed_index: int = 0, warn=None)
     return {"path": str(out_path), "checkpoint": str(source), "seed_index": seed_index, "action_space": config.action_space,
             "action_names": list(names), "n_actions": len(names), "obs_stack": config.obs_stack,
             "obs_size": OBS_SIZE * config.obs_stack, "decision_period": config.decision_period, "hidden": hidden,
-            "bytes": len(data)}
+            "world": learned.world, "bytes": len(data)}
