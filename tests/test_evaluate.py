@@ -2,17 +2,22 @@
 
 import csv
 import json
+from pathlib import Path
 
 import jax
 import numpy as np
 import pytest
 
 import packhunt
+from packhunt import evaluate
+from packhunt import policy as trained
 from packhunt.cli import main
 from packhunt.results import parse_values
 from packhunt.evaluate import evaluate_grid, run_episodes, run_episodes_grid
 from packhunt.params import ConfigError
 from packhunt.policies import get_policy
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 # env, policy, n_episodes and lanes static: equal envs and the same policy reuse one compiled program.
@@ -71,6 +76,48 @@ def test_evaluate_grid_cells_are_labelled_and_consistent():
     for c in cells:
         assert sum(c["outcomes"].values()) == 20 and c["outcomes"]["running"] == 0
         assert c["ci95"][0] <= c["success_rate"] <= c["ci95"][1]
+
+
+def _grid_both_ways(monkeypatch, env, params, policy, n, accels, seed):
+    """``evaluate_grid``'s one program and its cell-by-cell path (``on_cell``): ``(cells, raw)`` of each, raw being
+    every cell's per-episode ``(outcome, steps)`` as ``grid_cells`` received them."""
+    original, raw = evaluate.grid_cells, []
+
+    def recording(env, params, result, accels, seed):
+        raw.extend(zip(np.asarray(result.outcome), np.asarray(result.steps)))
+        return original(env, params, result, accels, seed)
+
+    monkeypatch.setattr(evaluate, "grid_cells", recording)
+    one = evaluate_grid(env, params, policy, seed, n, accels)
+    one_raw, raw[:] = list(raw), []
+    ended = []
+    by_cell = evaluate_grid(env, params, policy, seed, n, accels, on_cell=ended.append)
+    assert ended == by_cell  # each cell reported as it ends, in order
+    return (one, one_raw), (by_cell, raw)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", ["scripted-swarm", "held-checkpoint-group", "stacked-checkpoint-swarm"])
+def test_cells_one_by_one_equal_the_one_program_bit_for_bit(case, monkeypatch):
+    # eval runs its cells one after another (progress per cell): each is the grid's vmapped program at one a_max,
+    # and every episode's outcome and steps, so every cell's success rate and times, equal the one program's.
+    if case == "scripted-swarm":  # the long chases of R2 (decisions.md), at 0.8 and above
+        env, params = packhunt.make("swarm", groups=3)
+        runs = [(get_policy("formation", env), 16, [0.45, 0.8, 1.1], 1)]
+    else:
+        learned = trained.load(ROOT / "checkpoints" / ("bio-scratch" if case.startswith("held") else "bio"))
+        env, params = packhunt.make("group" if case.endswith("group") else "swarm")
+        env = learned.wrap(env)  # decision_period 5 (bio-scratch), obs_stack 2 (bio)
+        n, accels = (48, [0.45, 0.6, 0.75, 0.9]) if case.endswith("group") else (12, [0.45, 0.7])
+        modes = ("sampled", "greedy") if case.endswith("group") else ("greedy",)
+        runs = [(learned.policy(env, mode), n, accels, 3) for mode in modes]
+    for policy, n, accels, seed in runs:
+        (one, one_raw), (by_cell, raw) = _grid_both_ways(monkeypatch, env, params, policy, n, accels, seed)
+        assert by_cell == one  # success rates, intervals, outcome counts, mean and median times: ==, not approx
+        assert len(raw) == len(one_raw) == len(accels)
+        for (outcome, steps), (outcome_1, steps_1) in zip(raw, one_raw):
+            assert np.array_equal(outcome, outcome_1) and np.array_equal(steps, steps_1)
+        assert any(c["outcomes"]["success"] for c in one) and len({c["mean_time_s"] for c in one}) == len(accels)
 
 
 def test_parse_values():

@@ -51,7 +51,8 @@ def _param_help() -> str:
     swarm's differs where it does."""
     docs = {**field_docs(EnvParams), **field_docs(EnvConfig)}
     swarm_groups = make("swarm")[0].n_groups  # the swarm's default size
-    lines = [f"  {name} (default {_scenario_default(name, swarm_groups)}): {docs.get(name, '')}" for name in param_names()]
+    lines = [f"  {name} (default {_scenario_default(name, swarm_groups)}): {docs.get(name, '')}"
+             for name in param_names()]
     config = EnvConfig()
     lines += [f"  {name} (default {getattr(config, name):g}): {docs.get(name, '')}" for name in STATIC_FIELDS]
     return ("parameters for --param NAME=VALUE (defaults of the group of 4, and of the swarm where they differ):\n"

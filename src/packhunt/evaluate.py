@@ -253,12 +253,28 @@ def summarize_results(outcome, steps, dt: float) -> dict:
     }
 
 
-def evaluate_grid(env, params, policy, seed: int, n_episodes: int, enemy_max_accels, lanes: int | None = None) -> list[dict]:
+def evaluate_grid(env, params, policy, seed: int, n_episodes: int, enemy_max_accels, lanes: int | None = None,
+                  on_cell=None) -> list[dict]:
     """Every enemy a_max of ``enemy_max_accels`` as one jitted, vmapped program (the same episodes in each
-    cell): one summary per cell (see :func:`grid_cells`)."""
+    cell): one summary per cell (see :func:`grid_cells`).
+
+    With ``on_cell``, the cells run one after another, each as that program vmapped over one a_max (compiled once,
+    the a_max an argument), and ``on_cell(cell)`` is called as each one ends: progress per cell at the same cost,
+    with the same outcomes and steps as the one program, bit for bit (``tests/test_evaluate.py``).
+    """
     accels = [float(a) for a in enemy_max_accels]
-    run = jax.jit(lambda p, k: run_episodes_grid(env, p, policy, k, n_episodes, "enemy_max_accel", accels, lanes))
-    return grid_cells(env, params, run(params, jax.random.PRNGKey(seed)), accels, seed)
+    key = jax.random.PRNGKey(seed)
+    if on_cell is None:
+        run = jax.jit(lambda p, k: run_episodes_grid(env, p, policy, k, n_episodes, "enemy_max_accel", accels, lanes))
+        return grid_cells(env, params, run(params, key), accels, seed)
+    run_one = jax.jit(lambda p, k, accel: run_episodes_grid(env, p, policy, k, n_episodes, "enemy_max_accel",
+                                                            accel[None], lanes))
+    cells = []
+    for accel in accels:
+        (cell,) = grid_cells(env, params, run_one(params, key, jnp.asarray(accel, jnp.float32)), [accel], seed)
+        on_cell(cell)
+        cells.append(cell)
+    return cells
 
 
 def grid_cells(env, params, result: EpisodeResults, enemy_max_accels, seed: int) -> list[dict]:

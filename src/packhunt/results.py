@@ -52,6 +52,18 @@ def seconds(value) -> str:
     return "-" if value is None else f"{value:.1f}"
 
 
+def swarm_size(cell) -> str:
+    """The cell's groups with their UAVs, e.g. ``3 (12)``: the one count of the tables (groups of 4, then UAVs)."""
+    return f"{cell['groups']} ({cell['uavs']})"
+
+
+def cell_line(cell) -> str:
+    """One line of a cell for a log, e.g. ``greedy, 3 groups = 12 UAVs, enemy a_max 0.6 m/s²: success 98.8% [...]``."""
+    groups = f"{cell['groups']} group{'s' if cell['groups'] != 1 else ''} = {cell['uavs']} UAVs"
+    return (f"{cell['mode']}, {groups}, enemy a_max {cell['enemy_max_accel']:g} m/s²: success {format_cell(cell)}, "
+            f"mean t of successes {seconds(cell['mean_time_s'])} s")
+
+
 # -- many cells ---------------------------------------------------------------------------------------
 def flat_cell(cell) -> dict:
     """A cell as one CSV row of :data:`CELL_COLUMNS` (the interval and the outcome counts spread out)."""
@@ -62,14 +74,18 @@ def flat_cell(cell) -> dict:
     return row
 
 
+TIME_NOTE = "groups (UAVs): groups of 4, and their UAVs in all; t: the time to intercept, over the successful episodes only"
+
+
 def cells_markdown(cells) -> str:
-    lines = ["| policy | mode | groups | enemy a_max [m/s²] | ratio | success | 95% CI | exposed | timeout | mean t [s] |",
+    lines = ["| policy | mode | groups (UAVs) | enemy a_max [m/s²] | ratio to our a_max | success | 95% CI | exposed | "
+             "timeout | mean t [s] of successes |",
              "|---|---|---:|---:|---:|---:|---|---:|---:|---:|"]
     for c in cells:
-        lines.append(f"| {c['policy']} | {c['mode']} | {c['groups']} | {c['enemy_max_accel']:.2f} | {c['accel_ratio']:.2f} | "
-                     f"{pct(c['success_rate'])} | {interval(c)} | {outcome_share(c, 'exposed')} | "
+        lines.append(f"| {c['policy']} | {c['mode']} | {swarm_size(c)} | {c['enemy_max_accel']:.2f} | "
+                     f"{c['accel_ratio']:.2f} | {pct(c['success_rate'])} | {interval(c)} | {outcome_share(c, 'exposed')} | "
                      f"{outcome_share(c, 'timeout')} | {seconds(c['mean_time_s'])} |")
-    return "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n\n" + TIME_NOTE + ".\n"
 
 
 def write_cells(folder, cells, command: str) -> None:
@@ -82,7 +98,9 @@ def write_cells(folder, cells, command: str) -> None:
         writer.writerow(flat_cell(c))
     atomic_write_text(folder / "eval.csv", buf.getvalue())
     atomic_write_text(folder / "eval.json", json.dumps({"command": command, "cells": cells}, indent=1))
-    atomic_write_text(folder / "eval.md", f"`{command}`\n\n" + cells_markdown(cells))
+    read = sorted({c["checkpoint"] for c in cells if c.get("checkpoint")})
+    head = f"`{command}`\n\n" + "".join(f"Checkpoint read: `{path}`\n\n" for path in read)
+    atomic_write_text(folder / "eval.md", head + cells_markdown(cells))
 
 
 def console(file=None) -> Console:
@@ -94,13 +112,18 @@ def console(file=None) -> Console:
     return out
 
 
+TABLE_COLUMNS = ("mode", "groups\n(UAVs)", "enemy a_max\n[m/s²]", "ratio to\nour a_max", "success", "95% CI", "exposed",
+                 "timeout", "successes'\nmean t [s]", "successes'\nmedian t [s]")
+"""The terminal table's headers, two lines at most (rich aligns them at the bottom): the times are over the
+successful episodes only."""
+
+
 def cells_table(cells, title: str) -> Table:
-    table = Table(title=title)
-    for col in ("mode", "UAVs", "enemy a_max", "ratio", "success", "95% CI", "exposed", "timeout", "mean t [s]",
-                "median t [s]"):
+    table = Table(title=title, caption=TIME_NOTE)
+    for col in TABLE_COLUMNS:
         table.add_column(escape(col), no_wrap=True)  # escaped: rich would read "[s]" as a style
     for c in cells:
-        table.add_row(c["mode"], str(c["uavs"]), f"{c['enemy_max_accel']:g}", f"{c['accel_ratio']:.2f}",
+        table.add_row(c["mode"], swarm_size(c), f"{c['enemy_max_accel']:g}", f"{c['accel_ratio']:.2f}",
                       pct(c["success_rate"]), interval(c), outcome_share(c, "exposed"), outcome_share(c, "timeout"),
                       seconds(c["mean_time_s"]), seconds(c["median_time_s"]))
     return table
