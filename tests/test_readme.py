@@ -132,6 +132,8 @@ PLAN = {
     ".venv/bin/packhunt eval --checkpoint runs/bio --scenario swarm --groups 3 --enemy-accel 0.45 --episodes 1000 --json":
         SLOW + " (checkpoints/bio-eq40, a run of the fast preset, stands in for the train command's 5.2 min run)",
     ".venv/bin/packhunt eval --policy heuristic --scenario group --episodes 1000": SLOW,
+    ".venv/bin/packhunt reproduce --checkpoint runs/bio --tables-only --out results/mine":
+        "parsed: about 10 min (Tables 3-5 of the report); tests/test_report.py runs that report on a tiny grid",
     "packhunt train --help": RUN,
     "make bench-train": "parsed: about 10 min of training benchmarks",
     ".venv/bin/packhunt eval --checkpoint checkpoints/bio --groups 1,3 --enemy-accel 0.45:0.9:0.05 --episodes 1000":

@@ -193,7 +193,8 @@ def _add_reproduce(sub) -> None:
     rp = sub.add_parser(
         "reproduce",
         help="write results/REPORT.md: Tables 3-5 and Figures 17-23, ours beside the paper's",
-        description="Evaluate the shipped checkpoints (or retrain them with --train) and write the reproduction report.",
+        description="Evaluate the shipped checkpoints (or retrain them with --train) and write the reproduction report; "
+                    "--checkpoint adds your own runs to Tables 3-5.",
     )
     rp.add_argument("--out", default="results", help="folder of REPORT.md and its images (default results)")
     rp.add_argument("--episodes", type=int, default=1000, help="episodes per cell of Tables 3-5 (default 1000)")
@@ -208,6 +209,16 @@ def _add_reproduce(sub) -> None:
     rp.add_argument("--train-steps", type=int, default=None,
                     help="env-steps (decisions) of each run that --train or --train-flagship trains (default: each "
                          "preset's own)")
+    rp.add_argument("--checkpoint", action="append", dest="checkpoints", metavar="PATH",
+                    help="your run (a checkpoint file, or a run folder: its best.ckpt) as rows of Tables 3-5 beside the "
+                         "paper's and the shipped ones: the same episodes, sampled (compared with the paper) and greedy, "
+                         "in the paper's world; a run trained in another world is labelled with the fields that differ "
+                         "and gets no margin to the paper (repeatable)")
+    rp.add_argument("--seed-index", type=int, default=None,
+                    help="with --checkpoint: the seed of each of your runs to show (default: every seed)")
+    rp.add_argument("--tables-only", action="store_true",
+                    help="Tables 3-5 and Figures 17-19 only: no demonstrations, run stages, off-table cells, scale "
+                         "study or backup ablation")
     rp.set_defaults(func=cmd_reproduce)
 
 
@@ -492,6 +503,10 @@ def cmd_reproduce(args) -> int:
         value = getattr(args, name)
         if value is not None and value < 1:
             raise ConfigError(f"--{name.replace('_', '-')} {value} is out of range; allowed: >= 1")
+    if args.seed_index is not None and not args.checkpoints:
+        raise ConfigError("--seed-index picks a seed of each --checkpoint; give --checkpoint PATH too")
+    yours = dict(runs=tuple(args.checkpoints or ()), run_seed_index=args.seed_index, tables_only=args.tables_only)
+    ReportConfig(**yours).validate()  # your runs are checked before anything trains
     folders = {}
     for flag, preset, fields in RETRAIN:
         if not getattr(args, flag):
@@ -504,10 +519,14 @@ def cmd_reproduce(args) -> int:
                   flush=True)
             train(config, folder, resume=True, progress=False)  # a second --train continues (or reuses) the run
             folders[field] = str(folder)
-    cfg = ReportConfig(out=args.out, episodes=args.episodes, scale_episodes=args.scale_episodes, seed=args.seed, **folders)
+    cfg = ReportConfig(out=args.out, episodes=args.episodes, scale_episodes=args.scale_episodes, seed=args.seed,
+                       **folders, **yours)
     command = (f"packhunt reproduce --out {args.out} --episodes {args.episodes} --scale-episodes {args.scale_episodes} "
                f"--seed {args.seed}" + "".join(f" --{flag.replace('_', '-')}" for flag, _, _ in RETRAIN if getattr(args, flag))
-               + (f" --train-steps {args.train_steps}" if args.train_steps is not None else ""))
+               + (f" --train-steps {args.train_steps}" if args.train_steps is not None else "")
+               + "".join(f" --checkpoint {path}" for path in cfg.runs)
+               + (f" --seed-index {args.seed_index}" if args.seed_index is not None else "")
+               + (" --tables-only" if args.tables_only else ""))
     build_report(cfg, echo=lambda m: print(m, flush=True), command=command)
     return 0
 

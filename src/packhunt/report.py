@@ -3,6 +3,11 @@
 ``packhunt reproduce`` (``make reproduce``) evaluates the shipped checkpoints (no training) and writes
 ``results/REPORT.md`` with its images beside it. Every number in the report is computed by this run;
 the paper's numbers are the constants below, copied from its Tables 3-5 and §4.3.
+
+``packhunt reproduce --checkpoint PATH`` (:attr:`ReportConfig.runs`) adds your own runs as rows of Tables 3-5, on the
+same episodes, in both modes and always in the paper's world; a run trained in another world (its checkpoint's
+EnvParams overrides, :func:`packhunt.train.checkpoint.world_overrides`) is labelled with the fields that differ and
+gets no margin to the paper. ``report.json`` holds every table's cells and, under ``runs``, what each of yours is.
 """
 
 from __future__ import annotations
@@ -20,10 +25,12 @@ from packhunt import policy
 from packhunt.env import make
 from packhunt.evaluate import evaluate_grid, simulate, summarize_results
 from packhunt.io import atomic_write_text, read_csv_rows
-from packhunt.params import ACTION_SPACES, UAVS_PER_GROUP, ConfigError
+from packhunt.params import ACTION_SPACES, UAVS_PER_GROUP, ConfigError, EnvParams
 from packhunt.policies import get_policy
 from packhunt.results import format_cell, outcome_share, pct, seconds
 from packhunt.sim.outcome import OUTCOME_NAMES, Outcome
+from packhunt.train import checkpoint
+from packhunt.train.config import from_dict
 from packhunt.train.runner import EPISODES
 from packhunt.viz.animate import animate_trajectory
 from packhunt.viz.html import write_episode_html
@@ -87,6 +94,13 @@ class ReportConfig:
     ablations: str = "docs/ablations"
     """folder of the training ablations' results (``make ablation-reward``, ``make ablation-grouping``): they
     need training runs of their own, so the report shows their committed tables rather than rerunning them."""
+    runs: tuple = ()
+    """your checkpoints (files, or run folders: their best.ckpt), each a row of Tables 3-5 beside the paper's and the
+    shipped ones, on the same episodes and in the paper's world (``packhunt reproduce --checkpoint PATH``)."""
+    run_seed_index: int | None = None
+    """the seed index of each of ``runs`` to show (None: every seed)."""
+    tables_only: bool = False
+    """Tables 3-5 and Figures 17-19 only: no demonstrations, stages, off-table cells, scale study or backup ablation."""
 
     def validate(self) -> "ReportConfig":
         for name in ("episodes", "scale_episodes", "demo_seeds", "gif_frames"):
@@ -102,6 +116,13 @@ class ReportConfig:
         for name in RUN_FOLDERS:
             if not Path(getattr(self, name)).exists():
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: no such run folder or checkpoint")
+        if self.run_seed_index is not None and not self.runs:
+            raise ConfigError("run_seed_index picks a seed of your runs; give runs too")
+        for path in self.runs:
+            _, _, config = run_header(path)
+            if self.run_seed_index is not None and not 0 <= self.run_seed_index < config.num_seeds:
+                raise ConfigError(f"--seed-index {self.run_seed_index} is out of range for {path}; allowed: 0 to "
+                                  f"{config.num_seeds - 1}")
         return self
 
 
@@ -139,14 +160,16 @@ def scale_t_max(groups: int, base_t_max: float = 500.0) -> float:
 
 
 # -- stages ---------------------------------------------------------------------------------------
-def table3(cfg: ReportConfig):
+def table3(cfg: ReportConfig, yours: list[dict] = ()):
     """Final training success of the runs from scratch, the flagship runs and the eq. (40) runs (their logs), and a
-    fresh greedy and sampled evaluation of every seed at 0.45. Where both spaces from scratch are at >= 99% sampled
-    (seed means), their seeds also play :data:`HARDER_TABLE3` sampled (``harder``: per seed, the cells)."""
+    fresh greedy and sampled evaluation of every seed at 0.45, then each of ``yours`` (:func:`user_runs`) in its
+    action space. Where both spaces from scratch are at >= 99% sampled (seed means), their seeds also play
+    :data:`HARDER_TABLE3` sampled (``harder``: per seed, the cells)."""
     runs = (("bio", SCRATCH, cfg.bio_scratch), ("original", SCRATCH, cfg.original_scratch),
             ("bio", "flagship", cfg.bio), ("original", "flagship", cfg.original),
             ("bio", "eq. (40), a_max 0.45", cfg.bio_eq40), ("original", "eq. (40), a_max 0.45", cfg.original_eq40))
     rows = [_table3_row(space, recipe, folder, cfg) for space, recipe, folder in runs]
+    rows += [_table3_row(r["action_space"], YOURS, r["path"], cfg, r["seed_indices"], r["world"]) for r in yours]
     scratch = [r for r in rows if r["recipe"] == SCRATCH]
     if all(np.mean([c["success_rate"] for c in r["sampled"]]) >= 0.99 for r in scratch):
         for r in scratch:
@@ -156,23 +179,36 @@ def table3(cfg: ReportConfig):
     return rows
 
 
-def _table3_row(space: str, recipe: str, folder: str, cfg: ReportConfig) -> dict:
+def _table3_row(space: str, recipe: str, folder: str, cfg: ReportConfig, seed_indices=None, world=None) -> dict:
+    """A row of Table 3: the run's training log and its seeds (``seed_indices``, default every one) at 0.45 in the
+    paper's world; ``paper`` is None for a run trained in another ``world`` (the fields that differ)."""
     config = policy.load(folder).config
-    ppo = [r for r in read_csv_rows(Path(folder) / "metrics.csv") if r.get("phase", "ppo") == "ppo"]
-    last_chunk = max(int(r["chunk"]) for r in ppo)
-    last = [r for r in ppo if int(r["chunk"]) == last_chunk]
-    episodes = sum(int(r["episodes"]) for r in last)
-    logged = sum(float(r["success_rate"]) * int(r["episodes"]) for r in last) / max(episodes, 1)
     env, params = make("group", action_space=config.action_space)
     fresh, sampled = [], []
-    for i in range(config.num_seeds):
+    for i in range(config.num_seeds) if seed_indices is None else seed_indices:
         learned = policy.load(folder, i)
         cell = _greedy_grid(learned, env, params, cfg, [0.45])[0]
         fresh.append(dict(cell, seed_index=i, train_seed=config.seed + i))
         sampled.append(learned.grid(env, params, "sampled", cfg.seed, cfg.episodes, [0.45])[0])
-    return dict(space=space, recipe=recipe, folder=str(folder), seeds=config.num_seeds,
-                env_steps=int(last[0]["env_steps"]), logged_success=logged, logged_episodes=episodes, fresh=fresh,
-                sampled=sampled, paper=PAPER_TABLE3[space])
+    return dict(space=space, recipe=recipe, folder=str(folder), seeds=len(fresh), **_training_log(folder), fresh=fresh,
+                sampled=sampled, paper=None if world else PAPER_TABLE3[space], world=dict(world or {}))
+
+
+def _training_log(folder) -> dict:
+    """``env_steps``, ``logged_success`` and ``logged_episodes`` of a run's last PPO chunk, from the metrics.csv beside
+    its checkpoint (``logged``: whether it has one with a PPO chunk; if not, the checkpoint's env-steps).
+    ``logged_success`` is None where no training episode ended in that chunk."""
+    source = checkpoint.resolve(folder)
+    csv = source.parent / "metrics.csv"
+    ppo = [r for r in read_csv_rows(csv) if r.get("phase", "ppo") == "ppo"] if csv.is_file() else []
+    if not ppo:
+        steps = checkpoint.read_header(source)[0].get("env_steps", 0)
+        return dict(env_steps=int(steps), logged=False, logged_success=None, logged_episodes=0)
+    last_chunk = max(int(r["chunk"]) for r in ppo)
+    last = [r for r in ppo if int(r["chunk"]) == last_chunk]
+    episodes = sum(int(r["episodes"]) for r in last)
+    logged = sum(float(r["success_rate"]) * int(r["episodes"]) for r in last) / episodes if episodes else None
+    return dict(env_steps=int(last[0]["env_steps"]), logged=True, logged_success=logged, logged_episodes=episodes)
 
 
 def learned_rows(cfg: ReportConfig) -> list[tuple[str, str, int]]:
@@ -201,6 +237,77 @@ def _both_modes(learned: policy.TrainedPolicy, env, params, cfg: ReportConfig, a
     return {mode_label(label, mode): learned.grid(env, params, mode, cfg.seed, cfg.episodes, accels) for mode in MODES}
 
 
+# -- your runs beside the paper ----------------------------------------------------------------------------------
+YOURS = "your run"
+
+
+def run_header(path) -> tuple[Path, dict, object]:
+    """``(checkpoint file, header, TrainConfig)`` of one of your runs (a file, or a run folder: its best.ckpt);
+    :class:`ConfigError` naming it if it is missing or unreadable."""
+    if not Path(path).exists():
+        raise ConfigError(f"checkpoint {path}: no such file or folder")
+    source = checkpoint.resolve(path)
+    meta, _ = checkpoint.read_header(source)
+    return source, meta, from_dict(meta["config"])
+
+
+def other_world(overrides: dict) -> dict:
+    """The fields of a run's EnvParams overrides whose value is not the paper's (Table 1, :class:`EnvParams`'
+    defaults): {} for a run trained in the paper's world."""
+    paper = EnvParams()
+    return {name: float(value) for name, value in sorted(overrides.items())
+            if not hasattr(paper, name) or not np.isclose(float(value), float(getattr(paper, name)))}
+
+
+def world_text(world: dict) -> str:
+    """``attack_range=8, weight_encircle=5``."""
+    return ", ".join(f"{name}={value:g}" for name, value in world.items())
+
+
+def user_runs(cfg: ReportConfig) -> list[dict]:
+    """Each of ``cfg.runs`` as the report adds it: ``path`` (as given), ``checkpoint`` (the file read),
+    ``action_space``, ``seed_indices`` (``cfg.run_seed_index``, else every seed), ``world`` (:func:`other_world` of
+    its checkpoint's overrides), ``compared`` (in the paper's world: it gets margins to the paper) and ``labels``
+    ({seed index: its label in Tables 4 and 5})."""
+    out = []
+    for path in dict.fromkeys(str(p) for p in cfg.runs):
+        source, meta, config = run_header(path)
+        indices = list(range(config.num_seeds)) if cfg.run_seed_index is None else [cfg.run_seed_index]
+        run = dict(path=path, checkpoint=str(source), action_space=config.action_space, seed_indices=indices,
+                   world=other_world(checkpoint.world_overrides(meta)))
+        run["compared"] = not run["world"]
+        where = f", trained in another world ({world_text(run['world'])})" if run["world"] else ""
+        run["labels"] = {i: f"{YOURS} {path} ({config.action_space} space), seed index {i}{where}" for i in indices}
+        out.append(run)
+    return out
+
+
+def _margin(cell: dict, paper: dict):
+    """A cell minus the paper's at its a_max, in points (None where the paper has no value)."""
+    ref = paper.get(round(cell["enemy_max_accel"], 4))
+    return None if ref is None else 100 * (cell["success_rate"] - ref)
+
+
+def run_margins(run: dict, data: dict) -> dict | None:
+    """One of your runs against the paper, in points; None for a run trained in another world. ``table3``: per mode,
+    each seed at 0.45; ``table4``, ``table5``: per seed index, each a_max, sampled (the mode compared with it)."""
+    if not run["compared"]:
+        return None
+    row = next(r for r in data["table3"] if r["recipe"] == YOURS and r["folder"] == run["path"])
+    out = {"table3": {mode: [100 * (c["success_rate"] - row["paper"]) for c in row[key]]
+                      for mode, key in (("sampled", "sampled"), ("greedy", "fresh"))}}
+    for table, paper in (("table4", PAPER_TABLE4), ("table5", PAPER_TABLE5)):
+        out[table] = {i: [_margin(c, paper) for c in data[table][mode_label(label, MODES[0])]]
+                      for i, label in run["labels"].items()}
+    return out
+
+
+def uncompared(data: dict) -> set[str]:
+    """The rows of Tables 4 and 5 that get no margin to the paper: each mode of your runs from another world."""
+    return {mode_label(label, mode) for run in data.get("runs", ()) if not run["compared"]
+            for label in run["labels"].values() for mode in MODES}
+
+
 def run_stages(cfg: ReportConfig) -> list[tuple[str, str]]:
     """The flagship run's other policies, ``[(label, checkpoint)]``: the end of its warm start and its end
     (clone.ckpt, final.ckpt, where shipped)."""
@@ -213,12 +320,14 @@ TEACHER_LABELS = {"formation": "scripted formation (the teacher)",
                   "formation-tuned": "scripted formation-tuned (its gains for fast enemies)"}
 
 
-def success_vs_accel(cfg: ReportConfig, scenario: str, groups: int):
-    """Every policy of Tables 4/5 over ``cfg.enemy_max_accels``: {label: [cells]}, each learned policy in both modes."""
+def success_vs_accel(cfg: ReportConfig, scenario: str, groups: int, yours: list[dict] = ()):
+    """Every policy of Tables 4/5 over ``cfg.enemy_max_accels``: {label: [cells]}, each learned policy in both modes,
+    each seed of ``yours`` (:func:`user_runs`) after the shipped ones; all in the paper's world."""
     accels = cfg.enemy_max_accels
     out = {}
     env, params = make(scenario, groups=groups, action_space="bio")
-    for label, folder, index in learned_rows(cfg):
+    rows = learned_rows(cfg) + [(label, r["path"], i) for r in yours for i, label in r["labels"].items()]
+    for label, folder, index in rows:
         learned = policy.load(folder, index)
         space_env, space_params = make(scenario, groups=groups, action_space=learned.config.action_space)
         out.update(_both_modes(learned, space_env, space_params, cfg, accels, label))
@@ -398,17 +507,16 @@ def plot_scale_figure(rows, path) -> None:
 
 
 # -- the report ------------------------------------------------------------------------------------------------
-def _table_vs_paper(curves: dict, paper: dict) -> list[str]:
-    """One row per policy (each learned one in both modes), one column per enemy a_max; the paper's row first."""
+def _table_vs_paper(curves: dict, paper: dict, no_margin=()) -> list[str]:
+    """One row per policy (each learned one in both modes), one column per enemy a_max; the paper's row first. Each
+    cell but those of ``no_margin``'s rows has its margin to the paper in brackets."""
     accels = [c["enemy_max_accel"] for c in next(iter(curves.values()))]
     lines = ["| policy | " + " | ".join(f"{a:.2f} ({a / 0.3:.2f})" for a in accels) + " |",
              "|---|" + "---|" * len(accels),
              "| **paper** | " + " | ".join(pct(paper.get(round(a, 4))) for a in accels) + " |"]
     for label, cells in curves.items():
-        row = []
-        for c in cells:
-            ref = paper.get(round(c["enemy_max_accel"], 4))
-            row.append(format_cell(c) + ("" if ref is None else f" ({100 * (c['success_rate'] - ref):+.1f})"))
+        margins = [None if label in no_margin else _margin(c, paper) for c in cells]
+        row = [format_cell(c) + ("" if m is None else f" ({m:+.1f})") for c, m in zip(cells, margins)]
         lines.append(f"| {label} | " + " | ".join(row) + " |")
     return lines
 
@@ -466,14 +574,16 @@ def _beyond_paper(curves: dict, floors) -> list[str]:
     return out
 
 
-def write_report(out: Path, cfg: ReportConfig, data: dict, times: dict, command: str) -> Path:
-    t4, t5 = data["table4"], data["table5"]
+def _header(cfg: ReportConfig, data: dict, command: str) -> list[str]:
     folders = ", ".join(f"`{getattr(cfg, name)}`" for name in RUN_FOLDERS)
-    lines = [
+    yours = [f"`{r['path']}`" for r in data.get("runs", ())]
+    return [
         "# packhunt: reproduction of Wang et al. (2023), Tables 3-5 and Figures 17-23",
         "",
         f"Written by `{command}`. Every number below was computed by that run from the shipped checkpoints "
-        f"({folders}); the paper's numbers are copied from its tables. "
+        f"({folders}){' and yours (' + ', '.join(yours) + ')' if yours else ''}; the paper's numbers are copied from "
+        "its tables. "
+        + ("Tables 3-5 and Figures 17-19 only (`--tables-only`). " if cfg.tables_only else "") +
         f"Episodes: {cfg.episodes} a cell (episode seed {cfg.seed}; the same episodes for every policy of a table); "
         "intervals are Wilson 95%. Our UAVs' a_max is 0.3 m/s² (Table 1), so the ratio is a_max^enemy / 0.3. "
         "**Learned policies are compared with the paper on sampled actions** (drawn from the policy's distribution), "
@@ -482,28 +592,41 @@ def write_report(out: Path, cfg: ReportConfig, data: dict, times: dict, command:
         "policy's greedy (argmax) success is shown beside it. A paper row of 100% counts as met at ≥ 99%. "
         f"\"{OURS}\" (Table 3's ours, Figure 17, the first rows of Tables 4 and 5) is learned without any teacher, "
         "demonstration or scripted policy (`--preset scratch`); the flagship and the other runs of Table 3 started from a "
-        "scripted teacher (DAgger of `formation`, then PPO with a pull toward it), and are labelled so.",
+        "scripted teacher (DAgger of `formation`, then PPO with a pull toward it), and are labelled so."
+        + (f" \"{YOURS}\" rows play in the paper's world whatever world they trained in; one trained in another is "
+           "labelled with the fields that differ and gets no margin to the paper." if yours else ""),
         "",
     ]
-    lines += _table3_section(data["table3"])
-    lines += ["## Table 4: the attack group of 4 vs the enemy's a_max (Figure 18)", ""]
-    lines += _table_vs_paper(t4, PAPER_TABLE4)
-    lines += ["", "Columns: enemy a_max [m/s²] (ratio). Brackets after a cell: it minus the paper's, in percentage "
-              "points.", "", "Against the paper (sampled; the scripted policies as they are):"]
-    lines += _targets(compared(t4), PAPER_TABLE4)
-    lines += ["", "Beyond the paper (aims of issue 22):"] + _beyond_paper(t4, TABLE4_AIMS)
-    lines += ["", "![Figure 18](fig18_group_success.png)", ""]
-    lines += ["## Table 5: the swarm of 12 in 3 groups vs the enemy's a_max (Figure 19)", ""]
-    lines += _table_vs_paper(t5, PAPER_TABLE5)
+
+
+# Tables 4 and 5: (title, data key, the paper's, the aims beyond it, the figure, a note under the table).
+TABLES = (("Table 4: the attack group of 4 vs the enemy's a_max (Figure 18)", "table4", PAPER_TABLE4, TABLE4_AIMS,
+           "![Figure 18](fig18_group_success.png)", ["", "Columns: enemy a_max [m/s²] (ratio). Brackets after a cell: "
+                                                      "it minus the paper's, in percentage points."]),
+          ("Table 5: the swarm of 12 in 3 groups vs the enemy's a_max (Figure 19)", "table5", PAPER_TABLE5, TABLE5_AIMS,
+           "![Figure 19](fig19_swarm_success.png)", []))
+
+
+def _table_section(data: dict, title: str, key: str, paper: dict, aims, figure: str, note: list[str]) -> list[str]:
+    curves, skip = data[key], uncompared(data)
+    lines = [f"## {title}", ""] + _table_vs_paper(curves, paper, skip) + note
     lines += ["", "Against the paper (sampled; the scripted policies as they are):"]
-    lines += _targets(compared(t5), PAPER_TABLE5)
-    lines += ["", "Beyond the paper (aims of issue 22):"] + _beyond_paper(t5, TABLE5_AIMS)
-    lines += ["", "![Figure 19](fig19_swarm_success.png)", ""]
-    lines += _beyond_teacher_section(data["beyond_teacher"])
-    lines += _off_table_section(data["off_table"])
+    lines += _targets({k: v for k, v in compared(curves).items() if k not in skip}, paper)
+    lines += [f"- **{label}**: not compared with the paper: trained in another world, played in the paper's here"
+              for label in compared(curves) if label in skip]
+    return lines + ["", "Beyond the paper (aims of issue 22):"] + _beyond_paper(curves, aims) + ["", figure, ""]
+
+
+def write_report(out: Path, cfg: ReportConfig, data: dict, times: dict, command: str) -> Path:
+    """REPORT.md (the sections of the stages ``data`` holds) and report.json (``data`` itself) in ``out``."""
+    lines = _header(cfg, data, command) + _table3_section(data["table3"])
+    for table in TABLES:
+        lines += _table_section(data, *table)
+    if "beyond_teacher" in data:  # not with tables_only
+        lines += _beyond_teacher_section(data["beyond_teacher"]) + _off_table_section(data["off_table"])
     lines += _figure17_section(data)
-    lines += _demo_section(data["demos"])
-    lines += _scale_section(data["scale"], cfg)
+    if "demos" in data:
+        lines += _demo_section(data["demos"]) + _scale_section(data["scale"], cfg)
     lines += _ablation_section(data, cfg)
     lines += ["## Stage times (this run)", "", "| stage | seconds |", "|---|---:|"]
     lines += [f"| {k} | {v:.1f} |" for k, v in times.items()]
@@ -525,16 +648,39 @@ def _table3_section(t3) -> list[str]:
     for r in t3:
         fresh = ", ".join(f"seed {f['train_seed']}: {format_cell(f)}" for f in r["fresh"])
         sampled = ", ".join(f"seed {f['train_seed']}: {format_cell(c)}" for f, c in zip(r["fresh"], r["sampled"]))
-        label = r["recipe"] if r["recipe"] == SCRATCH else f"with teacher: {r['recipe']}"
-        lines.append(f"| {r['space']} | {label} (`{r['folder']}`) | {pct(r['paper'])} | {pct(r['logged_success'])} "
-                     f"over {r['logged_episodes']} sampled episodes, {r['seeds']} seed(s), {r['env_steps'] / 1e6:.2f}M "
-                     f"env-steps | {sampled} | {fresh} |")
+        log = ("no metrics.csv beside it" if not r["logged"] else "no episode ended in it" if r["logged_success"] is None
+               else f"{pct(r['logged_success'])} over {r['logged_episodes']} sampled episodes")
+        lines.append(f"| {r['space']} | {_table3_label(r)} (`{r['folder']}`) | {pct(r['paper'])} | {log}, {r['seeds']} "
+                     f"seed(s), {r['env_steps'] / 1e6:.2f}M env-steps | {sampled} | {fresh} |")
 
     lines += ["", "The training log counts the training episodes of the last PPO chunk (sampled actions) of all seeds, at "
               "the enemy a_max the run trained at then: the curriculum's level for the runs from scratch, a spread over "
               "[0.45, 1.0] for the flagship. The fresh columns are 1000 new episodes at 0.45 for each seed's best.ckpt.", ""]
     lines += _table3_targets(t3) + [""]
     return lines
+
+
+def _table3_label(row: dict) -> str:
+    if row["recipe"] == YOURS:
+        return f"**{YOURS}**" + (f", trained in another world ({world_text(row['world'])}); played in the paper's, not "
+                                 "compared with it" if row["world"] else "")
+    return row["recipe"] if row["recipe"] == SCRATCH else f"with teacher: {row['recipe']}"
+
+
+def _your_table3_targets(t3) -> list[str]:
+    """Each of your runs against the paper's Table 3, every seed at 0.45 in both modes (none from another world)."""
+    lines = []
+    for r in (r for r in t3 if r["recipe"] == YOURS):
+        if r["paper"] is None:
+            lines.append(f"- {YOURS} `{r['folder']}` ({r['space']}): not compared with the paper's "
+                         f"{PAPER_TABLE3[r['space']]:.0%}, trained in another world ({world_text(r['world'])})")
+            continue
+        for mode, key in (("sampled", "sampled"), ("greedy", "fresh")):
+            worst = min(c["success_rate"] for c in r[key])
+            lines.append(f"- {YOURS} `{r['folder']}` ({r['space']}), {mode}: ≥ {r['paper']:.0%} in every seed shown: "
+                         f"{'yes' if worst >= r['paper'] else 'no'} (worst seed {pct(worst)}, "
+                         f"{100 * (worst - r['paper']):+.1f} points)")
+    return ["", "Your runs against the paper's Table 3:"] + lines if lines else []
 
 
 def _table3_cells(t3, recipe: str, space: str, mode: str) -> list:
@@ -568,7 +714,7 @@ def _table3_targets(t3) -> list[str]:
     if flagship:
         lines += ["", "Target (issue 13), ≥ 99% at 0.45 in every seed of the flagship, both spaces, greedy: "
                   + ("yes" if min(flagship) >= 0.99 else "no") + f" (worst seed {pct(min(flagship))})."]
-    return lines
+    return lines + _your_table3_targets(t3)
 
 
 def _beyond_teacher_section(data: dict) -> list[str]:
@@ -658,18 +804,19 @@ def _scale_section(rows, cfg) -> list[str]:
 
 def _ablation_section(data, cfg) -> list[str]:
     lines = ["## The paper's claims, tested", ""]
-    for recipe in dict.fromkeys(r["recipe"] for r in data["table3"]):
+    for recipe in dict.fromkeys(r["recipe"] for r in data["table3"] if r["recipe"] != YOURS):
         t3 = {r["space"]: r for r in data["table3"] if r["recipe"] == recipe}
         lines += [f"**Bio-inspired vs original action space**, {recipe} runs (Table 3's claim; fresh greedy episodes "
                   "at 0.45, above, per seed): " + "; ".join(
                       f"{s}: " + ", ".join(pct(f["success_rate"]) for f in t3[s]["fresh"]) for s in ACTION_SPACES if s in t3)
                   + ".", ""]
-    lines += ["**Backup groups under the PD controller vs static** (swarm of 12, the flagship):", "",
-              "| backups | " + " | ".join(f"a_max {a:g}" for a in cfg.scale_enemy_max_accels) + " |",
-              "|---|" + "---|" * len(cfg.scale_enemy_max_accels)]
-    for label, cells in data["backups"].items():
-        lines.append(f"| {label} | " + " | ".join(format_cell(c) for c in cells) + " |")
-    lines += [""]
+    if "backups" in data:  # not with tables_only
+        lines += ["**Backup groups under the PD controller vs static** (swarm of 12, the flagship):", "",
+                  "| backups | " + " | ".join(f"a_max {a:g}" for a in cfg.scale_enemy_max_accels) + " |",
+                  "|---|" + "---|" * len(cfg.scale_enemy_max_accels)]
+        for label, cells in data["backups"].items():
+            lines.append(f"| {label} | " + " | ".join(format_cell(c) for c in cells) + " |")
+        lines += [""]
     for name, title, target in TRAINING_ABLATIONS:
         lines += _training_ablation(Path(cfg.ablations), name, title, target)
     return lines
@@ -700,10 +847,12 @@ def build_report(cfg: ReportConfig, echo=print, command: str = "packhunt reprodu
     out = Path(cfg.out)
     out.mkdir(parents=True, exist_ok=True)
     stages = _Stages(echo)
-    data = {}
-    data["table3"] = stages.run("Table 3 (both spaces, every seed)", table3, cfg)
-    data["table4"] = stages.run("Table 4 (group sweep)", success_vs_accel, cfg, "group", 1)
-    data["table5"] = stages.run("Table 5 (swarm sweep)", success_vs_accel, cfg, "swarm", 3)
+    data = {"runs": user_runs(cfg)}
+    data["table3"] = stages.run("Table 3 (both spaces, every seed)", table3, cfg, data["runs"])
+    data["table4"] = stages.run("Table 4 (group sweep)", success_vs_accel, cfg, "group", 1, data["runs"])
+    data["table5"] = stages.run("Table 5 (swarm sweep)", success_vs_accel, cfg, "swarm", 3, data["runs"])
+    for run in data["runs"]:
+        run["margin_points"] = run_margins(run, data)
 
     def figures():
         plot_table_figure(compared(data["table4"]), PAPER_TABLE4, out / "fig18_group_success.png",
@@ -715,6 +864,15 @@ def build_report(cfg: ReportConfig, echo=print, command: str = "packhunt reprodu
         data["figure17"] = _figure17_facts(runs)
 
     stages.run("Figures 17-19", figures)
+    if not cfg.tables_only:
+        _beyond_the_tables(cfg, out, data, stages)
+    path = write_report(out, cfg, data, stages.times, command)
+    echo(f"wrote {path} ({sum(stages.times.values()):.1f} s)")
+    return path
+
+
+def _beyond_the_tables(cfg: ReportConfig, out: Path, data: dict, stages: _Stages) -> None:
+    """The stages after Tables 3-5 and Figures 17-19, into ``data``."""
     data["beyond_teacher"] = stages.run("the flagship run's stages vs its teacher", beyond_teacher, cfg,
                                         data["table4"], data["table5"])
     data["off_table"] = stages.run("off the table (swarm, faster enemies)", off_table, cfg)
@@ -723,9 +881,6 @@ def build_report(cfg: ReportConfig, echo=print, command: str = "packhunt reprodu
     stages.run("scale plot", plot_scale_figure, data["scale"], out / "scale.png")
     data["backups"] = stages.run("backup ablation", backup_ablation, cfg, cfg.bio,
                                  data["table5"][mode_label(FLAGSHIP, "greedy")])
-    path = write_report(out, cfg, data, stages.times, command)
-    echo(f"wrote {path} ({sum(stages.times.values()):.1f} s)")
-    return path
 
 
 def _figure17_facts(runs, block: int = 100) -> dict:
