@@ -61,15 +61,22 @@ def test_a_checkpoint_from_before_worlds_loads_as_the_papers_world():
     assert checkpoint.world_overrides({"config": old}) == {}
 
 
+# A cloned formation teacher that intercepts (3 DAgger rounds of 32 envs x 64 steps, 300 Adam steps each; one PPO
+# chunk): about 30 s. Trained with attack_range 8 it wins far more often there than at Table 1's 5 m.
+CLONED = dict(num_envs=32, rollout_len=16, hidden=32, num_minibatches=2, num_epochs=1, updates_per_chunk=1,
+              total_steps=512, checkpoint_every=1, eval_episodes=16, clone_rounds=3, clone_rollout=64, clone_steps=300,
+              clone_batch=256, clone_buffer_rounds=3, clone_beta_rounds=1, warmup_chunks=0)
+
+
 @pytest.fixture(scope="module")
 def run_in_another_world(tmp_path_factory):
     out = tmp_path_factory.mktemp("world") / "run"
-    train(make_config("fast", **TINY, env={"attack_range": 8.0}), out, progress=False)
+    train(make_config("fast", **CLONED, env={"attack_range": 8.0}), out, progress=False)
     return out
 
 
 def _eval(capsys, *args):
-    assert main(["eval", "--episodes", "32", "--json", *args]) == 0
+    assert main(["eval", "--episodes", "64", "--mode", "greedy", "--json", *args]) == 0
     captured = capsys.readouterr()
     return json.loads(captured.out), captured.err
 
@@ -82,8 +89,9 @@ def test_eval_plays_a_checkpoint_in_its_world(run_in_another_world, capsys):
     given, err = _eval(capsys, "--checkpoint", str(run_in_another_world), "--param", "attack_range=8")
     paper, err_paper = _eval(capsys, "--checkpoint", str(run_in_another_world), "--param", "attack_range=5")
     assert stored == given
-    assert stored != paper
-    assert "attack_range = 5" in err_paper  # eval says a --param overrides the checkpoint's world
+    assert stored["success_rate"] > paper["success_rate"]  # it plays in its world unless told otherwise
+    assert "eval: the checkpoint's world: attack_range = 8" in err
+    assert "--param overrides it: attack_range = 5 (trained with 8)" in err_paper
 
 
 @pytest.mark.slow

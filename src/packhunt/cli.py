@@ -301,8 +301,10 @@ def _report_run(args, config, result) -> int:
         return 0
     last = [r for r in result["rows"] if int(r["chunk"]) == int(result["rows"][-1]["chunk"])] if result["rows"] else []
     for row in last:
-        print(f"seed {row['seed']}: {int(row['env_steps']):,} env-steps, success {float(row['success_rate']):.1%} over "
-              f"the last {row['episodes']} episodes; checkpoint {result['checkpoint']}")
+        rate = float(row["success_rate"])
+        success = f"success {rate:.1%} over the last {row['episodes']} training episodes" if rate == rate else \
+            "no training episode ended in the last chunk"
+        print(f"seed {row['seed']}: {int(float(row['env_steps'])):,} env-steps, {success}; checkpoint {result['checkpoint']}")
     if result.get("best"):
         scores = ", ".join(f"{s:.1%}" for s in result["best_eval_success"])
         print(f"best {config.eval_mode} policy per seed: {result['best']} (held-out success {scores}); "
@@ -327,10 +329,23 @@ def _eval_grids(args, learned, accels, groups, space, modes):
 
 
 def _eval_world(args, learned, scenario: str, groups: int, space: str, enemy_max_accel: float):
-    """The plain env and the params of one swarm size: the one place eval builds its world (``--param`` over the
-    scenario's defaults; ``learned``, the checkpoint or None, is where a checkpoint's own world would come from)."""
-    overrides = {"enemy_max_accel": enemy_max_accel, **_parse_overrides(args.param)}
+    """The plain env and the params of one swarm size: the one place eval builds its world: the scenario's
+    defaults, a checkpoint's own world (``learned``: the EnvParams overrides it was trained with; a swarm keeps its
+    own field_length, with a warning) and ``--param`` over them."""
+    world = {} if learned is None else learned.world_for(scenario, _warner("eval"))
+    overrides = {**world, "enemy_max_accel": enemy_max_accel, **_parse_overrides(args.param)}
     return make(scenario, groups=groups, action_space=space, **overrides)
+
+
+def _world_note(args, learned) -> str | None:
+    """What eval says of a checkpoint's world: the overrides it plays with, and those a ``--param`` replaces."""
+    if learned is None or not learned.world:
+        return None
+    given = _parse_overrides(args.param)
+    stored = ", ".join(f"{name} = {value:g}" for name, value in learned.world.items())
+    replaced = [f"{name} = {given[name]} (trained with {value:g})" for name, value in learned.world.items() if name in given]
+    note = f"eval: the checkpoint's world: {stored}"
+    return note + (f"; --param overrides it: {', '.join(replaced)}" if replaced else "")
 
 
 def _check_html_flags(args, accels, groups) -> None:
@@ -467,6 +482,8 @@ def cmd_eval(args) -> int:
     grids = _eval_grids(args, learned, accels, groups, space, modes)
     progress = _EvalProgress(args, len(grids) * len(modes) * len(accels))
     progress.say(_eval_header(args, learned, source, space, progress.total))
+    if _world_note(args, learned):
+        progress.say(_world_note(args, learned))
     labels = dict(policy=label, action_space=space, **({"checkpoint": source} if source else {}))
     with progress:
         cells = _run_eval_cells(args, grids, modes, accels, progress, labels)
