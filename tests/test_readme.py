@@ -12,6 +12,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import shlex
 import shutil
@@ -206,8 +207,9 @@ def _check_script(words: list[str]) -> None:
 def _make_recipe(words: list[str]) -> list[list[str]]:
     """The commands ``make -n`` prints for a make command (``make TARGET [VAR=VALUE]``); make fails on an unknown
     target."""
+    env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}  # under make test
     proc = subprocess.run(["make", "-n", "--no-print-directory", *words[1:]], cwd=ROOT, capture_output=True, text=True,
-                          env={"PATH": "/usr/bin:/bin"})
+                          env=env)
     assert proc.returncode == 0, proc.stderr
     return [shlex.split(line) for line in proc.stdout.replace("\\\n", " ").splitlines() if line.strip()]
 
