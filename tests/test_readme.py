@@ -110,7 +110,7 @@ PLAN = {
     "make demo": SLOW,
     "make test-all": "parsed: the test suite itself",
     "packhunt eval --checkpoint checkpoints/bio --enemy-accel 0.45:0.9:0.05 --groups 1,3 --out results/eval-bio":
-        "parsed: 20 cells of 1000 episodes, 1 min 41 s",
+        "parsed: 40 cells of 1000 episodes, minutes",
     "make test-clients": "parsed: a test suite (and builds .venv-clients)",
     "nice -n 5 .venv-clients/bin/python examples/sb3_ppo.py --minutes 15 --seed 0": "parsed: trains for 15 min",
     "make bench-vector": "parsed: a throughput benchmark (timed repeats; meaningless beside the tests)",
