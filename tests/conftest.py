@@ -27,7 +27,9 @@ def pytest_unconfigure(config):
 SLOW_FIRST = ("test_kill_and_resume_is_bit_identical", "test_ray_backend_equals_local", "test_report_on_a_tiny_grid",
               "test_best_checkpoint_holds_each_seeds_best_policy", "test_tiny_run_end_to_end_no_recompilation",
               "test_enemy_acceleration_spread_over_the_envs", "test_dagger_warm_start_learns_to_intercept",
-              "test_local_backend_writes_each_run_folder", "test_direct_training_on_a_swarm_without_grouping")
+              "test_local_backend_writes_each_run_folder", "test_direct_training_on_a_swarm_without_grouping",
+              "test_your_runs_beside_the_paper", "test_second_ctrl_c_quits_at_once", "test_ctrl_c_stops_at_the_chunk",
+              "test_extending_a_run_is_bit_identical")
 
 
 def pytest_collection_modifyitems(config, items):

@@ -419,13 +419,16 @@ def backup_ablation(cfg: ReportConfig, folder: str, table5=None):
 
 
 def _draw_episode(traj, state, env, params, out: Path, figures: tuple[str, str, str, str], cfg: ReportConfig,
-                  title: str) -> None:
+                  title: str, who: tuple[str, int]) -> None:
     """The trajectory figure, the curves figure, the GIF and the browser page (titled ``title``) of one episode,
-    named ``figures``."""
+    named ``figures``; their titles name the policy and the layout seed, ``who``."""
     dt, base, groups = env.config.dt, np.asarray(state.base), env.n_groups
-    plot_trajectory(traj, params, groups, out / figures[0], dt=dt, base=base)
-    plot_state_curves(traj, groups, out / figures[1], dt=dt, attack_range=float(params.attack_range))
-    animate_trajectory(traj, params, groups, out / figures[2], dt=dt, max_frames=cfg.gif_frames, base=base)
+    policy_name, seed = who
+    plot_trajectory(traj, params, groups, out / figures[0], dt=dt, base=base, policy=policy_name, seed=seed)
+    plot_state_curves(traj, groups, out / figures[1], dt=dt, attack_range=float(params.attack_range),
+                      policy=policy_name, seed=seed, enemy_max_accel=float(params.enemy_max_accel))
+    animate_trajectory(traj, params, groups, out / figures[2], dt=dt, max_frames=cfg.gif_frames, base=base,
+                       policy=policy_name, seed=seed)
     write_episode_html(traj, env, params, out / figures[3], base=base, title=title)
 
 
@@ -439,14 +442,15 @@ def _group_demo(cfg: ReportConfig, out: Path, folder: str) -> dict:
     traj = simulate(env, params, learned.policy(env), key_run, state)
     _draw_episode(traj, state, env, params, out, ("fig20_group_trajectory.png", "fig21_group_curves.png",
                                                   "group_episode.gif", "group_episode.html"), cfg,
-                  f"Figures 20-21: {folder}, group of 4, a_max^enemy 0.45 m/s\u00b2, layout seed {cfg.seed}")
+                  f"Figures 20-21: {folder}, group of 4, a_max^enemy 0.45 m/s\u00b2, layout seed {cfg.seed}",
+                  (folder, cfg.seed))
     return dict(seed=cfg.seed, outcome=OUTCOME_NAMES[traj.outcome], time_s=traj.steps * env.config.dt,
                 surround=_surround(traj), paper_time_s=PAPER_GROUP_DEMO_TIME_S)
 
 
 def _swarm_demo(cfg: ReportConfig, out: Path, folder: str) -> dict:
-    """Figures 22-23 and the swarm's GIF: the first seed where the enemy breaks through group 3 and group 2
-    intercepts, as in the paper (else the first seed searched)."""
+    """Figures 22-23 and the swarm's GIF: the first seed where the enemy breaks through group 2 and group 1 intercepts
+    (counted from 0; the paper's groups 3 and 2), as in the paper (else the first seed searched)."""
     learned = policy.load(folder, 0)
     env, params = make("swarm", groups=3, action_space=learned.config.action_space, enemy_max_accel=0.75)
     env = learned.wrap(env)  # the env of its obs_stack (env itself for 1)
@@ -464,8 +468,8 @@ def _swarm_demo(cfg: ReportConfig, out: Path, folder: str) -> dict:
     seed, state, traj = chosen or first
     _draw_episode(traj, state, env, params, out, ("fig22_swarm_trajectory.png", "fig23_swarm_curves.png",
                                                   "swarm_episode.gif", "swarm_episode.html"), cfg,
-                  f"Figures 22-23: {folder}, swarm of 12, a_max^enemy 0.75 m/s\u00b2, layout seed {seed}")
-    handovers = [int(g) + 1 for g in dict.fromkeys(int(g) for g in traj.attack_group)]
+                  f"Figures 22-23: {folder}, swarm of 12, a_max^enemy 0.75 m/s\u00b2, layout seed {seed}", (folder, seed))
+    handovers = list(dict.fromkeys(int(g) for g in traj.attack_group))  # groups count from 0
     return dict(seed=seed, outcome=OUTCOME_NAMES[traj.outcome], time_s=traj.steps * env.config.dt,
                 attack_groups=handovers, found=chosen is not None, searched=cfg.demo_seeds,
                 paper_time_s=PAPER_SWARM_DEMO_TIME_S)
@@ -770,9 +774,10 @@ def _demo_section(d) -> list[str]:
              "[The group's episode in the browser](group_episode.html): a page that plays it, offline.", ""]
     found = ("found" if s["found"] else f"not found in {s['searched']} seeds; shown: the first seed")
     lines += [f"Swarm of 12, a_max^enemy = 0.75, layout seed {s['seed']} (an episode where the enemy breaks through "
-              f"group 3 and group 2 intercepts, as in the paper: {found}): **{s['outcome']}** after {s['time_s']:.1f} s "
-              f"(paper: near {s['paper_time_s']:.0f} s; ours {s['time_s'] - s['paper_time_s']:+.1f} s); attack groups in "
-              f"order: {' → '.join(map(str, s['attack_groups']))}.", "",
+              f"group 2 and group 1 intercepts, counted from 0; the paper's groups 3 and 2: {found}): "
+              f"**{s['outcome']}** after {s['time_s']:.1f} s (paper: near {s['paper_time_s']:.0f} s; ours "
+              f"{s['time_s'] - s['paper_time_s']:+.1f} s); attack groups in order, from 0: "
+              f"{' → '.join(map(str, s['attack_groups']))}.", "",
               "![Figure 22](fig22_swarm_trajectory.png)", "", "![Figure 23](fig23_swarm_curves.png)", "",
               "![swarm episode](swarm_episode.gif)", "",
               "[The swarm's episode in the browser](swarm_episode.html): a page that plays it, offline.", ""]
