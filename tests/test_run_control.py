@@ -130,8 +130,9 @@ def test_ctrl_c_stops_at_the_chunk_with_a_checkpoint_and_exit_130(tmp_path):
     chunks = int(checkpoint.read_header(newest)[0]["chunk"])
     assert final.startswith(f"interrupted after PPO chunk {chunks} of 40")
     assert f"saved {newest}; resume with: packhunt train --out {out}" in final and final.endswith("--resume")
-    # every chunk run said one plain line (stdout is a pipe, not a terminal)
-    assert [line for line in stdout.splitlines() if line.startswith("PPO chunk")][-1].startswith(f"PPO chunk {chunks}/40")
+    # every chunk run said one plain line, in order (stdout is a pipe, not a terminal)
+    said = [line.split(":")[0] for line in lines + stdout.splitlines() if line.startswith("PPO chunk")]
+    assert said == [f"PPO chunk {i}/40" for i in range(1, chunks + 1)]
 
 
 @pytest.mark.slow

@@ -114,7 +114,7 @@ def test_example_parses_and_expands_in_a_fixed_order():
     ("[sweep]\n[train]\nlr = -1", "run bio-fast-a0.45-s0: lr = -1.0 is out of range; allowed: > 0"),
     ("[sweep]\naction_spaces = ['original']\n[train]\nteacher = 'heuristic'", "run original-fast-a0.45-s0: teacher"),
     ("[sweep]\n[ray]\nnum_cpus = 0", "ray.num_cpus = 0 is out of range; allowed: a number > 0"),
-    ("[swept]\nseeds = [0]", "[swept] is not known; allowed tables: [sweep], [train], [eval], [ray]"),
+    ("[swept]\nseeds = [0]", "[swept] is not known; allowed tables: [sweep], [train], [env], [eval], [ray]"),
     ("[eval]\nepisodes = 3", "[sweep] is missing"),
     ("[sweep\n", "not valid TOML"),
 ])

@@ -286,8 +286,6 @@ class TrainConfig:
             need(isinstance(getattr(self, name), int) and getattr(self, name) >= 1, name, "an integer >= 1")
         need(self.clone_lr > 0, "clone_lr", "> 0")
         need(self.pull_coef >= 0, "pull_coef", ">= 0")
-        need(isinstance(self.eval_every, int) and self.eval_every >= 0, "eval_every", "an integer >= 0")
-        need(isinstance(self.eval_episodes, int) and self.eval_episodes >= 1, "eval_episodes", "an integer >= 1")
         need(self.lr > 0, "lr", "> 0")
         need(0 < self.gamma <= 1, "gamma", "> 0 and <= 1")
         need(0 <= self.gae_lambda <= 1, "gae_lambda", ">= 0 and <= 1")
@@ -301,10 +299,15 @@ class TrainConfig:
         need(isinstance(self.swarm_groups, int) and self.swarm_groups >= 2, "swarm_groups", "an integer >= 2")
         need(self.steps_per_update % self.num_minibatches == 0, "num_minibatches",
              f"a divisor of (num_envs + swarm_envs) * rollout_len = {self.steps_per_update}")
-        need(self.eval_mode in EVAL_MODES, "eval_mode", "'greedy' or 'sampled'")
+        self._validate_evaluation(need)
         self._validate_curriculum(need)
         self._validate_world()
         return self
+
+    def _validate_evaluation(self, need) -> None:
+        need(isinstance(self.eval_every, int) and self.eval_every >= 0, "eval_every", "an integer >= 0")
+        need(isinstance(self.eval_episodes, int) and self.eval_episodes >= 1, "eval_episodes", "an integer >= 1")
+        need(self.eval_mode in EVAL_MODES, "eval_mode", "'greedy' or 'sampled'")
 
     def _validate_world(self) -> None:
         """The EnvParams overrides: known fields, none the config derives itself, and values in range (as
