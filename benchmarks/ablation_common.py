@@ -10,9 +10,9 @@ from pathlib import Path
 
 import jax
 
-from packhunt.evaluate import run_episodes, summarize_results
+from packhunt.core.evaluate import run_episodes, summarize_results
 from packhunt.io import read_csv_rows
-from packhunt.policy import load
+from packhunt.app.trained import load
 from packhunt.train import checkpoint
 from packhunt.train.config import from_dict
 from packhunt.train.runner import METRICS, train

@@ -29,11 +29,11 @@ from pathlib import Path
 
 from ablation_common import train_and_evaluate
 
-from packhunt.env import make
+from packhunt import make
 from packhunt.io import atomic_write_text
 from packhunt.train.config import make_config
 from packhunt.params import UAVS_PER_GROUP
-from packhunt.results import format_cell
+from packhunt.app.results import format_cell
 
 BUDGET = dict(num_envs=256, clone_rounds=6, clone_steps=300, warmup_chunks=1, eval_every=1, eval_episodes=128)
 

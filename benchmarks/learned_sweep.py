@@ -20,13 +20,13 @@ import jax
 import numpy as np
 
 import packhunt
-from packhunt.evaluate import actor_policy, run_episodes_grid, wilson_interval
+from packhunt.core.evaluate import actor_policy, run_episodes_grid, wilson_interval
 from packhunt.io import atomic_write_text
-from packhunt.env import actor_env
-from packhunt.policies import get_policy
-from packhunt.sim.outcome import Outcome
-from packhunt.policy import load_actor
-from packhunt.results import format_cell
+from packhunt import actor_env
+from packhunt.core.scripted import get_policy
+from packhunt import Outcome
+from packhunt.app.trained import load_actor
+from packhunt.app.results import format_cell
 
 
 def _cells(outcome, accels, episodes, **labels):

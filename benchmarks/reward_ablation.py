@@ -23,10 +23,10 @@ from pathlib import Path
 
 from ablation_common import train_and_evaluate
 
-from packhunt.env import make
+from packhunt import make
 from packhunt.io import atomic_write_text
 from packhunt.train.config import make_config
-from packhunt.results import format_cell
+from packhunt.app.results import format_cell
 
 REWARDS = ("potential", "dense", "sparse")
 

@@ -25,8 +25,8 @@ import jax.numpy as jnp
 import numpy as np
 
 import packhunt
-from packhunt.policies import get_policy
-from packhunt.reward import TERMS
+from packhunt.core.scripted import get_policy
+from packhunt.sim.reward import TERMS
 
 POLICIES = ("formation", "constant:approach", "random", "constant:cohesion")
 

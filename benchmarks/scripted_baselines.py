@@ -18,12 +18,12 @@ import jax
 import numpy as np
 
 import packhunt
-import packhunt.policies
-from packhunt.evaluate import run_episodes_grid, wilson_interval
+import packhunt.core.scripted
+from packhunt.core.evaluate import run_episodes_grid, wilson_interval
 from packhunt.io import atomic_write_text
-from packhunt.policies import policy_names
-from packhunt.sim.outcome import Outcome
-from packhunt.results import format_cell
+from packhunt.core.scripted import policy_names
+from packhunt import Outcome
+from packhunt.app.results import format_cell
 
 
 def main() -> None:
@@ -46,7 +46,7 @@ def main() -> None:
                 p for p in args.policies.split(",") if p in policy_names(space)
             ]
             for name in names:
-                policy = packhunt.policies.get_policy(name, env)
+                policy = packhunt.core.scripted.get_policy(name, env)
                 run = jax.jit(lambda p, k, policy=policy: run_episodes_grid(env, p, policy, k, args.episodes, "enemy_max_accel", accels))
                 t0 = time.perf_counter()
                 res = run(params, jax.random.PRNGKey(args.seed))

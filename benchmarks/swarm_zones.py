@@ -16,14 +16,14 @@ import sys
 
 import jax
 
-from packhunt import policy
-from packhunt.env import make
-from packhunt.evaluate import simulate
+from packhunt.app import trained
+from packhunt import make
+from packhunt.core.evaluate import simulate
 from packhunt.sim.outcome import OUTCOME_NAMES
 
 
 def zones(checkpoint: str, seed_index: int, enemy_accel: float, mode: str, episodes: int) -> list[dict]:
-    learned = policy.load(checkpoint, seed_index)
+    learned = trained.load(checkpoint, seed_index)
     core, params = make("swarm", groups=3, action_space=learned.config.action_space, enemy_max_accel=enemy_accel)
     env, act = learned.wrap(core), learned.policy(core, mode)
     counts = collections.Counter()

@@ -17,10 +17,10 @@ import json
 import jax
 import numpy as np
 
-from packhunt.actions import BIO_ACTIONS
-from packhunt.env import make
-from packhunt.evaluate import evaluate_grid
-from packhunt.policies import UNOBSERVABLE_ACTIONS, get_policy
+from packhunt.sim.actions import BIO_ACTIONS
+from packhunt import make
+from packhunt import evaluate_grid
+from packhunt.core.scripted import UNOBSERVABLE_ACTIONS, get_policy
 from packhunt.train.config import make_config
 from packhunt.train.mappo import Trainer
 

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import jax
 
-from packhunt.env import actor_env, make
-from packhunt.evaluate import actor_policy, run_episodes, summarize_results
+from packhunt import actor_env, make
+from packhunt.core.evaluate import actor_policy, run_episodes, summarize_results
 from packhunt.train.config import coerce, make_config
 from packhunt.train.runner import train
 from packhunt.viz.training import plot_training_curves

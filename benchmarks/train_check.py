@@ -28,10 +28,10 @@ from pathlib import Path
 
 import jax
 
-from packhunt.policy import load_actor
-from packhunt.env import actor_env, make
-from packhunt.evaluate import actor_policy, run_episodes, summarize_results
-from packhunt.report import PAPER_TABLE3
+from packhunt.app.trained import load_actor
+from packhunt import actor_env, make
+from packhunt.core.evaluate import actor_policy, run_episodes, summarize_results
+from packhunt.app.paper import PAPER_TABLE3
 from packhunt.train.config import coerce, make_config
 from packhunt.train.runner import train
 

@@ -3,10 +3,10 @@
 Both are driven from the host, as a learner that speaks numpy drives them: random actions drawn with numpy on the
 host every step, and every step's observations read back as numpy arrays.
 
-* PettingZoo: one ``packhunt.pettingzoo.parallel_env(scenario)``, a dict of actions per step, ``reset()`` when the
+* PettingZoo: one ``packhunt.wrappers.pettingzoo.parallel_env(scenario)``, a dict of actions per step, ``reset()`` when the
   episode ends (inside the timing). Its agent-steps count every agent it hands out: 4 in the group, 12 in the
   swarm of 12 (there the 8 backups' actions are ignored, but they are counted).
-* Batched: ``packhunt.vector.make_vector_env(scenario, num_worlds=N)`` (default N = 256), ``step`` with
+* Batched: ``packhunt.wrappers.vector.make_vector_env(scenario, num_worlds=N)`` (default N = 256), ``step`` with
   ``[num_envs]`` actions, autoreset inside. Its agent-steps are its sub-envs: 4 per world in both scenarios
   (the acting UAVs).
 
@@ -30,8 +30,8 @@ import time
 import jax
 import numpy as np
 
-from packhunt.pettingzoo import parallel_env
-from packhunt.vector import make_vector_env
+from packhunt.wrappers import parallel_env
+from packhunt.wrappers import make_vector_env
 
 
 def time_pettingzoo(scenario: str, seconds: float, rng) -> tuple[float, int]:

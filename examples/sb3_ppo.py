@@ -1,12 +1,12 @@
 """Stable-Baselines3 PPO on the batched env, from scratch, deciding every 1 s; then `packhunt eval`'s episodes.
 
 The group of 4 against the enemy, one policy shared by the four UAVs (each UAV is one SB3 env of
-:class:`packhunt.sb3.PackHuntSB3VecEnv` over ``make_vector_env("group", 512, decision_period=5)``). Deciding every
+:class:`packhunt.wrappers.sb3.PackHuntSB3VecEnv` over ``make_vector_env("group", 512, decision_period=5)``). Deciding every
 step of 0.2 s, this example got 7.4% greedy at a_max 0.45 after 15 min (the README's earlier figure), below
 `constant:approach` (41.2%). What is used now, packhunt's own ``scratch`` recipe read in SB3's terms:
 
 * a decision every ``--decision-period`` (5) steps of dt = 0.2 s, i.e. every 1 s (decision T19): one SB3 step holds
-  the four UAVs' actions for up to 5 steps (``packhunt.env.hold``, ending where the episode ends) and sums their
+  the four UAVs' actions for up to 5 steps (``packhunt.core.env.hold``, ending where the episode ends) and sums their
   rewards. SB3's ``gamma`` (0.99), ``n_steps`` and ``num_timesteps`` then count decisions: an interception at 0.45
   is about 38 decisions instead of 190, so its +10 is worth 10 * 0.99^38 = 6.8 at the start instead of 1.5, and a
   fresh policy's sampled actions explore for 1 s at a time instead of jittering;
@@ -32,7 +32,7 @@ step of 0.2 s, this example got 7.4% greedy at a_max 0.45 after 15 min (the READ
   episodes beside it; the policy with the best sampled success is kept.
 
 When the ``--minutes`` of training are spent, the best policy is exported into a jax.numpy actor
-(:func:`packhunt.sb3.sb3_policy`) and plays ``packhunt eval``'s episodes in the env it was trained in (held for 5
+(:func:`packhunt.wrappers.sb3.sb3_policy`) and plays ``packhunt eval``'s episodes in the env it was trained in (held for 5
 steps: ``PackHuntSB3VecEnv.wrap``, as ``packhunt eval`` plays a checkpoint): ``evaluate_grid`` with episode seed 0,
 ``--episodes`` (1000) episodes at a_max 0.45, 0.5, 0.55 and 0.6, sampled (the headline, as the report compares
 policies with the paper) and greedy, beside `constant:approach` on the same episodes (docs/baselines/baselines.md).
@@ -60,9 +60,10 @@ from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
 import packhunt
-from packhunt.evaluate import actor_policy, evaluate_grid, run_episodes
-from packhunt.sb3 import PackHuntSB3VecEnv, sb3_actor, sb3_policy
-from packhunt.vector import make_vector_env
+from packhunt.core.evaluate import actor_policy, run_episodes
+from packhunt import evaluate_grid
+from packhunt.wrappers import PackHuntSB3VecEnv, sb3_actor, sb3_policy
+from packhunt.wrappers import make_vector_env
 
 TARGET_ACCEL = 0.45  # the paper's a_max, where the model selection and the headline are scored
 REPORT_ACCELS = (0.45, 0.5, 0.55, 0.6)

@@ -3,7 +3,7 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from packhunt import actions
+from packhunt.sim import actions
 from packhunt.params import EnvParams
 
 A = 0.3  # a_max

@@ -5,7 +5,7 @@ import sys
 import numpy as np
 import pytest
 
-from packhunt.cli import main
+from packhunt.frontends.cli import main
 
 
 def run(capsys, *argv):

@@ -1,4 +1,4 @@
-"""Other learners on packhunt: Stable-Baselines3 over the batched env (packhunt.sb3) and RLlib over the PettingZoo env.
+"""Other learners on packhunt: Stable-Baselines3 over the batched env (packhunt.wrappers.sb3) and RLlib over the PettingZoo env.
 
 These need stable-baselines3, torch and ray[rllib], which are not packhunt's dependencies: `make test-clients` builds
 .venv-clients with them (requirements-clients.txt) and runs this file there; in the main .venv every test skips.
@@ -20,10 +20,10 @@ import numpy as np
 import pytest
 
 import packhunt
-from packhunt.evaluate import evaluate_grid, simulate
-from packhunt.policies import get_policy
+from packhunt.core.evaluate import evaluate_grid, simulate
+from packhunt.core.scripted import get_policy
 from packhunt.sim.outcome import Outcome
-from packhunt.vector import make_vector_env
+from packhunt.wrappers.vector import make_vector_env
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 
@@ -34,9 +34,8 @@ SB3_RECIPE = textwrap.dedent('''\
     from stable_baselines3.common.vec_env import VecMonitor
 
     import packhunt
-    from packhunt.evaluate import evaluate_grid
-    from packhunt.sb3 import PackHuntSB3VecEnv, sb3_policy
-    from packhunt.vector import make_vector_env
+    from packhunt import evaluate_grid
+    from packhunt.wrappers import PackHuntSB3VecEnv, make_vector_env, sb3_policy
 
     torch.set_num_threads(1)  # torch's default threads made PPO's update ~60x slower on a loaded 2-core CPU
     sb3_env = PackHuntSB3VecEnv(make_vector_env("group", num_worlds=16, decision_period=5))  # 64 sub-envs: one per UAV
@@ -54,7 +53,7 @@ RLLIB_RECIPE = textwrap.dedent('''\
     from ray.rllib.utils.pre_checks.env import check_multiagent_environments
     from ray.tune.registry import register_env
 
-    from packhunt.pettingzoo import parallel_env
+    from packhunt.wrappers import parallel_env
 
     def make_env(config=None):
         return ParallelPettingZooEnv(parallel_env("group", render_mode="rgb_array"))
@@ -94,7 +93,7 @@ def sb3():
     pytest.importorskip("stable_baselines3")
     import torch
 
-    from packhunt import sb3 as adapter
+    from packhunt.wrappers import sb3 as adapter
 
     torch.set_num_threads(1)
     return adapter
@@ -292,7 +291,7 @@ def test_sb3_decision_period_holds_and_sums():
     adapter = sb3()
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from packhunt.env import HeldEnv
+    from packhunt.core.env import HeldEnv
 
     held = adapter.PackHuntSB3VecEnv(make_vector_env("group", num_worlds=2, decision_period=5))
     every = adapter.PackHuntSB3VecEnv(make_vector_env("group", num_worlds=2))
@@ -363,7 +362,7 @@ def test_rllib_wrapper_builds_and_passes_its_checks():
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
     from ray.rllib.utils.pre_checks.env import check_multiagent_environments
 
-    from packhunt.pettingzoo import parallel_env
+    from packhunt.wrappers import parallel_env
 
     for scenario in ("group", "swarm"):
         env = ParallelPettingZooEnv(parallel_env(scenario))

@@ -5,7 +5,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from packhunt import swarm
+from packhunt.sim import swarm
 from packhunt.params import ConfigError
 from packhunt.train.clone import Cloner
 from packhunt.train.config import make_config
@@ -97,7 +97,7 @@ def test_the_swarms_may_have_a_teacher_of_their_own():
     # clone_swarm_teacher='formation' beside teacher='formation-tuned': on the same swarm state the two label by
     # their own gains ('' keeps the group's teacher). A state where the ring closes at 12.5 m but not at 10 m tells
     # them apart: the shipped gains pull the four in, the tuned ones hold the arc.
-    from packhunt.policies import SHIPPED_GAINS, TUNED_GAINS
+    from packhunt.core.scripted import SHIPPED_GAINS, TUNED_GAINS
 
     tuned = Trainer(make_config("fast", **dict(SMALL, teacher="formation-tuned")))
     split = Trainer(make_config("fast", **dict(SMALL, teacher="formation-tuned", clone_swarm_teacher="formation")))

@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 
 import packhunt
-from packhunt import AutoResetWrapper, ConfigError, Outcome, swarm
-from packhunt.policies import get_policy
+from packhunt import AutoResetWrapper, ConfigError, Outcome
+from packhunt.sim import swarm
+from packhunt.core.scripted import get_policy
 
 RTOL = ATOL = 1e-5
 BATCH = 8

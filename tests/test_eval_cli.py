@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from packhunt.cli import main
+from packhunt.frontends.cli import main
 from packhunt.params import EnvParams, default_params, param_names
 
 ROOT = Path(__file__).resolve().parents[1]

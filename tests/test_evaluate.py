@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 import packhunt
-from packhunt import evaluate
-from packhunt import policy as trained
-from packhunt.cli import main
-from packhunt.results import parse_values
-from packhunt.evaluate import evaluate_grid, run_episodes, run_episodes_grid
+from packhunt.core import evaluate
+from packhunt.app import trained
+from packhunt.frontends.cli import main
+from packhunt.app.results import parse_values
+from packhunt.core.evaluate import evaluate_grid, run_episodes, run_episodes_grid
 from packhunt.params import ConfigError
-from packhunt.policies import get_policy
+from packhunt.core.scripted import get_policy
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -14,10 +14,10 @@ import pytest
 ort = pytest.importorskip("onnxruntime")
 
 import packhunt  # noqa: E402
-from packhunt.actions import ACTION_NAMES  # noqa: E402
-from packhunt.policy import load_actor  # noqa: E402
-from packhunt.evaluate import actor_policy  # noqa: E402
-from packhunt.export import actor_to_onnx, export_checkpoint  # noqa: E402
+from packhunt.sim.actions import ACTION_NAMES  # noqa: E402
+from packhunt.app.trained import load_actor  # noqa: E402
+from packhunt.core.evaluate import actor_policy  # noqa: E402
+from packhunt.frontends.export import actor_to_onnx, export_checkpoint  # noqa: E402
 from packhunt.params import ConfigError  # noqa: E402
 from test_cli import run  # noqa: E402
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import packhunt
-from packhunt.env import AutoResetWrapper, HeldEnv, actor_env, hold, stack
+from packhunt.core.env import AutoResetWrapper, HeldEnv, actor_env, hold, stack
 from packhunt.params import ConfigError
-from packhunt.policy import actor_spec
+from packhunt.app.trained import actor_spec
 from packhunt.train.config import make_config
 from packhunt.train.mappo import Trainer
 

@@ -5,37 +5,51 @@ over 60 lines (its docstring aside). Imports inside functions count too."""
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
 
-SRC = Path(__file__).resolve().parents[1] / "src" / "packhunt"
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / "src" / "packhunt"
 MAX_FUNCTION_LINES = 60
 
-# The layer order, written once: a module may import from its own layer and the ones above it in this list.
+# The layers, bottom up, written once: each is the folders of src/packhunt it holds ("" is the top-level modules). A
+# module may import from its own layer and the ones below; the README's house table lists the same folders.
 LAYERS = (
-    ("params", "geometry", "io", "fields", "version"),  # facts and helpers
-    ("sim", "actions", "observe", "reward", "swarm"),  # one equation family per module
-    ("env", "policies", "evaluate", "viz"),  # the functional env, scripted policies, vmapped episodes, pictures of arrays
-    ("pettingzoo", "vector", "sb3", "train"),  # wrappers (PettingZoo, the batched Gymnasium env, its SB3 adapter) and the learner
-    ("policy", "results"),  # the application layer: trained policies, result cells
-    ("report", "sweep", "export"),  # front-ends: they never import one another
-    ("cli",),  # the command line over every front-end; only __main__ imports it
+    ("",),  # facts and helpers: params, geometry, io, fields, version
+    ("sim",),  # every equation family
+    ("core", "viz"),  # the world: the functional env and its wrappers of the core, scripted policies, episodes; pictures
+    ("wrappers", "train"),  # other libraries' interfaces over the core (PettingZoo, Gymnasium vector, SB3); the learner
+    ("app",),  # the application layer: trained policies, result cells
+    ("frontends",),  # report, sweep, export: they never import one another; then cli over them
 )
-FRONT_ENDS = set(LAYERS[-2])
+FRONT_ENDS = "frontends"
+CLI = "packhunt.frontends.cli"
 ENTRY_POINTS = {"__init__", "__main__"}  # the package's face: they may re-export from any layer
 
 
+def _folder(module: str) -> str:
+    """The folder of ``packhunt.a.b`` (its first component if that is a package, else "" for a top-level module)."""
+    parts = module.split(".")
+    if len(parts) == 1:
+        return "__init__"
+    if parts[1] in ENTRY_POINTS:
+        return parts[1]
+    return parts[1] if (SRC / parts[1]).is_dir() else ""
+
+
 def _unit(module: str) -> str:
-    """The layer unit of ``packhunt.a.b``: its first component (a package such as sim/ is one unit)."""
-    return module.split(".")[1] if module.count(".") else "__init__"
+    """What the front-end rule compares: the front-end module itself, else its folder."""
+    folder = _folder(module)
+    return module if folder == FRONT_ENDS else folder
 
 
-def _layer(unit: str) -> int:
+def _layer(folder: str) -> int:
     for i, names in enumerate(LAYERS):
-        if unit in names:
+        if folder in names:
             return i
-    raise AssertionError(f"packhunt.{unit} is in no layer of tests/test_layers.py: add it to LAYERS")
+    raise AssertionError(f"src/packhunt/{folder} is in no layer of tests/test_layers.py: add it to LAYERS")
 
 
 def _is_module(name: str) -> bool:
@@ -72,24 +86,50 @@ MODULES = list(_modules())
 
 @pytest.mark.parametrize("module,path,tree", MODULES, ids=[m for m, _, _ in MODULES])
 def test_imports_follow_the_layers(module, path, tree):
-    unit = _unit(module) if module != "packhunt" else "__init__"
+    folder = _folder(module) if module != "packhunt" else "__init__"
     for target, names, line in _imports(module, tree):
         where = f"{path.name}:{line} imports {target}"
-        assert not target.startswith("packhunt.cli") or module == "packhunt.__main__", f"{where}: only __main__ imports cli"
+        assert not target.startswith(CLI) or module in ("packhunt.__main__", CLI), f"{where}: only __main__ imports cli"
         for name in names:
             assert not name.startswith("_") or name == "__version__", f"{where}.{name}: another module's private name"
-        if unit in ENTRY_POINTS:
+        if folder in ENTRY_POINTS:
             continue
-        if target == "packhunt":  # `from packhunt import x`: x is a module, or a name of the package's __init__
-            targets = [f"packhunt.{n}" if _is_module(n) else "packhunt" for n in names]
-        else:
-            targets = [target]
-        for t in targets:
-            other = _unit(t)
+        for t in _targets(target, names):
+            other = _folder(t)
             assert other not in ENTRY_POINTS, f"{where}: import the module itself, not the package's __init__"
-            assert _layer(other) <= _layer(unit), f"{where}: packhunt.{other} is in a higher layer than {unit}"
-            if unit in FRONT_ENDS and other in FRONT_ENDS:
-                assert other == unit, f"{where}: a front-end imports another front-end"
+            assert _layer(other) <= _layer(folder), f"{where}: {other or 'the top level'} is in a higher layer than " \
+                                                    f"{folder or 'the top level'}"
+            if folder == FRONT_ENDS == other and module != CLI:
+                assert _unit(t) == module, f"{where}: a front-end imports another front-end"
+
+
+def _targets(target: str, names: list[str]) -> list[str]:
+    """The modules an import reads: ``from packhunt.a import x`` reads packhunt.a.x if x is a module, else packhunt.a."""
+    base = SRC.joinpath(*target.split(".")[1:])
+    if base.is_dir():
+        out = [f"{target}.{n}" for n in names if (base / f"{n}.py").exists() or (base / n / "__init__.py").exists()]
+        return out or [target]
+    return [target]
+
+
+SCRIPT_FOLDERS = ("benchmarks", "examples")
+
+
+@pytest.mark.parametrize("path", [p for f in SCRIPT_FOLDERS for p in sorted((ROOT / f).glob("*.py"))],
+                         ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_scripts_import_the_application_layer_or_below(path):
+    tree = ast.parse(path.read_text(), str(path))
+    for target, names, line in _imports("script", tree):
+        for t in _targets(target, names) if target != "packhunt" else []:
+            assert _layer(_folder(t)) <= _layer("app"), f"{path.name}:{line} imports {t}: a front-end"
+
+
+def test_the_readme_table_is_the_layers():
+    text = (ROOT / "README.md").read_text()
+    table = text[text.index("## Layout: the house"):].split("\n\n")[2]
+    rows = [line for line in table.splitlines()[2:] if line.startswith("|")]
+    folders = [tuple(re.findall(r"`(\w+)/`", row.split("|")[2])) for row in rows]
+    assert folders == [tuple(f for f in layer if f) for layer in LAYERS]
 
 
 def _graph() -> dict[str, set[str]]:
@@ -144,21 +184,28 @@ def test_functions_are_short(module, path, tree):
 
 def test_the_checker_sees_what_it_must():
     # The checks above pass on the tree as it is; here they are shown to fail on code that breaks each rule.
-    bad = ast.parse("from packhunt.cli import main\nfrom packhunt.report import _private\n"
-                    "def f():\n    import packhunt.sweep\n" + "    x = 1\n" * 61)
-    imports = _imports("packhunt.env", bad)
-    assert [t for t, _, _ in imports] == ["packhunt.cli", "packhunt.report", "packhunt.sweep"]  # inner imports too
+    bad = ast.parse("from packhunt.frontends.cli import main\nfrom packhunt.frontends.report import _private\n"
+                    "def f():\n    import packhunt.frontends.sweep\n" + "    x = 1\n" * 61)
+    env = "packhunt.core.env"
+    imports = _imports(env, bad)
+    assert [t for t, _, _ in imports] == ["packhunt.frontends.cli", "packhunt.frontends.report",
+                                          "packhunt.frontends.sweep"]  # inner imports too
     with pytest.raises(AssertionError, match="only __main__ imports cli"):
-        test_imports_follow_the_layers("packhunt.env", Path("env.py"), bad)
+        test_imports_follow_the_layers(env, Path("env.py"), bad)
     with pytest.raises(AssertionError, match="private name"):
-        test_imports_follow_the_layers("packhunt.env", Path("env.py"),
-                                       ast.parse("from packhunt.report import _private\n"))
+        test_imports_follow_the_layers(env, Path("env.py"), ast.parse("from packhunt.frontends.report import _private\n"))
     with pytest.raises(AssertionError, match="higher layer"):
-        test_imports_follow_the_layers("packhunt.env", Path("env.py"), ast.parse("import packhunt.sweep\n"))
+        test_imports_follow_the_layers(env, Path("env.py"), ast.parse("import packhunt.frontends.sweep\n"))
+    with pytest.raises(AssertionError, match="higher layer"):  # a name taken from a package is its module's
+        test_imports_follow_the_layers(env, Path("env.py"), ast.parse("from packhunt.app import trained\n"))
     with pytest.raises(AssertionError, match="another front-end"):
-        test_imports_follow_the_layers("packhunt.sweep", Path("sweep.py"), ast.parse("from packhunt import report\n"))
+        test_imports_follow_the_layers("packhunt.frontends.sweep", Path("sweep.py"),
+                                       ast.parse("from packhunt.frontends import report\n"))
+    script = ast.parse("from packhunt.frontends.report import build_report\n")
+    assert [_layer(_folder(t)) for target, names, _ in _imports("script", script) for t in _targets(target, names)] \
+        == [_layer("frontends")]  # what test_scripts_import_the_application_layer_or_below refuses
     with pytest.raises(AssertionError, match="over 60 lines"):
-        test_functions_are_short("packhunt.env", Path("env.py"), bad)
+        test_functions_are_short(env, Path("env.py"), bad)
     # A docstring does not count: the def line, a 2-line docstring and 59 lines are 62 lines, 60 without it.
     ok = ast.parse('def g():\n    """doc\n    string"""\n' + "    x = 1\n" * 59)
     assert [n for _, _, n in _function_lengths(ok)] == [60]

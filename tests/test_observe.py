@@ -1,7 +1,7 @@
 import jax.numpy as jnp
 import numpy as np
 
-from packhunt.observe import global_state, local_observation
+from packhunt.sim.observe import global_state, local_observation
 
 POS = jnp.array([[1.0, 2.0], [3.0, 4.0], [5.0, 6.0], [7.0, 8.0]])
 VEL = jnp.array([[0.1, 0.0], [0.2, 0.0], [0.3, 0.0], [0.4, 0.0]])

@@ -13,8 +13,9 @@ import pytest
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from packhunt import ConfigError, Outcome
-from packhunt.pettingzoo import RELATIVE_MARGIN, observation_bounds, parallel_env
-from packhunt.policies import get_policy
+from packhunt.wrappers.pettingzoo import parallel_env
+from packhunt.wrappers.spaces import RELATIVE_MARGIN, observation_bounds
+from packhunt.core.scripted import get_policy
 from packhunt.sim.outcome import outcome, outcome_name
 
 SCRATCH = Path(__file__).resolve().parents[1] / "checkpoints" / "bio-scratch"  # decides every 5 steps of dt
@@ -305,7 +306,7 @@ def test_exposure_terminates_every_agent():
 
 
 def play_to_the_end(env, policy_name, seed):
-    """One episode of ``env`` under a scripted policy (:mod:`packhunt.policies`, on the wrapper's JAX state) to its
+    """One episode of ``env`` under a scripted policy (:mod:`packhunt.core.scripted`, on the wrapper's JAX state) to its
     end: ``(terminations, truncations, infos)`` of the last step, the core's final state and the outcome code
     eqs. (1)-(3) give for that state (:func:`packhunt.sim.outcome.outcome`)."""
     policy = jax.jit(get_policy(policy_name, env.core))

@@ -1,12 +1,12 @@
 """A trained policy plays the same everywhere: greedily through PettingZoo, through the batched Gymnasium env and
 through its ONNX model, built for the checkpoint (its action space, obs_stack and decision period), it gets the
-outcomes and episode lengths of ``packhunt eval`` (:func:`packhunt.policy.actor_episode_grid`) on the same starts.
+outcomes and episode lengths of ``packhunt eval`` (:func:`packhunt.app.trained.actor_episode_grid`) on the same starts.
 
 Each case is 64 starts (``packhunt eval``'s episodes 0-63 of episode seed 0, laid out by ``reset_to``) of the group
 and of the swarm of 12 at enemy a_max 0.45 and 0.75, for a checkpoint that decides every 5 steps
 (``bio-scratch``) and one that stacks 2 frames (``bio``, the flagship).
 
-The reference is each of eval's episodes replayed alone (:func:`packhunt.evaluate.replay_episode`: its start, keys
+The reference is each of eval's episodes replayed alone (:func:`packhunt.core.evaluate.replay_episode`: its start, keys
 and policy). With FMA contraction off (``--xla_cpu_max_isa=AVX``, as the batched env's bit-identity test runs)
 PettingZoo and the batched env match it on every start; by default the actor's products may round by an ulp
 elsewhere and a near tie go the other way, so 62 of 64 must match. Eval's batched program itself (64 lanes in one
@@ -28,9 +28,11 @@ import numpy as np
 import pytest
 
 import packhunt
-from packhunt import evaluate, export, policy
-from packhunt.pettingzoo import parallel_env
-from packhunt.vector import make_vector_env
+from packhunt.core import evaluate
+from packhunt.frontends import export
+from packhunt.app import trained
+from packhunt.wrappers.pettingzoo import parallel_env
+from packhunt.wrappers.vector import make_vector_env
 
 ROOT = Path(__file__).resolve().parents[1]
 CHECKPOINTS = {"period 5": ROOT / "checkpoints" / "bio-scratch", "stack 2": ROOT / "checkpoints" / "bio"}
@@ -43,17 +45,17 @@ MIN_BATCHED = STARTS - 8
 
 @functools.lru_cache(maxsize=None)
 def learned(name: str):
-    return policy.load(CHECKPOINTS[name], 0)
+    return trained.load(CHECKPOINTS[name], 0)
 
 
 @functools.lru_cache(maxsize=None)
 def eval_reference(name: str, scenario: str, a_max: float):
     """``packhunt eval``'s 64 episodes of seed 0: ``(starts as reset_to layouts, outcomes [64], steps [64])`` of its
-    batched program (:func:`packhunt.policy.actor_episode_grid`), and ``(outcomes, steps)`` of each episode replayed
-    alone (:func:`packhunt.evaluate.replay_episode`: the same start, policy and keys, in a program of its own)."""
+    batched program (:func:`packhunt.app.trained.actor_episode_grid`), and ``(outcomes, steps)`` of each episode replayed
+    alone (:func:`packhunt.core.evaluate.replay_episode`: the same start, policy and keys, in a program of its own)."""
     pol = learned(name)
     env, params = packhunt.make(scenario, enemy_max_accel=a_max)
-    result = policy.actor_episode_grid(params, jax.random.PRNGKey(0), pol.actor_params, jnp.asarray([a_max], jnp.float32),
+    result = trained.actor_episode_grid(params, jax.random.PRNGKey(0), pol.actor_params, jnp.asarray([a_max], jnp.float32),
                                        env=env, actor_spec=pol.spec, mode="greedy", n_episodes=STARTS, lanes=None)
     played, greedy = pol.wrap(env), pol.policy(env, "greedy")
     layouts, replayed = [], []
@@ -187,7 +189,7 @@ def plain_steps(env, params, layout, acting, n=5):
     groups, total = [], np.zeros(4)
     for _ in range(n):
         obs, state, rew, *_ = env.step(None, state, full, params)
-        groups.append(int(packhunt.swarm.attack_group(state.enemy_pos[0], params.field_length, env.n_groups)))
+        groups.append(int(packhunt.sim.swarm.attack_group(state.enemy_pos[0], params.field_length, env.n_groups)))
         total += np.asarray(rew)[8:12]
     return groups, np.asarray(obs), total
 

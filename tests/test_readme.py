@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from packhunt.cli import build_parser, main
+from packhunt.frontends.cli import build_parser, main
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from packhunt import policy
-from packhunt.env import make
+from packhunt.app import trained
+from packhunt.core.env import make
 from packhunt.params import ConfigError, EnvParams
-from packhunt.report import (PAPER_TABLE4, PAPER_TABLE5, ReportConfig, build_report, mode_label, scale_t_max,
+from packhunt.frontends.report import (PAPER_TABLE4, PAPER_TABLE5, ReportConfig, build_report, mode_label, scale_t_max,
                              user_runs)
 from packhunt.train import checkpoint
 from packhunt.train.config import make_config
@@ -89,7 +89,7 @@ def test_report_on_a_tiny_grid(tmp_path):
 # -- your runs beside the paper (packhunt reproduce --checkpoint PATH) -------------------------------------------
 def _reproduce(monkeypatch, capsys, *argv):
     """``packhunt reproduce ARGV`` with build_report replaced: ``(exit code, stderr, {cfg, command} it was given)``."""
-    import packhunt.cli as cli
+    import packhunt.frontends.cli as cli
 
     given = {}
     monkeypatch.setattr(cli, "build_report", lambda cfg, echo, command: given.update(cfg=cfg, command=command))
@@ -184,5 +184,5 @@ def test_your_runs_beside_the_paper(tmp_path):
             assert shipped["margin_points"][table][i] == pytest.approx(want)
     # the run from another world plays in the paper's world (attack_range 10), on the report's episodes
     env, params = make("group", action_space="bio")
-    want = policy.load(mine, 1).grid(env, params, "greedy", cfg.seed, cfg.episodes, cfg.enemy_max_accels)
+    want = trained.load(mine, 1).grid(env, params, "greedy", cfg.seed, cfg.episodes, cfg.enemy_max_accels)
     assert _cells(data["table4"][mode_label(other["labels"]["1"], "greedy")]) == _cells(want)

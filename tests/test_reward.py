@@ -3,7 +3,7 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
-from packhunt import reward
+from packhunt.sim import reward
 from packhunt.params import PRINTED_LJ_CONSTANT, SQRT2_MINUS_1, EnvParams
 from packhunt.sim.outcome import Outcome
 

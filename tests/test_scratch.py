@@ -9,7 +9,7 @@ import pytest
 
 from packhunt.params import EnvParams
 from packhunt.train import checkpoint
-from packhunt.reward import potential, potential_reward
+from packhunt.sim.reward import potential, potential_reward
 from packhunt.sim.outcome import Outcome
 from packhunt.train.config import make_config
 from packhunt.train.mappo import Trainer
@@ -157,7 +157,7 @@ def test_scratch_run_with_curriculum_and_potential_reward(tmp_path):
 def test_stack_seeds_joins_one_seed_runs(tmp_path):
     """Two one-seed runs (seeds 0 and 1) stacked: seed index i of the result is run i's actor, the header lists join,
     and a run of another config or a seed out of order is refused."""
-    from packhunt.policy import load
+    from packhunt.app.trained import load
     from packhunt.train.checkpoint import stack_seeds
 
     runs = [train(make_config("fast", **dict(SCRATCH, seed=s, total_steps=256)), tmp_path / f"s{s}", progress=False)

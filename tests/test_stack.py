@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 import packhunt
-from packhunt import observe, swarm
-from packhunt.cli import main
-from packhunt.env import AutoResetWrapper, StackedEnv, StackedState, stack
-from packhunt.evaluate import actor_policy
+from packhunt.sim import observe, swarm
+from packhunt.frontends.cli import main
+from packhunt.core.env import AutoResetWrapper, StackedEnv, StackedState, stack
+from packhunt.core.evaluate import actor_policy
 from packhunt.params import ConfigError
-from packhunt.policies import get_policy
+from packhunt.core.scripted import get_policy
 from packhunt.train import checkpoint
 from packhunt.train.config import TrainConfig, from_dict, make_config
 from packhunt.train.mappo import on_world
@@ -171,10 +171,10 @@ def test_a_config_without_obs_stack_loads_as_one():
     stored = checkpoint.config_dict(make_config("fast"))
     del stored["obs_stack"]  # a checkpoint's config from before the field
     assert from_dict(stored).obs_stack == 1 and TrainConfig().obs_stack == 1
-    from packhunt import policy
+    from packhunt.app import trained
 
     for folder in ("bio", "original", "bio-eq40", "original-eq40", "bio-stack-045"):
-        learned = policy.load(f"checkpoints/{folder}")
+        learned = trained.load(f"checkpoints/{folder}")
         meta, _ = checkpoint.read_header(learned.source)
         assert learned.obs_stack == meta["config"].get("obs_stack", 1) == learned.spec.obs_stack
         env, _ = packhunt.make("group", action_space=learned.config.action_space)
@@ -199,7 +199,8 @@ def test_the_eval_path_of_a_k1_policy_is_the_old_formula():
 
 
 def test_pettingzoo_obs_stack_spaces_and_frames():
-    from packhunt.pettingzoo import observation_bounds, parallel_env
+    from packhunt.wrappers.pettingzoo import parallel_env
+    from packhunt.wrappers.spaces import observation_bounds
 
     env = parallel_env("swarm", groups=2, obs_stack=3)
     box = env.observation_space("uav_0")
@@ -222,7 +223,7 @@ def test_pettingzoo_obs_stack_spaces_and_frames():
 def test_pettingzoo_api_and_seed_tests_with_obs_stack(scenario):
     from pettingzoo.test import parallel_api_test, parallel_seed_test
 
-    from packhunt.pettingzoo import parallel_env
+    from packhunt.wrappers.pettingzoo import parallel_env
 
     parallel_api_test(parallel_env(scenario, obs_stack=2), num_cycles=30)
     parallel_seed_test(lambda: parallel_env(scenario, obs_stack=2))
@@ -263,15 +264,15 @@ def test_cli_trains_evaluates_and_exports_a_stacked_policy(tmp_path, capsys):
     ort = pytest.importorskip("onnxruntime")
     import onnx
 
-    from packhunt import policy
-    from packhunt.evaluate import simulate
+    from packhunt.app import trained
+    from packhunt.core.evaluate import simulate
 
     run = tmp_path / "run"
     tiny = dict(obs_stack=2, clone_rounds=1, num_envs=64, hidden=16, clone_rollout=32, clone_steps=20, eval_episodes=16)
     argv = ["train", "--out", str(run), "--no-progress", "--total-steps", "20000"]
     assert main(argv + [f"--param={k}={v}" for k, v in tiny.items()]) == 0
     capsys.readouterr()
-    learned = policy.load(run)
+    learned = trained.load(run)
     assert learned.obs_stack == 2 and learned.spec.obs_stack == 2
     assert learned.actor_params["params"]["Dense_0"]["kernel"].shape == (24, 16)
     for extra in (["--scenario", "swarm"], ["--mode", "greedy"]):
@@ -332,7 +333,7 @@ def test_motion_input_is_frame_zero_and_the_rates_of_the_older_frames():
 
 def test_a_motion_actor_exports_with_its_input_map():
     ort = pytest.importorskip("onnxruntime")
-    from packhunt.export import actor_to_onnx
+    from packhunt.frontends.export import actor_to_onnx
     from packhunt.train.networks import Actor
 
     actor = Actor(9, 16, 2, obs_stack=2, motion=True)

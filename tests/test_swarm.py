@@ -1,7 +1,7 @@
 import jax.numpy as jnp
 import numpy as np
 
-from packhunt import swarm
+from packhunt.sim import swarm
 
 
 def test_zone_assignment_at_edges():

@@ -7,7 +7,7 @@ import pytest
 
 from packhunt.params import ConfigError
 from packhunt.sim.outcome import Outcome
-from packhunt.swarm import attack_group, zone_edges
+from packhunt.sim.swarm import attack_group, zone_edges
 from packhunt.train import checkpoint
 from packhunt.train.config import make_config
 from packhunt.train.mappo import SwarmRunner, Trainer
@@ -141,7 +141,7 @@ def test_ship_scratch_trains_each_seed_and_stacks(tmp_path):
     import sys
 
     from packhunt.io import read_csv_rows
-    from packhunt.policy import load
+    from packhunt.app.trained import load
 
     tiny = [f"--param={k}={v}" for k, v in dict(MIXED, total_steps=2 * 2 * 12 * 16, eval_episodes=4).items()]
     cmd = [sys.executable, "benchmarks/ship_scratch.py", "--space", "bio", "--seeds", "0,1", "--preset", "fast",

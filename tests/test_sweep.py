@@ -17,9 +17,9 @@ from pathlib import Path
 
 import pytest
 
-from packhunt.cli import main
+from packhunt.frontends.cli import main
 from packhunt.params import ConfigError
-from packhunt.sweep import expand, load_config, parse_config, run_one, run_sweep, worker_env
+from packhunt.frontends.sweep import expand, load_config, parse_config, run_one, run_sweep, worker_env
 
 # One worker runs the whole module (make test: --dist loadgroup), so the module's fixtures run once.
 pytestmark = pytest.mark.xdist_group("sweep")

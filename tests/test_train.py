@@ -11,11 +11,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from packhunt.cli import main
+from packhunt.frontends.cli import main
 from packhunt.train import checkpoint
 from packhunt.train.config import make_config
 from packhunt.train.losses import Batch, gae, ppo_loss
-from packhunt.reward import total_reward
+from packhunt.sim.reward import total_reward
 from packhunt.train.mappo import Trainer
 from packhunt.train.networks import Actor, Critic
 from packhunt.train.runner import train
@@ -107,7 +107,7 @@ def test_tiny_run_end_to_end_no_recompilation(tmp_path):
 
 @pytest.mark.slow
 def test_best_checkpoint_holds_each_seeds_best_policy(tmp_path):
-    from packhunt.policy import load_actor
+    from packhunt.app.trained import load_actor
 
     config = make_config("fast", **dict(TINY, num_seeds=2))
     res = train(config, tmp_path / "run", progress=False)
@@ -270,7 +270,7 @@ def test_low_pass_and_training_plot(tmp_path):
 
 
 def test_wilson_interval_by_hand():
-    from packhunt.evaluate import wilson_interval
+    from packhunt.core.evaluate import wilson_interval
 
     # p = 0.5, n = 100, z = 1.96: centre 0.5, half = 1.96 * sqrt(0.0025 + 0.000096) / 1.038416 = 0.096168
     lo, hi = wilson_interval(50, 100)

@@ -1,4 +1,4 @@
-"""The batched env (packhunt.vector): its step against the core's, autoreset with the final observation and info
+"""The batched env (packhunt.wrappers.vector): its step against the core's, autoreset with the final observation and info
 kept, Gymnasium's vector-env contract (batched spaces, seeding, SAME_STEP autoreset; Gymnasium ships no checker
 for vector envs), the swarm's handover, backups' ignored actions, per-world enemy a_max, and bad input."""
 
@@ -15,12 +15,12 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from packhunt import ConfigError
-from packhunt import reward as reward_lib
-from packhunt.evaluate import simulate
+from packhunt.sim import reward as reward_lib
+from packhunt.core.evaluate import simulate
 from packhunt.params import batch_axes
-from packhunt.policies import get_policy
+from packhunt.core.scripted import get_policy
 from packhunt.sim.outcome import Outcome
-from packhunt.vector import PackHuntVectorEnv, make_vector_env
+from packhunt.wrappers.vector import PackHuntVectorEnv, make_vector_env
 
 WORLDS = 4
 T_MAX = 4.0  # s: 20 steps, so that random play meets many timeouts (and autoresets) in a few hundred steps
@@ -457,7 +457,7 @@ def test_a_new_attack_group_sees_its_own_past():
 def test_the_potential_reward_form(scenario, period):
     """reward_form='potential' pays each acting UAV omega_s suc(s') + gamma Phi(s') - Phi(s) over its (held) step,
     Phi the weighted dense terms of eq. (48) of that UAV before and after (Phi(s') = 0 after a success or exposure),
-    here worked out from the worlds' states with packhunt.reward; the observations are those of reward_form 'dense'."""
+    here worked out from the worlds' states with packhunt.sim.reward; the observations are those of reward_form 'dense'."""
     env = make_vector_env(scenario, num_worlds=3, decision_period=period, reward_form="potential", gamma=0.9)
     plain = make_vector_env(scenario, num_worlds=3, decision_period=period)
     _, infos = env.reset(seed=4)

@@ -12,11 +12,12 @@ import numpy as np
 import pytest
 
 import packhunt
-from packhunt import cli, swarm
-from packhunt.env import hold
-from packhunt.evaluate import Trajectory, replay_episode, run_episodes, simulate
-from packhunt.policies import get_policy
-from packhunt.reward import TERMS, total_reward
+from packhunt.frontends import cli
+from packhunt.sim import swarm
+from packhunt.core.env import hold
+from packhunt.core.evaluate import Trajectory, replay_episode, run_episodes, simulate
+from packhunt.core.scripted import get_policy
+from packhunt.sim.reward import TERMS, total_reward
 from packhunt.sim.outcome import Outcome
 from packhunt.viz.html import (
     BACKUP,

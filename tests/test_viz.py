@@ -14,9 +14,9 @@ import pytest
 from PIL import Image
 
 import packhunt
-from packhunt import cli
-from packhunt.evaluate import Trajectory, simulate
-from packhunt.policies import get_policy
+from packhunt.frontends import cli
+from packhunt.core.evaluate import Trajectory, simulate
+from packhunt.core.scripted import get_policy
 from packhunt.viz import animate, training
 from packhunt.viz.animate import LEGEND_PT, animate_trajectory, animation_scene, frame_indices
 from packhunt.viz.plots import UAV_NUMBER_GID, plot_state_curves, plot_trajectory

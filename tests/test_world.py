@@ -6,7 +6,7 @@ import warnings
 import numpy as np
 import pytest
 
-from packhunt.cli import main
+from packhunt.frontends.cli import main
 from packhunt.params import ConfigError
 from packhunt.train import checkpoint
 from packhunt.train.config import make_config, training_overrides
@@ -96,8 +96,8 @@ def test_eval_plays_a_checkpoint_in_its_world(run_in_another_world, capsys):
 
 @pytest.mark.slow
 def test_wrappers_loading_the_checkpoint_play_in_its_world(run_in_another_world):
-    from packhunt.pettingzoo import parallel_env
-    from packhunt.vector import make_vector_env
+    from packhunt.wrappers.pettingzoo import parallel_env
+    from packhunt.wrappers.vector import make_vector_env
 
     env = parallel_env("group", checkpoint=run_in_another_world)
     assert float(env.params.attack_range) == 8.0
@@ -111,7 +111,7 @@ def test_wrappers_loading_the_checkpoint_play_in_its_world(run_in_another_world)
 @pytest.mark.slow
 def test_export_metadata_names_the_world(run_in_another_world, tmp_path):
     onnx = pytest.importorskip("onnx")
-    from packhunt.export import export_checkpoint
+    from packhunt.frontends.export import export_checkpoint
 
     info = export_checkpoint(run_in_another_world, tmp_path / "policy.onnx")
     assert info["world"] == {"attack_range": 8.0}

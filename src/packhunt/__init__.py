@@ -12,11 +12,13 @@ for _flag, _value in _DEFAULTS.items():
     if _flag not in _os.environ.get("XLA_FLAGS", ""):
         _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + f" {_flag}={_value}").strip()
 
-from packhunt.env import AutoResetWrapper, PackHuntEnv, StackedEnv, make, stack
-from packhunt.params import ConfigError, EnvConfig, EnvParams
+# The one home of each name a user imports (the wrappers for other libraries: packhunt.wrappers).
+from packhunt.core.env import AutoResetWrapper, PackHuntEnv, StackedEnv, actor_env, hold, make, stack
+from packhunt.core.evaluate import evaluate_grid
+from packhunt.params import ConfigError, EnvConfig, EnvParams, batch_axes
 from packhunt.sim.outcome import Outcome
 from packhunt.sim.state import EnvState
 from packhunt.version import __version__
 
 __all__ = ["AutoResetWrapper", "ConfigError", "EnvConfig", "EnvParams", "EnvState", "Outcome", "PackHuntEnv", "StackedEnv",
-           "make", "stack"]
+           "actor_env", "batch_axes", "evaluate_grid", "hold", "make", "stack"]

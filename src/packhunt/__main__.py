@@ -1,5 +1,5 @@
 import sys
 
-from packhunt.cli import main
+from packhunt.frontends.cli import main
 
 sys.exit(main())

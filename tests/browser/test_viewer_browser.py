@@ -22,8 +22,8 @@ from PIL import Image
 from playwright.sync_api import sync_playwright
 
 import packhunt
-from packhunt.evaluate import simulate
-from packhunt.policies import get_policy
+from packhunt.core.evaluate import simulate
+from packhunt.core.scripted import get_policy
 from packhunt.viz.html import read_episode_data, write_episode_html
 
 CHROMIUM = os.environ.get("PACKHUNT_CHROMIUM") or shutil.which("chromium") or "/usr/bin/chromium"

@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from packhunt import swarm as swarm_lib
+from packhunt.sim import swarm as swarm_lib
 from packhunt.params import UAVS_PER_GROUP
 from packhunt.train.losses import categorical, imitation_loss
 from packhunt.train.seeds import over_seeds

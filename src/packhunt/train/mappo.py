@@ -13,13 +13,13 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from packhunt import reward as reward_fn
-from packhunt import swarm as swarm_lib
-from packhunt.env import AutoResetWrapper, actor_env, hold, make, stack
-from packhunt.evaluate import actor_policy, run_episodes
+from packhunt.sim import reward as reward_fn
+from packhunt.sim import swarm as swarm_lib
+from packhunt.core.env import AutoResetWrapper, actor_env, hold, make, stack
+from packhunt.core.evaluate import actor_policy, run_episodes
 from packhunt.params import UAVS_PER_GROUP, batch_axes, world_for_scenario
-from packhunt.policies import get_policy
-from packhunt.reward import TERMS
+from packhunt.core.scripted import get_policy
+from packhunt.sim.reward import TERMS
 from packhunt.sim.outcome import Outcome
 from packhunt.train.config import MIXED_LAYOUT, SPARSE_REWARD, TrainConfig
 from packhunt.train.losses import Batch, LossInfo, categorical, gae, ppo_loss
@@ -175,7 +175,7 @@ def _rollout_swarm(config: TrainConfig) -> RolloutSwarm:
 
 
 def attack_first(env, state, params, groups: int):
-    """:func:`packhunt.swarm.attack_first` of a state of ``env`` (stacked or not)."""
+    """:func:`packhunt.sim.swarm.attack_first` of a state of ``env`` (stacked or not)."""
     return swarm_lib.attack_first(env.core_state(state).enemy_pos[0], params.field_length, groups)
 
 

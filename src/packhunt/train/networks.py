@@ -98,7 +98,7 @@ def _mlp(x, hidden: int, layers: int, written_grad: bool):
 class Actor(nn.Module):
     """Shared policy on one UAV's local observation: ``obs [..., 12 obs_stack] -> logits [..., n_actions]``.
 
-    ``obs_stack`` observations of eq. (40), newest first (:class:`packhunt.env.StackedEnv`), each scaled by
+    ``obs_stack`` observations of eq. (40), newest first (:class:`packhunt.core.env.StackedEnv`), each scaled by
     ``OBS_SCALE``; 1 is eq. (40) alone. With ``motion`` the older frames enter as rates (:func:`input_map`).
     """
 

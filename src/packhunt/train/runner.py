@@ -15,7 +15,7 @@ import numpy as np
 
 from packhunt.io import atomic_write_text, read_csv_rows
 from packhunt.params import ConfigError
-from packhunt.reward import TERMS
+from packhunt.sim.reward import TERMS
 from packhunt.sim.outcome import OUTCOME_CODES, Outcome
 from packhunt.train import checkpoint
 from packhunt.train.clone import Cloner

@@ -19,7 +19,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 from PIL import Image
 
-from packhunt import swarm
+from packhunt.sim import swarm
 from packhunt.io import atomic_path
 from packhunt.params import UAVS_PER_GROUP
 from packhunt.viz.plots import (

@@ -28,11 +28,11 @@ import jax.numpy as jnp
 import numpy as np
 from matplotlib.colors import to_hex
 
-from packhunt import swarm
+from packhunt.sim import swarm
 from packhunt.geometry import norm
 from packhunt.io import atomic_write_text
 from packhunt.params import UAVS_PER_GROUP, ConfigError
-from packhunt.reward import TERMS
+from packhunt.sim.reward import TERMS
 from packhunt.sim.enemy import enemy_control
 from packhunt.sim.outcome import UAVS_TO_INTERCEPT, Outcome, uavs_in_range
 from packhunt.sim.state import make_state
@@ -92,7 +92,7 @@ def _reward_terms(env, params, states) -> list[dict]:
 
 
 def _roles(env, params, traj) -> tuple[np.ndarray, np.ndarray]:
-    """``(attack group [T+1], uav is backup [T+1, k])`` at every recorded position (:func:`packhunt.swarm.roles`)."""
+    """``(attack group [T+1], uav is backup [T+1, k])`` at every recorded position (:func:`packhunt.sim.swarm.roles`)."""
     enemy_x = jnp.asarray(traj.enemy_pos, jnp.float32)[:, 0]
     attacker, _, backup = swarm.roles(enemy_x, params.field_length, env.n_groups, env.config.grouping)
     return np.asarray(attacker, int).reshape(-1), np.asarray(backup, bool).reshape(len(enemy_x), -1)
@@ -120,7 +120,7 @@ def _in_range(traj, attack_range: float) -> tuple[list[int], list[list[int]]]:
 
 
 def episode_data(traj, env, params, *, base=None, title: str = "") -> dict:
-    """The viewer's data of ``traj`` (a :class:`~packhunt.evaluate.Trajectory` of ``T`` steps of ``env``, any
+    """The viewer's data of ``traj`` (a :class:`~packhunt.core.evaluate.Trajectory` of ``T`` steps of ``env``, any
     wrapper of it) as a JSON-ready dict: geometry, colours, the env's step of each position ``env_step [T+1]`` (time
     is ``env_step * dt``; a multiple of k where ``env`` decides every k steps), ``uav_pos [k][2(T+1)]`` and
     ``enemy_pos [2(T+1)]`` (interleaved x, y in 0.01 m), the enemy's potential-field acceleration ``enemy_field [2(T+1)]`` (0.001 m/s^2),

@@ -10,7 +10,7 @@ Groups, zones and UAVs are numbered from 0, as the env's infos and PettingZoo's 
 are (the paper's figures count from 1; the legends say so). Titles name the outcome and the time,
 and, where given, the policy, the seed and the enemy's a_max (:func:`episode_facts`).
 
-Both take a :class:`~packhunt.evaluate.Trajectory`, write a PNG atomically and return the figure
+Both take a :class:`~packhunt.core.evaluate.Trajectory`, write a PNG atomically and return the figure
 (``plot_trajectory`` can draw on a given axis instead, and :func:`draw_trajectory` takes the position
 arrays). They use matplotlib's object API on the Agg canvas (no pyplot, so no global backend switch
 and no figure registry to leak).

@@ -1,4 +1,4 @@
-"""Result cells: one evaluation cell is a dict (:func:`packhunt.evaluate.grid_cells` labelled with the policy,
+"""Result cells: one evaluation cell is a dict (:func:`packhunt.core.evaluate.grid_cells` labelled with the policy,
 mode, scenario and action space); this module formats them, writes them (CSV, JSON, Markdown, a rich
 table) and parses the value lists (``0.45``, ``0.45,0.6``, ``0.45:0.9:0.05``) that grids are made from.
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from packhunt import ConfigError, make
-from packhunt.actions import BIO_ACTIONS, ORIGINAL_ACTIONS
-from packhunt.policies import get_policy, policy_names
+from packhunt.sim.actions import BIO_ACTIONS, ORIGINAL_ACTIONS
+from packhunt.core.scripted import get_policy, policy_names
 from packhunt.sim.state import make_state
 
 
@@ -60,7 +60,7 @@ def test_unknown_policies():
 
 
 def test_formation_slots_by_hand():
-    from packhunt.policies import STANDOFF_ANGLES, formation_slots
+    from packhunt.core.scripted import STANDOFF_ANGLES, formation_slots
 
     # Enemy (50, 50), base (10, 50): u = (-1, 0). Signed angles from u (counter-clockwise +), seen
     # from the enemy: UAV 0 rel (-10, -10): cross = (-1)(-10) - 0 = 10, dot = 10 -> +45 deg;
@@ -75,7 +75,7 @@ def test_formation_slots_by_hand():
 
 
 def test_nearest_action_by_hand():
-    from packhunt.policies import nearest_action
+    from packhunt.core.scripted import nearest_action
 
     # desired (0.6, 0.5): distances to (0,0), (1,0), (0,1) are 0.781, 0.640, 0.781 -> row 1
     table = jnp.array([[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]])
@@ -85,7 +85,7 @@ def test_nearest_action_by_hand():
 
 
 def test_formation_pd_pull_and_capture_switch():
-    from packhunt.policies import SHIPPED_GAINS, formation_control
+    from packhunt.core.scripted import SHIPPED_GAINS, formation_control
 
     CAPTURE_TRIGGER = SHIPPED_GAINS.capture_trigger
 
@@ -106,7 +106,7 @@ def test_formation_pd_pull_and_capture_switch():
 
 
 def test_tuned_formation_gains_close_later_and_pull_softer():
-    from packhunt.policies import STANDOFF_ANGLES, STANDOFF_RADIUS, TUNED_GAINS, formation_control, formation_slots
+    from packhunt.core.scripted import STANDOFF_ANGLES, STANDOFF_RADIUS, TUNED_GAINS, formation_control, formation_slots
 
     # The same square (5.657 m out): inside the tuned trigger of 10 m too, so the ring; at rest the pull along
     # the ray is k_p (5.657 - 3.5) = 0.25 * 2.157 = 0.539 m/s^2.
@@ -129,7 +129,7 @@ def test_tuned_formation_gains_close_later_and_pull_softer():
 @pytest.mark.parametrize("space", ["bio", "original"])
 @pytest.mark.slow
 def test_formation_beats_the_heuristic_and_approach(space):
-    from packhunt.evaluate import run_episodes
+    from packhunt.core.evaluate import run_episodes
 
     env, params = make("group", action_space=space)
     key = jax.random.PRNGKey(3)

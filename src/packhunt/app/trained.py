@@ -4,12 +4,12 @@ The application layer under the front-ends: ``cli``, ``report``, ``sweep``, ``ex
 load a learned policy with :func:`load` (or :func:`load_actor`) and evaluate it with
 :meth:`TrainedPolicy.grid`; none of them builds an actor on its own.
 
-    from packhunt import policy
-    learned = policy.load("checkpoints/bio", seed_index=0)
+    from packhunt.app import trained
+    learned = trained.load("checkpoints/bio", seed_index=0)
     cells = learned.grid(env, params, "greedy", seed=0, n_episodes=1000, enemy_max_accels=[0.45, 0.6])
 
 A policy trained on ``obs_stack`` stacked observations, deciding every ``decision_period`` steps, plays in
-``learned.wrap(env)`` (``packhunt.env.actor_env``: the plain env for 1 and 1): :meth:`TrainedPolicy.grid` and
+``learned.wrap(env)`` (``packhunt.core.env.actor_env``: the plain env for 1 and 1): :meth:`TrainedPolicy.grid` and
 :func:`actor_episode_grid` wrap the plain env they are given themselves; the policy of
 :meth:`TrainedPolicy.policy` takes the wrapped env's states, so run its episodes in ``learned.wrap(env)``.
 """
@@ -26,10 +26,10 @@ import jax.numpy as jnp
 import numpy as np
 from flax import serialization
 
-from packhunt.actions import ACTION_NAMES
-from packhunt.env import actor_env
-from packhunt.evaluate import EpisodeResults, actor_policy, grid_cells, run_episodes_grid
-from packhunt.observe import OBS_SIZE
+from packhunt.sim.actions import ACTION_NAMES
+from packhunt.core.env import actor_env
+from packhunt.core.evaluate import EpisodeResults, actor_policy, grid_cells, run_episodes_grid
+from packhunt.sim.observe import OBS_SIZE
 from packhunt.params import ConfigError, world_for_scenario
 from packhunt.train import checkpoint
 from packhunt.train.config import TrainConfig, from_dict
@@ -47,7 +47,7 @@ class ActorSpec(NamedTuple):
     motion: bool = False
     """the older frames enter as rates (``actor_input='motion'``, :func:`packhunt.train.networks.input_map`)."""
     decision_period: int = 1
-    """steps of dt between its decisions: it plays in :func:`packhunt.env.hold` of its env (decision T19)."""
+    """steps of dt between its decisions: it plays in :func:`packhunt.core.env.hold` of its env (decision T19)."""
 
     def network(self) -> Actor:
         return Actor(self.n_actions, self.hidden, self.layers, self.obs_stack, self.motion)
@@ -91,12 +91,12 @@ class TrainedPolicy:
         return self.spec.network().apply
 
     def wrap(self, env):
-        """The env this policy plays in: :func:`packhunt.env.actor_env` of its ``obs_stack`` and ``decision_period``
+        """The env this policy plays in: :func:`packhunt.core.env.actor_env` of its ``obs_stack`` and ``decision_period``
         (``env``'s core itself for 1 and 1)."""
         return actor_env(env, self.obs_stack, self.config.decision_period)
 
     def policy(self, env, mode: str = "greedy"):
-        """The actor as a policy of ``wrap(env)`` (see :func:`packhunt.evaluate.actor_policy`): it takes that
+        """The actor as a policy of ``wrap(env)`` (see :func:`packhunt.core.evaluate.actor_policy`): it takes that
         env's states, so run its episodes in ``wrap(env)`` (for ``obs_stack`` 1, ``env`` itself)."""
         return actor_policy(self.logits_fn, self.actor_params, self.wrap(env), mode)
 
@@ -149,7 +149,7 @@ def actor_episode_grid(params, key, actor_params, enemy_max_accels, *, env, acto
                        lanes) -> EpisodeResults:
     """``n_episodes`` fresh episodes of an actor at each enemy a_max, one compiled program whose actor
     parameters and accelerations are arguments: results ``[len(enemy_max_accels), n_episodes]``. ``env`` is the
-    plain env: the episodes run in ``packhunt.env.actor_env`` of the spec's obs_stack and decision_period."""
+    plain env: the episodes run in ``packhunt.core.env.actor_env`` of the spec's obs_stack and decision_period."""
     env = actor_env(env, actor_spec.obs_stack, actor_spec.decision_period)
     policy = actor_policy(actor_spec.network().apply, actor_params, env, mode)
     return run_episodes_grid(env, params, policy, key, n_episodes, "enemy_max_accel", enemy_max_accels, lanes)
@@ -157,7 +157,7 @@ def actor_episode_grid(params, key, actor_params, enemy_max_accels, *, env, acto
 
 def evaluate_actor_grid(env, params, spec, actor_params, mode: str, seed: int, n_episodes: int, enemy_max_accels,
                         lanes: int | None = None) -> list[dict]:
-    """:func:`packhunt.evaluate.evaluate_grid` for an actor ``ActorSpec(*spec).network()`` whose parameters are an argument of
+    """:func:`packhunt.core.evaluate.evaluate_grid` for an actor ``ActorSpec(*spec).network()`` whose parameters are an argument of
     the compiled program, so every checkpoint of one architecture (seeds, runs) shares one compilation."""
     accels = [float(a) for a in enemy_max_accels]
     result = actor_episode_grid(params, jax.random.PRNGKey(seed), actor_params, jnp.asarray(accels, jnp.float32),

@@ -1,27 +1,26 @@
 """The environment as a PettingZoo ``ParallelEnv``: one episode at a time, numpy in and out.
 
-``env = packhunt.pettingzoo.parallel_env("group" | "swarm", groups=G, action_space="bio" | "original", obs_stack=1)``;
+``env = packhunt.wrappers.pettingzoo.parallel_env("group" | "swarm", groups=G, action_space="bio" | "original", obs_stack=1)``;
 ``observations, infos = env.reset(seed=0)``;
 ``observations, rewards, terminations, truncations, infos = env.step({"uav_0": 3, ...})``.
 
 Agents are ``uav_0 .. uav_{k-1}`` (``k = 4 G``; UAVs ``4g .. 4g+3`` form group ``g``, both counted from 0:
 ``uav_0 .. uav_3`` are group 0, whose zone starts at x = 0, the base's end). Each observation
 is eq. (40) as ``np.float32 [obs_size]`` (12 values) in raw metres and m/s, or with ``obs_stack = n`` the
-last ``n`` of them, newest first (``12 n`` values, :func:`packhunt.env.stack`), each action an id of the env's action space
+last ``n`` of them, newest first (``12 n`` values, :func:`packhunt.core.env.stack`), each action an id of the env's action space
 (9 bio-inspired or 5 original actions), each reward a Python float. With ``decision_period=k`` a step holds the
-actions for ``k`` steps of dt (:func:`packhunt.env.hold`); ``checkpoint=path`` sets the space, the stack and the
+actions for ``k`` steps of dt (:func:`packhunt.core.env.hold`); ``checkpoint=path`` sets the space, the stack and the
 period as that checkpoint's policy was trained. Every UAV ends together, so at the
 end of an episode every agent is terminated (success or exposure) or truncated (timeout) and
 ``agents`` becomes empty.
 
-The JAX core (:class:`~packhunt.env.PackHuntEnv`) does the work; its ``reset`` and ``step`` are
+The JAX core (:class:`~packhunt.core.env.PackHuntEnv`) does the work; its ``reset`` and ``step`` are
 compiled once per configuration and shared by every wrapper of that configuration.
 """
 
 from __future__ import annotations
 
 import functools
-import warnings
 from typing import Any
 
 import gymnasium
@@ -33,108 +32,21 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from pettingzoo import ParallelEnv
 
-from packhunt import swarm
-from packhunt.actions import ACTION_NAMES
-from packhunt.env import PackHuntEnv, StackedState, actor_env, check_decision_period, check_obs_stack, make, stack
-from packhunt.params import UAVS_PER_GROUP, ConfigError, EnvConfig, EnvParams
+from packhunt.sim import swarm
+from packhunt.sim.actions import ACTION_NAMES
+from packhunt.core.env import PackHuntEnv, StackedState, actor_env, make, stack
+from packhunt.params import ConfigError, EnvConfig, EnvParams
 from packhunt.sim.outcome import Outcome, outcome_name
 from packhunt.sim.state import EnvState
-from packhunt.train.checkpoint import play_settings, play_world
 from packhunt.viz import plots
+from packhunt.wrappers.spaces import actor_settings, checkpoint_world, observation_bounds, state_bounds
 
-# Float32 rounding (of L and W, of differences, of clip_norm's rescale) moves values by a few ulps,
-# ~1e-7 relative; the spaces are widened by far more than that.
-RELATIVE_MARGIN = 1e-4
 RENDER_DPI = 80
 # The head of _pack's int array: terminated, truncated, the outcome, the attack group, the steps of dt so far.
 _N_FLAGS = 5
 
 
 # -- spaces -----------------------------------------------------------------------------------
-def position_box(params: EnvParams, scenario: str, groups: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(low [2], high [2])``: a box holding every body (UAVs, enemy, base) in every reachable state.
-
-    After each step :func:`~packhunt.sim.dynamics.clamp_to_field` clips every position into
-    ``[0, L] x [0, W]``, so only the starting layout can lie outside the field, and the validation
-    of the params does not rule that out everywhere (e.g. ``base_y - enemy_y_noise < 0``, or
-    ``uav_line_offset > L``). The box is the field joined with the ranges the layouts draw from:
-
-    * paper layout (:func:`~packhunt.sim.layout.random_layout`): UAV x in
-      ``[offset - noise, (G - 1) L / G + offset + noise]``, UAV y in ``base_y +- (1.5 spacing + noise)``,
-      enemy x in ``L - enemy_offset +- enemy_x_noise``, enemy y in ``base_y +- enemy_y_noise``;
-    * pursuit layout (group only, ``pursuit_prob > 0``): the UAVs are clipped into the field, the
-      enemy's x lies in ``[min(base_x + 20, L - 5), L - 5]`` and its y is clipped to ``[5, W - 5]``,
-      so it is in ``[min(0, L - 5), L] x [min(0, W - 5), W]``.
-
-    The base is inside the field (``validate_params``). Layouts given through
-    ``reset(options={"layout": ...})`` are checked to lie inside the field.
-    """
-    p = {name: float(np.asarray(getattr(params, name))) for name in (
-        "field_length", "field_width", "base_y", "uav_line_offset", "uav_spacing", "uav_noise",
-        "enemy_offset", "enemy_x_noise", "enemy_y_noise", "pursuit_prob")}
-    length, width = p["field_length"], p["field_width"]
-    half_line = 1.5 * p["uav_spacing"] + p["uav_noise"]
-    last_line_x = (groups - 1) * length / groups + p["uav_line_offset"]
-    enemy_x = length - p["enemy_offset"]
-    low = [0.0, 0.0,
-           p["uav_line_offset"] - p["uav_noise"], p["base_y"] - half_line,
-           enemy_x - p["enemy_x_noise"], p["base_y"] - p["enemy_y_noise"]]
-    high = [length, width,
-            last_line_x + p["uav_noise"], p["base_y"] + half_line,
-            enemy_x + p["enemy_x_noise"], p["base_y"] + p["enemy_y_noise"]]
-    if scenario == "group" and p["pursuit_prob"] > 0:
-        low += [min(0.0, length - 5.0), min(0.0, width - 5.0)]
-    low, high = np.asarray(low).reshape(-1, 2), np.asarray(high).reshape(-1, 2)
-    return low.min(axis=0), high.max(axis=0)
-
-
-def speed_limits(params: EnvParams) -> tuple[float, float]:
-    """``(v_max, v_max^enemy)``: bounds on ``|v|`` of our UAVs and of the enemy in every reachable state.
-
-    :func:`~packhunt.sim.dynamics.integrate` clips ``|v|`` to ``max_accel / drag`` after each update
-    (eqs 6, 9), and ``clamp_to_field`` only zeroes components. The starting layouts are at rest or,
-    for the pursuit layout and ``reset_to``, within the same limits.
-    """
-    return float(np.asarray(params.max_speed)), float(np.asarray(params.enemy_max_speed))
-
-
-def observation_bounds(params: EnvParams, scenario: str, groups: int) -> np.ndarray:
-    """``[obs_size]`` float32, the largest ``|value|`` of each observation component (margin included).
-
-    Eq. (40) holds differences only: the enemy's, the base's and the three mates' positions
-    relative to the UAV, and the enemy's velocity relative to the UAV's. A difference of two points
-    of the box of :func:`position_box` is at most the box's extent on that axis (at most ``L`` and
-    ``W`` when the start lies in the field, i.e. the sides of the field's diagonal); a difference of
-    two velocities is at most ``v_max + v_max^enemy`` per component (``|v_x| <= |v|``).
-    """
-    low, high = position_box(params, scenario, groups)
-    extent = high - low  # [2]: x, y
-    v_max, v_max_enemy = speed_limits(params)
-    relative_speed = v_max + v_max_enemy
-    # [enemy_rel (2), enemy_vel_rel (2), base_rel (2), mates (2 each)], each pair (x, y).
-    bounds = np.concatenate([extent, [relative_speed, relative_speed], extent, np.tile(extent, UAVS_PER_GROUP - 1)])
-    return (bounds * (1.0 + RELATIVE_MARGIN)).astype(np.float32)
-
-
-def state_bounds(params: EnvParams, scenario: str, groups: int, max_steps: int, dt: float,
-                 t_max: float) -> tuple[np.ndarray, np.ndarray]:
-    """``(low, high)`` of the critic's global state flattened, ``[G * global_state_size]`` float32 each.
-
-    Per group (see :func:`~packhunt.observe.global_state`): four positions and four velocities, the
-    enemy's position and velocity, the base, and ``t / t_max = step dt / t_max`` with
-    ``step <= max_steps``.
-    """
-    pos_low, pos_high = position_box(params, scenario, groups)
-    v_max, v_max_enemy = speed_limits(params)
-    pos_margin = RELATIVE_MARGIN * (pos_high - pos_low)
-    pos_low, pos_high = pos_low - pos_margin, pos_high + pos_margin
-    uav_v, enemy_v = v_max * (1 + RELATIVE_MARGIN), v_max_enemy * (1 + RELATIVE_MARGIN)
-    time_high = max_steps * dt / t_max * (1 + RELATIVE_MARGIN)
-    low = np.concatenate([np.tile(pos_low, UAVS_PER_GROUP), np.full(2 * UAVS_PER_GROUP, -uav_v), pos_low,
-                          [-enemy_v, -enemy_v], pos_low, [0.0]])
-    high = np.concatenate([np.tile(pos_high, UAVS_PER_GROUP), np.full(2 * UAVS_PER_GROUP, uav_v), pos_high,
-                           [enemy_v, enemy_v], pos_high, [time_high]])
-    return np.tile(low, groups).astype(np.float32), np.tile(high, groups).astype(np.float32)
 
 
 # -- the compiled core ------------------------------------------------------------------------
@@ -202,27 +114,6 @@ def _compiled_step(core):
     return jax.jit(step), jax.jit(global_state)
 
 
-def actor_settings(action_space: str | None, obs_stack: int | None, decision_period: int | None,
-                   checkpoint=None) -> tuple[str, int, int]:
-    """``(action_space, obs_stack, decision_period)`` of a wrapper: a checkpoint's own (``checkpoint``, a file or run
-    folder; a value also given must agree, else :class:`ConfigError` naming it), else those given, else ``'bio'``,
-    1 and 1. Checked before anything is compiled."""
-    given = dict(action_space=action_space, obs_stack=obs_stack, decision_period=decision_period)
-    if checkpoint is not None:
-        given = play_settings(checkpoint, given)
-    action_space = "bio" if given["action_space"] is None else given["action_space"]
-    obs_stack = check_obs_stack(1 if given["obs_stack"] is None else given["obs_stack"])
-    return action_space, obs_stack, check_decision_period(1 if given["decision_period"] is None else given["decision_period"])
-
-
-def checkpoint_world(checkpoint, scenario: str, params: dict) -> dict:
-    """A wrapper's EnvParams overrides: with ``checkpoint``, the world its policy was trained in (its stored
-    overrides; a swarm keeps its own field_length, with a warning) and ``params`` on top; else ``params``."""
-    if checkpoint is None:
-        return params
-    return play_world(checkpoint, scenario, params, lambda message: warnings.warn(f"checkpoint {checkpoint}: {message}"))
-
-
 # -- the environment --------------------------------------------------------------------------
 class PackHuntParallelEnv(ParallelEnv):
     """The attack-defense world for PettingZoo; every UAV is an agent.
@@ -238,7 +129,7 @@ class PackHuntParallelEnv(ParallelEnv):
 
     Decisions: with ``decision_period = k`` one :meth:`step` holds every agent's action for up to ``k`` steps of
     ``dt`` and returns each agent's reward summed over them, ending early where the episode ends
-    (:func:`packhunt.env.hold`, as training and ``packhunt eval`` play such a policy); the observation stack
+    (:func:`packhunt.core.env.hold`, as training and ``packhunt eval`` play such a policy); the observation stack
     (``obs_stack``) still shifts every ``dt``. A group that takes over the attack inside a held step flies the
     actions its agents were given (a backup's action is ignored only while it is a backup), by default id 0, as
     ``packhunt eval`` and the trainer fly it. ``checkpoint=path`` takes the action space, the stack and the
@@ -471,5 +362,4 @@ def parallel_env(scenario: str = "group", groups: int | None = None, action_spac
                                obs_stack=obs_stack, decision_period=decision_period, checkpoint=checkpoint, **params)
 
 
-__all__ = ["PackHuntParallelEnv", "actor_settings", "observation_bounds", "parallel_env", "position_box", "speed_limits",
-           "state_bounds"]
+__all__ = ["PackHuntParallelEnv", "parallel_env"]

@@ -2,7 +2,7 @@
 
 ``packhunt reproduce`` (``make reproduce``) evaluates the shipped checkpoints (no training) and writes
 ``results/REPORT.md`` with its images beside it. Every number in the report is computed by this run;
-the paper's numbers are the constants below, copied from its Tables 3-5 and §4.3.
+the paper's numbers are the constants of :mod:`packhunt.app.paper`, copied from its Tables 3-5 and §4.3.
 
 ``packhunt reproduce --checkpoint PATH`` (:attr:`ReportConfig.runs`) adds your own runs as rows of Tables 3-5, on the
 same episodes, in both modes and always in the paper's world; a run trained in another world (its checkpoint's
@@ -21,13 +21,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from packhunt import policy
-from packhunt.env import make
-from packhunt.evaluate import evaluate_grid, simulate, summarize_results
+from packhunt.app import trained
+from packhunt.app.paper import (PAPER_ACCELS, PAPER_GROUP_DEMO_TIME_S, PAPER_SWARM_DEMO_TIME_S, PAPER_TABLE3,
+                                PAPER_TABLE4, PAPER_TABLE5)
+from packhunt.core.env import make
+from packhunt.core.evaluate import evaluate_grid, simulate, summarize_results
 from packhunt.io import atomic_write_text, read_csv_rows
 from packhunt.params import ACTION_SPACES, UAVS_PER_GROUP, ConfigError, EnvParams
-from packhunt.policies import get_policy
-from packhunt.results import format_cell, outcome_share, pct, seconds
+from packhunt.core.scripted import get_policy
+from packhunt.app.results import format_cell, outcome_share, pct, seconds
 from packhunt.sim.outcome import OUTCOME_NAMES, Outcome
 from packhunt.train import checkpoint
 from packhunt.train.config import from_dict
@@ -38,12 +40,6 @@ from packhunt.viz.plots import plot_state_curves, plot_trajectory
 from packhunt.viz.success import Curve, plot_scale, plot_success_vs_ratio
 from packhunt.viz.training import episode_outcomes, plot_figure17_episodes, success_per_block
 
-PAPER_ACCELS = (0.45, 0.5, 0.55, 0.6, 0.65, 0.7, 0.75, 0.8, 0.85, 0.9)
-PAPER_TABLE3 = {"original": 0.89, "bio": 0.97}  # final success after 45,000 training episodes
-PAPER_TABLE4 = dict(zip(PAPER_ACCELS, (0.97, 0.97, 0.90, 0.88, 0.78, 0.63, 0.50, 0.36, 0.10, 0.02)))  # attack group
-PAPER_TABLE5 = dict(zip(PAPER_ACCELS, (1.00, 1.00, 0.96, 0.96, 0.95, 0.94, 0.91, 0.82, 0.69, 0.53)))  # swarm of 12
-PAPER_GROUP_DEMO_TIME_S = 26.0  # §4.3, Figures 20/21
-PAPER_SWARM_DEMO_TIME_S = 47.0  # §4.3, Figures 22/23
 
 
 @dataclasses.dataclass(frozen=True)
@@ -149,7 +145,7 @@ class _Stages:
         return result
 
 
-def _greedy_grid(learned: policy.TrainedPolicy, env, params, cfg: ReportConfig, enemy_max_accels, episodes=None):
+def _greedy_grid(learned: trained.TrainedPolicy, env, params, cfg: ReportConfig, enemy_max_accels, episodes=None):
     """The report's cells of a learned policy: greedy, on the report's episodes."""
     return learned.grid(env, params, "greedy", cfg.seed, episodes or cfg.episodes, enemy_max_accels)
 
@@ -174,7 +170,7 @@ def table3(cfg: ReportConfig, yours: list[dict] = ()):
     if all(np.mean([c["success_rate"] for c in r["sampled"]]) >= 0.99 for r in scratch):
         for r in scratch:
             env, params = make("group", action_space=r["space"])
-            r["harder"] = [policy.load(r["folder"], i).grid(env, params, "sampled", cfg.seed, cfg.episodes, HARDER_TABLE3)
+            r["harder"] = [trained.load(r["folder"], i).grid(env, params, "sampled", cfg.seed, cfg.episodes, HARDER_TABLE3)
                            for i in range(r["seeds"])]
     return rows
 
@@ -182,11 +178,11 @@ def table3(cfg: ReportConfig, yours: list[dict] = ()):
 def _table3_row(space: str, recipe: str, folder: str, cfg: ReportConfig, seed_indices=None, world=None) -> dict:
     """A row of Table 3: the run's training log and its seeds (``seed_indices``, default every one) at 0.45 in the
     paper's world; ``paper`` is None for a run trained in another ``world`` (the fields that differ)."""
-    config = policy.load(folder).config
+    config = trained.load(folder).config
     env, params = make("group", action_space=config.action_space)
     fresh, sampled = [], []
     for i in range(config.num_seeds) if seed_indices is None else seed_indices:
-        learned = policy.load(folder, i)
+        learned = trained.load(folder, i)
         cell = _greedy_grid(learned, env, params, cfg, [0.45])[0]
         fresh.append(dict(cell, seed_index=i, train_seed=config.seed + i))
         sampled.append(learned.grid(env, params, "sampled", cfg.seed, cfg.episodes, [0.45])[0])
@@ -217,7 +213,7 @@ def learned_rows(cfg: ReportConfig) -> list[tuple[str, str, int]]:
     teacher. Each plays in both modes."""
     rows = []
     for space, folder in (("bio", cfg.bio_scratch), ("original", cfg.original_scratch)):
-        seeds = policy.load(folder).config.num_seeds
+        seeds = trained.load(folder).config.num_seeds
         rows += [(ours_label(space, i), folder, i) for i in range(seeds)]
     return rows + [(FLAGSHIP, cfg.bio, 0)]
 
@@ -232,7 +228,7 @@ def mode_label(label: str, mode: str) -> str:
     return f"{label} [{mode}]"
 
 
-def _both_modes(learned: policy.TrainedPolicy, env, params, cfg: ReportConfig, accels, label: str) -> dict:
+def _both_modes(learned: trained.TrainedPolicy, env, params, cfg: ReportConfig, accels, label: str) -> dict:
     """``{mode_label(label, mode): cells}`` for the report's modes, the compared one (sampled) first."""
     return {mode_label(label, mode): learned.grid(env, params, mode, cfg.seed, cfg.episodes, accels) for mode in MODES}
 
@@ -328,7 +324,7 @@ def success_vs_accel(cfg: ReportConfig, scenario: str, groups: int, yours: list[
     env, params = make(scenario, groups=groups, action_space="bio")
     rows = learned_rows(cfg) + [(label, r["path"], i) for r in yours for i, label in r["labels"].items()]
     for label, folder, index in rows:
-        learned = policy.load(folder, index)
+        learned = trained.load(folder, index)
         space_env, space_params = make(scenario, groups=groups, action_space=learned.config.action_space)
         out.update(_both_modes(learned, space_env, space_params, cfg, accels, label))
     for name in cfg.baselines:
@@ -347,7 +343,7 @@ def beyond_teacher(cfg: ReportConfig, table4: dict, table5: dict) -> dict:
         rows = {TEACHER_LABELS["formation"]: _cells_at(table.get(TEACHER_LABELS["formation"]), accels) or evaluate_grid(
             env, params, get_policy("formation", env), cfg.seed, cfg.episodes, accels)}
         for label, folder in [(FLAGSHIP, cfg.bio)] + run_stages(cfg):
-            learned = policy.load(folder, 0)
+            learned = trained.load(folder, 0)
             space_env, space_params = make(scenario, groups=groups, action_space=learned.config.action_space)
             rows[label] = (_cells_at(table.get(mode_label(label, "greedy")), accels)
                            or _greedy_grid(learned, space_env, space_params, cfg, accels))
@@ -367,7 +363,7 @@ def off_table(cfg: ReportConfig):
     out = {}
     for label, folder in ((ours_label("bio", 0), cfg.bio_scratch), (ours_label("original", 0), cfg.original_scratch),
                           (FLAGSHIP, cfg.bio)):
-        learned = policy.load(folder, 0)
+        learned = trained.load(folder, 0)
         env, params = make("swarm", groups=3, action_space=learned.config.action_space)
         out.update(_both_modes(learned, env, params, cfg, cfg.off_table_enemy_max_accels, label))
     env, params = make("swarm", groups=3, action_space="bio")
@@ -378,7 +374,7 @@ def off_table(cfg: ReportConfig):
 
 def scale_study(cfg: ReportConfig, folder: str):
     """Swarm success vs number of groups with the policy trained on 4, and the evaluation's cost per UAV-step."""
-    learned = policy.load(folder, 0)
+    learned = trained.load(folder, 0)
     accels = cfg.scale_enemy_max_accels
     rows = []
     for g in cfg.scale_groups:
@@ -386,7 +382,7 @@ def scale_study(cfg: ReportConfig, folder: str):
         args = (params, jax.random.PRNGKey(cfg.seed), learned.actor_params, jnp.asarray(accels, jnp.float32))
         static = dict(env=env, actor_spec=learned.spec, mode="greedy", n_episodes=cfg.scale_episodes, lanes=None)
         t0 = time.perf_counter()
-        compiled = policy.actor_episode_grid.lower(*args, **static).compile()
+        compiled = trained.actor_episode_grid.lower(*args, **static).compile()
         compile_s = time.perf_counter() - t0
         t0 = time.perf_counter()
         result = jax.block_until_ready(compiled(*args))
@@ -405,7 +401,7 @@ def backup_ablation(cfg: ReportConfig, folder: str, table5=None):
     """The swarm of 12 with its backup groups under the PD controller (eqs 17-20) vs left where they start.
 
     The PD cells are Table 5's own where it has them (the same policy and episodes give the same results)."""
-    learned = policy.load(folder, 0)
+    learned = trained.load(folder, 0)
     accels = cfg.scale_enemy_max_accels
     out = {}
     for label, gains in (("PD backups (eqs 17-20)", {}), ("static backups (k_p = k_d = 0)", dict(pd_kp=0.0, pd_kd=0.0))):
@@ -434,7 +430,7 @@ def _draw_episode(traj, state, env, params, out: Path, figures: tuple[str, str, 
 
 def _group_demo(cfg: ReportConfig, out: Path, folder: str) -> dict:
     """Figures 20-21 and the group's GIF: the flagship at a_max 0.45."""
-    learned = policy.load(folder)
+    learned = trained.load(folder)
     env, params = make("group", action_space=learned.config.action_space, enemy_max_accel=0.45)
     env = learned.wrap(env)  # the env of its obs_stack (env itself for 1)
     key_layout, key_run = jax.random.split(jax.random.PRNGKey(cfg.seed))
@@ -451,7 +447,7 @@ def _group_demo(cfg: ReportConfig, out: Path, folder: str) -> dict:
 def _swarm_demo(cfg: ReportConfig, out: Path, folder: str) -> dict:
     """Figures 22-23 and the swarm's GIF: the first seed where the enemy breaks through group 2 and group 1 intercepts
     (counted from 0; the paper's groups 3 and 2), as in the paper (else the first seed searched)."""
-    learned = policy.load(folder, 0)
+    learned = trained.load(folder, 0)
     env, params = make("swarm", groups=3, action_space=learned.config.action_space, enemy_max_accel=0.75)
     env = learned.wrap(env)  # the env of its obs_stack (env itself for 1)
     chosen_policy = learned.policy(env)

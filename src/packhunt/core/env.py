@@ -20,8 +20,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from packhunt import actions as actions_lib
-from packhunt import observe, reward, swarm
+from packhunt.sim import actions as actions_lib
+from packhunt.sim import observe, reward, swarm
 from packhunt.params import UAVS_PER_GROUP, ConfigError, EnvConfig, EnvParams, apply_overrides, default_params, validate_params
 from packhunt.sim import dynamics, enemy, outcome
 from packhunt.sim.layout import check_layout, reset_layout
@@ -183,7 +183,7 @@ class StackedState:
 
     It reads like its world: ``uav_pos``, ``uav_vel``, ``enemy_pos``, ``enemy_vel``, ``base``, ``step``,
     ``pd_prev_error``, ``was_backup`` and ``outcome`` are ``core``'s, so the episode loops of
-    :mod:`packhunt.evaluate` and the scripted policies take it as they take an :class:`EnvState`.
+    :mod:`packhunt.core.evaluate` and the scripted policies take it as they take an :class:`EnvState`.
     """
 
     core: EnvState

@@ -8,13 +8,13 @@ to ``logits [batch, n_actions]``, and ``ArgMax`` (first index on ties, like ``jn
 greedy ``action [batch]`` (int64). onnxruntime sums the products in another order than XLA, so the logits
 differ by ~1e-5 (on logits of ~20): where the best two are within :data:`ARGMAX_TOLERANCE` of each other, the
 model's greedy action may be the other of the two. A policy deciding every ``decision_period`` steps (in the
-metadata) holds its action in between: play it in ``packhunt.pettingzoo.parallel_env(..., checkpoint=path)``.
+metadata) holds its action in between: play it in ``packhunt.wrappers.pettingzoo.parallel_env(..., checkpoint=path)``.
 (jax2onnx 0.17 also converts this actor under the pinned jax, but it
 pulls in some twenty packages, orbax and huggingface_hub among them, for a few dense layers.)
 
 Python API::
 
-    from packhunt.export import actor_to_onnx, export_checkpoint
+    from packhunt.frontends.export import actor_to_onnx, export_checkpoint
     info = export_checkpoint("checkpoints/bio", "policy.onnx", seed_index=0)
     model = actor_to_onnx(actor_params, n_actions=9)  # an onnx.ModelProto
 """
@@ -29,10 +29,10 @@ import numpy as np
 import onnx
 from onnx import TensorProto, helper, numpy_helper
 
-from packhunt import policy
-from packhunt.actions import ACTION_NAMES
+from packhunt.app import trained
+from packhunt.sim.actions import ACTION_NAMES
 from packhunt.io import atomic_write_bytes
-from packhunt.observe import OBS_SIZE
+from packhunt.sim.observe import OBS_SIZE
 from packhunt.params import ConfigError, EnvConfig
 from packhunt.train import checkpoint
 from packhunt.train.networks import OBS_SCALE, input_map
@@ -170,7 +170,7 @@ def export_checkpoint(checkpoint_path, out_path, seed_index: int = 0, warn=None)
     if Path(out_path).is_dir():
         raise ConfigError(f"--out {out_path} is a folder; expected a file name, e.g. {Path(out_path) / 'policy.onnx'}")
     source = checkpoint.resolve(checkpoint_path, warn)
-    learned = policy.load(source, seed_index, warn)
+    learned = trained.load(source, seed_index, warn)
     actor_params, config = learned.actor_params, learned.config
     names = ACTION_NAMES[config.action_space]
     model = actor_to_onnx(actor_params, len(names), {

@@ -8,9 +8,9 @@ test-clients``). Use it as::
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor
     import packhunt
-    from packhunt.evaluate import evaluate_grid
-    from packhunt.sb3 import PackHuntSB3VecEnv, sb3_policy
-    from packhunt.vector import make_vector_env
+    from packhunt.core.evaluate import evaluate_grid
+    from packhunt.wrappers.sb3 import PackHuntSB3VecEnv, sb3_policy
+    from packhunt.wrappers.vector import make_vector_env
 
     torch.set_num_threads(1)
     sb3_env = PackHuntSB3VecEnv(make_vector_env("group", num_worlds=64, decision_period=5))  # a decision every 1 s
@@ -19,7 +19,7 @@ test-clients``). Use it as::
     env = sb3_env.wrap(env)  # packhunt eval's episodes, played as the model was trained: held for 5 steps
     cells = evaluate_grid(env, params, sb3_policy(model, env), seed=0, n_episodes=1000, enemy_max_accels=[0.45])
 
-* :class:`PackHuntSB3VecEnv`: SB3's ``VecEnv`` over a :class:`~packhunt.vector.PackHuntVectorEnv`, one SB3
+* :class:`PackHuntSB3VecEnv`: SB3's ``VecEnv`` over a :class:`~packhunt.wrappers.vector.PackHuntVectorEnv`, one SB3
   env per sub-env (acting UAV). ``reset()`` returns the observations only; ``step_wait()`` gives
   ``dones = terminated | truncated`` and per sub-env info dicts. A sub-env that is done has
   ``terminal_observation`` (its last observation, before the autoreset) and ``TimeLimit.truncated``: True
@@ -31,12 +31,12 @@ test-clients``). Use it as::
   SB3 expects. One SB3 step is one step of the batched env: with its ``decision_period`` k > 1 one decision,
   the action held for up to k steps of dt and the rewards summed (so SB3's ``gamma``, ``n_steps`` and
   ``num_timesteps`` count decisions). :meth:`PackHuntSB3VecEnv.wrap` gives the env a policy trained on it
-  plays ``packhunt eval``'s episodes in: :func:`packhunt.env.actor_env` of its ``obs_stack`` and
-  ``decision_period``, as :meth:`packhunt.policy.TrainedPolicy.wrap` does for a checkpoint.
+  plays ``packhunt eval``'s episodes in: :func:`packhunt.core.env.actor_env` of its ``obs_stack`` and
+  ``decision_period``, as :meth:`packhunt.app.trained.TrainedPolicy.wrap` does for a checkpoint.
 * :func:`sb3_policy`: an SB3 ``ActorCriticPolicy`` (``MlpPolicy``) on a ``Discrete`` action space, exported
   into a pure ``jax.numpy`` function of the observation (its ``Linear`` layers as arrays, the observation
   normalisation of a ``VecNormalize`` if given), as a packhunt policy for
-  :func:`packhunt.evaluate.evaluate_grid`'s vmapped episodes; run them in ``wrap(env)`` (for a decision
+  :func:`packhunt.core.evaluate.evaluate_grid`'s vmapped episodes; run them in ``wrap(env)`` (for a decision
   period of 1 and no stack, ``env`` itself).
 """
 
@@ -51,11 +51,11 @@ import torch
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from packhunt.env import HeldEnv, PackHuntEnv, StackedEnv, actor_env
-from packhunt.evaluate import actor_policy
+from packhunt.core.env import HeldEnv, PackHuntEnv, StackedEnv, actor_env
+from packhunt.core.evaluate import actor_policy
 from packhunt.params import ConfigError
 from packhunt.sim.outcome import Outcome, outcome_name
-from packhunt.vector import PackHuntVectorEnv
+from packhunt.wrappers.vector import PackHuntVectorEnv
 
 ACTIVATIONS = {
     torch.nn.Tanh: jnp.tanh,
@@ -67,7 +67,7 @@ ACTIVATIONS = {
 
 
 class PackHuntSB3VecEnv(VecEnv):
-    """SB3's ``VecEnv`` over ``venv`` (a :class:`~packhunt.vector.PackHuntVectorEnv`): see the module docstring.
+    """SB3's ``VecEnv`` over ``venv`` (a :class:`~packhunt.wrappers.vector.PackHuntVectorEnv`): see the module docstring.
 
     The sub-envs share one batched env, so ``get_attr`` reads ``venv``'s attribute once for every index,
     ``set_attr`` sets it on ``venv`` (for all sub-envs) and ``env_method`` calls it once on ``venv`` and hands
@@ -77,7 +77,7 @@ class PackHuntSB3VecEnv(VecEnv):
 
     def __init__(self, venv: PackHuntVectorEnv):
         if not isinstance(venv, PackHuntVectorEnv):
-            raise ConfigError(f"venv = {venv!r} is not a packhunt.vector.PackHuntVectorEnv")
+            raise ConfigError(f"venv = {venv!r} is not a packhunt.wrappers.vector.PackHuntVectorEnv")
         self.venv = venv
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
         self._actions: np.ndarray | None = None
@@ -94,7 +94,7 @@ class PackHuntSB3VecEnv(VecEnv):
 
     def wrap(self, env):
         """The env a policy trained on this one plays in, from ``env`` (a core, e.g. ``packhunt.make``'s):
-        :func:`packhunt.env.actor_env` of ``venv``'s ``obs_stack`` and ``decision_period`` (``env``'s core itself
+        :func:`packhunt.core.env.actor_env` of ``venv``'s ``obs_stack`` and ``decision_period`` (``env``'s core itself
         for 1 and 1). Run :func:`sb3_policy`'s episodes in it."""
         if not isinstance(env, (PackHuntEnv, StackedEnv, HeldEnv)):
             raise ConfigError(f"env = {env!r} is not a PackHuntEnv (or its stack or held env); allowed: e.g. "
@@ -131,7 +131,7 @@ class PackHuntSB3VecEnv(VecEnv):
         return obs, reward.astype(np.float32), dones, out
 
     def seed(self, seed: int | None = None) -> list[int | None]:
-        """The seed of the next ``reset()`` (worlds draw their keys from it, see :mod:`packhunt.vector`)."""
+        """The seed of the next ``reset()`` (worlds draw their keys from it, see :mod:`packhunt.wrappers.vector`)."""
         self._seed = None if seed is None else int(seed)
         return [self._seed] * self.num_envs
 
@@ -228,12 +228,12 @@ def sb3_policy(model, env, normalizer=None, mode: str = "greedy"):
     """A packhunt policy ``policy(key, state, params) -> actions`` from an SB3 model trained on the batched env.
 
     ``env`` is the core env the episodes run in: for a model trained on a :class:`PackHuntSB3VecEnv`
-    ``sb3_env``, ``sb3_env.wrap(core)`` (its stack and its decision period; a :class:`~packhunt.env.PackHuntEnv`
-    for 1 and 1), or a :class:`~packhunt.vector.PackHuntVectorEnv` or :class:`PackHuntSB3VecEnv`, whose wrapped
+    ``sb3_env``, ``sb3_env.wrap(core)`` (its stack and its decision period; a :class:`~packhunt.core.env.PackHuntEnv`
+    for 1 and 1), or a :class:`~packhunt.wrappers.vector.PackHuntVectorEnv` or :class:`PackHuntSB3VecEnv`, whose wrapped
     core is taken (run the episodes in that env: ``sb3_env.wrap(core)``). ``normalizer`` is the ``VecNormalize``
-    the model was trained behind, if any. As :func:`packhunt.evaluate.actor_policy`: in the group every UAV
+    the model was trained behind, if any. As :func:`packhunt.core.evaluate.actor_policy`: in the group every UAV
     runs the actor on its own observation, in a swarm the attack group's four do, ``mode`` ``"greedy"``
-    (argmax) or ``"sampled"``. Pass it to :func:`packhunt.evaluate.evaluate_grid` with the same env.
+    (argmax) or ``"sampled"``. Pass it to :func:`packhunt.core.evaluate.evaluate_grid` with the same env.
     """
     if isinstance(env, PackHuntVectorEnv):
         env = actor_env(env.core, env.obs_stack, env.decision_period)

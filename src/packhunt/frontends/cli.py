@@ -18,19 +18,19 @@ from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from packhunt import policy, results
-from packhunt.env import make
-from packhunt.evaluate import evaluate_grid, replay_episode, simulate
-from packhunt.export import export_checkpoint
+from packhunt.app import results, trained
+from packhunt.core.env import make
+from packhunt.core.evaluate import evaluate_grid, replay_episode, simulate
+from packhunt.frontends.export import export_checkpoint
 from packhunt.io import atomic_write_bytes
 from packhunt.params import (ACTION_SPACES, MODES, SCENARIOS, STATIC_FIELDS, ConfigError, EnvConfig, EnvParams,
                              default_params, field_docs, param_names)
-from packhunt.policies import get_policy
-from packhunt.report import ReportConfig, build_report
-from packhunt.results import parse_values
+from packhunt.core.scripted import get_policy
+from packhunt.frontends.report import ReportConfig, build_report
+from packhunt.app.results import parse_values
 from packhunt.sim.layout import load_layout
 from packhunt.sim.outcome import OUTCOME_NAMES
-from packhunt.sweep import load_config, print_table, run_sweep
+from packhunt.frontends.sweep import load_config, print_table, run_sweep
 from packhunt.train import checkpoint
 from packhunt.train.config import PRESETS, help_text, make_config, training_overrides
 from packhunt.train.interrupt import EXIT_CODE
@@ -473,7 +473,7 @@ def _print_eval(args, cells, modes, title: str) -> None:
 def cmd_eval(args) -> int:
     accels, groups = _eval_axes(args)
     _check_html_flags(args, accels, groups)
-    learned = policy.load(args.checkpoint, args.seed_index, _warner("eval")) if args.checkpoint else None
+    learned = trained.load(args.checkpoint, args.seed_index, _warner("eval")) if args.checkpoint else None
     if learned is not None:
         space, label, source = learned.config.action_space, str(args.checkpoint), str(Path(learned.source).resolve())
         modes = list(MODES) if args.mode == "both" else [args.mode]

@@ -1,6 +1,6 @@
 """N worlds of the vmapped core as one Gymnasium ``VectorEnv``: one sub-env per UAV that acts.
 
-``env = packhunt.vector.make_vector_env("group" | "swarm", num_worlds=N, groups=G, action_space="bio")``;
+``env = packhunt.wrappers.vector.make_vector_env("group" | "swarm", num_worlds=N, groups=G, action_space="bio")``;
 ``obs, infos = env.reset(seed=0)``; ``obs, rewards, terminations, truncations, infos = env.step(actions)``.
 
 Sub-envs (the paper's shared policy: every acting UAV is one sample of the same policy):
@@ -13,7 +13,7 @@ Sub-envs (the paper's shared policy: every acting UAV is one sample of the same 
 * swarm without grouping (``grouping=False``): every UAV of each world, ``num_envs = 4 G N``.
 
 Spaces: ``single_observation_space`` is the 12-d ``Box`` of eq. (40) with the bounds of
-:func:`packhunt.pettingzoo.observation_bounds` (for the largest enemy a_max this env may be set to,
+:func:`packhunt.wrappers.spaces.observation_bounds` (for the largest enemy a_max this env may be set to,
 ``enemy_accel_limit``), ``observation_space`` its batch ``[num_envs, 12]`` float32. With ``obs_stack=k`` the
 observation is the last k of eq. (40), newest first (``packhunt.stack``, decision O3): a ``12 k`` Box whose bounds
 are eq. (40)'s tiled, the frames of every UAV (backups included) kept in the worlds' states, so a group that takes
@@ -24,7 +24,7 @@ over the attack sees its own members' past;
 trainer's ``reward='potential'`` does (decision T24: eq. 48 as printed pays a stand-off round the enemy).
 
 Decisions: with ``decision_period=p`` one step holds the acting UAVs' actions for up to p steps of dt and returns
-their rewards summed, ending early where the episode ends (:func:`packhunt.env.hold`, as ``packhunt eval`` plays);
+their rewards summed, ending early where the episode ends (:func:`packhunt.core.env.hold`, as ``packhunt eval`` plays);
 ``checkpoint=path`` takes the action space, the stack and the period from a checkpoint. A handover inside a held
 step ends the old group's sub-envs as below, after the held step; the new attack group flies action 0 until then.
 
@@ -81,10 +81,10 @@ from gymnasium.vector.utils import batch_space
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from packhunt import reward, swarm
-from packhunt.env import PackHuntEnv, StackedEnv, StackedState, hold, make, stack
+from packhunt.sim import reward, swarm
+from packhunt.core.env import PackHuntEnv, StackedEnv, StackedState, hold, make, stack
 from packhunt.params import SCENARIOS, UAVS_PER_GROUP, ConfigError, EnvParams, param_names
-from packhunt.pettingzoo import actor_settings, checkpoint_world, observation_bounds
+from packhunt.wrappers.spaces import actor_settings, checkpoint_world, observation_bounds
 from packhunt.sim.outcome import Outcome
 from packhunt.sim.state import EnvState
 from packhunt.viz import plots
@@ -143,7 +143,7 @@ def acting_uavs(core: PackHuntEnv, state: EnvState, params: EnvParams):
 
 
 def acting_terms(core: PackHuntEnv, state: EnvState, first, params: EnvParams) -> dict:
-    """The terms of eq. (48) of the UAVs ``first .. first + A - 1`` in ``state`` (:func:`packhunt.reward.reward_terms`),
+    """The terms of eq. (48) of the UAVs ``first .. first + A - 1`` in ``state`` (:func:`packhunt.sim.reward.reward_terms`),
     each ``[A]``."""
     pos = jax.lax.dynamic_slice_in_dim(state.uav_pos, first, agents_per_world(core))
     cfg = core.config
@@ -152,8 +152,8 @@ def acting_terms(core: PackHuntEnv, state: EnvState, first, params: EnvParams) -
 
 def acting_view(core: PackHuntEnv, state: EnvState, first, params: EnvParams):
     """``(obs [A, 12 k], reward [A])`` of the UAVs ``first .. first + A - 1`` after a step to ``state``: eq. (40)
-    (stacked, for a :class:`~packhunt.env.StackedEnv`) and eq. (48) as the core's step computes them
-    (``core.observe_group``, :mod:`packhunt.reward`), for these UAVs only, so that a swarm's step costs no
+    (stacked, for a :class:`~packhunt.core.env.StackedEnv`) and eq. (48) as the core's step computes them
+    (``core.observe_group``, :mod:`packhunt.sim.reward`), for these UAVs only, so that a swarm's step costs no
     reward of its backups (and, for k = 1, no observation of them)."""
     return core.observe_group(state, first), reward.total_reward(acting_terms(core, state, first, params), params)
 
@@ -195,10 +195,10 @@ def _world_step(core: PackHuntEnv, decision_period: int, potential_gamma: float 
     """One world's step with autoreset: ``(state, used, packed [A, packed_width(12 k)])``.
 
     ``actions [A]`` go to the acting UAVs of ``state``; the others take 0 (ignored by the core). With a
-    ``decision_period`` p > 1 they hold for up to p steps of dt (:func:`packhunt.env.hold`, as ``packhunt eval``
+    ``decision_period`` p > 1 they hold for up to p steps of dt (:func:`packhunt.core.env.hold`, as ``packhunt eval``
     plays: a group that takes over the attack inside them flies action 0, under its PD controller before), the
     acting UAVs' rewards summed. With ``potential_gamma`` the acting UAVs are paid eq. (48)'s potential form
-    instead, ``omega_s suc(s') + gamma Phi(s') - Phi(s)`` over the (held) step (:func:`packhunt.reward.potential_reward`,
+    instead, ``omega_s suc(s') + gamma Phi(s') - Phi(s)`` over the (held) step (:func:`packhunt.sim.reward.potential_reward`,
     as the trainer's ``reward='potential'``). A world whose episode ends takes its next queued start.
     """
     first = first_acting(core, state, params)
@@ -373,7 +373,7 @@ def step_infos(host: dict, world: np.ndarray, slot: np.ndarray, grouping: bool) 
 
 
 class PackHuntVectorEnv(gymnasium.vector.VectorEnv):
-    """N worlds of :class:`~packhunt.env.PackHuntEnv` as one Gymnasium vector env (see the module docstring).
+    """N worlds of :class:`~packhunt.core.env.PackHuntEnv` as one Gymnasium vector env (see the module docstring).
 
     ``num_envs`` is the number of sub-envs, ``agents_per_world * num_worlds``; ``core`` is the functional
     env, ``params`` the worlds' float32 :class:`~packhunt.params.EnvParams` (``enemy_max_accel``
@@ -462,7 +462,7 @@ class PackHuntVectorEnv(gymnasium.vector.VectorEnv):
     @property
     def states(self) -> EnvState:
         """The worlds' states, batched ``[num_worlds, ...]`` (device arrays): :class:`EnvState`, or with
-        ``obs_stack`` > 1 a :class:`~packhunt.env.StackedState` (its ``core`` the world, ``frames`` the stack)."""
+        ``obs_stack`` > 1 a :class:`~packhunt.core.env.StackedState` (its ``core`` the world, ``frames`` the stack)."""
         if self._worlds is None:
             raise RuntimeError("call reset() first")
         return self._worlds.state
@@ -470,7 +470,7 @@ class PackHuntVectorEnv(gymnasium.vector.VectorEnv):
     def set_states(self, states: EnvState):
         """Replace the worlds' states (batched ``[num_worlds, ...]``, e.g. from ``core.reset_to``); keys and
         episode counts are kept. With ``obs_stack`` > 1, plain world states start fresh stacks (every frame their
-        observation) and :class:`~packhunt.env.StackedState` ones keep theirs. Returns ``(obs, infos)`` of the new
+        observation) and :class:`~packhunt.core.env.StackedState` ones keep theirs. Returns ``(obs, infos)`` of the new
         states, as :meth:`reset` does."""
         if self._worlds is None:
             raise RuntimeError("call reset() before set_states()")

@@ -25,7 +25,7 @@ from typing import Callable, NamedTuple
 import jax
 import jax.numpy as jnp
 
-from packhunt.actions import ACTION_NAMES, BIO_ACTIONS, bio_controls, original_controls
+from packhunt.sim.actions import ACTION_NAMES, BIO_ACTIONS, bio_controls, original_controls
 from packhunt.geometry import norm, unit
 from packhunt.params import UAVS_PER_GROUP, ConfigError
 

@@ -51,8 +51,8 @@ import jax
 from jax.experimental.compilation_cache import compilation_cache as cc
 from rich.table import Table
 
-from packhunt import policy, results
-from packhunt.env import make
+from packhunt.app import results, trained
+from packhunt.core.env import make
 from packhunt.fields import FieldError, field, read_tables, to_table
 from packhunt.io import atomic_write_text
 from packhunt.params import ACTION_SPACES, MODES, ConfigError, param_names
@@ -405,7 +405,7 @@ def _evaluate(spec: RunSpec, config: TrainConfig, folder: Path, warn) -> dict:
     final_meta, _ = checkpoint.read_header(final_path)
     policy_path = checkpoint.resolve(folder, lambda m: warn(f"{spec.name}: {m}"))
     policy_meta, _ = checkpoint.read_header(policy_path)
-    learned = policy.load(policy_path)
+    learned = trained.load(policy_path)
     ev = spec.eval
     cells = []
     for g in ev.groups:

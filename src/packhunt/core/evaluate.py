@@ -8,7 +8,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from packhunt import swarm
+from packhunt.sim import swarm
 from packhunt.params import MODES, ConfigError, batch_axes
 from packhunt.sim.outcome import Outcome
 
@@ -104,7 +104,7 @@ class Trajectory(NamedTuple):
     """One episode, ``T`` steps: positions and velocities ``[T+1, ...]``, the rest ``[T, ...]``.
 
     ``step [T+1]`` is the env's step count (of ``dt``) at each position: ``0 .. T``, but a multiple of ``k`` in an env
-    that decides every ``k`` steps (:class:`~packhunt.env.HeldEnv`, whose one step is up to ``k`` of ``dt``); None
+    that decides every ``k`` steps (:class:`~packhunt.core.env.HeldEnv`, whose one step is up to ``k`` of ``dt``); None
     in a trajectory made without it, read as ``0 .. T``."""
 
     uav_pos: np.ndarray
@@ -209,7 +209,7 @@ def actor_policy(logits_fn, actor_params, env, mode: str = "greedy"):
     its own observation (``env.observe``). In a swarm only the attack group's four UAVs run it
     (``env.observe_group``; the env ignores the backup UAVs' actions, which are set to 0), so the
     network's cost does not grow with the swarm; without grouping (``env.config.grouping`` False)
-    every UAV runs it. For a :class:`~packhunt.env.StackedEnv` the observations are its stacked
+    every UAV runs it. For a :class:`~packhunt.core.env.StackedEnv` the observations are its stacked
     frames, so the policy takes that env's states: run its episodes in ``env``.
     """
     if mode not in MODES:

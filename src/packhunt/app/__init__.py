@@ -1,0 +1,1 @@
+"""The application layer: trained policies and result cells, one place each."""

@@ -1,0 +1,1 @@
+"""The world: the functional env and its wrappers of the core, the scripted policies, vmapped episodes."""
