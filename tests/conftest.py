@@ -53,3 +53,27 @@ def rerun_without_fma():
         return run.returncode, run.stdout[-3000:] + run.stderr[-3000:]
 
     return rerun
+
+
+# -- helpers shared by the test modules (``from conftest import ...``) --------------------------------------------
+# A tiny run: 8 envs x 16 steps an update, 2 updates a chunk, 3 chunks (768 env-steps), 16-unit networks;
+# two tiny DAgger rounds of the formation teacher, one warm-up chunk, two of PPO; 8 greedy held-out episodes after each.
+TINY = dict(num_envs=8, rollout_len=16, hidden=16, num_minibatches=2, num_epochs=2, updates_per_chunk=2,
+            total_steps=768, checkpoint_every=1, clone_rounds=2, clone_rollout=8, clone_steps=5, clone_batch=64,
+            clone_buffer_rounds=2, clone_beta_rounds=1, warmup_chunks=1, eval_episodes=8)
+# A group of 4 placed by hand: the base, four UAVs in a slanted line moving, the enemy 34-40 m ahead moving back.
+GROUP_LAYOUT = dict(base=[10.0, 50.0], uav_pos=[[30.0, 40.0], [32.0, 46.0], [34.0, 52.0], [36.0, 58.0]],
+                    uav_vel=[[0.5, 0.1], [0.4, -0.2], [0.3, 0.0], [0.6, 0.2]],
+                    enemy_pos=[70.0, 50.0], enemy_vel=[-1.0, 0.3])
+
+
+def run(capsys, *argv):
+    """``(exit code, stdout, stderr)`` of ``packhunt ARGV`` run in-process (argparse's exits included)."""
+    from packhunt.frontends.cli import main
+
+    try:
+        rc = main(list(argv))
+    except SystemExit as exit_:
+        rc = exit_.code
+    out, err = capsys.readouterr()
+    return rc, out, err

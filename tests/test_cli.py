@@ -7,14 +7,7 @@ import pytest
 
 from packhunt.frontends.cli import main
 
-
-def run(capsys, *argv):
-    try:
-        rc = main(list(argv))
-    except SystemExit as exit_:
-        rc = exit_.code
-    out, err = capsys.readouterr()
-    return rc, out, err
+from conftest import run
 
 
 def test_simulate_json_group(capsys):

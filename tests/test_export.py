@@ -19,7 +19,7 @@ from packhunt.app.trained import load_actor  # noqa: E402
 from packhunt.core.evaluate import actor_policy  # noqa: E402
 from packhunt.frontends.export import actor_to_onnx, export_checkpoint  # noqa: E402
 from packhunt.params import ConfigError  # noqa: E402
-from test_cli import run  # noqa: E402
+from conftest import run  # noqa: E402
 
 N_OBS = 10_000
 ROOT = Path(__file__).resolve().parents[1]

@@ -14,8 +14,7 @@ from packhunt.app.trained import actor_spec
 from packhunt.train.config import make_config
 from packhunt.train.mappo import Trainer
 
-from test_stack import GROUP_LAYOUT
-from test_train import TINY
+from conftest import GROUP_LAYOUT, TINY
 
 KEY = jax.random.PRNGKey(0)
 ACTIONS = jnp.array([0, 5, 7, 1])

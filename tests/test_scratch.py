@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from packhunt.params import EnvParams
+from packhunt.params import ConfigError, EnvParams
 from packhunt.train import checkpoint
 from packhunt.sim.reward import potential, potential_reward
 from packhunt.sim.outcome import Outcome
@@ -15,7 +15,7 @@ from packhunt.train.config import make_config
 from packhunt.train.mappo import Trainer
 from packhunt.train.runner import EPISODES, _advance_curriculum, episode_rows, train
 
-from test_train import TINY
+from conftest import TINY
 
 SCRATCH = dict(TINY, teacher="none", warmup_chunks=0)
 
@@ -78,7 +78,7 @@ def test_curriculum_spreads_and_validates():
                         (dict(curriculum_start=0.15, curriculum_replay=1.5), "curriculum_replay"),
                         (dict(reward="shaped"), "'dense' or 'sparse' or 'potential'"),
                         (dict(potential_from=0.3), "potential_from = 0.3 is out of range")):
-        with pytest.raises(Exception, match=needle):
+        with pytest.raises(ConfigError, match=needle):
             make_config("fast", **bad)
 
 
@@ -170,9 +170,9 @@ def test_stack_seeds_joins_one_seed_runs(tmp_path):
     meta, _ = checkpoint.read_header(out)
     assert meta["config"]["num_seeds"] == 2 and meta["config"]["seed"] == 0
     assert meta["best_eval_success"] == runs[0]["best_eval_success"] + runs[1]["best_eval_success"]
-    with pytest.raises(Exception, match="seed 0; expected 2"):
+    with pytest.raises(ConfigError, match="seed 0; expected 2"):
         stack_seeds([runs[1]["best"], runs[0]["best"]], tmp_path / "bad.ckpt")
     other = train(make_config("fast", **dict(SCRATCH, seed=1, total_steps=256, hidden=8)), tmp_path / "o", progress=False)
-    with pytest.raises(Exception, match="differs"):
+    with pytest.raises(ConfigError, match="differs"):
         stack_seeds([runs[0]["best"], other["best"]], tmp_path / "bad.ckpt")
     assert not (tmp_path / "bad.ckpt").exists()

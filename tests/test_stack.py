@@ -21,12 +21,11 @@ from packhunt.train.config import TrainConfig, from_dict, make_config
 from packhunt.train.mappo import on_world
 from packhunt.train.networks import Actor
 
+from conftest import GROUP_LAYOUT
+
 KEY = jax.random.PRNGKey(0)
 
 # One group in mid-field, every body moving (so consecutive frames differ), far from the field's edges.
-GROUP_LAYOUT = dict(base=[10.0, 50.0], uav_pos=[[30.0, 40.0], [32.0, 46.0], [34.0, 52.0], [36.0, 58.0]],
-                    uav_vel=[[0.5, 0.1], [0.4, -0.2], [0.3, 0.0], [0.6, 0.2]],
-                    enemy_pos=[70.0, 50.0], enemy_vel=[-1.0, 0.3])
 
 
 def _core_obs(state):

@@ -13,7 +13,7 @@ from packhunt.train.config import make_config
 from packhunt.train.mappo import SwarmRunner, Trainer
 from packhunt.train.runner import train
 
-from test_train import TINY
+from conftest import TINY
 
 # 8 groups and 4 swarms of 3 groups, 16 decisions each an update, from scratch.
 MIXED = dict(TINY, teacher="none", warmup_chunks=0, swarm_envs=4, total_steps=3 * 2 * 12 * 16)

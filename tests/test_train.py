@@ -19,12 +19,10 @@ from packhunt.sim.reward import total_reward
 from packhunt.train.mappo import Trainer
 from packhunt.train.networks import Actor, Critic
 from packhunt.train.runner import train
+from packhunt.params import ConfigError
 
-# A tiny run: 8 envs x 16 steps an update, 2 updates a chunk, 3 chunks (768 env-steps), 16-unit networks;
-# two tiny DAgger rounds of the formation teacher, one warm-up chunk, two of PPO; 8 greedy held-out episodes after each.
-TINY = dict(num_envs=8, rollout_len=16, hidden=16, num_minibatches=2, num_epochs=2, updates_per_chunk=2,
-            total_steps=768, checkpoint_every=1, clone_rounds=2, clone_rollout=8, clone_steps=5, clone_batch=64,
-            clone_buffer_rounds=2, clone_beta_rounds=1, warmup_chunks=1, eval_episodes=8)
+from conftest import TINY
+
 TINY_ARGS = [f"--param={k}={v}" for k, v in TINY.items() if k != "total_steps"] + ["--total-steps", str(TINY["total_steps"])]
 
 
@@ -320,7 +318,7 @@ def test_enemy_acceleration_spread_over_the_envs(tmp_path):
     assert float(trainer.env_params.enemy_max_accel) == pytest.approx(0.45)
     res = train(config, tmp_path / "dr", progress=False)
     assert [r["phase"] for r in res["rows"]][-1] == "ppo"
-    with pytest.raises(Exception, match="enemy_accel_max = 0.3 is out of range"):
+    with pytest.raises(ConfigError, match="enemy_accel_max = 0.3 is out of range"):
         make_config("fast", enemy_accel_max=0.3)
 
 
@@ -340,7 +338,7 @@ def test_mixed_layout_and_swarm_evaluation(tmp_path):
     assert 12 < moving.sum() < 52
     for bad, needle in ((dict(layout="random"), "layout"), (dict(eval_accels="0.45,x"), "eval_accels"),
                         (dict(eval_scenario="zone"), "eval_scenario")):
-        with pytest.raises(Exception, match=needle):
+        with pytest.raises(ConfigError, match=needle):
             make_config("fast", **bad)
 
 
@@ -353,7 +351,7 @@ def test_sparse_reward_keeps_only_the_success_term():
     assert float(dense.env_params.weight_encircle) == 3.0
     terms = {t: np.array([0.5, -1.0]) for t in ("dis", "encircle", "base", "time")} | {"suc": np.array([0.0, -1.0])}
     np.testing.assert_array_equal(np.asarray(total_reward(terms, sparse.env_params)), [0.0, -10.0])
-    with pytest.raises(Exception, match="reward"):
+    with pytest.raises(ConfigError, match="reward"):
         make_config("fast", reward="shaped")
 
 
@@ -370,5 +368,5 @@ def test_direct_training_on_a_swarm_without_grouping(tmp_path):
     critic = res["runner"].params["critic"]["params"]
     assert critic["Dense_0"]["kernel"].shape[1:] == (46, 16) and critic["Dense_2"]["kernel"].shape[1:] == (16, 8)
     assert [r["phase"] for r in res["rows"]][-1] == "ppo"
-    with pytest.raises(Exception, match="groups"):
+    with pytest.raises(ConfigError, match="groups"):
         make_config("fast", groups=2, layout="mixed")

@@ -28,7 +28,7 @@ from packhunt.viz.html import (
     read_episode_data,
     write_episode_html,
 )
-from test_cli import run
+from conftest import run
 
 ROOT = Path(__file__).resolve().parents[1]
 MAX_BYTES = 2 * 1024 * 1024  # issue 23: a 12-UAV episode of 2,500 steps in at most 2 MB
