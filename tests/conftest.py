@@ -6,6 +6,12 @@ import tempfile
 
 import pytest
 
+# The viewer's browser tests (tests/browser) run in `make test-viewer` alone, which sets PACKHUNT_BROWSER_TESTS=1: they
+# need Debian's chromium and Playwright, so `make test`, `make test-all` and CI do not collect them (as
+# tests/test_clients.py needs .venv-clients). One conftest.py for the whole tree, so that `from conftest import ...`
+# always finds this one.
+collect_ignore_glob = [] if os.environ.get("PACKHUNT_BROWSER_TESTS") == "1" else ["browser/test_*.py"]
+
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=1")
 # One persistent compilation cache for the whole session, made by the first process that loads this file (pytest's

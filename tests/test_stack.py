@@ -62,12 +62,12 @@ def test_step_shifts_the_frames_newest_first():
         core = core_next
         seen.append(_core_obs(core))
         np.testing.assert_array_equal(rew, core_rew)
-        assert int(state.step) == t  # the state reads like its world
+        assert int(stacked.core_state(state).step) == t  # the world, through the env's one accessor
         want = [seen[max(t - j, 0)] for j in range(3)]  # now, one step ago, two steps ago (the start repeated)
         np.testing.assert_array_equal(obs, jnp.concatenate(want, axis=1))
     # Two frames hold motion: the base's relative position moves by minus the UAV's own displacement.
     displacement = np.asarray(obs[:, 16:18]) - np.asarray(obs[:, 4:6])  # base_rel(t-1) - base_rel(t) = p_t - p_(t-1)
-    np.testing.assert_allclose(displacement, np.asarray(state.uav_vel) * env.config.dt, atol=2e-5)
+    np.testing.assert_allclose(displacement, np.asarray(stacked.core_state(state).uav_vel) * env.config.dt, atol=2e-5)
 
 
 def test_k1_is_the_core_env_bit_for_bit():
@@ -118,7 +118,7 @@ def test_auto_reset_repads_the_frames():
     np.testing.assert_array_equal(obs1[:, 12:], obs0[:, :12])  # no reset yet: the frames shift
     key = jax.random.PRNGKey(2)
     obs2, state, _, _, truncated, info = wrapped.step(key, state, actions, params)
-    assert bool(truncated) and bool(info["done"]) and int(state.step) == 0
+    assert bool(truncated) and bool(info["done"]) and int(state.core.step) == 0
     reset_obs, reset_state = stack(env, 2).reset(jax.random.split(key)[1], params)
     np.testing.assert_array_equal(obs2, reset_obs)  # the new episode's frames are its first observation, twice
     np.testing.assert_array_equal(state.frames[0], state.frames[1])
@@ -135,11 +135,11 @@ def test_handover_in_the_swarm_gives_the_new_attack_group_its_own_past():
     layout = dict(base=[10.0, 50.0], uav_pos=uav_pos, uav_vel=uav_vel, enemy_pos=[edge + 0.05, 50.0],
                   enemy_vel=[-1.0, 0.0])
     _, state0 = stacked.reset_to(layout, params)
-    assert int(swarm.attack_group(state0.enemy_pos[0], params.field_length, 3)) == 2
+    assert int(swarm.attack_group(state0.core.enemy_pos[0], params.field_length, 3)) == 2
     actions = jnp.zeros(12, jnp.int32)
     _, state1, *_ = stacked.step(KEY, state0, actions, params)
     _, state2, _, _, _, info = stacked.step(KEY, state1, actions, params)
-    assert int(swarm.attack_group(state1.enemy_pos[0], params.field_length, 3)) == 1  # the enemy crossed the edge
+    assert int(swarm.attack_group(state1.core.enemy_pos[0], params.field_length, 3)) == 1  # the enemy crossed the edge
     # what the actor sees (eagerly, so the observation can be caught): group 1's stack of its own members' frames
     seen = []
 
@@ -163,7 +163,7 @@ def test_the_teacher_reads_the_world_of_a_stacked_state():
     want = formation(KEY, state.core, params)
     np.testing.assert_array_equal(on_world(formation, stacked)(KEY, state, params), want)
     np.testing.assert_array_equal(on_world(formation, env)(KEY, state.core, params), want)
-    np.testing.assert_array_equal(get_policy("formation", stacked)(KEY, state, params), want)  # it reads like its world
+    assert not hasattr(state, "uav_pos")  # a wrapper's state holds its world as a field, and forwards nothing
 
 
 def test_a_config_without_obs_stack_loads_as_one():

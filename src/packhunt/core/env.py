@@ -181,23 +181,12 @@ class StackedState:
     frames: ``[k, n_uavs, 12]`` float32, ``frames[j]`` eq. (40) of every UAV ``j`` steps ago (newest first),
         each with its own group's mates; at a reset every frame is the first observation.
 
-    It reads like its world: ``uav_pos``, ``uav_vel``, ``enemy_pos``, ``enemy_vel``, ``base``, ``step``,
-    ``pd_prev_error``, ``was_backup`` and ``outcome`` are ``core``'s, so the episode loops of
-    :mod:`packhunt.core.evaluate` and the scripted policies take it as they take an :class:`EnvState`.
+    The world is read through the env, ``env.core_state(state)`` (the episode loops of
+    :mod:`packhunt.core.evaluate` and the scripted policies do), never through the state itself.
     """
 
     core: EnvState
     frames: jnp.ndarray
-
-    uav_pos = property(lambda self: self.core.uav_pos)
-    uav_vel = property(lambda self: self.core.uav_vel)
-    enemy_pos = property(lambda self: self.core.enemy_pos)
-    enemy_vel = property(lambda self: self.core.enemy_vel)
-    base = property(lambda self: self.core.base)
-    step = property(lambda self: self.core.step)
-    pd_prev_error = property(lambda self: self.core.pd_prev_error)
-    was_backup = property(lambda self: self.core.was_backup)
-    outcome = property(lambda self: self.core.outcome)
 
 
 class StackedEnv:
@@ -390,8 +379,8 @@ class AutoResetWrapper:
             info,
             final_obs=obs,
             final_global_state=self.env.global_state(next_state),
-            final_outcome=next_state.outcome,
-            final_steps=next_state.step,
+            final_outcome=self.env.core_state(next_state).outcome,
+            final_steps=self.env.core_state(next_state).step,
             done=done,
         )
         next_state = jax.tree_util.tree_map(lambda r, s: jnp.where(done, r, s), reset_state, next_state)

@@ -50,7 +50,7 @@ def run_episodes(env, params, policy, key, n_episodes: int, lanes: int | None = 
         return jax.tree_util.tree_map(lambda x: x[i], starts)
 
     def lane_step(state, i):
-        policy_key = jax.random.fold_in(policy_keys[i], state.step)
+        policy_key = jax.random.fold_in(policy_keys[i], env.core_state(state).step)
         _, nxt, *_ = env.step(policy_key, state, policy(policy_key, state, params), params)
         return nxt
 
@@ -70,10 +70,11 @@ def run_episodes(env, params, policy, key, n_episodes: int, lanes: int | None = 
         state, episode, queue, outcomes, steps = carry
         active = episode < n_episodes
         nxt = jax.vmap(lane_step)(state, jnp.minimum(episode, n_episodes - 1))
-        ended = active & (nxt.outcome != Outcome.RUNNING)
+        world = env.core_state(nxt)  # every lane's (a wrapper's states hold their world as a field)
+        ended = active & (world.outcome != Outcome.RUNNING)
         slot = jnp.where(ended, episode, n_episodes)  # out of bounds: dropped
-        outcomes = outcomes.at[slot].set(nxt.outcome.astype(jnp.int32), mode="drop")
-        steps = steps.at[slot].set(nxt.step.astype(jnp.int32), mode="drop")
+        outcomes = outcomes.at[slot].set(world.outcome.astype(jnp.int32), mode="drop")
+        steps = steps.at[slot].set(world.step.astype(jnp.int32), mode="drop")
         # Lanes whose episode ended take the next ones of the queue, in lane order.
         taken = queue + jnp.cumsum(ended.astype(jnp.int32)) - 1
         fresh_ok = ended & (taken < n_episodes)
@@ -128,14 +129,15 @@ def rollout(env, params, policy, key, state, n_steps: int, by_step: bool = False
     def body(carry, key_t):
         state, done = carry
         if by_step:
-            key_act = key_step = jax.random.fold_in(key, state.step)
+            key_act = key_step = jax.random.fold_in(key, env.core_state(state).step)
         else:
             key_act, key_step = jax.random.split(key_t)
         actions = policy(key_act, state, params)
         _, nxt, rew, terminated, truncated, info = env.step(key_step, state, actions, params)
         nxt = jax.tree_util.tree_map(lambda old, new: jnp.where(done, old, new), state, nxt)
-        record = (nxt.uav_pos, nxt.uav_vel, nxt.enemy_pos, nxt.enemy_vel, actions, rew, info["attack_group"], nxt.outcome,
-                  done, nxt.step)
+        world = env.core_state(nxt)
+        record = (world.uav_pos, world.uav_vel, world.enemy_pos, world.enemy_vel, actions, rew, info["attack_group"],
+                  world.outcome, done, world.step)
         return (nxt, done | terminated | truncated), record
 
     (_, _), record = jax.lax.scan(body, (state, jnp.zeros((), bool)), jax.random.split(key, n_steps))
@@ -154,18 +156,19 @@ def simulate(env, params, policy, key, state, n_steps: int | None = None, *, by_
     def with_start(start, seq):
         return np.concatenate([np.asarray(start)[None], seq[:steps]], axis=0)
 
-    final_outcome = int(outcomes[steps - 1]) if steps else int(state.outcome)
+    start = env.core_state(state)
+    final_outcome = int(outcomes[steps - 1]) if steps else int(start.outcome)
     return Trajectory(
-        uav_pos=with_start(state.uav_pos, uav_pos),
-        uav_vel=with_start(state.uav_vel, uav_vel),
-        enemy_pos=with_start(state.enemy_pos, enemy_pos),
-        enemy_vel=with_start(state.enemy_vel, enemy_vel),
+        uav_pos=with_start(start.uav_pos, uav_pos),
+        uav_vel=with_start(start.uav_vel, uav_vel),
+        enemy_pos=with_start(start.enemy_pos, enemy_pos),
+        enemy_vel=with_start(start.enemy_vel, enemy_vel),
         actions=actions[:steps],
         reward=rew[:steps],
         attack_group=attack_group[:steps],
         outcome=final_outcome,
         steps=steps,
-        step=with_start(state.step, step).astype(np.int64),
+        step=with_start(start.step, step).astype(np.int64),
     )
 
 
@@ -225,7 +228,7 @@ def actor_policy(logits_fn, actor_params, env, mode: str = "greedy"):
     def policy(key, state, params):
         if n_groups == 1 or not env.config.grouping:
             return choose(key, env.observe(state))
-        first = swarm.attack_first(state.enemy_pos[0], params.field_length, n_groups)
+        first = swarm.attack_first(env.core_state(state).enemy_pos[0], params.field_length, n_groups)
         acts = choose(key, env.observe_group(state, first))
         return jax.lax.dynamic_update_slice_in_dim(jnp.zeros(env.n_uavs, jnp.int32), acts, first, 0)
 

@@ -374,7 +374,7 @@ def _write_eval_html(args, grid, mode: str, label: str) -> None:
     title = (f"packhunt eval: {label} [{mode}], {scenario} of {env.n_uavs} UAVs, a_max^enemy "
              f"{float(params.enemy_max_accel):g} m/s\u00b2, episode {episode} of seed {args.seed}: "
              f"{OUTCOME_NAMES[traj.outcome]} after {int(traj.step[-1]) * env.config.dt:.1f} s")
-    size = write_episode_html(traj, env, params, args.html, base=np.asarray(state.base), title=title)
+    size = write_episode_html(traj, env, params, args.html, base=np.asarray(env.core_state(state).base), title=title)
     print(f"wrote {args.html} ({size} bytes): episode {episode}, {OUTCOME_NAMES[traj.outcome]}", file=sys.stderr)
 
 
@@ -577,9 +577,9 @@ def cmd_simulate(args) -> int:
 
 def _write_episode_files(args, traj, state, env, params) -> None:
     """What ``simulate`` was asked to write: the arrays, the trajectory plot, the curves, the GIF, the page."""
-    dt, base = env.config.dt, np.asarray(state.base)
+    dt, base = env.config.dt, np.asarray(env.core_state(state).base)
     if args.trajectory:
-        _save_trajectory(args.trajectory, traj, state, dt)
+        _save_trajectory(args.trajectory, traj, base, dt)
     run = dict(policy=args.policy, seed=args.seed)  # the titles name them and the enemy's a_max
     if args.plot:
         plot_trajectory(traj, params, env.n_groups, args.plot, dt=dt, base=base, **run)
@@ -614,7 +614,7 @@ def _episode_summary(args, traj, env, params) -> dict:
     }
 
 
-def _save_trajectory(path, traj, state, dt):
+def _save_trajectory(path, traj, base, dt):
     buf = io.BytesIO()
     np.savez(
         buf,
@@ -625,7 +625,7 @@ def _save_trajectory(path, traj, state, dt):
         actions=traj.actions,
         reward=traj.reward,
         attack_group=traj.attack_group,
-        base=np.asarray(state.base),
+        base=base,
         dt=np.float64(dt),
         outcome=np.int32(traj.outcome),
     )

@@ -418,7 +418,7 @@ def _draw_episode(traj, state, env, params, out: Path, figures: tuple[str, str, 
                   title: str, who: tuple[str, int]) -> None:
     """The trajectory figure, the curves figure, the GIF and the browser page (titled ``title``) of one episode,
     named ``figures``; their titles name the policy and the layout seed, ``who``."""
-    dt, base, groups = env.config.dt, np.asarray(state.base), env.n_groups
+    dt, base, groups = env.config.dt, np.asarray(env.core_state(state).base), env.n_groups
     policy_name, seed = who
     plot_trajectory(traj, params, groups, out / figures[0], dt=dt, base=base, policy=policy_name, seed=seed)
     plot_state_curves(traj, groups, out / figures[1], dt=dt, attack_range=float(params.attack_range),

@@ -58,9 +58,10 @@ def _pack(core, state, params: EnvParams, obs, reward, terminated, truncated):
     backup. The roles
     are those the next step gives, from the enemy's x in ``state``.
     """
-    attacker, _, is_backup = swarm.roles(state.enemy_pos[0], params.field_length, core.n_groups, core.config.grouping)
+    world = core.core_state(state)
+    attacker, _, is_backup = swarm.roles(world.enemy_pos[0], params.field_length, core.n_groups, core.config.grouping)
     floats = jnp.concatenate([obs, jnp.reshape(reward, (-1, 1))], axis=1).astype(jnp.float32)
-    flags = jnp.stack([terminated, truncated, state.outcome, attacker, state.step]).astype(jnp.int32)
+    flags = jnp.stack([terminated, truncated, world.outcome, attacker, world.step]).astype(jnp.int32)
     return floats, jnp.concatenate([flags, is_backup.astype(jnp.int32)])
 
 
@@ -227,7 +228,8 @@ class PackHuntParallelEnv(ParallelEnv):
             state = self._env.reset_to(layout, self.params)[1]  # ConfigError on a bad layout
         self._state, self._key, self._outcome = state, step_key, None
         self.agents = list(self.possible_agents)
-        self._history = [(state.uav_pos, state.enemy_pos)] if self.render_mode else []
+        world = self._env.core_state(state)
+        self._history = [(world.uav_pos, world.enemy_pos)] if self.render_mode else []
         host = _unpack(self._describe_fn(state, self.params))
         self._is_backup = host["is_backup"]
         return self._per_agent_obs(host["obs"]), self._infos(host)
@@ -246,7 +248,8 @@ class PackHuntParallelEnv(ParallelEnv):
         host = _unpack(packed)
         self._is_backup = host["is_backup"]
         if self.render_mode:
-            self._history.append((self._state.uav_pos, self._state.enemy_pos))
+            world = self._env.core_state(self._state)
+            self._history.append((world.uav_pos, world.enemy_pos))
         terminated, truncated = host["terminated"], host["truncated"]
         agents = self.agents
         observations = self._per_agent_obs(host["obs"])
@@ -333,11 +336,12 @@ class PackHuntParallelEnv(ParallelEnv):
         """The episode so far on ``figure``, by :func:`packhunt.viz.plots.draw_trajectory`."""
         uav = np.stack([np.asarray(u) for u, _ in self._history]).astype(float)  # [T+1, k, 2]
         enemy = np.stack([np.asarray(e) for _, e in self._history]).astype(float)  # [T+1, 2]
-        geo = plots.field_geometry(self.params, np.asarray(self._state.base))
+        world = self._env.core_state(self._state)
+        geo = plots.field_geometry(self.params, np.asarray(world.base))
         status = outcome_name(Outcome.RUNNING if self._outcome is None else self._outcome)
         figure.clear()
         plots.draw_trajectory(figure.add_subplot(1, 1, 1), uav, enemy, geo, self.core.n_groups,
-                              f"{status}, t = {int(self._state.step) * self.core.config.dt:.1f} s")
+                              f"{status}, t = {int(world.step) * self.core.config.dt:.1f} s")
 
 
 def _pyplot():

@@ -134,7 +134,7 @@ def first_acting(core: PackHuntEnv, state: EnvState, params: EnvParams):
     UAV; 0 where every UAV acts), ``[]`` int32; the acting UAVs are ``first .. first + A - 1``."""
     if all_act(core):
         return jnp.zeros((), jnp.int32)
-    return swarm.attack_first(state.enemy_pos[0], params.field_length, core.n_groups)
+    return swarm.attack_first(core.core_state(state).enemy_pos[0], params.field_length, core.n_groups)
 
 
 def acting_uavs(core: PackHuntEnv, state: EnvState, params: EnvParams):
@@ -145,9 +145,9 @@ def acting_uavs(core: PackHuntEnv, state: EnvState, params: EnvParams):
 def acting_terms(core: PackHuntEnv, state: EnvState, first, params: EnvParams) -> dict:
     """The terms of eq. (48) of the UAVs ``first .. first + A - 1`` in ``state`` (:func:`packhunt.sim.reward.reward_terms`),
     each ``[A]``."""
-    pos = jax.lax.dynamic_slice_in_dim(state.uav_pos, first, agents_per_world(core))
-    cfg = core.config
-    return reward.reward_terms(pos, state.enemy_pos, state.base, state.step, state.outcome, params, cfg.dt, cfg.t_max)
+    world, cfg = core.core_state(state), core.config
+    pos = jax.lax.dynamic_slice_in_dim(world.uav_pos, first, agents_per_world(core))
+    return reward.reward_terms(pos, world.enemy_pos, world.base, world.step, world.outcome, params, cfg.dt, cfg.t_max)
 
 
 def acting_view(core: PackHuntEnv, state: EnvState, first, params: EnvParams):
@@ -178,9 +178,10 @@ def _describe(core: PackHuntEnv, state: EnvState, params: EnvParams):
     """The packed view of ``state`` as it is (no step: zero rewards, no flags)."""
     uavs = acting_uavs(core, state, params)
     obs = core.observe(state)[uavs]
-    attacker = swarm.attack_group(state.enemy_pos[0], params.field_length, core.n_groups)
+    world = core.core_state(state)
+    attacker = swarm.attack_group(world.enemy_pos[0], params.field_length, core.n_groups)
     none = jnp.zeros((), jnp.int32)
-    ints = (none, none, state.outcome, none, uavs, attacker, state.step, uavs, attacker, state.step)
+    ints = (none, none, world.outcome, none, uavs, attacker, world.step, uavs, attacker, world.step)
     return _pack(obs, obs, jnp.zeros(uavs.shape[0], jnp.float32), ints)
 
 
@@ -225,11 +226,12 @@ def _world_step(core: PackHuntEnv, decision_period: int, potential_gamma: float 
         final_reward = reward.potential_reward(acting_terms(core, after, first, params), phi_now, terminated,
                                                potential_gamma, params)
     handover = first_acting(core, after, params) != first
-    final_attacker = swarm.attack_group(after.enemy_pos[0], params.field_length, core.n_groups)
-    attacker = swarm.attack_group(nxt.enemy_pos[0], params.field_length, core.n_groups)
+    world_after, world_next = core.core_state(after), core.core_state(nxt)
+    final_attacker = swarm.attack_group(world_after.enemy_pos[0], params.field_length, core.n_groups)
+    attacker = swarm.attack_group(world_next.enemy_pos[0], params.field_length, core.n_groups)
     slots = jnp.arange(agents_per_world(core), dtype=jnp.int32)
-    ints = (terminated, truncated | (handover & ~terminated), after.outcome, handover, first + slots, final_attacker,
-            after.step, next_first + slots, attacker, nxt.step)
+    ints = (terminated, truncated | (handover & ~terminated), world_after.outcome, handover, first + slots,
+            final_attacker, world_after.step, next_first + slots, attacker, world_next.step)
     return nxt, used + ended.astype(jnp.int32), _pack(next_obs, final_obs, final_reward, ints)
 
 
@@ -519,7 +521,7 @@ class PackHuntVectorEnv(gymnasium.vector.VectorEnv):
             geo = plots.field_geometry(params)
             self._figure = Figure(figsize=plots.figure_size(geo["length"], geo["width"]), dpi=RENDER_DPI)
             FigureCanvasAgg(self._figure)
-        draw_world(self._figure, world, params, self.core)
+        draw_world(self._figure, self.core.core_state(world), params, self.core)
         self._figure.canvas.draw()
         return np.array(self._figure.canvas.buffer_rgba())[..., :3]
 
