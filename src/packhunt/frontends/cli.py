@@ -227,8 +227,10 @@ def _add_sweep(sub) -> None:
         "sweep",
         help="train and evaluate a grid of runs (seeds x action spaces x enemy accelerations x presets)",
         description="Run a sweep.toml grid of training runs, then each run's evaluation grid: in-process (local) or as "
-                    "Ray tasks on a cluster (ray; docs/cluster.md). Each run writes DIR/<run-name>/; finished runs are "
-                    "skipped, a run that dies is retried from its last checkpoint; DIR/sweep.json sums up.",
+                    "Ray tasks on a cluster (ray; docs/cluster.md). Each run writes DIR/<run-name>/ (the name holds the "
+                    "[env] overrides); a finished run of the file's config is skipped, a larger total_steps extends "
+                    "it, another config is refused naming the fields; a run that dies is retried from its last "
+                    "checkpoint; DIR/sweep.json sums up.",
     )
     sw.add_argument("--config", required=True, metavar="sweep.toml", help="the grid (see examples/sweep.toml)")
     sw.add_argument("--out", required=True, metavar="DIR", help="folder of the runs' folders and sweep.json")
