@@ -484,8 +484,9 @@ def cmd_eval(args) -> int:
     grids = _eval_grids(args, learned, accels, groups, space, modes)
     progress = _EvalProgress(args, len(grids) * len(modes) * len(accels))
     progress.say(_eval_header(args, learned, source, space, progress.total))
-    if _world_note(args, learned):
-        progress.say(_world_note(args, learned))
+    note = _world_note(args, learned)
+    if note:
+        progress.say(note)
     labels = dict(policy=label, action_space=space, **({"checkpoint": source} if source else {}))
     with progress:
         cells = _run_eval_cells(args, grids, modes, accels, progress, labels)
