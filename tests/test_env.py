@@ -1,11 +1,13 @@
-"""The environment as a program: determinism, jit/vmap equivalence, auto-reset, hand-built
-episodes through ``reset_to``, the outcome rules of eqs (1)-(3), and the swarm's attack-group
-switching of §3.2."""
+"""The environment as a program: determinism, jit/vmap equivalence, auto-reset, the wrapper base (equality,
+forwarding, the one positive-integer check), hand-built episodes through ``reset_to``, the outcome rules of eqs
+(1)-(3), and the swarm's attack-group switching of §3.2."""
 
 from __future__ import annotations
 
+import copy
 import functools
 import math
+import re
 from types import SimpleNamespace
 
 import jax
@@ -14,7 +16,8 @@ import numpy as np
 import pytest
 
 import packhunt
-from packhunt import AutoResetWrapper, ConfigError, Outcome
+from packhunt import AutoResetWrapper, ConfigError, Outcome, hold, stack
+from packhunt.core.env import check_positive_int
 from packhunt.sim import swarm
 from packhunt.core.scripted import get_policy
 
@@ -310,6 +313,62 @@ def test_auto_reset_wrapper():
     # Episode i started at step i: it ends after 10 - i steps, then every 10 steps.
     for i in range(n):
         assert ended_at[i] == [it for it in range(14) if (it + 1 + i) % 10 == 0], (i, ended_at[i])
+
+
+# -- (e2) the wrapper base -------------------------------------------------------------------------
+def _wrappers(env):
+    """Each wrapper type over ``env``, by name: ``{name: (make(setting), setting, another setting)}``."""
+    return {"stack": (lambda n: stack(env, n), 2, 3), "hold": (lambda n: hold(env, n), 3, 2),
+            "auto_reset": (lambda n: AutoResetWrapper(hold(env, n)), 3, 2)}
+
+
+@pytest.mark.parametrize("name", ["stack", "hold", "auto_reset"])
+def test_equal_wrappers_are_equal_and_share_one_compiled_program(name):
+    """Wrappers of equal envs and settings are equal and hash alike (jit's static-argument cache keys on both);
+    another setting, another type or another world is another wrapper."""
+    make, setting, other = _wrappers(packhunt.make("group")[0])[name]
+    twin = _wrappers(packhunt.make("group")[0])[name][0]  # a second core of an equal config
+    assert make(setting) is not twin(setting) and make(setting) == twin(setting)
+    assert hash(make(setting)) == hash(twin(setting))
+    assert make(setting) != make(other) and make(setting) != _wrappers(packhunt.make("swarm")[0])[name][0](setting)
+    assert len({make(setting), twin(setting), make(other)}) == 2
+    traces = []
+    f = jax.jit(lambda env, x: traces.append(env) or x + env.n_uavs, static_argnums=0)
+    assert float(f(make(setting), 1.0)) == 5.0 and float(f(twin(setting), 1.0)) == 5.0 and len(traces) == 1
+    f(make(other), 1.0)
+    assert len(traces) == 2
+
+
+def test_wrappers_of_one_fields_but_other_types_differ():
+    env = packhunt.make("group")[0]
+    assert AutoResetWrapper(env) != hold(env, 1) and AutoResetWrapper(env) != env
+    assert AutoResetWrapper(hold(env, 2)) != hold(env, 2) and hold(stack(env, 2), 3) != hold(env, 3)
+
+
+def test_the_base_forwards_static_facts_through_every_layer():
+    """hold(stack(env, 2), 3) reads the core's static facts through two wrappers; each wrapper's own fields and
+    properties are its own; private and unknown names are not forwarded."""
+    for scenario, n_uavs in (("group", 4), ("swarm", 12)):
+        env = packhunt.make(scenario)[0]
+        held = hold(stack(env, 2), 3)
+        wrapped = AutoResetWrapper(held)
+        for w in (held, wrapped):
+            assert (w.n_uavs, w.max_steps, w.n_groups, w.n_actions) == (n_uavs, env.max_steps, env.n_groups, env.n_actions)
+            assert w.config is env.config and w.obs_size == 24 and w.obs_stack == 2 and w.decision_period == 3
+        assert held.env == stack(env, 2) and held.env.core is env and wrapped.env is held
+        assert not hasattr(held, "_frames") and not hasattr(held, "no_such_fact")
+    assert repr(hold(stack(env, 2), 3)).startswith("HeldEnv(env=StackedEnv(core=")
+    assert copy.deepcopy(wrapped) == wrapped  # a copy starts without its fields: nothing recurses
+
+
+@pytest.mark.parametrize("field", ["obs_stack", "decision_period"])
+def test_one_positive_integer_check_names_its_field(field):
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ConfigError, match=re.escape(f"{field} = {bad!r} is out of range; allowed: an integer >= 1")):
+            check_positive_int(field, bad)
+    with pytest.raises(ConfigError, match=f"^{field} = 0 "):  # the wrappers name their own field
+        (stack if field == "obs_stack" else hold)(packhunt.make("group")[0], 0)
+    assert check_positive_int(field, 1) == 1 and type(check_positive_int(field, np.int64(3))) is int
 
 
 # -- (f) hand-built episodes --------------------------------------------------------------------------

@@ -8,8 +8,11 @@ Shapes (``k = 4 G`` UAVs): ``obs [k, 12]``, ``actions`` int ``[k]``, ``reward [k
 ``terminated``/``truncated`` bool ``[]``. Everything is pure and ``jit``/``vmap``-able; ``params``
 holds only traced floats, so a batch can ``vmap`` over them as well as over keys.
 
-``stack(env, k)`` is the same env whose observation is the last ``k`` observations of eq. (40), newest
-first: ``obs [n, 12 k]`` (:class:`StackedEnv`; ``k = 1`` is ``env`` itself).
+``stack(env, obs_stack)`` is the same env whose observation is the last ``obs_stack`` observations of eq. (40),
+newest first: ``obs [k, 12 obs_stack]`` (:class:`StackedEnv`; ``obs_stack = 1`` is ``env`` itself).
+``hold(env, decision_period)`` decides every ``decision_period`` steps of ``dt`` (:class:`HeldEnv`), and
+``actor_env(env, obs_stack, decision_period)`` is both. Every wrapper (these two and :class:`AutoResetWrapper`) is a
+:class:`Wrapper`: equal when its fields are, and the inner env's static facts read through it.
 """
 
 from __future__ import annotations
@@ -173,12 +176,46 @@ class PackHuntEnv:
                                    cfg.dt, cfg.t_max)
 
 
+class Wrapper:
+    """An env over an inner env. ``fields`` names its identifying attributes, the inner env's first (e.g.
+    ``("env", "decision_period")``): two wrappers of one type are equal, and hash alike, when those are equal, so
+    jit's static-argument cache reuses one compiled program for equal wrappers. Any other public name it does not
+    define itself (static facts: ``config``, ``n_uavs``, ``max_steps``, ...; and the methods it leaves as they are)
+    is the inner env's."""
+
+    fields: tuple[str, ...] = ()
+
+    def _identity(self) -> tuple:
+        return tuple(getattr(self, name) for name in self.fields)
+
+    def __eq__(self, other):
+        return type(other) is type(self) and other._identity() == self._identity()
+
+    def __hash__(self):
+        return hash((type(self),) + self._identity())
+
+    def __getattr__(self, name):  # only called for names not found on the wrapper itself
+        if name.startswith("_") or name in type(self).fields:  # unset fields (e.g. while unpickling) are not forwarded
+            raise AttributeError(name)
+        return getattr(getattr(self, self.fields[0]), name)
+
+    def __repr__(self):
+        return f"{type(self).__name__}({', '.join(f'{name}={getattr(self, name)!r}' for name in self.fields)})"
+
+
+def check_positive_int(name: str, value) -> int:
+    """``value`` as an ``int``; :class:`ConfigError` naming ``name`` unless it is an integer >= 1 (a bool is not)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+        raise ConfigError(f"{name} = {value!r} is out of range; allowed: an integer >= 1")
+    return int(value)
+
+
 @struct.dataclass
 class StackedState:
-    """The state of a :class:`StackedEnv`: the world and the last ``k`` observations of every UAV.
+    """The state of a :class:`StackedEnv`: the world and the last ``obs_stack`` observations of every UAV.
 
     core: the :class:`EnvState` of the world.
-    frames: ``[k, n_uavs, 12]`` float32, ``frames[j]`` eq. (40) of every UAV ``j`` steps ago (newest first),
+    frames: ``[obs_stack, n_uavs, 12]`` float32, ``frames[j]`` eq. (40) of every UAV ``j`` steps ago (newest first),
         each with its own group's mates; at a reset every frame is the first observation.
 
     The world is read through the env, ``env.core_state(state)`` (the episode loops of
@@ -189,35 +226,27 @@ class StackedState:
     frames: jnp.ndarray
 
 
-class StackedEnv:
-    """``env`` whose observation is the last ``k`` observations of eq. (40), stacked: ``obs [n_uavs, 12 k]``.
+class StackedEnv(Wrapper):
+    """``env`` whose observation is the last ``obs_stack`` observations of eq. (40), stacked:
+    ``obs [n_uavs, 12 obs_stack]``.
 
-    UAV ``i``'s observation is ``frames[0, i], frames[1, i], ..., frames[k-1, i]`` (newest first), so its
+    UAV ``i``'s observation is ``frames[0, i], ..., frames[obs_stack - 1, i]`` (newest first), so its
     first 12 values are eq. (40) now and values ``12 j .. 12 j + 11`` eq. (40) ``j`` steps ago. At a
     reset the first observation fills every frame (decision O3). The frames of every UAV live in the
     state (:class:`StackedState`) and shift at every step, backup UAVs' included: a group that becomes
     the attack group sees its own members' past. Same API as :class:`PackHuntEnv` (``reset``,
     ``reset_to``, ``step``, ``observe``, ``observe_group``, ``global_state``, ``core_state``; its static
-    facts are ``core``'s but ``obs_size = 12 k``); make it with :func:`stack`, and wrap it in
+    facts are ``core``'s but ``obs_size = 12 obs_stack``); make it with :func:`stack`, and wrap it in
     :class:`AutoResetWrapper`, never the other way round.
     """
 
-    def __init__(self, env: "PackHuntEnv", k: int):
+    fields = ("core", "obs_stack")
+
+    def __init__(self, env: "PackHuntEnv", obs_stack: int):
         if not isinstance(env, PackHuntEnv):
             raise ConfigError(f"stack: env is a {type(env).__name__}; allowed: a PackHuntEnv (stack the core env, "
                               "then wrap the stack in AutoResetWrapper)")
-        self.core, self.obs_stack = env, check_obs_stack(k)
-
-    def __eq__(self, other):
-        return type(other) is type(self) and (other.core, other.obs_stack) == (self.core, self.obs_stack)
-
-    def __hash__(self):
-        return hash((type(self), self.core, self.obs_stack))
-
-    def __getattr__(self, name):  # static facts (config, n_uavs, n_groups, max_steps, ...) are the core's
-        if name in ("core", "obs_stack"):
-            raise AttributeError(name)
-        return getattr(self.core, name)
+        self.core, self.obs_stack = env, check_positive_int("obs_stack", obs_stack)
 
     @property
     def obs_size(self) -> int:
@@ -228,7 +257,7 @@ class StackedEnv:
         return self.observe(stacked), stacked
 
     def reset(self, key, params: EnvParams):
-        """The core's episode, every frame its first observation: ``(obs [k, 12 obs_stack], state)``."""
+        """The core's episode, every frame its first observation: ``(obs [n_uavs, 12 obs_stack], state)``."""
         return self._start(*self.core.reset(key, params))
 
     def reset_to(self, layout, params: EnvParams):
@@ -269,51 +298,36 @@ class StackedEnv:
         return state.frames
 
 
-def check_obs_stack(k) -> int:
-    """``k`` as the number of stacked observations; :class:`ConfigError` unless it is an integer >= 1."""
-    if isinstance(k, bool) or not isinstance(k, numbers.Integral) or k < 1:
-        raise ConfigError(f"obs_stack = {k!r} is out of range; allowed: an integer >= 1")
-    return int(k)
-
-
-def stack(env, k: int):
-    """``env`` seeing the last ``k`` observations of eq. (40): ``env`` itself for ``k = 1`` (eq. 40 exactly,
+def stack(env, obs_stack: int):
+    """``env`` seeing the last ``obs_stack`` observations of eq. (40): ``env`` itself for 1 (eq. 40 exactly,
     :class:`EnvState` states), else a :class:`StackedEnv` of its core (a stacked ``env`` is restacked)."""
     core = env.core if isinstance(env, StackedEnv) else env
-    if check_obs_stack(k) == 1:
+    if check_positive_int("obs_stack", obs_stack) == 1:
         if not isinstance(core, PackHuntEnv):
             raise ConfigError(f"stack: env is a {type(core).__name__}; allowed: a PackHuntEnv")
         return core
-    return StackedEnv(core, k)
+    return StackedEnv(core, obs_stack)
 
 
-class HeldEnv:
-    """``env`` whose policy decides every ``k`` steps: one :meth:`step` holds the same actions for up to ``k``
-    steps of ``dt``, ending early when the episode ends (decision T19).
+class HeldEnv(Wrapper):
+    """``env`` whose policy decides every ``decision_period`` steps: one :meth:`step` holds the same actions for up
+    to ``decision_period`` steps of ``dt``, ending early when the episode ends (decision T19).
 
     The reward is the sum over the steps taken (as ML-Agents sums the rewards between two decisions), ``info`` is
-    the last step's with ``info["substeps"]`` (int32 ``[]``, 1 to ``k``) added, and the state is the one after the
-    last step taken, so ``state.step`` still counts steps of ``dt`` and the episode ends where it would have. In a
-    swarm, a group that becomes the attack group within a held step flies its held action (0 for a former backup)
-    until the next decision. Same API and static facts as ``env`` (a :class:`PackHuntEnv` or :class:`StackedEnv`,
-    whose frames keep shifting every step); make it with :func:`hold`, and wrap it in :class:`AutoResetWrapper`.
+    the last step's with ``info["substeps"]`` (int32 ``[]``, the steps taken: 1 to ``decision_period``) added, and
+    the state is the one after the last step taken, so ``state.step`` still counts steps of ``dt`` and the episode
+    ends where it would have. In a swarm, a group that becomes the attack group within a held step flies its held
+    action (0 for a former backup) until the next decision. Same API and static facts as ``env`` (a
+    :class:`PackHuntEnv` or :class:`StackedEnv`, whose frames keep shifting every step); make it with :func:`hold`,
+    and wrap it in :class:`AutoResetWrapper`.
     """
 
-    def __init__(self, env, k: int):
+    fields = ("env", "decision_period")  # reset, observe, global_state, core_state, static facts: the env's
+
+    def __init__(self, env, decision_period: int):
         if not isinstance(env, (PackHuntEnv, StackedEnv)):
             raise ConfigError(f"hold: env is a {type(env).__name__}; allowed: a PackHuntEnv or a StackedEnv")
-        self.env, self.decision_period = env, check_decision_period(k)
-
-    def __eq__(self, other):
-        return type(other) is type(self) and (other.env, other.decision_period) == (self.env, self.decision_period)
-
-    def __hash__(self):
-        return hash((type(self), self.env, self.decision_period))
-
-    def __getattr__(self, name):  # reset, observe, global_state, core_state, static facts: the env's
-        if name in ("env", "decision_period"):
-            raise AttributeError(name)
-        return getattr(self.env, name)
+        self.env, self.decision_period = env, check_positive_int("decision_period", decision_period)
 
     def step(self, key, state, actions, params):
         """Up to ``decision_period`` steps of ``env`` with ``actions``: ``(obs, state, reward summed, terminated,
@@ -334,16 +348,9 @@ class HeldEnv:
         return obs, state, total, terminated, truncated, dict(info, substeps=taken)
 
 
-def check_decision_period(k) -> int:
-    """``k`` as a decision period in steps; :class:`ConfigError` unless it is an integer >= 1."""
-    if isinstance(k, bool) or not isinstance(k, numbers.Integral) or k < 1:
-        raise ConfigError(f"decision_period = {k!r} is out of range; allowed: an integer >= 1")
-    return int(k)
-
-
-def hold(env, k: int):
-    """``env`` deciding every ``k`` steps (:class:`HeldEnv`); ``env`` itself for ``k = 1``."""
-    return env if check_decision_period(k) == 1 else HeldEnv(env, k)
+def hold(env, decision_period: int):
+    """``env`` deciding every ``decision_period`` steps of ``dt`` (:class:`HeldEnv`); ``env`` itself for 1."""
+    return env if check_positive_int("decision_period", decision_period) == 1 else HeldEnv(env, decision_period)
 
 
 def actor_env(env, obs_stack: int = 1, decision_period: int = 1):
@@ -355,7 +362,11 @@ def actor_env(env, obs_stack: int = 1, decision_period: int = 1):
     return hold(stack(env, obs_stack), decision_period)
 
 
-class AutoResetWrapper:
+ACTOR_ENVS = (PackHuntEnv, StackedEnv, HeldEnv)
+"""The env types an actor plays in (what :func:`actor_env` makes); an :class:`AutoResetWrapper` is not one."""
+
+
+class AutoResetWrapper(Wrapper):
     """Resets an episode as soon as it ends, for batched rollouts under ``vmap``.
 
     ``step`` returns the first observation of the new episode; the finished episode's last
@@ -364,11 +375,10 @@ class AutoResetWrapper:
     trainer can bootstrap on truncation.
     """
 
-    def __init__(self, env: PackHuntEnv):
-        self.env = env
+    fields = ("env",)  # reset, observe, global_state, core_state, static facts: the env's
 
-    def __getattr__(self, name):
-        return getattr(self.env, name)
+    def __init__(self, env):
+        self.env = env
 
     def step(self, key, state, actions, params):
         key_step, key_reset = jax.random.split(key)
@@ -412,6 +422,6 @@ def make(
     return PackHuntEnv(config.validate()), validate_params(params)
 
 
-__all__ = ["AutoResetWrapper", "ConfigError", "HeldEnv", "PackHuntEnv", "StackedEnv", "StackedState", "actor_env", "hold", "make",
-           "stack", "EnvParams",
-           "EnvConfig", "EnvState"]
+__all__ = ["ACTOR_ENVS", "AutoResetWrapper", "ConfigError", "EnvConfig", "EnvParams", "EnvState", "HeldEnv",
+           "PackHuntEnv", "StackedEnv", "StackedState", "Wrapper", "actor_env", "check_positive_int", "hold", "make",
+           "stack"]

@@ -104,9 +104,9 @@ def _lanes(mask, like):
 class Trajectory(NamedTuple):
     """One episode, ``T`` steps: positions and velocities ``[T+1, ...]``, the rest ``[T, ...]``.
 
-    ``step [T+1]`` is the env's step count (of ``dt``) at each position: ``0 .. T``, but a multiple of ``k`` in an env
-    that decides every ``k`` steps (:class:`~packhunt.core.env.HeldEnv`, whose one step is up to ``k`` of ``dt``); None
-    in a trajectory made without it, read as ``0 .. T``."""
+    ``step [T+1]`` is the env's step count (of ``dt``) at each position: ``0 .. T``, but a multiple of
+    ``decision_period`` in an env that decides every ``decision_period`` steps (:class:`~packhunt.core.env.HeldEnv`,
+    whose one step is up to ``decision_period`` of ``dt``); None in a trajectory made without it, read as ``0 .. T``."""
 
     uav_pos: np.ndarray
     uav_vel: np.ndarray

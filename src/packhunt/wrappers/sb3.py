@@ -28,8 +28,8 @@ test-clients``). Use it as::
   SB3 logs as ``rollout/success_rate``. Every done sub-env has ``outcome``, the code as :class:`packhunt.Outcome`
   (``Outcome.RUNNING`` for a handover's truncation), ``outcome_name``, its name (``"success"``, ...), and
   ``handover``. ``seed(s)`` applies at the next ``reset()``, as
-  SB3 expects. One SB3 step is one step of the batched env: with its ``decision_period`` k > 1 one decision,
-  the action held for up to k steps of dt and the rewards summed (so SB3's ``gamma``, ``n_steps`` and
+  SB3 expects. One SB3 step is one step of the batched env: with its ``decision_period`` > 1 one decision,
+  the action held for up to ``decision_period`` steps of dt and the rewards summed (so SB3's ``gamma``, ``n_steps`` and
   ``num_timesteps`` count decisions). :meth:`PackHuntSB3VecEnv.wrap` gives the env a policy trained on it
   plays ``packhunt eval``'s episodes in: :func:`packhunt.core.env.actor_env` of its ``obs_stack`` and
   ``decision_period``, as :meth:`packhunt.app.trained.TrainedPolicy.wrap` does for a checkpoint.
@@ -51,7 +51,7 @@ import torch
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from packhunt.core.env import HeldEnv, PackHuntEnv, StackedEnv, actor_env
+from packhunt.core.env import ACTOR_ENVS, actor_env
 from packhunt.core.evaluate import actor_policy
 from packhunt.params import ConfigError
 from packhunt.sim.outcome import Outcome, outcome_name
@@ -96,7 +96,7 @@ class PackHuntSB3VecEnv(VecEnv):
         """The env a policy trained on this one plays in, from ``env`` (a core, e.g. ``packhunt.make``'s):
         :func:`packhunt.core.env.actor_env` of ``venv``'s ``obs_stack`` and ``decision_period`` (``env``'s core itself
         for 1 and 1). Run :func:`sb3_policy`'s episodes in it."""
-        if not isinstance(env, (PackHuntEnv, StackedEnv, HeldEnv)):
+        if not isinstance(env, ACTOR_ENVS):
             raise ConfigError(f"env = {env!r} is not a PackHuntEnv (or its stack or held env); allowed: e.g. "
                               "packhunt.make(...)[0]")
         return actor_env(env, self.obs_stack, self.decision_period)
@@ -197,8 +197,9 @@ def normalizer_params(normalizer) -> dict | None:
 
 
 def make_logits_fn(activation):
-    """``logits(actor, obs [..., 12 k]) -> [..., n_actions]`` for ``actor = {"layers": ..., "obs": ...}``: the MLP
-    of :func:`export_actor` in ``jax.numpy``, after the ``VecNormalize`` transform when ``actor["obs"]`` is set."""
+    """``logits(actor, obs [..., 12 obs_stack]) -> [..., n_actions]`` for ``actor = {"layers": ..., "obs": ...}``:
+    the MLP of :func:`export_actor` in ``jax.numpy``, after the ``VecNormalize`` transform when ``actor["obs"]`` is
+    set."""
     act = ACTIVATIONS.get(activation, jnp.tanh)
 
     def logits(actor, obs):
@@ -239,7 +240,7 @@ def sb3_policy(model, env, normalizer=None, mode: str = "greedy"):
         env = actor_env(env.core, env.obs_stack, env.decision_period)
     elif isinstance(env, PackHuntSB3VecEnv):
         env = env.wrap(env.venv.core)
-    if not isinstance(env, (PackHuntEnv, StackedEnv, HeldEnv)):
+    if not isinstance(env, ACTOR_ENVS):
         raise ConfigError(f"env = {env!r} is none of a PackHuntEnv (or its stack or held env), a PackHuntVectorEnv "
                           "or a PackHuntSB3VecEnv")
     logits_fn, actor = sb3_actor(model, normalizer)

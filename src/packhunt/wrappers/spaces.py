@@ -7,7 +7,7 @@ import warnings
 
 import numpy as np
 
-from packhunt.core.env import check_decision_period, check_obs_stack
+from packhunt.core.env import check_positive_int
 from packhunt.params import UAVS_PER_GROUP, EnvParams
 from packhunt.train.checkpoint import play_settings, play_world
 
@@ -111,8 +111,9 @@ def actor_settings(action_space: str | None, obs_stack: int | None, decision_per
     if checkpoint is not None:
         given = play_settings(checkpoint, given)
     action_space = "bio" if given["action_space"] is None else given["action_space"]
-    obs_stack = check_obs_stack(1 if given["obs_stack"] is None else given["obs_stack"])
-    return action_space, obs_stack, check_decision_period(1 if given["decision_period"] is None else given["decision_period"])
+    obs_stack = check_positive_int("obs_stack", 1 if given["obs_stack"] is None else given["obs_stack"])
+    decision_period = 1 if given["decision_period"] is None else given["decision_period"]
+    return action_space, obs_stack, check_positive_int("decision_period", decision_period)
 
 
 def checkpoint_world(checkpoint, scenario: str, params: dict) -> dict:
