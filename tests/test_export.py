@@ -221,7 +221,7 @@ def _readme_greedy(name: str, stack: int) -> str:
     """The JAX actor's greedy action on the snippet's observation, tiled ``stack`` times (a stacked actor at an
     episode's start)."""
     logits_fn, actor_params, config = load_actor(str(CKPT / name))
-    assert config.obs_stack == stack
+    assert config.actor.obs_stack == stack
     return ACTION_NAMES["bio"][int(np.argmax(logits_fn(actor_params, np.tile(FRAME, stack)[None])[0]))]
 
 

@@ -1,6 +1,6 @@
-"""The decision period (decision T19): an actor that decides every k steps of dt. One held step equals k steps of
-the env with the same actions, ends where the episode ends, sums the rewards; the trainer and the policy layer play in
-the same held env."""
+"""The decision period (decision T19): an actor that decides every ``decision_period`` steps of dt. One held step
+equals ``decision_period`` steps of the env with the same actions, ends where the episode ends, sums the rewards; the
+trainer and the policy layer play in the same held env."""
 
 import jax
 import jax.numpy as jnp
@@ -29,7 +29,7 @@ def _steps(env, state, actions, params, n):
     return obs, state, total, terminated, truncated
 
 
-def test_one_held_step_is_k_steps_with_the_same_actions():
+def test_one_held_step_is_decision_period_steps_with_the_same_actions():
     env, params = packhunt.make("group")
     held = hold(env, 4)
     _, start = env.reset_to(GROUP_LAYOUT, params)
@@ -74,8 +74,9 @@ def test_hold_checks_its_input():
     env, _ = packhunt.make("group")
     assert hold(env, 1) is env and actor_env(env, 1, 1) is env
     assert hold(env, 3) == hold(env, 3) and hash(hold(env, 3)) == hash(hold(env, 3)) and hold(env, 3) != hold(env, 2)
+    assert hold(env, decision_period=3) == HeldEnv(env, decision_period=3)  # the period's one name, by keyword too
     for bad in (0, -1, 2.5, True):
-        with pytest.raises(ConfigError, match="decision_period"):
+        with pytest.raises(ConfigError, match="decision_period = .* is out of range; allowed: an integer >= 1"):
             hold(env, bad)
     with pytest.raises(ConfigError, match="allowed: a PackHuntEnv or a StackedEnv"):
         hold(AutoResetWrapper(env), 2)
@@ -95,7 +96,7 @@ def test_the_trainer_and_the_policy_layer_play_in_the_held_env():
     # every env-step is one decision of 3 steps of dt: 2 updates x 16 decisions = 96 steps of dt in every env,
     # none of which ends an episode that soon (an exposure takes several hundred steps); deciding every step: 32
     assert int(np.sum(metrics.episodes)) == 0
-    np.testing.assert_array_equal(runner.env_state.step, 3 * config.rollout_len * config.updates_per_chunk)
+    np.testing.assert_array_equal(runner.env_state.step, 3 * config.ppo.rollout_len * config.run.updates_per_chunk)
 
 
 def test_actor_env_rewraps_an_env_it_made():

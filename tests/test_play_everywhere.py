@@ -111,7 +111,7 @@ def play_vector(name, scenario, a_max, layouts) -> tuple[np.ndarray, np.ndarray]
 def test_pettingzoo_plays_as_eval(name, scenario, a_max):
     layouts, batched, replayed = eval_reference(name, scenario, a_max)
     env = parallel_env(scenario, checkpoint=CHECKPOINTS[name], enemy_max_accel=a_max)
-    assert (env.obs_stack, env.decision_period) == (learned(name).obs_stack, learned(name).config.decision_period)
+    assert (env.obs_stack, env.decision_period) == (learned(name).obs_stack, learned(name).config.actor.decision_period)
     got = np.array([play_pettingzoo(env, lay, lambda o: np.asarray(greedy_fn(name)(o))) for lay in layouts])
     assert_plays_as_eval(got[:, 0], got[:, 1], batched, replayed)
 

@@ -67,16 +67,17 @@ def test_curriculum_spreads_and_validates():
     np.testing.assert_allclose(trainer.rollout_params_at(jnp.float32(0.3))[0].enemy_max_accel, [0.3] * 8, rtol=1e-6)
     np.testing.assert_allclose(trainer.rollout_params_at(jnp.float32(0.6))[0].enemy_max_accel,
                                0.5 + np.arange(8) * 0.1 / 7, rtol=1e-6)
-    # replay 0.25 of 8 envs: the first 2 at the start (0.15) and at the level (0.6), the other 6 at the level
-    trainer = Trainer(make_config("fast", **dict(SCRATCH, curriculum_start=0.15, curriculum_replay=0.25)))
-    params, _ = trainer.rollout_params_at(jnp.float32(0.6))
-    np.testing.assert_allclose(params.enemy_max_accel, [0.15] + [0.6] * 7, rtol=1e-6)
+    # the one spread, (below, above) = (0.05, 0.1), in group names: at level 0.3 the 8 envs over [0.25, 0.4]
+    trainer = Trainer(make_config("fast", **dict(SCRATCH, **{"curriculum.start": 0.15,
+                                                             "enemy_max_accel_spread": (0.05, 0.1)})))
+    params, _ = trainer.rollout_params_at(jnp.float32(0.3))
+    np.testing.assert_allclose(params.enemy_max_accel, 0.25 + np.arange(8) * 0.15 / 7, rtol=1e-6)
     for bad, needle in ((dict(curriculum_start=0.5), "curriculum_start = 0.5 is out of range"),
                         (dict(curriculum_start=0.15, curriculum_threshold=0), "curriculum_threshold"),
-                        (dict(curriculum_start=0.15, enemy_max_accel_high=0.9), "enemy_max_accel_high"),
+                        (dict(enemy_max_accel_spread=(0.5, 0.0)), "enemy_max_accel_spread = .* is out of range"),
                         (dict(curriculum_start=0.15, curriculum_step=-0.1), "curriculum_step"),
-                        (dict(curriculum_start=0.15, curriculum_replay=1.5), "curriculum_replay"),
-                        (dict(reward="shaped"), "'dense' or 'sparse' or 'potential'"),
+                        (dict(curriculum_start=0.15, curriculum_replay=0.25), "'curriculum_replay' is no longer built"),
+                        (dict(reward="shaped"), "'dense', 'sparse' or 'potential'"),
                         (dict(potential_from=0.3), "potential_from = 0.3 is out of range")):
         with pytest.raises(ConfigError, match=needle):
             make_config("fast", **bad)
@@ -168,7 +169,7 @@ def test_stack_seeds_joins_one_seed_runs(tmp_path):
         for a, b in zip(jax.tree_util.tree_leaves(mine.actor_params), jax.tree_util.tree_leaves(alone.actor_params)):
             np.testing.assert_array_equal(a, b)
     meta, _ = checkpoint.read_header(out)
-    assert meta["config"]["num_seeds"] == 2 and meta["config"]["seed"] == 0
+    assert meta["config"]["run"]["num_seeds"] == 2 and meta["config"]["run"]["seed"] == 0
     assert meta["best_eval_success"] == runs[0]["best_eval_success"] + runs[1]["best_eval_success"]
     with pytest.raises(ConfigError, match="seed 0; expected 2"):
         stack_seeds([runs[1]["best"], runs[0]["best"]], tmp_path / "bad.ckpt")

@@ -1,6 +1,7 @@
-"""Stacked observations (decision O3): the actor sees the last k observations of eq. (40), newest first, [12 k] a UAV;
-the frames live in the env state. Hand-built states: the padding at a reset, the shift, the auto-reset's re-padding,
-a handover in the swarm, k = 1 as the core, the teacher on the world, resume, and every consumer."""
+"""Stacked observations (decision O3): the actor sees the last ``obs_stack`` observations of eq. (40), newest first,
+[12 obs_stack] a UAV; the frames live in the env state. Hand-built states: the padding at a reset, the shift, the
+auto-reset's re-padding, a handover in the swarm, obs_stack = 1 as the core, the teacher on the world, resume, and every
+consumer."""
 
 import json
 
@@ -18,7 +19,7 @@ from packhunt.params import ConfigError
 from packhunt.core.scripted import get_policy
 from packhunt.train import checkpoint
 from packhunt.train.config import TrainConfig, from_dict, make_config
-from packhunt.train.mappo import on_world
+from packhunt.train.envs import on_world
 from packhunt.train.networks import Actor
 
 from conftest import GROUP_LAYOUT
@@ -70,10 +71,11 @@ def test_step_shifts_the_frames_newest_first():
     np.testing.assert_allclose(displacement, np.asarray(stacked.core_state(state).uav_vel) * env.config.dt, atol=2e-5)
 
 
-def test_k1_is_the_core_env_bit_for_bit():
+def test_one_frame_is_the_core_env_bit_for_bit():
     env, params = packhunt.make("swarm", groups=3)
     assert stack(env, 1) is env and stack(stack(env, 2), 1) is env and env.obs_stack == 1
     assert stack(stack(env, 2), 3) == stack(env, 3)  # a stack is restacked from its core
+    assert stack(env, obs_stack=3) == StackedEnv(env, obs_stack=3)  # the frame count's one name, by keyword too
     one = StackedEnv(env, 1)  # a stack of one frame observes exactly what the core does
     obs, state = jax.jit(one.reset)(KEY, params)
     core_obs, core = jax.jit(env.reset)(KEY, params)
@@ -168,14 +170,14 @@ def test_the_teacher_reads_the_world_of_a_stacked_state():
 
 def test_a_config_without_obs_stack_loads_as_one():
     stored = checkpoint.config_dict(make_config("fast"))
-    del stored["obs_stack"]  # a checkpoint's config from before the field
-    assert from_dict(stored).obs_stack == 1 and TrainConfig().obs_stack == 1
+    del stored["actor"]["obs_stack"]  # a checkpoint's config from before the field
+    assert from_dict(stored).actor.obs_stack == 1 and TrainConfig().actor.obs_stack == 1
     from packhunt.app import trained
 
     for folder in ("bio", "original", "bio-eq40", "original-eq40", "bio-stack-045"):
         learned = trained.load(f"checkpoints/{folder}")
         meta, _ = checkpoint.read_header(learned.source)
-        assert learned.obs_stack == meta["config"].get("obs_stack", 1) == learned.spec.obs_stack
+        assert learned.obs_stack == meta["config"].get("obs_stack", 1) == learned.spec.obs_stack  # shipped: flat names
         env, _ = packhunt.make("group", action_space=learned.config.action_space)
         if learned.obs_stack == 1:
             assert learned.wrap(env) is env
@@ -253,7 +255,7 @@ def test_resume_restores_the_frames_bit_identically(tmp_path):
     np.testing.assert_array_equal(runner.env_state.frames[:, :, 0], runner.obs[..., :12])
     np.testing.assert_array_equal(runner.env_state.frames[:, :, 1], runner.obs[..., 12:])
     restored, meta = checkpoint.restore(newest["part"], runner)
-    assert meta["config"]["obs_stack"] == 2
+    assert meta["config"]["actor"]["obs_stack"] == 2
     for a, b in zip(jax.tree_util.tree_leaves(restored), jax.tree_util.tree_leaves(runner)):
         np.testing.assert_array_equal(a, b)
 

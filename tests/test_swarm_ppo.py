@@ -96,7 +96,7 @@ def test_handover_cuts_the_advantage_trace():
         steps.append(tr)
     traj = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *steps)
     batch = trainer._flat(traj)  # rows: step t, swarm e -> t * 2 + e
-    gamma = trainer.config.gamma
+    gamma = trainer.config.ppo.gamma
     own_td = traj.reward[0, 0] + gamma * traj.bootstrap[0, 0] - traj.value[0, 0]
     np.testing.assert_allclose(batch.advantage[0], own_td, rtol=1e-5, atol=1e-6)
     # swarm 1 did not hand over: its first advantage carries the later steps' errors
@@ -149,7 +149,7 @@ def test_ship_scratch_trains_each_seed_and_stacks(tmp_path):
     subprocess.run(cmd, check=True, capture_output=True)
     out = tmp_path / "out"
     stacked, run1 = load(out, 1), load(tmp_path / "runs" / "bio-fast-s1", 0)
-    assert stacked.config.num_seeds == 2 and stacked.config.swarm_envs == 4
+    assert stacked.config.run.num_seeds == 2 and stacked.config.ppo.swarm_envs == 4
     jax.tree_util.tree_map(np.testing.assert_array_equal, stacked.actor_params, run1.actor_params)
     rows = read_csv_rows(out / "metrics.csv")
     assert [r["seed"] for r in rows] == ["0", "0", "1", "1"]

@@ -84,11 +84,11 @@ def test_example_parses_and_expands_in_a_fixed_order():
     assert names[:4] == ["bio-fast-a0.45-s0", "bio-fast-a0.45-s1", "bio-fast-a0.45-0.9-s0", "bio-fast-a0.45-0.9-s1"]
     spec = expand(config)[2]
     train = spec.train_config()
-    assert (train.action_space, train.enemy_max_accel, train.enemy_max_accel_high, train.seed) == ("bio", 0.45, 0.9, 0)
-    assert train.total_steps == 100000 and config.eval.groups == (1, 3) and config.retries == 2
+    assert (train.action_space, train.enemy_max_accel, train.enemy_max_accel_spread, train.run.seed) == ("bio", 0.45, (0.0, 0.45), 0)
+    assert train.run.total_steps == 100000 and config.eval.groups == (1, 3) and config.retries == 2
     tiny = expand(load_config(ROOT / "examples" / "sweep-tiny.toml"))  # the timings' sweep of docs/cluster.md
     assert [s.name for s in tiny] == [f"bio-fast-a0.45-s{i}" for i in range(4)]
-    assert tiny[3].train_config().total_steps == 768 and tiny[3].train_config().teacher == "none"
+    assert tiny[3].train_config().run.total_steps == 768 and tiny[3].train_config().warm_start.teacher == "none"
     # a bare number means no randomisation; defaults fill the rest
     config = parse_config("[sweep]\nenemy_accel = [0.6]\n")
     assert [s.name for s in expand(config)] == ["bio-fast-a0.6-s0"] and config.eval.modes == ("greedy",)
@@ -98,7 +98,7 @@ def test_example_parses_and_expands_in_a_fixed_order():
     ("[sweep]\nseeds = [0, -1]", "sweep.seeds[1] = -1 is out of range; allowed: integers >= 0"),
     ("[sweep]\nseeds = [0, 0]", "sweep.seeds holds 0 twice"),
     ("[sweep]\naction_spaces = ['bio', 'quantum']", "sweep.action_spaces[1] = 'quantum' is out of range; allowed: 'bio' or 'original'"),
-    ("[sweep]\npresets = ['slow']", "sweep.presets[0] = 'slow' is out of range; allowed: 'fast' or 'flagship' or 'scratch' or 'paper'"),
+    ("[sweep]\npresets = ['slow']", "sweep.presets[0] = 'slow' is out of range; allowed: 'fast', 'flagship', 'scratch' or 'paper'"),
     ("[sweep]\nenemy_accel = [[0.45, 0.3]]", "sweep.enemy_accel[0] = [0.45, 0.3] is out of range; allowed: A (> 0) or a pair"),
     ("[sweep]\nenemy_accel = [[0.45]]", "sweep.enemy_accel[0] = [0.45] is out of range"),
     ("[sweep]\nretries = -1", "sweep.retries = -1 is out of range; allowed: an integer from 0 to 100"),
@@ -109,10 +109,10 @@ def test_example_parses_and_expands_in_a_fixed_order():
     ("[sweep]\n[eval]\nmodes = ['greedy', 'best']", "eval.modes[1] = 'best' is out of range; allowed: 'greedy' or 'sampled'"),
     ("[sweep]\n[train]\nlr = 'fast'", "train.lr = 'fast' is out of range; allowed: a number"),
     ("[sweep]\n[train]\nnum_envs = 8.5", "train.num_envs = 8.5 is out of range; allowed: an integer"),
-    ("[sweep]\n[train]\nwarp = 1", "train.warp is not a training parameter; allowed: actor_input, anneal_lr"),
+    ("[sweep]\n[train]\nwarp = 1", "train.warp is not a training parameter; allowed: enemy_max_accel_spread, layout, reward, groups, ppo.num_envs"),
     ("[sweep]\n[train]\nseed = 3", "train.seed is set by the grid; use sweep.seeds"),
-    ("[sweep]\n[train]\nlr = -1", "run bio-fast-a0.45-s0: lr = -1.0 is out of range; allowed: > 0"),
-    ("[sweep]\naction_spaces = ['original']\n[train]\nteacher = 'heuristic'", "run original-fast-a0.45-s0: teacher"),
+    ("[sweep]\n[train]\nlr = -1", "train.lr = -1 is out of range; allowed: a number > 0"),
+    ("[sweep]\naction_spaces = ['original']\n[train]\nteacher = 'heuristic'", "run original-fast-a0.45-s0: warm_start.teacher"),
     ("[sweep]\n[ray]\nnum_cpus = 0", "ray.num_cpus = 0 is out of range; allowed: a number > 0"),
     ("[swept]\nseeds = [0]", "[swept] is not known; allowed tables: [sweep], [train], [env], [eval], [ray]"),
     ("[eval]\nepisodes = 3", "[sweep] is missing"),

@@ -95,7 +95,7 @@ def test_tiny_run_end_to_end_no_recompilation(tmp_path):
     ckpts = checkpoint.list_checkpoints(tmp_path / "run")
     assert [p.name for p in ckpts] == ["ckpt-00000006.ckpt", "ckpt-00000004.ckpt"]  # the last two kept
     meta, _ = checkpoint.read_header(ckpts[0])
-    assert meta["config"]["hidden"] == 16 and meta["updates"] == 6 and meta["version"]
+    assert meta["config"]["ppo"]["hidden"] == 16 and meta["updates"] == 6 and meta["version"]
     # the runner state restores and equals what training ended with
     restored, _ = checkpoint.restore(ckpts[0], res["runner"])
     for a, b in zip(jax.tree_util.tree_leaves(restored), jax.tree_util.tree_leaves(res["runner"])):
@@ -246,7 +246,7 @@ def test_eval_checkpoint_both_modes(tmp_path, capsys):
 
 def test_train_cli_bad_input(tmp_path, capsys):
     assert main(["train", "--out", str(tmp_path / "r"), "--param", "lr=-1"]) == 2
-    assert "lr = -1.0 is out of range; allowed: > 0" in capsys.readouterr().err
+    assert "lr = -1.0 is out of range; allowed: a number > 0" in capsys.readouterr().err
     assert main(["train", "--out", str(tmp_path / "r"), "--param", "warp=1"]) == 2
     assert "training parameter 'warp' is not known" in capsys.readouterr().err
     assert main(["train", "--out", str(tmp_path / "r"), "--param", "num_minibatches=7"]) == 2

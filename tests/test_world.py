@@ -57,7 +57,7 @@ def test_every_env_the_trainer_builds_is_in_the_world():
 
 def test_a_checkpoint_from_before_worlds_loads_as_the_papers_world():
     old = checkpoint.config_dict(make_config("fast"))
-    del old["env"], old["anneal_restart"]
+    del old["env"], old["run"]["anneal_restart"]
     assert checkpoint.world_overrides({"config": old}) == {}
 
 

@@ -58,9 +58,16 @@ class Rule:
     """a non-empty list of distinct values, stored as a tuple."""
     bare: bool = True
     """with ``many``: a bare value counts as a list of one."""
+    size: int | None = None
+    """with ``many``: exactly this many values, which may repeat (e.g. a pair); None: any number, distinct."""
+    off: bool = False
+    """None is allowed and means off; the old spellings of off, 0 and '' (and ``none`` in a command line's text),
+    read as None."""
 
     def accepts(self, value) -> bool:
         """Whether one value (one item of a list) is of the kind and within the range, choices and check."""
+        if self.off and value is None:
+            return True
         if self.kind is not None and not _is_kind(value, self.kind):
             return False
         if self.choices is not None and value not in self.choices:
@@ -78,15 +85,23 @@ class Rule:
 
     def describe(self) -> str:
         """What is allowed, e.g. ``an integer from 0 to 100``, ``numbers > 0``, ``'bio' or 'original'``."""
+        if self.off:
+            return "none (off) or " + dataclasses.replace(self, off=False).describe()
         if self.allowed is not None:
             return self.allowed
         if self.choices is not None:
-            return " or ".join(repr(c) for c in self.choices)
+            return one_of(self.choices)
         words = KIND_TEXT.get(self.kind, ("a value", "values"))[1 if self.many else 0]
         if self.ge is not None and self.le is not None:
             return f"{words} from {_number(self.ge)} to {_number(self.le)}"
         limits = [f"{op} {_number(b)}" for op, b in ((">=", self.ge), (">", self.gt), ("<=", self.le)) if b is not None]
         return " ".join([words, " and ".join(limits)]) if limits else words
+
+
+def one_of(choices) -> str:
+    """``'a'``, ``'a' or 'b'``, ``'a', 'b' or 'c'``: the allowed values in a message."""
+    words = [repr(c) for c in choices]
+    return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " or " + words[-1]
 
 
 def field(default, kind: type | None, **rule) -> Any:
@@ -121,8 +136,20 @@ def kind_of(f: dataclasses.Field) -> type:
 # --------------------------------------------------------------------------------------------- one value
 
 
+def is_off(value) -> bool:
+    """Whether ``value`` spells off: None, ``''``, ``'none'`` or a number 0 (not False)."""
+    if value is None or (isinstance(value, str) and value.strip().lower() in ("", "none")):
+        return True
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and value == 0
+
+
 def check(rule: Rule, name: str, value):
-    """``value`` of the key ``name`` (e.g. ``eval.accels``) checked against ``rule``; returns what is stored."""
+    """``value`` of the key ``name`` (e.g. ``eval.accels``) checked against ``rule``; returns what is stored
+    (None for an off value of a rule that allows off)."""
+    if rule.off and is_off(value):
+        return None
+    if rule.many and isinstance(value, tuple):
+        value = list(value)
     if not rule.many:
         if not rule.accepts(value):
             raise FieldError(f"{name} = {value!r} is out of range; allowed: {rule.describe()}")
@@ -135,16 +162,50 @@ def check(rule: Rule, name: str, value):
         raise FieldError(f"{name} = {value!r} is out of range; allowed: a list of {rule.describe()}")
     if not items:
         raise FieldError(f"{name} = [] is empty; allowed: a list of {rule.describe()}")
+    if rule.size is not None and len(items) != rule.size:
+        raise FieldError(f"{name} = {value!r} is out of range; allowed: {rule.describe()}")
     for i, item in enumerate(items):
         if not rule.accepts(item):
             raise FieldError(f"{name}[{i}] = {item!r} is out of range; allowed: {rule.describe()}")
     stored = [rule.stored(item) for item in items]
+    if rule.size is not None:
+        return tuple(stored)
     seen = set()
     for item in stored:
         if item in seen:
             raise FieldError(f"{name} holds {item!r} twice; allowed: distinct values")
         seen.add(item)
     return tuple(stored)
+
+
+def coerce_rule(rule: Rule, value, name: str, *, text: bool = False):
+    """``value`` for a field of ``rule``, checked (:func:`check`): with ``text`` a command-line string, parsed first
+    (``none`` is off where the rule allows off; a list is comma-separated, e.g. ``0.45,0.75``)."""
+    if text:
+        raw = str(value).strip()
+        if rule.off and is_off(raw):
+            return None
+        kind = rule.kind or float
+        try:
+            value = [_parse(x.strip(), kind) for x in raw.split(",")] if rule.many else _parse(raw, kind)
+        except ValueError:
+            raise FieldError(f"{name} = {raw!r} is not a valid {kind.__name__}" + (" list" if rule.many else "")) from None
+    elif rule.many and isinstance(value, str) and not (rule.off and is_off(value)):  # a list written as text, e.g. an old config's "0.45,0.75"
+        try:
+            value = [float(x) for x in value.split(",")]
+        except ValueError:
+            raise FieldError(f"{name} = {value!r} is out of range; allowed: {rule.describe()}") from None
+    return check(rule, name, value)
+
+
+def check_all(obj, prefix: str = "") -> None:
+    """Every rule field of the dataclass ``obj`` checked against its rule (:class:`FieldError` naming
+    ``prefix + name``); the one range check of a config."""
+    for key, (f, rule) in rules(type(obj)).items():
+        value = getattr(obj, f.name)
+        if rule.many and isinstance(value, tuple):
+            value = list(value)
+        check(rule, prefix + key, value)
 
 
 def coerce(value, kind: type, name: str, *, text: bool = False):

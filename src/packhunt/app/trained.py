@@ -1,8 +1,9 @@
 """Trained policies: a checkpoint loaded into an actor, the actor's spec, and its evaluation grids.
 
 The application layer under the front-ends: ``cli``, ``report``, ``sweep``, ``export`` and the benchmarks
-load a learned policy with :func:`load` (or :func:`load_actor`) and evaluate it with
-:meth:`TrainedPolicy.grid`; none of them builds an actor on its own.
+load a learned policy with :func:`load` (every seed: :func:`load_seeds`; or :func:`load_actor`) and evaluate it with
+:meth:`TrainedPolicy.grid` (:meth:`TrainedPolicy.cells`: the cells labelled as ``packhunt eval`` labels them, for
+:func:`packhunt.app.results.write_cells`); none of them builds an actor on its own.
 
     from packhunt.app import trained
     learned = trained.load("checkpoints/bio", seed_index=0)
@@ -26,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import serialization
 
+from packhunt.app.results import labelled
 from packhunt.sim.actions import ACTION_NAMES
 from packhunt.core.env import actor_env
 from packhunt.core.evaluate import EpisodeResults, actor_policy, grid_cells, run_episodes_grid
@@ -55,8 +57,8 @@ class ActorSpec(NamedTuple):
 
 def actor_spec(config: TrainConfig) -> ActorSpec:
     """The actor of a training configuration: one logit per action of its space, 12 obs_stack inputs."""
-    return ActorSpec(len(ACTION_NAMES[config.action_space]), config.hidden, config.layers, config.obs_stack,
-                     config.actor_input == "motion", config.decision_period)
+    return ActorSpec(len(ACTION_NAMES[config.action_space]), config.ppo.hidden, config.ppo.layers, config.actor.obs_stack,
+                     config.actor.input == "motion", config.actor.decision_period)
 
 
 def best_seed_index(path, warn=None) -> int:
@@ -72,7 +74,7 @@ class TrainedPolicy:
     source: Path
     """the checkpoint file read (a run folder resolves to its best.ckpt, else its latest valid checkpoint)."""
     seed_index: int
-    """which of the run's vmapped seeds (its training seed is ``config.seed + seed_index``)."""
+    """which of the run's vmapped seeds (its training seed is ``config.run.seed + seed_index``)."""
     config: TrainConfig
     actor_params: Any = dataclasses.field(repr=False)
 
@@ -83,7 +85,7 @@ class TrainedPolicy:
     @property
     def obs_stack(self) -> int:
         """observations of eq. (40) the actor sees, stacked (1: eq. 40 alone; a checkpoint older than the field: 1)."""
-        return self.config.obs_stack
+        return self.config.actor.obs_stack
 
     @property
     def logits_fn(self):
@@ -93,7 +95,7 @@ class TrainedPolicy:
     def wrap(self, env):
         """The env this policy plays in: :func:`packhunt.core.env.actor_env` of its ``obs_stack`` and ``decision_period``
         (``env``'s core itself for 1 and 1)."""
-        return actor_env(env, self.obs_stack, self.config.decision_period)
+        return actor_env(env, self.obs_stack, self.config.actor.decision_period)
 
     def policy(self, env, mode: str = "greedy"):
         """The actor as a policy of ``wrap(env)`` (see :func:`packhunt.core.evaluate.actor_policy`): it takes that
@@ -115,6 +117,22 @@ class TrainedPolicy:
         return evaluate_actor_grid(env, params, self.spec, self.actor_params, mode, seed, n_episodes, enemy_max_accels,
                                    lanes)
 
+    @property
+    def train_seed(self) -> int:
+        """the seed this policy was trained with: the run's seed plus :attr:`seed_index`."""
+        return self.config.run.seed + self.seed_index
+
+    def cells(self, env, params, mode: str, seed: int, n_episodes: int, enemy_max_accels, scenario: str | None = None,
+              policy: str | None = None, lanes: int | None = None) -> list[dict]:
+        """:meth:`grid`'s cells labelled as ``packhunt eval`` labels a checkpoint's (:func:`packhunt.app.results.labelled`):
+        ``policy`` (default: the checkpoint file read), the mode, the scenario (default: 'group' for one group, else
+        'swarm'), the action space and the checkpoint file, and also the seed index and :attr:`train_seed`."""
+        scenario = scenario or ("group" if env.n_groups == 1 else "swarm")
+        return labelled(self.grid(env, params, mode, seed, n_episodes, enemy_max_accels, lanes),
+                        policy=str(self.source) if policy is None else policy, mode=mode, scenario=scenario,
+                        action_space=self.config.action_space, checkpoint=str(self.source), seed_index=self.seed_index,
+                        train_seed=self.train_seed)
+
 
 def load(path, seed_index: int | None = 0, warn=None) -> TrainedPolicy:
     """Seed ``seed_index`` of a checkpoint file or run folder (``None``: :func:`best_seed_index`).
@@ -127,15 +145,21 @@ def load(path, seed_index: int | None = 0, warn=None) -> TrainedPolicy:
     config = from_dict(meta["config"])
     if seed_index is None:
         seed_index = best_seed_index(source)
-    if not 0 <= seed_index < config.num_seeds:
-        raise ConfigError(f"--seed-index {seed_index} is out of range; allowed: 0 to {config.num_seeds - 1}")
+    if not 0 <= seed_index < config.run.num_seeds:
+        raise ConfigError(f"--seed-index {seed_index} is out of range; allowed: 0 to {config.run.num_seeds - 1}")
     raw = serialization.msgpack_restore(payload)
     actor_params = jax.tree_util.tree_map(lambda x: x[seed_index], raw["params"]["actor"])
     inputs = np.shape(actor_params["params"]["Dense_0"]["kernel"])[0]
-    if inputs != OBS_SIZE * config.obs_stack:
-        raise ConfigError(f"checkpoint {source}: its actor takes {inputs} inputs, but obs_stack = {config.obs_stack} "
-                          f"means {OBS_SIZE * config.obs_stack}")
+    if inputs != OBS_SIZE * config.actor.obs_stack:
+        raise ConfigError(f"checkpoint {source}: its actor takes {inputs} inputs, but obs_stack = {config.actor.obs_stack} "
+                          f"means {OBS_SIZE * config.actor.obs_stack}")
     return TrainedPolicy(source, seed_index, config, actor_params)
+
+
+def load_seeds(path, warn=None) -> list[TrainedPolicy]:
+    """Every seed of a checkpoint file or run folder, in order, all from the one file it resolves to."""
+    first = load(path, 0, warn)
+    return [first] + [load(first.source, i) for i in range(1, first.config.run.num_seeds)]
 
 
 def load_actor(path, seed_index: int = 0, warn=None):

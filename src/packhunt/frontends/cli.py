@@ -125,9 +125,9 @@ def _add_train(sub) -> None:
         help="train a MAPPO policy on one group of 4 (or, --param groups=G, on a whole swarm)",
         description="Train MAPPO (shared actor on local observations, centralised critic) on one group of 4, or with "
                     "--param groups=G directly on a swarm of 4G UAVs without grouping (the ablation of §3.2).",
-        epilog="training parameters for --param NAME=VALUE:\n" + help_text() + "\n\nthe world: --param NAME=VALUE (or "
-               "env.NAME=VALUE) for any EnvParams field of `packhunt simulate --help` but enemy_max_accel (the training "
-               "field above), stored in the checkpoint as its world",
+        epilog="training parameters for --param GROUP.NAME=VALUE (or the flat name given; none = off):\n" + help_text()
+               + "\n\nthe world: --param env.NAME=VALUE (or NAME=VALUE) for any EnvParams field of `packhunt simulate "
+               "--help` but enemy_max_accel (the training field above), stored in the checkpoint as its world",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     tr.add_argument("--preset", choices=list(PRESETS), default="fast", help="fast (2-core CPU), flagship (the stacked policy of Tables 4-5), scratch (no teacher: a curriculum on the enemy) or paper (Table 2)")
@@ -138,13 +138,14 @@ def _add_train(sub) -> None:
     tr.add_argument("--out", required=True, metavar="runs/NAME", help="run folder: metrics.csv, tb/, checkpoints")
     tr.add_argument("--resume", action="store_true",
                     help="continue the run in --out from its latest valid checkpoint, with the options it was started "
-                         "with; a larger --total-steps extends it (see total_steps below)")
+                         "with; a larger --total-steps extends it (see run.total_steps below)")
     tr.add_argument("--total-steps", type=int, default=None,
-                    help="PPO env-steps to train for, rounded up to whole chunks; the warm start's (clone_rounds) come "
+                    help="PPO env-steps to train for, rounded up to whole chunks; the warm start's (warm_start.rounds) come "
                          "on top; the run says its total before it starts")
     tr.add_argument("--param", action="append", metavar="NAME=VALUE",
-                    help="override a training parameter, or set the world's EnvParams field NAME (or env.NAME; the "
-                         "fields of `packhunt simulate --help`), e.g. weight_encircle=5 (repeatable; see below)")
+                    help="override a training parameter by its group.name (e.g. ppo.lr=1e-3, curriculum.start=none), "
+                         "or set the world's EnvParams field env.NAME (the fields of `packhunt simulate --help`), e.g. "
+                         "env.weight_encircle=5 (repeatable; see below)")
     tr.add_argument("--no-progress", action="store_true",
                     help="one plain line per DAgger round and PPO chunk instead of the bars (also when stdout is not a "
                          "terminal)")
@@ -309,7 +310,7 @@ def _report_run(args, config, result) -> int:
         print(f"seed {row['seed']}: {int(float(row['env_steps'])):,} env-steps, {success}; checkpoint {result['checkpoint']}")
     if result.get("best"):
         scores = ", ".join(f"{s:.1%}" for s in result["best_eval_success"])
-        print(f"best {config.eval_mode} policy per seed: {result['best']} (held-out success {scores}); "
+        print(f"best {config.evaluation.mode} policy per seed: {result['best']} (held-out success {scores}); "
               f"packhunt eval --checkpoint {args.out} reads it")
     return 0
 
@@ -535,7 +536,7 @@ def cmd_reproduce(args) -> int:
             folder = Path(args.out) / "train" / f"{space}-{preset}"
             steps = {} if args.train_steps is None else dict(total_steps=args.train_steps)
             config = make_config(preset, action_space=space, num_seeds=1, seed=0, **steps)
-            print(f"training {space} (the {preset} preset, seed 0, {config.total_steps} env-steps) into {folder}",
+            print(f"training {space} (the {preset} preset, seed 0, {config.run.total_steps} env-steps) into {folder}",
                   flush=True)
             train(config, folder, resume=True, progress=False)  # a second --train continues (or reuses) the run
             folders[field] = str(folder)

@@ -178,17 +178,17 @@ def export_checkpoint(checkpoint_path, out_path, seed_index: int = 0, warn=None)
         "action_names": ",".join(names),
         "source_checkpoint": str(source),
         "seed_index": seed_index,
-        "seed": config.seed + seed_index,
+        "seed": config.run.seed + seed_index,
         # the actor decides every decision_period steps of dt and its action is held in between (decision T19)
-        "decision_period": config.decision_period,
-        "decision_interval_s": f"{config.decision_period * EnvConfig().dt:g}",
+        "decision_period": config.actor.decision_period,
+        "decision_interval_s": f"{config.actor.decision_period * EnvConfig().dt:g}",
         # the world it was trained in: its EnvParams overrides as JSON ({} = the paper's world, Table 1)
         "world": json.dumps(learned.world, sort_keys=True),
-    }, obs_stack=config.obs_stack, motion=config.actor_input == "motion")
+    }, obs_stack=config.actor.obs_stack, motion=config.actor.input == "motion")
     data = model.SerializeToString()
     atomic_write_bytes(out_path, data)
     hidden = [k.shape[1] for k, _ in actor_layers(actor_params)[:-1]]
     return {"path": str(out_path), "checkpoint": str(source), "seed_index": seed_index, "action_space": config.action_space,
-            "action_names": list(names), "n_actions": len(names), "obs_stack": config.obs_stack,
-            "obs_size": OBS_SIZE * config.obs_stack, "decision_period": config.decision_period, "hidden": hidden,
+            "action_names": list(names), "n_actions": len(names), "obs_stack": config.actor.obs_stack,
+            "obs_size": OBS_SIZE * config.actor.obs_stack, "decision_period": config.actor.decision_period, "hidden": hidden,
             "world": learned.world, "bytes": len(data)}

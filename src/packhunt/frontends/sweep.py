@@ -57,7 +57,7 @@ from packhunt.fields import FieldError, field, read_tables, to_table
 from packhunt.io import atomic_write_text
 from packhunt.params import ACTION_SPACES, MODES, ConfigError, param_names
 from packhunt.train import checkpoint
-from packhunt.train.config import PRESETS, TrainConfig, coerce, current_name, from_dict, make_config
+from packhunt.train.config import GROUPS, PRESETS, TrainConfig, coerce, current_name, dotted_names, from_dict, make_config
 from packhunt.train.runner import check_resume, train
 
 DONE = "DONE"
@@ -67,9 +67,9 @@ SPEC = "spec.json"
 SUMMARY = "sweep.json"
 
 # TrainConfig fields set by the grid, not by [train] (legacy names map onto these), and the key that sets them
-_GRID_KEYS = {"seed": "sweep.seeds", "action_space": "sweep.action_spaces", "enemy_max_accel": "sweep.enemy_accel",
-              "enemy_max_accel_high": "sweep.enemy_accel", "preset": "sweep.presets",
-              "num_seeds": "sweep.seeds (each run trains one seed)"}
+_GRID_KEYS = {"run.seed": "sweep.seeds", "action_space": "sweep.action_spaces", "enemy_max_accel": "sweep.enemy_accel",
+              "enemy_max_accel_high": "sweep.enemy_accel", "enemy_accel_max": "sweep.enemy_accel",
+              "preset": "sweep.presets", "run.num_seeds": "sweep.seeds (each run trains one seed)"}
 # environment variables the driver hands to Ray workers, so that their numerics match the local backend's
 FORWARDED_ENV_PREFIXES = ("JAX_", "XLA_", "TF_CPP_", "PACKHUNT_")
 ACCEL_PAIR = "A (> 0) or a pair [A, A_MAX] with A_MAX = 0 (no randomisation) or A_MAX >= A"
@@ -211,23 +211,35 @@ def parse_config(text: str | dict, source: str = "sweep.toml") -> SweepConfig:
 
 
 def _train_table(table: dict) -> tuple[tuple[str, Any], ...]:
-    """A [train] table as TrainConfig overrides ``((name, value), ...)``: current names (legacy ones read as
-    them), sorted; each value checked as :func:`packhunt.train.config.coerce` does a TOML value."""
-    known = {f.name for f in dataclasses.fields(TrainConfig)}
+    """A [train] table (its groups as sub-tables, e.g. ``[train.ppo]``, or dotted or flat keys) as TrainConfig
+    overrides ``((name, value), ...)``: dotted names (flat ones read as them), sorted; each value checked as
+    :func:`packhunt.train.config.coerce` does a TOML value."""
     out: dict[str, Any] = {}
     written: dict[str, str] = {}
-    for key, value in sorted(table.items()):
+    for key, value in sorted(_train_items(table)):
         name = current_name(key)
         if name in _GRID_KEYS:
             raise FieldError(f"train.{key} is set by the grid; use {_GRID_KEYS[name]}")
-        if name not in known:
-            raise FieldError(f"train.{key} is not a training parameter; allowed: "
-                             f"{', '.join(sorted(known - set(_GRID_KEYS)))}")
         if name in out:
             raise FieldError(f"train.{written[name]} and train.{key} are one parameter ({name}); give one of them")
         written[name] = key
-        out[name] = coerce(name, value, text=False, label=f"train.{key}")
+        try:
+            out[name] = coerce(key, value, text=False, label=f"train.{key}")
+        except ConfigError as err:
+            if "is not known" not in str(err):
+                raise
+            raise FieldError(f"train.{key} is not a training parameter; allowed: "
+                             f"{', '.join(n for n in dotted_names() if n not in _GRID_KEYS)}") from None
     return tuple(sorted(out.items()))
+
+
+def _train_items(table: dict):
+    """``(key, value)`` of a [train] table, a group's sub-table spread out as ``group.name`` keys."""
+    for key, value in table.items():
+        if key in GROUPS and isinstance(value, dict):
+            yield from ((f"{key}.{k}", v) for k, v in value.items())
+        else:
+            yield key, value
 
 
 def _env_table(table: dict) -> tuple[tuple[str, float], ...]:
@@ -394,7 +406,7 @@ def done_result(folder: Path, config: TrainConfig) -> dict | None:
     path = checkpoint.latest_valid(folder)
     meta = checkpoint.read_header(path)[0]
     check_resume(path, meta, config)
-    if from_dict(meta["config"]).total_steps == config.total_steps:
+    if from_dict(meta["config"]).run.total_steps == config.run.total_steps:
         return done
     (folder / DONE).unlink()
     return None

@@ -21,7 +21,7 @@ from flax import serialization
 
 from packhunt.io import atomic_write_bytes
 from packhunt.params import ConfigError, world_for_scenario
-from packhunt.train.config import from_dict
+from packhunt.train.config import config_table, from_dict
 from packhunt.version import __version__
 
 MAGIC = b"PACKHUNT-CKPT\n"
@@ -135,11 +135,9 @@ def prune(folder, keep: int = KEEP) -> None:
 
 
 def config_dict(config) -> dict[str, Any]:
-    """A config as a checkpoint's header stores it (its world ``env`` as a table of EnvParams fields)."""
-    out = dataclasses.asdict(config)
-    if "env" in out:
-        out["env"] = dict(out["env"])
-    return out
+    """A config as a checkpoint's header stores it: its groups as tables, its world ``env`` as a table of EnvParams
+    fields (:func:`packhunt.train.config.config_table`)."""
+    return config_table(config)
 
 
 def world_overrides(meta: dict[str, Any]) -> dict[str, float]:
@@ -168,20 +166,22 @@ def stack_seeds(paths, out) -> Path:
     metas, states = [], []
     for path in paths:
         meta, payload = read_header(path)
-        if meta["config"].get("num_seeds", 1) != 1:
-            raise ConfigError(f"checkpoint {path}: holds {meta['config']['num_seeds']} seeds; stack_seeds takes one-seed ones")
+        if from_dict(meta["config"]).run.num_seeds != 1:
+            raise ConfigError(f"checkpoint {path}: holds {from_dict(meta['config']).run.num_seeds} seeds; stack_seeds "
+                              "takes one-seed ones")
         metas.append(meta)
         states.append(serialization.msgpack_restore(payload))
-    first = metas[0]["config"]
-    for i, (path, meta) in enumerate(zip(paths, metas)):
-        if meta["config"]["seed"] != first["seed"] + i:
-            raise ConfigError(f"checkpoint {path}: seed {meta['config']['seed']}; expected {first['seed'] + i} "
+    configs = [from_dict(meta["config"]) for meta in metas]
+    first = configs[0]
+    for i, (path, config) in enumerate(zip(paths, configs)):
+        if config.run.seed != first.run.seed + i:
+            raise ConfigError(f"checkpoint {path}: seed {config.run.seed}; expected {first.run.seed + i} "
                               "(consecutive seeds, in order)")
-        if {k: v for k, v in meta["config"].items() if k != "seed"} != {k: v for k, v in first.items() if k != "seed"}:
+        if dataclasses.replace(config, run=first.run) != first:
             raise ConfigError(f"checkpoint {path}: its config differs from {paths[0]}'s in more than the seed")
     stacked = _concat_seeds(states)
     header = {k: v for k, v in metas[0].items() if k not in ("format", "version", "payload_bytes", "payload_sha256")}
-    header["config"] = dict(first, num_seeds=len(paths))
+    header["config"] = config_table(dataclasses.replace(first, run=dataclasses.replace(first.run, num_seeds=len(paths))))
     for key in ("best_eval_success", "best_eval_time_s", "best_chunk"):
         if all(key in m for m in metas):
             header[key] = [v for m in metas for v in m[key]]
@@ -207,7 +207,9 @@ def _concat_seeds(trees):
     return np.concatenate([np.asarray(t) for t in trees], axis=0)
 
 
-PLAY_SETTINGS = ("action_space", "obs_stack", "decision_period")
+PLAY_SETTINGS = {"action_space": "action_space", "obs_stack": "actor.obs_stack",
+                 "decision_period": "actor.decision_period"}
+"""what an env must be for a checkpoint's policy to play, and where its config holds each."""
 
 
 def play_settings(path, given: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -217,7 +219,8 @@ def play_settings(path, given: dict[str, Any] | None = None) -> dict[str, Any]:
     the checkpoint's raises :class:`ConfigError` naming the field."""
     source = resolve(path)
     config = from_dict(read_header(source)[0]["config"])
-    settings = {name: getattr(config, name) for name in PLAY_SETTINGS}
+    settings = {name: config.action_space if name == "action_space" else getattr(config.actor, name)
+                for name in PLAY_SETTINGS}
     for name, value in (given or {}).items():
         if value is not None and value != settings[name]:
             raise ConfigError(f"{name} = {value!r} differs from checkpoint {source}'s {settings[name]!r}; "

@@ -52,12 +52,12 @@ class Cloner:
         self.trainer = trainer
         cfg = trainer.config
         self.swarm = trainer.swarm
-        swarm_uavs = 0 if self.swarm is None else cfg.clone_swarm_envs * UAVS_PER_GROUP
-        self.samples_per_round = (cfg.num_envs * trainer.n_uavs + swarm_uavs) * cfg.clone_rollout
-        self.capacity = self.samples_per_round * cfg.clone_buffer_rounds
-        self.optimizer = optax.adam(cfg.clone_lr)
+        swarm_uavs = 0 if self.swarm is None else cfg.warm_start.swarm_envs * UAVS_PER_GROUP
+        self.samples_per_round = (cfg.ppo.num_envs * trainer.n_uavs + swarm_uavs) * cfg.warm_start.rollout
+        self.capacity = self.samples_per_round * cfg.warm_start.buffer_rounds
+        self.optimizer = optax.adam(cfg.warm_start.lr)
         self.init = jax.jit(over_seeds(self._init_one, "map"))  # as the trainer's init (docs/performance.md)
-        self.round = jax.jit(over_seeds(self._round_one, cfg.seed_axis))
+        self.round = jax.jit(over_seeds(self._round_one, cfg.run.seed_axis))
 
     def _init_one(self, runner) -> CloneState:
         cap = self.capacity
@@ -66,7 +66,7 @@ class Cloner:
         swarm_state = None
         if self.swarm is not None:
             sub, k_swarm = jax.random.split(sub)
-            n = self.trainer.config.clone_swarm_envs
+            n = self.trainer.config.warm_start.swarm_envs
             _, swarm_state = jax.vmap(self.swarm.env.reset, in_axes=(0, self.swarm.axes))(
                 jax.random.split(k_swarm, n), self.swarm.params)
         return CloneState(
@@ -88,13 +88,13 @@ class Cloner:
             use_teacher = jax.random.uniform(k_mix, teacher.shape) < beta
             action = jnp.where(use_teacher, teacher, greedy)
             obs_next, env_state, *_ = jax.vmap(env.step, in_axes=(0, 0, 0, axes))(
-                jax.random.split(k_env, cfg.num_envs), env_state, action, params
+                jax.random.split(k_env, cfg.ppo.num_envs), env_state, action, params
             )
             return (env_state, obs_next), (obs, teacher, greedy == teacher, use_teacher)
 
         key, sub = jax.random.split(state.key)
         (env_state, obs), (seen, labels, agree, used) = jax.lax.scan(
-            step, (state.env_state, state.obs), jax.random.split(sub, cfg.clone_rollout)
+            step, (state.env_state, state.obs), jax.random.split(sub, cfg.warm_start.rollout)
         )
         samples = [x.reshape((-1,) + x.shape[3:]) for x in (seen, labels, agree, used)]  # [T E k ...] -> [T E k, ...]
         swarm_state = state.swarm_state
@@ -108,7 +108,7 @@ class Cloner:
         """``clone_rollout`` steps of the DAgger swarms: ``(states, [obs, labels, agree, used])`` of their attack
         groups' UAVs, each ``[clone_rollout * clone_swarm_envs * 4, ...]``."""
         cfg, sw = self.trainer.config, self.swarm
-        groups = cfg.clone_swarm_groups
+        groups = cfg.warm_start.swarm_groups
 
         def one(key, state, params):  # one swarm, one step
             k_teacher, k_mix, k_env = jax.random.split(key, 3)
@@ -124,15 +124,15 @@ class Cloner:
             return state, (obs, teacher, greedy == teacher, use_teacher)
 
         def step(state, key):
-            keys = jax.random.split(key, cfg.clone_swarm_envs)
+            keys = jax.random.split(key, cfg.warm_start.swarm_envs)
             return jax.vmap(one, in_axes=(0, 0, sw.axes))(keys, state, sw.params)
 
-        swarm_state, samples = jax.lax.scan(step, swarm_state, jax.random.split(key, cfg.clone_rollout))
+        swarm_state, samples = jax.lax.scan(step, swarm_state, jax.random.split(key, cfg.warm_start.rollout))
         return swarm_state, [x.reshape((-1,) + x.shape[3:]) for x in samples]
 
     def _round_one(self, state: CloneState):
         cfg = self.trainer.config
-        beta = jnp.clip(1.0 - state.round / max(cfg.clone_beta_rounds, 1), 0.0, 1.0)
+        beta = jnp.clip(1.0 - state.round / max(cfg.warm_start.beta_rounds, 1), 0.0, 1.0)
         with jax.named_scope("clone_rollout"):
             state, seen, labels, agree, used = self._collect(state, beta)
         with jax.named_scope("clone_fit"):
@@ -153,13 +153,13 @@ class Cloner:
 
         def sgd(carry, key):
             actor, opt_state = carry
-            idx = jax.random.randint(key, (cfg.clone_batch,), 0, filled)
+            idx = jax.random.randint(key, (cfg.warm_start.batch,), 0, filled)
             loss, grads = jax.value_and_grad(loss_fn)(actor, buffer_obs[idx], buffer_action[idx])
             updates, opt_state = self.optimizer.update(grads, opt_state, actor)
             return (optax.apply_updates(actor, updates), opt_state), loss
 
         key, sub = jax.random.split(state.key)
-        (actor, opt_state), losses = jax.lax.scan(sgd, (state.actor, state.opt_state), jax.random.split(sub, cfg.clone_steps))
+        (actor, opt_state), losses = jax.lax.scan(sgd, (state.actor, state.opt_state), jax.random.split(sub, cfg.warm_start.steps))
         state = state._replace(
             actor=actor, opt_state=opt_state, buffer_obs=buffer_obs, buffer_action=buffer_action, filled=filled,
             cursor=(state.cursor + self.samples_per_round) % self.capacity, round=state.round + 1, key=key,

@@ -15,13 +15,12 @@ import optax
 
 from packhunt.sim import reward as reward_fn
 from packhunt.sim import swarm as swarm_lib
-from packhunt.core.env import AutoResetWrapper, actor_env, hold, make, stack
 from packhunt.core.evaluate import actor_policy, run_episodes
-from packhunt.params import UAVS_PER_GROUP, batch_axes, world_for_scenario
-from packhunt.core.scripted import get_policy
+from packhunt.params import UAVS_PER_GROUP, batch_axes
 from packhunt.sim.reward import TERMS
 from packhunt.sim.outcome import Outcome
-from packhunt.train.config import MIXED_LAYOUT, SPARSE_REWARD, TrainConfig
+from packhunt.train.config import TrainConfig
+from packhunt.train.envs import trainer_envs
 from packhunt.train.losses import Batch, LossInfo, categorical, gae, ppo_loss
 from packhunt.train.networks import Actor, Critic
 from packhunt.train.seeds import over_seeds
@@ -85,95 +84,6 @@ class Metrics(NamedTuple):
     handovers: jnp.ndarray | None = None  # the swarms' handovers (traces cut without an episode's end)
 
 
-def on_world(policy, env):
-    """A scripted ``policy`` of world states (:class:`~packhunt.sim.state.EnvState`) as a policy of ``env``'s states:
-    it reads ``env.core_state(state)`` (the state itself, or a stacked env's world)."""
-
-    def of_env(key, state, params):
-        return policy(key, env.core_state(state), params)
-
-    return of_env
-
-
-def spread_enemy(params, config: TrainConfig, n_envs: int):
-    """``(params, vmap axes)`` of ``n_envs`` rollout envs: with ``enemy_max_accel_high``, the enemy's a_max spreads
-    evenly over [enemy_max_accel, enemy_max_accel_high] across the envs (domain randomisation); else one row for all
-    (axes None)."""
-    if config.enemy_max_accel_high <= config.enemy_max_accel:
-        return params, None
-    spread = jnp.linspace(config.enemy_max_accel, config.enemy_max_accel_high, n_envs, dtype=jnp.float32)
-    return params.replace(enemy_max_accel=spread), batch_axes(params, "enemy_max_accel")
-
-
-def world(config: TrainConfig, scenario: str) -> dict:
-    """The EnvParams overrides of every env the trainer builds in ``scenario`` ('group' or 'swarm'): the user's
-    world (``config.env``; a swarm keeps its own field_length) and what the layout and the reward set. The one
-    place the trainer's envs get their world: the rollout, the held-out evaluation, the curriculum check and the
-    DAgger and PPO swarms."""
-    out = world_for_scenario(config.env_overrides, scenario)
-    if config.layout == "mixed" and scenario == "group":
-        out.update(MIXED_LAYOUT)
-    if config.reward == "sparse":
-        out.update(SPARSE_REWARD)
-    return out
-
-
-def _eval_sets(config: TrainConfig):
-    """The held-out evaluation's ``[(env, params)]``: one per scenario of ``eval_scenario`` ('both': group, swarm),
-    the params at every ``eval_enemy_max_accels``, in the user's world (not the layout's or the reward's)."""
-    accels = jnp.asarray(config.eval_enemy_max_accel_values, jnp.float32)
-    if config.groups > 1:
-        sets = [make("swarm", groups=config.groups, grouping=False, action_space=config.action_space,
-                     **world_for_scenario(config.env_overrides, "swarm"))]
-    else:
-        scenarios = ("group", "swarm") if config.eval_scenario == "both" else (config.eval_scenario,)
-        sets = [make(s, groups=config.eval_groups if s == "swarm" else 1, action_space=config.action_space,
-                     **world_for_scenario(config.env_overrides, s)) for s in scenarios]
-    return [(actor_env(env, config.obs_stack, config.decision_period), params.replace(enemy_max_accel=accels))
-            for env, params in sets]
-
-
-class CloneSwarm(NamedTuple):
-    """The swarms of the DAgger rounds (``clone_swarm_envs``): an auto-resetting stacked swarm env, its rollout params
-    and their vmap axes, and the teacher on its states."""
-
-    env: object
-    params: object
-    axes: object
-    teacher: object
-
-
-def _stacked_swarm(config: TrainConfig, groups: int):
-    """``(env, params)`` of a swarm of ``groups`` groups at the training a_max, every UAV seeing its own
-    ``obs_stack`` frames (a group that takes over attacks with its own past)."""
-    env, params = make("swarm", groups=groups, action_space=config.action_space, enemy_max_accel=config.enemy_max_accel,
-                       **world(config, "swarm"))
-    return stack(env, config.obs_stack), params
-
-
-def _clone_swarm(config: TrainConfig) -> CloneSwarm:
-    env, params = _stacked_swarm(config, config.clone_swarm_groups)
-    params, axes = spread_enemy(params, config, config.clone_swarm_envs)
-    teacher = get_policy(config.clone_swarm_teacher or config.teacher, env)
-    return CloneSwarm(AutoResetWrapper(hold(env, config.decision_period)), params, axes, on_world(teacher, env))
-
-
-class RolloutSwarm(NamedTuple):
-    """The swarms of PPO's rollout (``swarm_envs``): an auto-resetting held, stacked swarm env, its params, the
-    teacher on its states (None without), and its number of groups."""
-
-    env: object
-    params: object
-    teacher: object
-    groups: int
-
-
-def _rollout_swarm(config: TrainConfig) -> RolloutSwarm:
-    env, params = _stacked_swarm(config, config.swarm_groups)
-    teacher = None if config.teacher == "none" else on_world(get_policy(config.teacher, env), env)
-    return RolloutSwarm(AutoResetWrapper(hold(env, config.decision_period)), params, teacher, config.swarm_groups)
-
-
 def attack_first(env, state, params, groups: int):
     """:func:`packhunt.sim.swarm.attack_first` of a state of ``env`` (stacked or not)."""
     return swarm_lib.attack_first(env.core_state(state).enemy_pos[0], params.field_length, groups)
@@ -202,39 +112,32 @@ class Trainer:
         """``lr_segments``: the annealed learning rate's segments when a resume extended the run
         (:func:`packhunt.train.runner.lr_segments`); None: one linear decay over the whole run."""
         self.config = config.validate()
-        if config.groups > 1:  # the ablation of grouping: one policy on the whole swarm
-            env, params = make("swarm", groups=config.groups, grouping=False, action_space=config.action_space,
-                               enemy_max_accel=config.enemy_max_accel, **world(config, "swarm"))
-        else:
-            env, params = make("group", action_space=config.action_space, enemy_max_accel=config.enemy_max_accel,
-                               **world(config, "group"))
-        env = stack(env, config.obs_stack)  # the actor's frames live in the env state (the env itself for 1)
-        self.env, self.env_params = AutoResetWrapper(hold(env, config.decision_period)), params
-        # The rollout's params, one row per env; the held-out evaluation stays at eval_enemy_max_accels.
-        self.rollout_params, self.params_axes = spread_enemy(params, config, config.num_envs)
-        self.eval_sets = _eval_sets(config)
+        envs = trainer_envs(config)  # every env the trainer plays in, from the config, in one place
+        self.env, self.env_params = envs.env, envs.params
+        self.rollout_params, self.params_axes = envs.rollout_params, envs.rollout_axes
+        self.eval_sets = envs.eval_sets
         self.eval_env, self.eval_params = self.eval_sets[0]
-        self.teacher = None if config.teacher == "none" else on_world(get_policy(config.teacher, env), env)
-        self.swarm = _clone_swarm(config) if config.clone_swarm_envs and self.teacher is not None else None
-        self.ppo_swarm = _rollout_swarm(config) if config.swarm_envs else None
+        self.teacher, self.swarm, self.ppo_swarm = envs.teacher, envs.clone_swarm, envs.ppo_swarm
+        self.curriculum_envs = envs.curriculum_envs
         if self.ppo_swarm is not None:
-            self.swarm_rollout_params, self.swarm_axes = spread_enemy(self.ppo_swarm.params, config, config.swarm_envs)
+            self.swarm_rollout_params, self.swarm_axes = envs.swarm_rollout_params, envs.swarm_axes
+        env = envs.env
         # The written-out gradient where XLA's CPU backend runs autodiff's own slowly: seeds batched by vmap and
         # programs of one seed unbatched (lax.map); one vmapped seed keeps autodiff's, bit for bit (decision T20).
-        written = config.num_seeds > 1 or config.seed_axis == "map"
-        self.actor = Actor(env.n_actions, config.hidden, config.layers, config.obs_stack, config.actor_input == "motion",
+        written = config.run.num_seeds > 1 or config.run.seed_axis == "map"
+        self.actor = Actor(env.n_actions, config.ppo.hidden, config.ppo.layers, config.actor.obs_stack, config.actor.input == "motion",
                            written_grad=written)
-        self.critic = Critic(config.hidden, config.layers, config.groups, written_grad=written)
+        self.critic = Critic(config.ppo.hidden, config.ppo.layers, config.groups, written_grad=written)
         self.n_uavs = env.n_uavs
-        total = config.num_chunks * config.updates_per_chunk * config.num_epochs * config.num_minibatches
+        total = config.num_chunks * config.run.updates_per_chunk * config.ppo.num_epochs * config.ppo.num_minibatches
         if lr_segments is None:
-            lr_segments = ((0, config.lr, total),) if config.anneal_lr else ()
+            lr_segments = ((0, config.ppo.lr, total),) if config.ppo.anneal_lr else ()
         self.lr_segments = tuple(tuple(s) for s in lr_segments)
-        lr = learning_rate(self.lr_segments, config.lr)
+        lr = learning_rate(self.lr_segments, config.ppo.lr)
         # The actor's and the critic's gradients are clipped apart, so that large value gradients early on
         # (or while cloning) cannot shrink the actor's step to nothing under one global norm.
         clip = optax.multi_transform(
-            {"actor": optax.clip_by_global_norm(config.max_grad_norm), "critic": optax.clip_by_global_norm(config.max_grad_norm)},
+            {"actor": optax.clip_by_global_norm(config.ppo.max_grad_norm), "critic": optax.clip_by_global_norm(config.ppo.max_grad_norm)},
             {"actor": "actor", "critic": "critic"},
         )
         self.optimizer = optax.chain(clip, optax.adam(lr, eps=1e-5))
@@ -256,16 +159,16 @@ class Trainer:
             "actor": self.actor.init(k_actor, jnp.zeros((1, self.env.obs_size))),
             "critic": self.critic.init(k_critic, jnp.zeros((1, self.env.global_state_size * cfg.groups))),
         }
-        level = jnp.asarray(cfg.curriculum_start or cfg.enemy_max_accel, jnp.float32)
+        level = jnp.asarray(cfg.enemy_max_accel if cfg.curriculum.start is None else cfg.curriculum.start, jnp.float32)
         env_params, axes = self.rollout_params_at(level)
-        obs, env_state = jax.vmap(self.env.reset, in_axes=(0, axes))(jax.random.split(k_env, cfg.num_envs), env_params)
+        obs, env_state = jax.vmap(self.env.reset, in_axes=(0, axes))(jax.random.split(k_env, cfg.ppo.num_envs), env_params)
         swarm = None
         if self.ppo_swarm is not None:  # its key split off apart, so that a run without swarms draws as before
             key, k_swarm = jax.random.split(key)
             swarm_params, swarm_axes = self.swarm_params_at(level)
             _, swarm_state = jax.vmap(self.ppo_swarm.env.reset, in_axes=(0, swarm_axes))(
-                jax.random.split(k_swarm, cfg.swarm_envs), swarm_params)
-            swarm = SwarmRunner(swarm_state, jnp.zeros(cfg.swarm_envs), jnp.zeros(cfg.swarm_envs, jnp.int32))
+                jax.random.split(k_swarm, cfg.ppo.swarm_envs), swarm_params)
+            swarm = SwarmRunner(swarm_state, jnp.zeros(cfg.ppo.swarm_envs), jnp.zeros(cfg.ppo.swarm_envs, jnp.int32))
         return RunnerState(
             params=params,
             opt_state=self.optimizer.init(params),
@@ -273,8 +176,8 @@ class Trainer:
             obs=obs,
             key=key,
             update=jnp.zeros((), jnp.int32),
-            episode_return=jnp.zeros(cfg.num_envs),
-            episode_length=jnp.zeros(cfg.num_envs, jnp.int32),
+            episode_return=jnp.zeros(cfg.ppo.num_envs),
+            episode_length=jnp.zeros(cfg.ppo.num_envs, jnp.int32),
             level=level,
             swarm=swarm,
         )
@@ -285,7 +188,7 @@ class Trainer:
         return jax.lax.map(self._init_one, keys)
 
     def seed_keys(self):
-        return jnp.stack([jax.random.PRNGKey(self.config.seed + i) for i in range(self.config.num_seeds)])
+        return jnp.stack([jax.random.PRNGKey(self.config.run.seed + i) for i in range(self.config.run.num_seeds)])
 
     # -- policy ------------------------------------------------------------------------------
     def logits(self, actor_params, obs):
@@ -294,27 +197,25 @@ class Trainer:
     # -- rollout -----------------------------------------------------------------------------
     def rollout_params_at(self, level):
         """``(params, vmap axes)`` of the rollout envs at curriculum ``level`` (traced): without a curriculum the
-        fixed rollout params; with one, every env's enemy a_max spread over ``[level - curriculum_spread, level]``
-        (not below ``curriculum_start``; at the level itself below ``curriculum_spread_from``), but the first
-        ``curriculum_replay`` of the envs spread over ``[curriculum_start, level]``."""
-        return self._params_at(self.env_params, self.rollout_params, self.params_axes, self.config.num_envs, level)
+        fixed rollout params; with one, every env's enemy a_max spread by ``enemy_max_accel_spread = (below,
+        above)`` over ``[level - below, level + above]`` (not below ``curriculum.start``; at the level itself below
+        ``curriculum.spread_from``)."""
+        return self._params_at(self.env_params, self.rollout_params, self.params_axes, self.config.ppo.num_envs, level)
 
     def swarm_params_at(self, level):
         """``(params, vmap axes)`` of the rollout's swarms at curriculum ``level``, spread as the groups'."""
         return self._params_at(self.ppo_swarm.params, self.swarm_rollout_params, self.swarm_axes,
-                               self.config.swarm_envs, level)
+                               self.config.ppo.swarm_envs, level)
 
     def _params_at(self, params, fixed, fixed_axes, n_envs: int, level):
         cfg = self.config
-        if not cfg.curriculum_start:
+        if cfg.curriculum.start is None:
             return fixed, fixed_axes
-        spread = jnp.where(level >= cfg.curriculum_spread_from, cfg.curriculum_spread, 0.0)
-        low = jnp.maximum(cfg.curriculum_start, level - spread)
-        accels = low + (level - low) * jnp.linspace(0.0, 1.0, n_envs, dtype=jnp.float32)
-        n_replay = round(cfg.curriculum_replay * n_envs)
-        if n_replay:
-            start = jnp.float32(cfg.curriculum_start)
-            accels = accels.at[:n_replay].set(start + (level - start) * jnp.linspace(0.0, 1.0, n_replay, dtype=jnp.float32))
+        below, above = cfg.enemy_max_accel_spread or (0.0, 0.0)
+        on = level >= (cfg.curriculum.spread_from or 0.0)
+        low = jnp.maximum(cfg.curriculum.start, level - jnp.where(on, below, 0.0))
+        high = level + jnp.where(on, above, 0.0) if above else level
+        accels = low + (high - low) * jnp.linspace(0.0, 1.0, n_envs, dtype=jnp.float32)
         return params.replace(enemy_max_accel=accels), batch_axes(params, "enemy_max_accel")
 
     def _rollout(self, runner: RunnerState):
@@ -342,9 +243,9 @@ class Trainer:
             state = global_state(runner.env_state)
             value = self.critic.apply(runner.params["critic"], state)
             obs, env_state, reward, terminated, truncated, info = jax.vmap(env.step, in_axes=(0, 0, 0, axes))(
-                jax.random.split(k_env, cfg.num_envs), runner.env_state, action, env_params
+                jax.random.split(k_env, cfg.ppo.num_envs), runner.env_state, action, env_params
             )
-            bootstrap = self.critic.apply(runner.params["critic"], info["final_global_state"].reshape(cfg.num_envs, -1))
+            bootstrap = self.critic.apply(runner.params["critic"], info["final_global_state"].reshape(cfg.ppo.num_envs, -1))
             reward = self._shaped(env, runner.env_state, info, reward, terminated, env_params, axes, runner.level)
             done = terminated | truncated
             ep_return = runner.episode_return + reward.mean(axis=-1)
@@ -352,7 +253,7 @@ class Trainer:
             transition = Transition(
                 obs=runner.obs, state=state, action=action, teacher_action=teacher_action, log_prob=log_prob,
                 value=value, bootstrap=bootstrap,
-                reward=reward * cfg.reward_scale, terminated=terminated.astype(jnp.float32), done=done.astype(jnp.float32),
+                reward=reward * cfg.ppo.reward_scale, terminated=terminated.astype(jnp.float32), done=done.astype(jnp.float32),
                 outcome=jnp.where(done, info["final_outcome"], Outcome.RUNNING),
                 finished_return=jnp.where(done, ep_return, 0.0), finished_length=jnp.where(done, ep_length, 0),
                 terms={t: v.mean(axis=-1) for t, v in info["reward_terms"].items()},
@@ -367,7 +268,7 @@ class Trainer:
             )
             return runner, (transition, swarm_transition)
 
-        return jax.lax.scan(step, runner, None, length=cfg.rollout_len)
+        return jax.lax.scan(step, runner, None, length=cfg.ppo.rollout_len)
 
     def _shaped(self, env, state, info, reward, terminated, params, axes, level):
         """A step's ``reward [E, k]`` from ``state`` as training pays it: eq. (48), or with reward 'potential' its
@@ -378,8 +279,8 @@ class Trainer:
         phi_now = jax.vmap(lambda s, p: reward_fn.potential(env.reward_terms(env.core_state(s), p), p),
                            in_axes=(0, axes))(state, params)
         shaped = jax.vmap(reward_fn.potential_reward, in_axes=(0, 0, 0, None, axes))(
-            info["reward_terms"], phi_now, terminated, cfg.gamma, params)
-        return jnp.where(level >= cfg.potential_from, shaped, reward)  # eq. (48) below potential_from
+            info["reward_terms"], phi_now, terminated, cfg.ppo.gamma, params)
+        return jnp.where(level >= (cfg.curriculum.potential_from or 0.0), shaped, reward)  # eq. (48) below potential_from
 
     def _swarm_step(self, params, swarm: SwarmRunner, key, swarm_params, level):
         """One decision of the rollout's swarms: ``(swarm, Transition [S, 4, ...])`` of their attack groups.
@@ -411,7 +312,7 @@ class Trainer:
         state = own_state(jax.vmap(env.global_state)(swarm.env_state), first)
         value = self.critic.apply(params["critic"], state)
         _, env_state, reward, terminated, truncated, info = jax.vmap(env.step, in_axes=(0, 0, 0, axes))(
-            jax.random.split(k_env, cfg.swarm_envs), swarm.env_state, full, env_params)
+            jax.random.split(k_env, cfg.ppo.swarm_envs), swarm.env_state, full, env_params)
         reward = jax.vmap(group_slice)(self._shaped(env, swarm.env_state, info, reward, terminated, env_params, axes,
                                                     level), first)  # the old group's, held steps summed
         bootstrap = self.critic.apply(params["critic"], own_state(info["final_global_state"], first))
@@ -421,7 +322,7 @@ class Trainer:
         ep_length = swarm.episode_length + info.get("substeps", 1)
         transition = Transition(
             obs=obs, state=state, action=action, teacher_action=teacher_action, log_prob=log_prob, value=value,
-            bootstrap=bootstrap, reward=reward * cfg.reward_scale, terminated=terminated.astype(jnp.float32),
+            bootstrap=bootstrap, reward=reward * cfg.ppo.reward_scale, terminated=terminated.astype(jnp.float32),
             done=(done | handover).astype(jnp.float32), outcome=jnp.where(done, info["final_outcome"], Outcome.RUNNING),
             finished_return=jnp.where(done, ep_return, 0.0), finished_length=jnp.where(done, ep_length, 0),
             terms={t: jax.vmap(group_slice)(v, first).mean(axis=-1) for t, v in info["reward_terms"].items()},
@@ -455,7 +356,7 @@ class Trainer:
         cfg = self.config
         done4 = jnp.broadcast_to(traj.done[..., None], traj.reward.shape)
         term4 = jnp.broadcast_to(traj.terminated[..., None], traj.reward.shape)
-        advantage, target = gae(traj.reward, traj.value, traj.bootstrap, term4, done4, cfg.gamma, cfg.gae_lambda)
+        advantage, target = gae(traj.reward, traj.value, traj.bootstrap, term4, done4, cfg.ppo.gamma, cfg.ppo.gae_lambda)
         n, k = traj.action.shape[0] * traj.action.shape[1], traj.action.shape[2]
         return Batch(
             obs=traj.obs.reshape(n, k, -1), state=traj.state.reshape(n, -1), action=traj.action.reshape(n, k),
@@ -470,15 +371,15 @@ class Trainer:
         cfg = self.config
         grad_fn = jax.value_and_grad(ppo_loss, has_aux=True)
         policy_coef = 0.0 if warmup else 1.0
-        ent_coef = 0.0 if warmup else cfg.ent_coef
-        imitation_coef = 0.0 if self.teacher is None else (1.0 if warmup else cfg.pull_coef)
-        n, num_minibatches = flat.action.shape[0], cfg.num_minibatches
+        ent_coef = 0.0 if warmup else cfg.ppo.ent_coef
+        imitation_coef = 0.0 if self.teacher is None else (1.0 if warmup else cfg.warm_start.pull_coef)
+        n, num_minibatches = flat.action.shape[0], cfg.ppo.num_minibatches
 
         def minibatch_step(carry, batch):
             params, opt_state = carry
             (_, info), grads = grad_fn(
-                params, self.actor.apply, self.critic.apply, batch, cfg.clip_eps, cfg.vf_coef, ent_coef,
-                policy_coef, imitation_coef, cfg.clip_value,
+                params, self.actor.apply, self.critic.apply, batch, cfg.ppo.clip_eps, cfg.ppo.vf_coef, ent_coef,
+                policy_coef, imitation_coef, cfg.ppo.clip_value,
             )
             with jax.named_scope("adam"):
                 updates, opt_state = self.optimizer.update(grads, opt_state, params)
@@ -490,7 +391,7 @@ class Trainer:
                 shuffled = jax.tree_util.tree_map(lambda x: x[order].reshape((num_minibatches, -1) + x.shape[1:]), flat)
             return jax.lax.scan(minibatch_step, carry, shuffled)
 
-        return jax.lax.scan(epoch, (params, opt_state), jax.random.split(key, cfg.num_epochs))
+        return jax.lax.scan(epoch, (params, opt_state), jax.random.split(key, cfg.ppo.num_epochs))
 
     def _metrics(self, traj: Transition, infos: LossInfo, swarm_traj: Transition | None = None) -> Metrics:
         done = traj.done
@@ -513,37 +414,37 @@ class Trainer:
         )
 
     def _chunk_one(self, runner: RunnerState):
-        return jax.lax.scan(self._update, runner, None, length=self.config.updates_per_chunk)
+        return jax.lax.scan(self._update, runner, None, length=self.config.run.updates_per_chunk)
 
     def _chunk_seeds(self, runner: RunnerState):
         self.trace_count += 1
-        return over_seeds(self._chunk_one, self.config.seed_axis)(runner)
+        return over_seeds(self._chunk_one, self.config.run.seed_axis)(runner)
 
     def _warmup_chunk_seeds(self, runner: RunnerState):
         self.warmup_trace_count += 1
         update = lambda r, x: self._update(r, x, warmup=True)  # noqa: E731
-        return over_seeds(lambda r: jax.lax.scan(update, r, None, length=self.config.updates_per_chunk),
-                          self.config.seed_axis)(runner)
+        return over_seeds(lambda r: jax.lax.scan(update, r, None, length=self.config.run.updates_per_chunk),
+                          self.config.run.seed_axis)(runner)
 
     # -- held-out greedy evaluation -------------------------------------------------------
     def eval_key(self):
         """The held-out episodes of every evaluation during training: not the training stream, not eval's seed 0."""
-        return jax.random.PRNGKey(2_000_003 + self.config.seed)
+        return jax.random.PRNGKey(2_000_003 + self.config.run.seed)
 
     def curriculum_key(self):
         """The curriculum checks' episodes (folded with the chunk): fresh at every check, apart from the others."""
-        return jax.random.PRNGKey(3_000_017 + self.config.seed)
+        return jax.random.PRNGKey(3_000_017 + self.config.run.seed)
 
     def _evaluate_seeds(self, runner: RunnerState, key, mode: str = "greedy"):
         """Each seed's actor (``mode``: 'greedy' or 'sampled') on ``eval_episodes`` fresh episodes at each of
-        ``eval_enemy_max_accels`` (in ``eval_scenario``, each of the two for 'both'): ``(success rate, mean
+        ``evaluation.enemy_max_accels`` (in ``evaluation.scenario``, each of the two for 'both'): ``(success rate, mean
         interception time [s])`` over all of them, each ``[num_seeds]``; the time is ``inf`` without a success."""
 
         def one(actor_params):
             successes, steps = [], []
             for env, params in self.eval_sets:  # 'both': the group, then the swarm, on the same episode keys
                 policy = actor_policy(self.actor.apply, actor_params, env, mode)
-                result = jax.vmap(lambda p: run_episodes(env, p, policy, key, self.config.eval_episodes),
+                result = jax.vmap(lambda p: run_episodes(env, p, policy, key, self.config.evaluation.episodes),
                                   in_axes=(batch_axes(params, "enemy_max_accel"),))(params)
                 successes.append(result.outcome == Outcome.SUCCESS)
                 steps.append(result.steps)
@@ -557,15 +458,12 @@ class Trainer:
         """Each seed's sampled actor on ``curriculum_episodes`` fresh episodes at its curriculum level, each run to its
         end, in the paper's group (``scenario`` 'group') or a swarm of ``swarm_groups`` groups ('swarm'): the success
         rate, ``[num_seeds]`` (the curriculum's advance signal, decision T17)."""
-        groups = self.config.swarm_groups if scenario == "swarm" else 1
-        env, base_params = make(scenario, groups=groups, action_space=self.config.action_space,  # as eval's
-                                **world_for_scenario(self.config.env_overrides, scenario))
-        env = actor_env(env, self.config.obs_stack, self.config.decision_period)
+        env, base_params = self.curriculum_envs[scenario]
 
         def one(actor_params, level):
             policy = actor_policy(self.actor.apply, actor_params, env, "sampled")
             params = base_params.replace(enemy_max_accel=level)
-            result = run_episodes(env, params, policy, key, self.config.curriculum_episodes)
+            result = run_episodes(env, params, policy, key, self.config.curriculum.episodes)
             return jnp.mean(result.outcome == Outcome.SUCCESS)
 
         return jax.vmap(one)(runner.params["actor"], runner.level)
@@ -578,6 +476,6 @@ class Trainer:
                 r, (traj, _) = self._rollout(r)
                 return r, traj.reward.sum()
 
-            return jax.lax.scan(body, runner, None, length=self.config.updates_per_chunk)
+            return jax.lax.scan(body, runner, None, length=self.config.run.updates_per_chunk)
 
         return jax.vmap(one)(runner)

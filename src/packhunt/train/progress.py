@@ -27,16 +27,16 @@ def progress_mode(progress: bool | str) -> str:
 
 def plan_line(config, start_chunk: int, warm_start: bool) -> str:
     """The run's total env-steps, said before it starts: the warm start's on top of PPO's whole chunks."""
-    ppo_steps = config.num_chunks * config.updates_per_chunk * config.steps_per_update
+    ppo_steps = config.num_chunks * config.run.updates_per_chunk * config.steps_per_update
     warm = config.clone_env_steps if warm_start else 0
     parts = [f"{warm + ppo_steps:,} env-steps in all"]
     if config.clone_env_steps:
-        parts.append(f"warm start {config.clone_env_steps:,} ({config.clone_rounds} DAgger rounds x {config.clone_envs} "
-                     f"envs x {config.clone_rollout} steps{'' if warm_start else ', done'})")
-    parts.append(f"PPO {ppo_steps:,} ({config.num_chunks} chunks x {config.updates_per_chunk} updates x "
-                 f"{config.steps_per_update:,} steps; total_steps {config.total_steps:,} rounded up to whole chunks)")
-    if config.decision_period > 1:
-        parts.append(f"a step = one decision, held {config.decision_period} x dt")
+        parts.append(f"warm start {config.clone_env_steps:,} ({config.warm_start.rounds} DAgger rounds x {config.clone_envs} "
+                     f"envs x {config.warm_start.rollout} steps{'' if warm_start else ', done'})")
+    parts.append(f"PPO {ppo_steps:,} ({config.num_chunks} chunks x {config.run.updates_per_chunk} updates x "
+                 f"{config.steps_per_update:,} steps; total_steps {config.run.total_steps:,} rounded up to whole chunks)")
+    if config.actor.decision_period > 1:
+        parts.append(f"a step = one decision, held {config.actor.decision_period} x dt")
     if start_chunk:
         parts.append(f"resuming at chunk {start_chunk} of {config.num_chunks}")
     return "train: " + "; ".join(parts)

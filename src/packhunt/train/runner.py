@@ -19,7 +19,7 @@ from packhunt.sim.reward import TERMS
 from packhunt.sim.outcome import OUTCOME_CODES, Outcome
 from packhunt.train import checkpoint
 from packhunt.train.clone import Cloner
-from packhunt.train.config import TrainConfig, from_dict
+from packhunt.train.config import TrainConfig, flat_table, from_dict
 from packhunt.train.interrupt import Interrupt
 from packhunt.train.progress import RunProgress, plan_line, progress_mode
 from packhunt.train.mappo import Metrics, RunnerState, Trainer
@@ -219,7 +219,7 @@ def _seed(tree, i: int):
 
 def _counts(config: TrainConfig, chunk: int) -> tuple[int, int]:
     """``(updates, env_steps)`` once ``chunk`` is done; the env-steps count the warm start's first."""
-    updates = (chunk + 1) * config.updates_per_chunk
+    updates = (chunk + 1) * config.run.updates_per_chunk
     return updates, config.clone_env_steps + updates * config.steps_per_update
 
 
@@ -229,7 +229,7 @@ def _out_of_time(started: float, time_limit_s: float | None) -> bool:
 
 def _checkpoint_due(config: TrainConfig, chunk: int, last: bool) -> bool:
     """A periodic checkpoint after ``chunk`` every ``checkpoint_every`` chunks; always after the ``last``."""
-    return (chunk + 1) % config.checkpoint_every == 0 or last
+    return (chunk + 1) % config.run.checkpoint_every == 0 or last
 
 
 class RunResult(NamedTuple):
@@ -268,7 +268,7 @@ def train(
     out = Path(out)
     trainer, start = _trainer_and_start(config, out, resume, warn)
     config = trainer.config
-    best = BestTracker(out / BEST, config.num_seeds, config.eval_episodes)
+    best = BestTracker(out / BEST, config.run.num_seeds, config.evaluation.episodes)
     if start.resumed:
         best.restore(start.runner, warn)
     out.mkdir(parents=True, exist_ok=True)
@@ -304,8 +304,8 @@ class _Run:
         try:
             if self.warm_start_due:
                 done = _warm_start(self, tb, stop)
-                if done < config.clone_rounds:
-                    return RunResult("interrupted", "warm start", 0, done * config.clone_envs * config.clone_rollout)
+                if done < config.warm_start.rounds:
+                    return RunResult("interrupted", "warm start", 0, done * config.clone_envs * config.warm_start.rollout)
                 header = _header(self.trainer, 0, 0, config.clone_env_steps, self.elapsed)
                 self.last_ckpt = stop.last_checkpoint = checkpoint.save(
                     self.out / checkpoint.checkpoint_name(0), self.runner, header)
@@ -357,15 +357,15 @@ def lr_segments(config: TrainConfig, meta: dict) -> tuple:
     """The learning rate's linear segments ``((first optimiser count, rate there, count where it reaches 0), ...)``
     with ``anneal_lr``: one over the whole run, plus one each time ``anneal_restart`` extended it (from the count
     and rate of the checkpoint it resumed, header ``meta``); () without annealing."""
-    if not config.anneal_lr:
+    if not config.ppo.anneal_lr:
         return ()
-    per_chunk = config.updates_per_chunk * config.num_epochs * config.num_minibatches
+    per_chunk = config.run.updates_per_chunk * config.ppo.num_epochs * config.ppo.num_minibatches
     total = config.num_chunks * per_chunk
     if not meta:
-        return ((0, config.lr, total),)
+        return ((0, config.ppo.lr, total),)
     saved = tuple(tuple(s) for s in meta.get("lr_segments", ()))
     if not saved:  # a checkpoint from before segments were stored: one segment over its own total
-        saved = ((0, config.lr, from_dict(meta["config"]).num_chunks * per_chunk),)
+        saved = ((0, config.ppo.lr, from_dict(meta["config"]).num_chunks * per_chunk),)
     if saved[-1][2] == total:
         return saved
     count = int(meta["chunk"]) * per_chunk
@@ -389,7 +389,7 @@ def _start(trainer: Trainer, out: Path, path: Path | None) -> _Start:
     return start
 
 
-RESUME_OPTIONS = ("anneal_restart",)
+RESUME_OPTIONS = ("run.anneal_restart",)
 """config fields that say how to resume, not what the run is: never compared with the checkpoint's."""
 
 
@@ -398,12 +398,12 @@ def check_resume(path: Path, meta: dict, config: TrainConfig) -> None:
     to TrainConfig since at their defaults), but for a larger ``total_steps``: an extension (with ``anneal_lr``
     only with ``anneal_restart``). A refusal names every field that differs, with both values."""
     try:
-        saved = checkpoint.config_dict(from_dict(meta.get("config", {})))
+        saved = flat_table(from_dict(meta.get("config", {})))
     except (TypeError, ConfigError) as err:  # a field this version does not know, or one given twice
         raise ConfigError(f"checkpoint {path}: its configuration is not readable by this version ({err})") from None
-    given = checkpoint.config_dict(config)
+    given = flat_table(config)
     differ = {k: (saved.get(k), v) for k, v in given.items() if k not in RESUME_OPTIONS and saved.get(k) != v}
-    total = differ.pop("total_steps", None)
+    total = differ.pop("run.total_steps", None)
     if differ:
         fields = "; ".join(f"{k} = {old!r} there, {new!r} here" for k, (old, new) in differ.items())
         raise ConfigError(f"checkpoint {path}: was made with another configuration ({fields}); resume with its values")
@@ -413,7 +413,7 @@ def check_resume(path: Path, meta: dict, config: TrainConfig) -> None:
     if new < old:
         raise ConfigError(f"total_steps = {new} is below checkpoint {path}'s {old}; allowed: >= {old} (a resume "
                           "extends a run, never shortens it)")
-    if config.anneal_lr and not config.anneal_restart:
+    if config.ppo.anneal_lr and not config.run.anneal_restart:
         raise ConfigError(f"total_steps = {new} differs from checkpoint {path}'s {old} with anneal_lr = True (the "
                           f"rate reaches 0 at {old}); allowed: total_steps {old}, or --param anneal_restart=true to "
                           "anneal the rest linearly from the current rate (then not bit-identical to a run given "
@@ -434,26 +434,26 @@ def _train_chunk(trainer: Trainer, runner, chunk: int, elapsed: float, eval_key,
     dt = time.perf_counter() - t0
     elapsed += dt
     updates, env_steps = _counts(config, chunk)
-    rate = config.updates_per_chunk * config.steps_per_update * config.num_seeds / dt
-    rows = [summarize(_seed(metrics, i), config.seed + i, chunk, updates, env_steps, elapsed, rate)
-            for i in range(config.num_seeds)]
+    rate = config.run.updates_per_chunk * config.steps_per_update * config.run.num_seeds / dt
+    rows = [summarize(_seed(metrics, i), config.run.seed + i, chunk, updates, env_steps, elapsed, rate)
+            for i in range(config.run.num_seeds)]
     if chunk < config.warmup:
         for row in rows:
             row["phase"] = "warmup"
-    if config.eval_every and (chunk + 1) % config.eval_every == 0:
+    if config.evaluation.every and (chunk + 1) % config.evaluation.every == 0:
         t_eval = time.perf_counter()
         evaluation = held_out(trainer, runner, eval_key, rows)
         elapsed += time.perf_counter() - t_eval  # wall-clock counts the held-out evaluations too
         for row in rows:
             row["wall_s"] = round(elapsed, 3)
         best.update(runner, evaluation, chunk + 1, _header(trainer, chunk + 1, updates, env_steps, elapsed))
-    if config.curriculum_start:
+    if config.curriculum.start is not None:
         t_check = time.perf_counter()
         runner = _advance_curriculum(trainer, runner, chunk, rows)
         elapsed += time.perf_counter() - t_check
         for row in rows:
             row["wall_s"] = round(elapsed, 3)
-    episodes = episode_rows(metrics.outcomes, [config.seed + i for i in range(config.num_seeds)], chunk, env_steps)
+    episodes = episode_rows(metrics.outcomes, [config.run.seed + i for i in range(config.run.num_seeds)], chunk, env_steps)
     return runner, elapsed, rows, rate, episodes
 
 
@@ -461,7 +461,7 @@ def held_out(trainer: Trainer, runner, eval_key, rows: list[dict]):
     """The held-out evaluation of every seed: ``(success [S], time [S])`` in ``eval_mode``, which chooses best.ckpt.
     Each row gets it as ``eval_success``, and each mode's success as ``eval_greedy`` / ``eval_sampled`` (with
     'sampled' the greedy policy plays the same episodes beside it)."""
-    modes = ("sampled", "greedy") if trainer.config.eval_mode == "sampled" else ("greedy",)
+    modes = ("sampled", "greedy") if trainer.config.evaluation.mode == "sampled" else ("greedy",)
     results = {mode: tuple(map(np.asarray, trainer.evaluate(runner, eval_key, mode=mode))) for mode in modes}
     for i, row in enumerate(rows):
         row["eval_success"] = float(results[modes[0]][0][i])
@@ -472,18 +472,18 @@ def held_out(trainer: Trainer, runner, eval_key, rows: list[dict]):
 def _advance_curriculum(trainer: Trainer, runner, chunk: int, rows: list[dict]):
     """The curriculum's check after a chunk (decision T17): each seed whose sampled policy succeeds in at least
     ``curriculum_threshold`` of fresh episodes at its level moves up by ``curriculum_step`` (to ``enemy_max_accel`` at
-    most); with ``curriculum_scenario`` 'both' its policy must pass in the swarm as well. Each row gets the level its
+    most); with ``curriculum.scenario`` 'both' its policy must pass in the swarm as well. Each row gets the level its
     chunk trained at and the checks' success rates."""
     config = trainer.config
     key = jax.random.fold_in(trainer.curriculum_key(), chunk)
     success = np.asarray(trainer.curriculum_check(runner, key))
     level = np.asarray(runner.level, np.float64)
-    passed = success >= config.curriculum_threshold
+    passed = success >= config.curriculum.threshold
     swarm = np.full_like(success, np.nan)
-    if config.curriculum_scenario == "both":
+    if config.curriculum.scenario == "both":
         swarm = np.asarray(trainer.curriculum_swarm_check(runner, key))
-        passed &= swarm >= config.curriculum_threshold
-    raised = np.round(np.where(passed, np.minimum(level + config.curriculum_step, config.enemy_max_accel), level), 6)
+        passed &= swarm >= config.curriculum.threshold
+    raised = np.round(np.where(passed, np.minimum(level + config.curriculum.step, config.enemy_max_accel), level), 6)
     for row, trained_at, score, swarm_score in zip(rows, level, success, swarm):
         row.update(curriculum_level=round(float(trained_at), 6), curriculum_success=float(score),
                    curriculum_swarm_success=float(swarm_score))
@@ -501,33 +501,33 @@ def _warm_start(run: _Run, tb: _TensorBoard, stop: Interrupt) -> int:
     trainer, config = run.trainer, run.config
     cloner = Cloner(trainer)
     state = cloner.init(run.runner)
-    run.progress.start_warm(config.clone_rounds)
-    steps_per_round = config.clone_envs * config.clone_rollout
-    for round_ in range(config.clone_rounds):
+    run.progress.start_warm(config.warm_start.rounds)
+    steps_per_round = config.clone_envs * config.warm_start.rollout
+    for round_ in range(config.warm_start.rounds):
         t0 = time.perf_counter()
         state, metrics = cloner.round(state)
         jax.block_until_ready(state)
         dt = time.perf_counter() - t0
         run.runner = run.runner._replace(params=dict(run.runner.params, actor=state.actor))
-        evaluation = (tuple(map(np.asarray, trainer.evaluate(run.runner, run.eval_key, mode=config.eval_mode)))
-                      if config.eval_every else None)
-        scores = evaluation[0] if evaluation else np.full(config.num_seeds, np.nan)
+        evaluation = (tuple(map(np.asarray, trainer.evaluate(run.runner, run.eval_key, mode=config.evaluation.mode)))
+                      if config.evaluation.every else None)
+        scores = evaluation[0] if evaluation else np.full(config.run.num_seeds, np.nan)
         run.elapsed += time.perf_counter() - t0  # wall-clock counts the held-out evaluations too
         env_steps = (round_ + 1) * steps_per_round
-        rate = steps_per_round * config.num_seeds / dt
-        rows = [_clone_row(_seed(metrics, i), config.seed + i, round_, config.clone_rounds, env_steps, run.elapsed,
-                           rate, float(scores[i])) for i in range(config.num_seeds)]
+        rate = steps_per_round * config.run.num_seeds / dt
+        rows = [_clone_row(_seed(metrics, i), config.run.seed + i, round_, config.warm_start.rounds, env_steps, run.elapsed,
+                           rate, float(scores[i])) for i in range(config.run.num_seeds)]
         run.metrics_csv.add(rows)
         tb.log(rows)
-        if config.eval_every:
-            run.best.update(run.runner, evaluation, round_ - config.clone_rounds + 1,
+        if config.evaluation.every:
+            run.best.update(run.runner, evaluation, round_ - config.warm_start.rounds + 1,
                             _header(trainer, 0, 0, env_steps, run.elapsed))
-        run.progress.warm_round(round_ + 1, config.clone_rounds, rate, scores, env_steps)
-        if stop.requested and round_ + 1 < config.clone_rounds:
+        run.progress.warm_round(round_ + 1, config.warm_start.rounds, rate, scores, env_steps)
+        if stop.requested and round_ + 1 < config.warm_start.rounds:
             return round_ + 1
     # PPO goes on in the cloned rollout's environments
     run.runner = run.runner._replace(env_state=state.env_state, obs=state.obs)
-    return config.clone_rounds
+    return config.warm_start.rounds
 
 
 def _merge_seeds(best, runner, take):
