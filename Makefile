@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 PIP := $(BIN)/python -m pip
 PYTEST_WORKERS ?= 2
 
-.PHONY: venv test test-all reproduce demo bench-env bench-train baselines train-curves train-check train-scratch-check scratch-runs stability-check ablation-reward ablation-grouping bench-vector test-clients test-viewer clean
+.PHONY: venv test test-all reproduce report-invariant demo bench-env bench-train baselines train-curves train-check train-scratch-check scratch-runs stability-check ablation-reward ablation-grouping bench-vector test-clients test-viewer clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -27,6 +27,11 @@ test-all: $(STAMP)
 # The main job: Tables 3-5 and Figures 17-23 from the shipped checkpoints, ours beside the paper's -> results/REPORT.md.
 reproduce: $(STAMP)
 	$(BIN)/packhunt reproduce --out results
+
+# The report's invariant across two commits: every success_rate and ci95 of two report.json files (e.g. two clean clones' make reproduce)
+# equal, keyed by table, policy, mode, seed index, groups and a_max: make report-invariant OLD=a/report.json NEW=b/report.json
+report-invariant: $(STAMP)
+	$(BIN)/python benchmarks/report_invariant.py $(OLD) $(NEW)
 
 # A swarm of 12 against the enemy at a_max 0.45 with the scripted heuristic (no training needed).
 demo: $(STAMP)

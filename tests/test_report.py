@@ -1,5 +1,8 @@
-"""The reproduction report on a tiny grid: every stage runs, every image it names exists and is not blank."""
+"""The reproduction report on a tiny grid: every stage runs; report.json holds every cell under the keys that join it
+and the targets that follow from the cells; Tables 4 and 5 are short tables with a legend; every image it names exists
+and is not blank. And benchmarks/report_invariant.py, which compares two report.json files cell by cell."""
 
+import importlib.util
 import json
 import re
 import struct
@@ -13,7 +16,7 @@ from packhunt.app import trained
 from packhunt.core.env import make
 from packhunt.params import ConfigError, EnvParams
 from packhunt.frontends.report import (PAPER_TABLE4, PAPER_TABLE5, ReportConfig, build_report, mode_label, scale_t_max,
-                             user_runs)
+                                      user_runs, verdict)
 from packhunt.train import checkpoint
 from packhunt.train.config import make_config
 from packhunt.train.runner import train
@@ -43,6 +46,81 @@ def test_report_config_rejects_bad_values(tmp_path):
         ReportConfig(scale_groups=(1, 3)).validate()
 
 
+def _invariant():
+    """benchmarks/report_invariant.py as a module."""
+    spec = importlib.util.spec_from_file_location("report_invariant", ROOT / "benchmarks" / "report_invariant.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _short_tables(text: str, title: str) -> tuple[list[list[str]], list[str]]:
+    """The short tables of a section of REPORT.md (each: its header's keys, then a row per a_max) and its legend's
+    keys."""
+    section = text[text.index(f"## {title}"):].split("\n## ")[0]
+    tables, legend = [], re.findall(r"^- `([^`]+)`: ", section.split("<details>")[0], re.M)
+    for line in section.split("<details>")[0].splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if cells[0] == "a_max (ratio)":
+            tables.append([cells[2:]])
+        elif tables and re.fullmatch(r"\d\.\d\d \(\d\.\d\d\)", cells[0]):
+            tables[-1].append(cells)
+    return tables, legend
+
+
+def _check_tables_4_and_5(cfg, data, text):
+    """Every policy of Tables 4 and 5 has a cell per a_max in report.json's cells, with its interval and its margin
+    to the paper; REPORT.md shows them as short tables, a legend key for each column."""
+    learned = {(folder, mode, i) for folder in (cfg.bio_scratch, cfg.original_scratch) for i in range(3)
+               for mode in ("sampled", "greedy")} | {(cfg.bio, mode, 0) for mode in ("sampled", "greedy")}
+    for table, paper, title in (("table4", PAPER_TABLE4, "Table 4"), ("table5", PAPER_TABLE5, "Table 5")):
+        cells = [c for c in data["cells"] if c["table"] == table]
+        by = {}
+        for c in cells:
+            by.setdefault((c["policy"], c["mode"], c["seed_index"]), []).append(c["enemy_max_accel"])
+            assert c["ci95"][0] <= c["success_rate"] <= c["ci95"][1] and c["episodes"] == cfg.episodes
+            assert c["paper"] == paper[c["enemy_max_accel"]]
+            assert c["margin_points"] == pytest.approx(100 * (c["success_rate"] - c["paper"]))
+        assert set(by) == learned | {("heuristic", None, None)}
+        assert all(accels == list(cfg.enemy_max_accels) for accels in by.values())
+        (sampled, greedy), legend = _short_tables(text, title)
+        assert sampled[0] == ["bio0", "bio1", "bio2", "orig0", "orig1", "orig2", "flag", "heur"]
+        assert greedy[0] == ["bio0", "bio1", "bio2", "orig0", "orig1", "orig2", "flag"] and legend == sampled[0]
+        for keys, *rows in (sampled, greedy):
+            assert len(rows) == len(cfg.enemy_max_accels) and all(len(row) == len(keys) + 2 for row in rows)
+        rate = {c["enemy_max_accel"]: c["success_rate"] for c in cells if c["policy"] == cfg.bio_scratch
+                and c["mode"] == "sampled" and c["seed_index"] == 2}
+        assert [row[4] for row in sampled[1:]] == [f"{100 * rate[a]:.1f}%" for a in cfg.enemy_max_accels]
+
+
+def _check_targets(cfg, data):
+    """The targets in report.json follow from the cells: Table 3's bar for the runs from scratch, each compared row
+    of Tables 4 and 5 against the paper's, and ours against the flagship."""
+    cells = data["cells"]
+    for space, folder, floor in (("bio", cfg.bio_scratch, 0.97), ("original", cfg.original_scratch, 0.89)):
+        for mode in ("sampled", "greedy"):
+            rates = [c["success_rate"] for c in cells if c["table"] == "table3" and c["policy"] == folder
+                     and c["mode"] == mode]
+            assert len(rates) == 3 and {c["paper"] for c in cells if c["policy"] == folder and c["table"] == "table3"} == {floor}
+            (t,) = [t for t in data["targets"] if t["kind"] == "table3" and t["policy"] == folder and t["mode"] == mode]
+            assert t["met"] == (min(rates) >= floor) and t["margin_points"] == pytest.approx(100 * (min(rates) - floor))
+    paper = [t for t in data["targets"] if t["kind"] == "paper"]
+    compared = [(f, "sampled", i) for f in (cfg.bio_scratch, cfg.original_scratch) for i in range(3)]
+    assert sorted((t["table"], t["policy"], t["mode"], t["seed_index"]) for t in paper) == sorted(
+        (table, *who) for table in ("table4", "table5") for who in compared + [(cfg.bio, "sampled", 0),
+                                                                               ("heuristic", None, None)])
+    for t in paper:
+        row = [c for c in cells if c["table"] == t["table"] and (c["policy"], c["mode"], c["seed_index"])
+               == (t["policy"], t["mode"], t["seed_index"])]
+        floors = [min(c["paper"], 0.99) for c in row]
+        assert t["met"] == all(c["success_rate"] >= f for c, f in zip(row, floors))
+        assert t["margin_points"] == pytest.approx(100 * min(c["success_rate"] - f for c, f in zip(row, floors)))
+        assert t["missed_at"] == [c["enemy_max_accel"] for c, f in zip(row, floors) if c["success_rate"] < f]
+    flagship = [t for t in data["targets"] if t["kind"] == "flagship" and t["table"] == "table4"]
+    assert {(t["policy"], t["mode"], t["seed_index"]) for t in flagship} == {
+        (f, m, 0) for f in (cfg.bio_scratch, cfg.original_scratch) for m in ("sampled", "greedy")}
+
+
 @pytest.mark.slow
 def test_report_on_a_tiny_grid(tmp_path):
     # The training ablations' committed tables go in as they are; one is missing here, so the report says how to
@@ -57,21 +135,18 @@ def test_report_on_a_tiny_grid(tmp_path):
     lines = []
     path = build_report(cfg, echo=lines.append, command="test")
     text = path.read_text()
-    for section in ("Table 3", "with teacher", "Table 4", "Table 5", "Beyond the teacher", "Off the paper's table",
-                    "Figure 17", "Figures 20-23", "Scale", "Stage times"):
-        assert section in text
-    # every learned row of Tables 4 and 5 in both modes (ours: every seed), the paper's row, the targets and margins
-    for label in ("| **paper** |", "ours: from scratch, bio-inspired space, seed index 0 [sampled]",
-                  "ours: from scratch, original space, seed index 2 [greedy]", "ours: from scratch, original space, seed index 0, sampled",
-                  "flagship (stacked, group + swarm states, a_max spread) [sampled]", "worst margin",
-                  "at or above the flagship in every cell", "≥ 99% at every a_max from 0.45 to 0.75", "≥ 95% at 0.9",
-                  "≥ 90% at every a_max from 0.45 to 0.9", "compared with the paper on sampled actions",
-                  # Table 3's "ours" from scratch, its targets in both modes, and Figure 17 from the runs' episodes
-                  "from scratch (no teacher) (`checkpoints/bio-scratch`)", "Targets from scratch (issue 22)",
-                  "original, sampled: ≥ 89% in every seed", "on the seed means at 0.45",
-                  "ours: fresh sampled at a_max 0.45", "training curves, from scratch", "bio-inspired slower early"):
-        assert label in text, label
+    data = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert {"table3", "table4", "table5", "figure17", "beyond_teacher", "off_table", "demos", "scale", "backups"} <= set(data)
     assert any("Table 5" in line and " s" in line for line in lines)  # each stage prints its time
+    _check_tables_4_and_5(cfg, data, text)
+    _check_targets(cfg, data)
+    # every table's cells are in the flat list, and they are the cells an older report.json (no flat list) gives
+    tables = {c["table"] for c in data["cells"]}
+    assert {"table3", "off_table", "beyond_teacher/group", "beyond_teacher/swarm", "scale"} <= tables
+    assert {t for t in tables if t.startswith("backups/")} == {f"backups/{label}" for label in data["backups"]}
+    older = {k: v for k, v in data.items() if k not in ("cells", "targets")}
+    assert _invariant().compare(older, data) == (len(data["cells"]), [])
+    assert not re.search(r"issue \d", text, re.I)  # no issue numbers in the report
     assert "| sparse | 7 |" in text and "`benchmarks/reward_ablation.py --seeds 1`" in text
     assert "no results in" in text and "make ablation-grouping" in text
     images = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
@@ -83,7 +158,45 @@ def test_report_on_a_tiny_grid(tmp_path):
         assert frame.std() > 5, f"{name} looks blank"
         if name.endswith(".gif"):
             assert Image.open(tmp_path / "r" / name).n_frames > 1
-    assert (tmp_path / "r" / "report.json").exists()
+
+
+def _tiny_report(ci95=(0.9, 0.99), label="ours: from scratch, bio-inspired space, seed index 0 [sampled]") -> dict:
+    """A report.json of one Table 4 cell, as a report without the flat list of cells writes it."""
+    cell = dict(success_rate=0.95, ci95=list(ci95), groups=1, enemy_max_accel=0.45, episodes=100)
+    config = dict(bio="checkpoints/bio", bio_scratch="checkpoints/bio-scratch", original_scratch="o")
+    return dict(config=config, times={"Table 4": 1.0}, table3=[], table4={label: [cell]}, table5={})
+
+
+def test_the_invariant_compares_every_cell(tmp_path, capsys):
+    inv = _invariant()
+    old, new = tmp_path / "old.json", tmp_path / "new.json"
+    old.write_text(json.dumps(_tiny_report()))
+    # the same cell in the flat list of a newer report, its timings changed: no difference
+    flat = dict(_tiny_report(), times={"Table 4": 9.0}, cells=[dict(
+        table="table4", policy="checkpoints/bio-scratch", mode="sampled", seed_index=0, groups=1, enemy_max_accel=0.45,
+        success_rate=0.95, ci95=[0.9, 0.99])])
+    new.write_text(json.dumps(flat))
+    assert inv.main([str(old), str(new)]) == 0
+    assert "compared 1 cells" in capsys.readouterr().out
+    new.write_text(json.dumps(_tiny_report(ci95=(0.9, 0.98))))
+    assert inv.main([str(old), str(new)]) == 1
+    assert "table4 | checkpoints/bio-scratch | sampled | seed index 0 | groups 1 | a_max 0.45: ci95 [0.9, 0.99] -> " \
+           "[0.9, 0.98]" in capsys.readouterr().out
+    new.write_text(json.dumps(_tiny_report(label="ours: from scratch, bio-inspired space, seed index 0 [greedy]")))
+    assert inv.main([str(old), str(new)]) == 1
+    out = capsys.readouterr().out
+    assert "only in OLD: table4 | checkpoints/bio-scratch | sampled" in out and "only in NEW: table4 | " \
+           "checkpoints/bio-scratch | greedy" in out
+
+
+def test_report_targets_say_met_or_missed_with_the_margin():
+    met = dict(met=True, margin_points=0.4, worst=0.974, worst_at="seed index 2", missed_at=[])
+    assert verdict(met) == "met (worst 97.4% at seed index 2, +0.4 points)"
+    assert verdict(dict(met, met=False, margin_points=-4.7, worst=0.923, worst_at="seed index 1")) == \
+        "missed by 4.7 points (worst 92.3% at seed index 1)"
+    assert verdict(dict(met, met=False, margin_points=-12.9, worst=None, missed_at=[0.45, 0.5])) == \
+        "missed by 12.9 points (below at 0.45, 0.5)"
+    assert verdict(dict(met, worst=None, margin_points=1.7)) == "met (worst margin +1.7 points)"
 
 
 # -- your runs beside the paper (packhunt reproduce --checkpoint PATH) -------------------------------------------
@@ -151,7 +264,7 @@ def _cells(cells):
 def test_your_runs_beside_the_paper(tmp_path):
     """A tiny run of two seeds trained with attack_range 8, and a shipped run given as yours, in Tables 3-5 (the
     tables only): every seed in both modes, the paper's world, the same episodes, margins for the paper's world only."""
-    from test_train import TINY
+    from conftest import TINY
 
     mine = tmp_path / "mine"
     train(make_config("fast", **dict(TINY, num_seeds=2, env={"attack_range": 8.0})), mine, progress=False)
@@ -186,3 +299,14 @@ def test_your_runs_beside_the_paper(tmp_path):
     env, params = make("group", action_space="bio")
     want = trained.load(mine, 1).grid(env, params, "greedy", cfg.seed, cfg.episodes, cfg.enemy_max_accels)
     assert _cells(data["table4"][mode_label(other["labels"]["1"], "greedy")]) == _cells(want)
+    # report.json's flat cells: yours in both modes and every seed, margins for the paper's world only; the shipped
+    # run given as yours repeats the cells of its shipped row of Table 3, under the same keys
+    for table in ("table4", "table5"):
+        for run in (other, shipped):
+            cells = [c for c in data["cells"] if c["table"] == table and c["policy"] == run["path"]]
+            assert sorted((c["mode"], c["seed_index"]) for c in cells) == sorted(
+                (m, i) for m in ("sampled", "greedy") for i in run["seed_indices"] for _ in cfg.enemy_max_accels)
+            assert all((c["margin_points"] is None) == (run is other) for c in cells)
+    inv = _invariant()
+    count, problems = inv.compare({k: v for k, v in data.items() if k not in ("cells", "targets")}, data)
+    assert problems == [] and count == len({inv.key_of(c) for c in data["cells"]}) < len(data["cells"])

@@ -7,7 +7,9 @@ the paper's numbers are the constants of :mod:`packhunt.app.paper`, copied from 
 ``packhunt reproduce --checkpoint PATH`` (:attr:`ReportConfig.runs`) adds your own runs as rows of Tables 3-5, on the
 same episodes, in both modes and always in the paper's world; a run trained in another world (its checkpoint's
 EnvParams overrides, :func:`packhunt.train.checkpoint.world_overrides`) is labelled with the fields that differ and
-gets no margin to the paper. ``report.json`` holds every table's cells and, under ``runs``, what each of yours is.
+gets no margin to the paper. ``report.json`` holds every table's cells, the same cells in one flat list (``cells``:
+each named by its table, policy, mode, seed index, groups and a_max, :data:`JOIN_KEYS`), the targets met or missed
+(``targets``) and, under ``runs``, what each of yours is.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from packhunt.core.evaluate import evaluate_grid, simulate, summarize_results
 from packhunt.io import atomic_write_text, read_csv_rows
 from packhunt.params import ACTION_SPACES, UAVS_PER_GROUP, ConfigError, EnvParams
 from packhunt.core.scripted import get_policy
-from packhunt.app.results import format_cell, outcome_share, pct, seconds
+from packhunt.app.results import format_cell, interval, outcome_share, pct, seconds
 from packhunt.sim.outcome import OUTCOME_NAMES, Outcome
 from packhunt.train import checkpoint
 from packhunt.train.config import from_dict
@@ -62,7 +64,7 @@ class ReportConfig:
     original_eq40: str = "checkpoints/original-eq40"
     """run folder of the same in the original action space."""
     bio_scratch: str = "checkpoints/bio-scratch"
-    """run folder of the bio-inspired policy learned from scratch (no teacher, a curriculum on the enemy; issue 14):
+    """run folder of the bio-inspired policy learned from scratch (no teacher, a curriculum on the enemy):
     Table 3's "ours" and Figure 17 (its episodes.csv)."""
     original_scratch: str = "checkpoints/original-scratch"
     """run folder of the same recipe in the original action space."""
@@ -116,9 +118,9 @@ class ReportConfig:
             raise ConfigError("run_seed_index picks a seed of your runs; give runs too")
         for path in self.runs:
             _, _, config = run_header(path)
-            if self.run_seed_index is not None and not 0 <= self.run_seed_index < config.num_seeds:
+            if self.run_seed_index is not None and not 0 <= self.run_seed_index < config.run.num_seeds:
                 raise ConfigError(f"--seed-index {self.run_seed_index} is out of range for {path}; allowed: 0 to "
-                                  f"{config.num_seeds - 1}")
+                                  f"{config.run.num_seeds - 1}")
         return self
 
 
@@ -145,9 +147,18 @@ class _Stages:
         return result
 
 
-def _greedy_grid(learned: trained.TrainedPolicy, env, params, cfg: ReportConfig, enemy_max_accels, episodes=None):
-    """The report's cells of a learned policy: greedy, on the report's episodes."""
-    return learned.grid(env, params, "greedy", cfg.seed, episodes or cfg.episodes, enemy_max_accels)
+def _tag(cells, policy, mode, seed_index) -> list[dict]:
+    """``cells`` with the keys that name who played them in report.json: ``policy`` (the checkpoint path as given, or
+    the scripted policy's name), ``mode`` (sampled or greedy; None for a scripted policy) and ``seed_index`` (None for
+    a scripted policy)."""
+    return [dict(c, policy=str(policy), mode=mode, seed_index=seed_index) for c in cells]
+
+
+def _greedy_grid(learned: trained.TrainedPolicy, env, params, cfg: ReportConfig, enemy_max_accels, policy):
+    """The report's cells of a learned policy (``policy``: its checkpoint path as given): greedy, on the report's
+    episodes."""
+    cells = learned.grid(env, params, "greedy", cfg.seed, cfg.episodes, enemy_max_accels)
+    return _tag(cells, policy, "greedy", learned.seed_index)
 
 
 def scale_t_max(groups: int, base_t_max: float = 500.0) -> float:
@@ -170,7 +181,8 @@ def table3(cfg: ReportConfig, yours: list[dict] = ()):
     if all(np.mean([c["success_rate"] for c in r["sampled"]]) >= 0.99 for r in scratch):
         for r in scratch:
             env, params = make("group", action_space=r["space"])
-            r["harder"] = [trained.load(r["folder"], i).grid(env, params, "sampled", cfg.seed, cfg.episodes, HARDER_TABLE3)
+            r["harder"] = [_tag(trained.load(r["folder"], i).grid(env, params, "sampled", cfg.seed, cfg.episodes,
+                                                                   HARDER_TABLE3), r["folder"], "sampled", i)
                            for i in range(r["seeds"])]
     return rows
 
@@ -181,11 +193,11 @@ def _table3_row(space: str, recipe: str, folder: str, cfg: ReportConfig, seed_in
     config = trained.load(folder).config
     env, params = make("group", action_space=config.action_space)
     fresh, sampled = [], []
-    for i in range(config.num_seeds) if seed_indices is None else seed_indices:
+    for i in range(config.run.num_seeds) if seed_indices is None else seed_indices:
         learned = trained.load(folder, i)
-        cell = _greedy_grid(learned, env, params, cfg, [0.45])[0]
-        fresh.append(dict(cell, seed_index=i, train_seed=config.seed + i))
-        sampled.append(learned.grid(env, params, "sampled", cfg.seed, cfg.episodes, [0.45])[0])
+        cell = _greedy_grid(learned, env, params, cfg, [0.45], folder)[0]
+        fresh.append(dict(cell, seed_index=i, train_seed=config.run.seed + i))
+        sampled += _tag(learned.grid(env, params, "sampled", cfg.seed, cfg.episodes, [0.45]), folder, "sampled", i)
     return dict(space=space, recipe=recipe, folder=str(folder), seeds=len(fresh), **_training_log(folder), fresh=fresh,
                 sampled=sampled, paper=None if world else PAPER_TABLE3[space], world=dict(world or {}))
 
@@ -213,7 +225,7 @@ def learned_rows(cfg: ReportConfig) -> list[tuple[str, str, int]]:
     teacher. Each plays in both modes."""
     rows = []
     for space, folder in (("bio", cfg.bio_scratch), ("original", cfg.original_scratch)):
-        seeds = trained.load(folder).config.num_seeds
+        seeds = trained.load(folder).config.run.num_seeds
         rows += [(ours_label(space, i), folder, i) for i in range(seeds)]
     return rows + [(FLAGSHIP, cfg.bio, 0)]
 
@@ -228,9 +240,11 @@ def mode_label(label: str, mode: str) -> str:
     return f"{label} [{mode}]"
 
 
-def _both_modes(learned: trained.TrainedPolicy, env, params, cfg: ReportConfig, accels, label: str) -> dict:
-    """``{mode_label(label, mode): cells}`` for the report's modes, the compared one (sampled) first."""
-    return {mode_label(label, mode): learned.grid(env, params, mode, cfg.seed, cfg.episodes, accels) for mode in MODES}
+def _both_modes(learned: trained.TrainedPolicy, env, params, cfg: ReportConfig, accels, label: str, policy) -> dict:
+    """``{mode_label(label, mode): cells}`` for the report's modes, the compared one (sampled) first (``policy``: the
+    checkpoint path as given)."""
+    return {mode_label(label, mode): _tag(learned.grid(env, params, mode, cfg.seed, cfg.episodes, accels), policy, mode,
+                                          learned.seed_index) for mode in MODES}
 
 
 # -- your runs beside the paper ----------------------------------------------------------------------------------
@@ -268,7 +282,7 @@ def user_runs(cfg: ReportConfig) -> list[dict]:
     out = []
     for path in dict.fromkeys(str(p) for p in cfg.runs):
         source, meta, config = run_header(path)
-        indices = list(range(config.num_seeds)) if cfg.run_seed_index is None else [cfg.run_seed_index]
+        indices = list(range(config.run.num_seeds)) if cfg.run_seed_index is None else [cfg.run_seed_index]
         run = dict(path=path, checkpoint=str(source), action_space=config.action_space, seed_indices=indices,
                    world=other_world(checkpoint.world_overrides(meta)))
         run["compared"] = not run["world"]
@@ -326,27 +340,33 @@ def success_vs_accel(cfg: ReportConfig, scenario: str, groups: int, yours: list[
     for label, folder, index in rows:
         learned = trained.load(folder, index)
         space_env, space_params = make(scenario, groups=groups, action_space=learned.config.action_space)
-        out.update(_both_modes(learned, space_env, space_params, cfg, accels, label))
+        out.update(_both_modes(learned, space_env, space_params, cfg, accels, label, folder))
     for name in cfg.baselines:
         label = TEACHER_LABELS.get(name, f"scripted {name}")
-        out[label] = evaluate_grid(env, params, get_policy(name, env), cfg.seed, cfg.episodes, accels)
+        out[label] = _scripted(name, env, params, cfg, accels)
     return out
 
 
+def _scripted(name: str, env, params, cfg: ReportConfig, accels) -> list[dict]:
+    """The cells of the scripted policy ``name`` on the report's episodes."""
+    return _tag(evaluate_grid(env, params, get_policy(name, env), cfg.seed, cfg.episodes, accels), name, None, None)
+
+
 def beyond_teacher(cfg: ReportConfig, table4: dict, table5: dict) -> dict:
-    """Issue 13 item 4 at ``cfg.beyond_teacher_enemy_max_accels``: {scenario: {label: [cells]}} of the teacher, the
-    flagship and the flagship run's other stages, on the same episodes (Table 4/5's cells where they have them)."""
+    """The flagship run against its teacher at ``cfg.beyond_teacher_enemy_max_accels``: {scenario: {label: [cells]}}
+    of the teacher, the flagship and the flagship run's other stages, on the same episodes (Table 4/5's cells where
+    they have them)."""
     accels = cfg.beyond_teacher_enemy_max_accels
     out = {}
     for scenario, groups, table in (("group", 1, table4), ("swarm", 3, table5)):
         env, params = make(scenario, groups=groups, action_space="bio")
-        rows = {TEACHER_LABELS["formation"]: _cells_at(table.get(TEACHER_LABELS["formation"]), accels) or evaluate_grid(
-            env, params, get_policy("formation", env), cfg.seed, cfg.episodes, accels)}
+        rows = {TEACHER_LABELS["formation"]: _cells_at(table.get(TEACHER_LABELS["formation"]), accels) or _scripted(
+            "formation", env, params, cfg, accels)}
         for label, folder in [(FLAGSHIP, cfg.bio)] + run_stages(cfg):
             learned = trained.load(folder, 0)
             space_env, space_params = make(scenario, groups=groups, action_space=learned.config.action_space)
             rows[label] = (_cells_at(table.get(mode_label(label, "greedy")), accels)
-                           or _greedy_grid(learned, space_env, space_params, cfg, accels))
+                           or _greedy_grid(learned, space_env, space_params, cfg, accels, folder))
         out[scenario] = rows
     return out
 
@@ -365,10 +385,9 @@ def off_table(cfg: ReportConfig):
                           (FLAGSHIP, cfg.bio)):
         learned = trained.load(folder, 0)
         env, params = make("swarm", groups=3, action_space=learned.config.action_space)
-        out.update(_both_modes(learned, env, params, cfg, cfg.off_table_enemy_max_accels, label))
+        out.update(_both_modes(learned, env, params, cfg, cfg.off_table_enemy_max_accels, label, folder))
     env, params = make("swarm", groups=3, action_space="bio")
-    out[TEACHER_LABELS["formation"]] = evaluate_grid(env, params, get_policy("formation", env), cfg.seed,
-                                                     cfg.episodes, cfg.off_table_enemy_max_accels)
+    out[TEACHER_LABELS["formation"]] = _scripted("formation", env, params, cfg, cfg.off_table_enemy_max_accels)
     return out
 
 
@@ -391,9 +410,9 @@ def scale_study(cfg: ReportConfig, folder: str):
         uav_steps = float(steps.sum()) * env.n_uavs
         for i, a in enumerate(accels):
             cell = summarize_results(outcome[i], steps[i], env.config.dt)
-            rows.append(dict(cell, groups=g, uavs=env.n_uavs, field_length=float(params.field_length),
-                             t_max=env.config.t_max, enemy_max_accel=float(a), run_s=run_s, compile_s=compile_s,
-                             ns_per_uav_step=1e9 * run_s / uav_steps))
+            rows += _tag([dict(cell, groups=g, uavs=env.n_uavs, field_length=float(params.field_length),
+                               t_max=env.config.t_max, enemy_max_accel=float(a), run_s=run_s, compile_s=compile_s,
+                               ns_per_uav_step=1e9 * run_s / uav_steps)], folder, "greedy", 0)
     return rows
 
 
@@ -410,7 +429,7 @@ def backup_ablation(cfg: ReportConfig, folder: str, table5=None):
             out[label] = [known[round(a, 4)] for a in accels]
             continue
         env, params = make("swarm", groups=3, action_space=learned.config.action_space, **gains)
-        out[label] = _greedy_grid(learned, env, params, cfg, accels)
+        out[label] = _greedy_grid(learned, env, params, cfg, accels, folder)
     return out
 
 
@@ -506,72 +525,163 @@ def plot_scale_figure(rows, path) -> None:
     plot_scale(curves, list(per_size), list(per_size.values()), path)
 
 
+# -- report.json's flat cells ------------------------------------------------------------------------------------
+JOIN_KEYS = ("table", "policy", "mode", "seed_index", "groups", "enemy_max_accel")
+"""What names one cell of report.json's ``cells``: two reports join on these (``benchmarks/report_invariant.py``)."""
+
+
+def report_cells(data: dict) -> list[dict]:
+    """Every evaluated cell of ``data`` in one flat list: :data:`JOIN_KEYS`, the row's ``label``, ``episodes``,
+    ``success_rate`` and ``ci95``; where the cell is compared with the paper, the paper's value (``paper``) and the
+    cell minus it in points (``margin_points``), else both None."""
+    out = []
+
+    def add(table, label, cells, paper=None):
+        for c in cells:
+            ref = None if paper is None else paper.get(round(c["enemy_max_accel"], 4))
+            out.append(dict(table=table, **{k: c[k] for k in JOIN_KEYS[1:]}, label=label, episodes=c["episodes"],
+                            success_rate=c["success_rate"], ci95=c["ci95"], paper=ref,
+                            margin_points=None if ref is None else 100 * (c["success_rate"] - ref)))
+
+    for r in data["table3"]:
+        label = f"{r['recipe']}, {r['space']} space"
+        add("table3", label, r["sampled"] + r["fresh"], None if r["paper"] is None else {0.45: r["paper"]})
+        for cells in r.get("harder", ()):
+            add("table3_harder", label, cells)
+    skip = uncompared(data)
+    for table, paper in (("table4", PAPER_TABLE4), ("table5", PAPER_TABLE5)):
+        for label, cells in data[table].items():
+            add(table, label, cells, None if label in skip else paper)
+    for label, cells in data.get("off_table", {}).items():
+        add("off_table", label, cells)
+    for scenario, rows in data.get("beyond_teacher", {}).items():
+        for label, cells in rows.items():
+            add(f"beyond_teacher/{scenario}", label, cells)
+    for label, cells in data.get("backups", {}).items():
+        add(f"backups/{label}", label, cells)
+    add("scale", FLAGSHIP, data.get("scale", ()))
+    return out
+
+
+# -- targets: met or missed, with the margin ---------------------------------------------------------------------
+def _target(name: str, met: bool, margin: float, worst=None, worst_at=None, missed_at=(), **who) -> dict:
+    """One target as report.json holds it: ``met``, the worst margin to its bar in points, the worst success
+    (``worst``) and where it is (``worst_at``), the a_max it is missed at (``missed_at``), and ``who`` it is of."""
+    return dict(dict.fromkeys(("table", "kind", "policy", "mode", "seed_index")), **who, name=name, met=bool(met),
+                margin_points=100 * margin, worst=worst, worst_at=worst_at, missed_at=[float(a) for a in missed_at])
+
+
+def verdict(t: dict) -> str:
+    """A target as text: ``met (worst 97.4% at seed index 2, +0.4 points)``, ``missed by 4.7 points (worst 92.3% at
+    seed index 1)``, ``missed by 12.9 points (below at 0.45, 0.5)``."""
+    worst = [] if t["worst"] is None else [f"worst {pct(t['worst'])}" + (f" at {t['worst_at']}" if t["worst_at"] else "")]
+    if t["met"]:
+        margin = f"{t['margin_points']:+.1f} points" if worst else f"worst margin {t['margin_points']:+.1f} points"
+        return f"met ({', '.join(worst + [margin])})"
+    below = [f"below at {', '.join(f'{a:g}' for a in t['missed_at'])}"] if t["missed_at"] else []
+    return f"missed by {-t['margin_points']:.1f} points" + (f" ({'; '.join(worst + below)})" if worst or below else "")
+
+
+def _who(cell: dict, table: str) -> dict:
+    return dict(table=table, policy=cell["policy"], mode=cell["mode"], seed_index=cell["seed_index"])
+
+
+def _seed_target(name: str, cells: list, floor: float, policy_named=False, **who) -> dict:
+    """Every seed's cell at or above ``floor``; ``policy_named``: its worst names its checkpoint too."""
+    worst = min(cells, key=lambda c: c["success_rate"])
+    where = (f"`{worst['policy']}` " if policy_named else "") + f"seed index {worst['seed_index']}"
+    rate = worst["success_rate"]
+    return _target(name, rate >= floor, rate - floor, rate, where, **who)
+
+
+def _paper_target(name: str, cells: list, paper: dict, table: str) -> dict:
+    """A row against the paper's: every a_max at or above it (a row of 100%: at or above 99%)."""
+    by = {round(c["enemy_max_accel"], 4): c["success_rate"] for c in cells}
+    floors = {a: 0.99 if paper[a] >= 1.0 else paper[a] for a in sorted(by) if a in paper}
+    below = [a for a, floor in floors.items() if by[a] < floor]
+    margin = min(by[a] - floor for a, floor in floors.items()) if floors else float("nan")
+    return _target(name, not below, margin, missed_at=below, kind="paper", **_who(cells[0], table))
+
+
+def _floor_targets(cells: list, floors, table: str) -> list[dict]:
+    """Each ``(a_max, floor)`` of ``floors`` that ``cells`` have: every cell at those a_max at or above the floor."""
+    by = {round(c["enemy_max_accel"], 4): c["success_rate"] for c in cells}
+    out = []
+    for accels, floor in floors:
+        have = [(by[round(a, 4)], a) for a in accels if round(a, 4) in by]
+        if have:
+            rate, at = min(have)
+            where = f"at {accels[0]:g}" if len(accels) == 1 else f"at every a_max from {accels[0]:g} to {accels[-1]:g}"
+            out.append(_target(f"≥ {floor:.0%} {where}", rate >= floor, rate - floor, rate, f"a_max {at:g}",
+                               kind="floor", **_who(cells[0], table)))
+    return out
+
+
+def _flagship_target(mine: list, theirs: list, table: str) -> dict:
+    """``mine`` at or above the flagship's cells (``theirs``) at every a_max."""
+    gaps = [(c["enemy_max_accel"], c["success_rate"] - f["success_rate"]) for c, f in zip(mine, theirs)]
+    behind = [a for a, gap in gaps if gap < 0]
+    return _target("at or above the flagship (`flag`) in every cell", not behind, min(g for _, g in gaps),
+                   missed_at=behind, kind="flagship", **_who(mine[0], table))
+
+
 # -- the report ------------------------------------------------------------------------------------------------
-def _table_vs_paper(curves: dict, paper: dict, no_margin=()) -> list[str]:
-    """One row per policy (each learned one in both modes), one column per enemy a_max; the paper's row first. Each
-    cell but those of ``no_margin``'s rows has its margin to the paper in brackets."""
-    accels = [c["enemy_max_accel"] for c in next(iter(curves.values()))]
-    lines = ["| policy | " + " | ".join(f"{a:.2f} ({a / 0.3:.2f})" for a in accels) + " |",
-             "|---|" + "---|" * len(accels),
-             "| **paper** | " + " | ".join(pct(paper.get(round(a, 4))) for a in accels) + " |"]
-    for label, cells in curves.items():
-        margins = [None if label in no_margin else _margin(c, paper) for c in cells]
-        row = [format_cell(c) + ("" if m is None else f" ({m:+.1f})") for c, m in zip(cells, margins)]
-        lines.append(f"| {label} | " + " | ".join(row) + " |")
-    return lines
-
-
 def compared(curves: dict) -> dict:
     """The policies compared with the paper: each learned one's sampled cells, and the scripted ones."""
     return {label: cells for label, cells in curves.items() if not label.endswith(f"[{MODES[1]}]")}
 
 
-# The aims beyond the paper for ours (issue 22): (a_max the floor holds at, floor).
+# The bars beyond the paper for ours from scratch: (a_max the floor holds at, floor).
 TABLE4_AIMS = ((PAPER_ACCELS, 0.90),)
 TABLE5_AIMS = ((tuple(a for a in PAPER_ACCELS if a <= 0.75), 0.99), ((0.9,), 0.95))
+SCRIPTED_KEYS = {"formation": "form", "formation-tuned": "tuned", "heuristic": "heur"}
 
 
-def _targets(curves: dict, paper: dict, floors=()) -> list[str]:
-    """Per policy: every row at or above the paper's (a 100% row needs >= 99%), and each ``(a_max, floor)`` of
-    ``floors``: met or not, with the margin of its worst cell in points."""
-    out = []
+def policy_key(label: str, cell: dict, cfg: ReportConfig, runs=()) -> str:
+    """The short column key of a row of Tables 4 and 5, from who played its cells: ``bio0``, ``orig0``, ... (ours
+    from scratch, by seed index), ``flag`` (the flagship), ``form``, ``tuned``, ``heur`` (the scripted policies),
+    ``y1s0`` (your first run, seed index 0)."""
+    policy, index = cell["policy"], cell["seed_index"]
+    if cell["mode"] is None:
+        return SCRIPTED_KEYS.get(policy, policy)
+    if label.startswith(YOURS):
+        return f"y{[r['path'] for r in runs].index(policy) + 1}s{index}"
+    if policy == cfg.bio:
+        return "flag"
+    return {cfg.bio_scratch: "bio", cfg.original_scratch: "orig"}.get(policy, policy) + str(index)
+
+
+def _short_table(columns: dict, paper: dict) -> list[str]:
+    """Rows: each enemy a_max (its ratio to ours); columns: the paper's, then ``{key: cells}``; a cell: success."""
+    accels = [c["enemy_max_accel"] for c in next(iter(columns.values()))]
+    lines = ["| a_max (ratio) | paper | " + " | ".join(columns) + " |", "|---|" + "---:|" * (len(columns) + 1)]
+    for i, a in enumerate(accels):
+        lines.append(f"| {a:.2f} ({a / 0.3:.2f}) | {pct(paper.get(round(a, 4)))} | "
+                     + " | ".join(pct(cells[i]["success_rate"]) for cells in columns.values()) + " |")
+    return lines
+
+
+def _legend(curves: dict, keys: dict) -> list[str]:
+    """A line per key of a table: the policy's full label and its checkpoint (both modes share a key)."""
+    out = {}
     for label, cells in curves.items():
-        by = {round(c["enemy_max_accel"], 4): c["success_rate"] for c in cells}
-        paper_floors = [((a,), 0.99 if paper[a] >= 1.0 else paper[a]) for a in sorted(by) if a in paper]
-        below = [a for (a,), floor in paper_floors if by[a] < floor]
-        margin = min(by[a] - floor for (a,), floor in paper_floors) if paper_floors else float("nan")
-        checks = [f"no row below the paper's: {'yes' if not below else 'no (' + ', '.join(f'{a:g}' for a in below) + ')'}"
-                  f" (worst margin {100 * margin:+.1f} points)"]
-        checks += _floors(by, floors)
-        out.append(f"- **{label}**: " + "; ".join(checks))
-    return out
+        mode, policy = cells[0]["mode"], cells[0]["policy"]
+        name = label.removesuffix(f" [{mode}]") if mode else label
+        out.setdefault(keys[label], f"- `{keys[label]}`: {name}" + ("" if mode is None or policy in name else
+                                                                    f" (`{policy}`)"))
+    return list(out.values())
 
 
-def _floors(by: dict, floors) -> list[str]:
-    checks = []
-    for accels, floor in floors:
-        have = [by[round(a, 4)] for a in accels if round(a, 4) in by]
-        if have:
-            where = f"at {accels[0]:g}" if len(accels) == 1 else f"at every a_max from {accels[0]:g} to {accels[-1]:g}"
-            checks.append(f"≥ {floor:.0%} {where}: {'yes' if min(have) >= floor else 'no'} "
-                          f"(worst {pct(min(have))}, {100 * (min(have) - floor):+.1f} points)")
-    return checks
-
-
-def _beyond_paper(curves: dict, floors) -> list[str]:
-    """Ours (seed index 0) against the flagship, the teacher's copy, cell by cell, and the aims' floors, in each mode."""
-    out = []
-    for ours, mode in ((ours_label(space, 0), mode) for space in ACTION_SPACES for mode in MODES):
-        mine, theirs = curves.get(mode_label(ours, mode)), curves.get(mode_label(FLAGSHIP, mode))
-        if mine is None or theirs is None:
-            continue
-        gaps = [(c["enemy_max_accel"], c["success_rate"] - f["success_rate"]) for c, f in zip(mine, theirs)]
-        behind = [a for a, gap in gaps if gap < 0]
-        by = {round(c["enemy_max_accel"], 4): c["success_rate"] for c in mine}
-        checks = [f"at or above the flagship in every cell: {'yes' if not behind else 'no (' + ', '.join(f'{a:g}' for a in behind) + ')'}"
-                  f" (worst {100 * min(g for _, g in gaps):+.1f} points)"] + _floors(by, floors)
-        out.append(f"- **{ours}, {mode}**: " + "; ".join(checks))
-    return out
+def _details(summary: str, rows) -> list[str]:
+    """A folded table (an HTML details block) of ``rows`` [(who, a cell of :func:`report_cells`)]: each cell's
+    success, its Wilson 95% interval and its margin to the paper."""
+    lines = ["<details>", f"<summary>{summary}</summary>", "",
+             "| policy | mode | a_max | success | 95% CI | minus the paper [points] |", "|---|---|---:|---:|---|---:|"]
+    for who, c in rows:
+        margin = "-" if c["margin_points"] is None else f"{c['margin_points']:+.1f}"
+        lines.append(f"| {who} | {c['mode'] or '-'} | {c['enemy_max_accel']:.2f} | {pct(c['success_rate'])} | "
+                     f"{interval(c)} | {margin} |")
+    return lines + ["", "</details>"]
 
 
 def _header(cfg: ReportConfig, data: dict, command: str) -> list[str]:
@@ -585,43 +695,75 @@ def _header(cfg: ReportConfig, data: dict, command: str) -> list[str]:
         "its tables. "
         + ("Tables 3-5 and Figures 17-19 only (`--tables-only`). " if cfg.tables_only else "") +
         f"Episodes: {cfg.episodes} a cell (episode seed {cfg.seed}; the same episodes for every policy of a table); "
-        "intervals are Wilson 95%. Our UAVs' a_max is 0.3 m/s² (Table 1), so the ratio is a_max^enemy / 0.3. "
+        "intervals are Wilson 95%, in the folded tables and in `report.json`. Our UAVs' a_max is 0.3 m/s² (Table 1), "
+        "so the ratio is a_max^enemy / 0.3. "
         "**Learned policies are compared with the paper on sampled actions** (drawn from the policy's distribution), "
         "the mode the paper's tool most likely reported: Unity ML-Agents samples at inference unless "
-        "`BehaviorParameters.DeterministicInference` is set, and it is off by default (decision T23). Each learned "
-        "policy's greedy (argmax) success is shown beside it. A paper row of 100% counts as met at ≥ 99%. "
-        f"\"{OURS}\" (Table 3's ours, Figure 17, the first rows of Tables 4 and 5) is learned without any teacher, "
-        "demonstration or scripted policy (`--preset scratch`); the flagship and the other runs of Table 3 started from a "
-        "scripted teacher (DAgger of `formation`, then PPO with a pull toward it), and are labelled so."
+        "`BehaviorParameters.DeterministicInference` is set, and it is off by default (docs/decisions.md, T23). Each "
+        "learned policy's greedy (argmax) success is shown too. A paper row of 100% counts as met at ≥ 99%. "
+        f"\"{OURS}\" (Table 3's ours, Figure 17, the `bio` and `orig` columns of Tables 4 and 5) is learned without "
+        "any teacher, demonstration or scripted policy (`--preset scratch`); the flagship and the other runs of Table 3 "
+        "started from a scripted teacher (DAgger of `formation`, then PPO with a pull toward it), and are labelled so."
         + (f" \"{YOURS}\" rows play in the paper's world whatever world they trained in; one trained in another is "
            "labelled with the fields that differ and gets no margin to the paper." if yours else ""),
         "",
     ]
 
 
-# Tables 4 and 5: (title, data key, the paper's, the aims beyond it, the figure, a note under the table).
+# Tables 4 and 5: (title, data key, the paper's, the bars beyond it, the figure).
 TABLES = (("Table 4: the attack group of 4 vs the enemy's a_max (Figure 18)", "table4", PAPER_TABLE4, TABLE4_AIMS,
-           "![Figure 18](fig18_group_success.png)", ["", "Columns: enemy a_max [m/s²] (ratio). Brackets after a cell: "
-                                                      "it minus the paper's, in percentage points."]),
+           "![Figure 18](fig18_group_success.png)"),
           ("Table 5: the swarm of 12 in 3 groups vs the enemy's a_max (Figure 19)", "table5", PAPER_TABLE5, TABLE5_AIMS,
-           "![Figure 19](fig19_swarm_success.png)", []))
+           "![Figure 19](fig19_swarm_success.png)"))
 
 
-def _table_section(data: dict, title: str, key: str, paper: dict, aims, figure: str, note: list[str]) -> list[str]:
+def _table_section(data: dict, cfg: ReportConfig, cells: list, targets: list, title: str, key: str, paper: dict,
+                   aims, figure: str) -> list[str]:
+    """A table of Tables 4 and 5: success per policy key at each a_max (sampled, then greedy), the legend, every
+    cell with its interval and margin (folded), the targets (added to ``targets``) and the figure."""
+    curves = data[key]
+    keys = {label: policy_key(label, c[0], cfg, data.get("runs", ())) for label, c in curves.items()}
+    by_mode = {m: {keys[label]: c for label, c in curves.items() if (c[0]["mode"] or MODES[0]) == m} for m in MODES}
+    lines = [f"## {title}", "", "Success at each enemy a_max [m/s²] (its ratio to our a_max), with sampled actions for "
+             "the learned policies (the mode compared with the paper) and the scripted ones as they are:", ""]
+    lines += _short_table(by_mode["sampled"], paper)
+    if by_mode["greedy"]:
+        lines += ["", "The same learned policies with greedy (argmax) actions:", ""] + _short_table(by_mode["greedy"], paper)
+    lines += ["", "Policies:", ""] + _legend(curves, keys) + [""]
+    lines += _details(f"{title.split(':')[0]}: every cell with its interval and its margin to the paper",
+                      [(f"`{keys[c['label']]}`", c) for c in cells if c["table"] == key])
+    return lines + _table_targets(data, keys, targets, key, paper, aims) + ["", figure, ""]
+
+
+def _table_targets(data: dict, keys: dict, targets: list, key: str, paper: dict, aims) -> list[str]:
+    """Each compared row against the paper's, and ours from scratch (seed index 0) against the flagship and the bars
+    beyond the paper, in each mode; the targets are added to ``targets``."""
     curves, skip = data[key], uncompared(data)
-    lines = [f"## {title}", ""] + _table_vs_paper(curves, paper, skip) + note
-    lines += ["", "Against the paper (sampled; the scripted policies as they are):"]
-    lines += _targets({k: v for k, v in compared(curves).items() if k not in skip}, paper)
-    lines += [f"- **{label}**: not compared with the paper: trained in another world, played in the paper's here"
-              for label in compared(curves) if label in skip]
-    return lines + ["", "Beyond the paper (aims of issue 22):"] + _beyond_paper(curves, aims) + ["", figure, ""]
+    lines = ["", "Against the paper (sampled; the scripted policies as they are), every a_max at or above the paper's:"]
+    for label, cells in compared(curves).items():
+        if label in skip:
+            lines.append(f"- `{keys[label]}`: not compared with the paper: trained in another world, played in the "
+                         "paper's here")
+            continue
+        targets.append(_paper_target(f"`{keys[label]}`", cells, paper, key))
+        lines.append(f"- {targets[-1]['name']}: {verdict(targets[-1])}")
+    lines += ["", "Beyond the paper, ours from scratch (seed index 0) against the flagship and the bars set for it:"]
+    for label, mode in ((mode_label(ours_label(s, 0), m), m) for s in ACTION_SPACES for m in MODES):
+        mine, theirs = curves.get(label), curves.get(mode_label(FLAGSHIP, mode))
+        if mine is not None and theirs is not None:
+            found = [_flagship_target(mine, theirs, key)] + _floor_targets(mine, aims, key)
+            targets += found
+            lines.append(f"- `{keys[label]}`, {mode}: " + "; ".join(f"{t['name']}: {verdict(t)}" for t in found))
+    return lines
 
 
 def write_report(out: Path, cfg: ReportConfig, data: dict, times: dict, command: str) -> Path:
-    """REPORT.md (the sections of the stages ``data`` holds) and report.json (``data`` itself) in ``out``."""
-    lines = _header(cfg, data, command) + _table3_section(data["table3"])
+    """REPORT.md (the sections of the stages ``data`` holds) and report.json (``data`` itself, with every cell in
+    one flat list, ``cells``, and the targets, ``targets``) in ``out``."""
+    cells, targets = report_cells(data), []
+    lines = _header(cfg, data, command) + _table3_section(data["table3"], cells, targets)
     for table in TABLES:
-        lines += _table_section(data, *table)
+        lines += _table_section(data, cfg, cells, targets, *table)
     if "beyond_teacher" in data:  # not with tables_only
         lines += _beyond_teacher_section(data["beyond_teacher"]) + _off_table_section(data["off_table"])
     lines += _figure17_section(data)
@@ -633,31 +775,37 @@ def write_report(out: Path, cfg: ReportConfig, data: dict, times: dict, command:
     lines += [f"| total | {sum(times.values()):.1f} |", ""]
     path = out / "REPORT.md"
     atomic_write_text(path, "\n".join(lines) + "\n")
-    atomic_write_text(out / "report.json", json.dumps(dict(config=dataclasses.asdict(cfg), times=times, **data),
-                                                      indent=1, default=float))
+    report = dict(dict(config=dataclasses.asdict(cfg), times=times, **data), cells=cells, targets=targets)
+    atomic_write_text(out / "report.json", json.dumps(report, indent=1, default=float))
     return path
 
 
-def _table3_section(t3) -> list[str]:
+def _per_seed(cells) -> str:
+    """Each seed's success in order: ``98.7%, 99.1%, 97.4%`` (each after its seed index unless they are 0, 1, ...)."""
+    plain = [c.get("seed_index") for c in cells] == list(range(len(cells)))
+    return ", ".join(pct(c["success_rate"]) if plain else f"{c['seed_index']}: {pct(c['success_rate'])}" for c in cells)
+
+
+def _table3_section(t3, cells: list, targets: list) -> list[str]:
     lines = ["## Table 3: final success rate of the two action spaces", "",
              f"Ours is learned **{SCRATCH}**: no teacher, no demonstrations, a curriculum on the enemy's a_max "
              "(`--preset scratch`). The runs that started from the scripted teacher follow, labelled.", "",
-             "| action space | run | paper | ours: training log (last chunk) | ours: fresh sampled at a_max 0.45, per seed "
-             "| ours: fresh greedy at a_max 0.45, per seed |",
-             "|---|---|---:|---:|---|---|"]
+             "| action space | run | paper | training log: success | its episodes | env-steps | sampled at 0.45, per "
+             "seed | greedy at 0.45, per seed |",
+             "|---|---|---:|---:|---:|---:|---:|---:|"]
     for r in t3:
-        fresh = ", ".join(f"seed {f['train_seed']}: {format_cell(f)}" for f in r["fresh"])
-        sampled = ", ".join(f"seed {f['train_seed']}: {format_cell(c)}" for f, c in zip(r["fresh"], r["sampled"]))
-        log = ("no metrics.csv beside it" if not r["logged"] else "no episode ended in it" if r["logged_success"] is None
-               else f"{pct(r['logged_success'])} over {r['logged_episodes']} sampled episodes")
-        lines.append(f"| {r['space']} | {_table3_label(r)} (`{r['folder']}`) | {pct(r['paper'])} | {log}, {r['seeds']} "
-                     f"seed(s), {r['env_steps'] / 1e6:.2f}M env-steps | {sampled} | {fresh} |")
-
+        log = ("no metrics.csv" if not r["logged"] else "none ended" if r["logged_success"] is None
+               else pct(r["logged_success"]))
+        lines.append(f"| {r['space']} | {_table3_label(r)} (`{r['folder']}`) | {pct(r['paper'])} | {log} | "
+                     f"{r['logged_episodes']:,} | {r['env_steps'] / 1e6:.2f}M | {_per_seed(r['sampled'])} | "
+                     f"{_per_seed(r['fresh'])} |")
     lines += ["", "The training log counts the training episodes of the last PPO chunk (sampled actions) of all seeds, at "
               "the enemy a_max the run trained at then: the curriculum's level for the runs from scratch, a spread over "
-              "[0.45, 1.0] for the flagship. The fresh columns are 1000 new episodes at 0.45 for each seed's best.ckpt.", ""]
-    lines += _table3_targets(t3) + [""]
-    return lines
+              f"[0.45, 1.0] for the flagship. The fresh columns are {t3[0]['fresh'][0]['episodes']} new episodes at 0.45 "
+              "for each seed's best.ckpt, in the order of the seed index.", ""]
+    lines += _details("Table 3: every seed with its interval and its margin to the paper",
+                      [(f"`{c['policy']}` seed index {c['seed_index']}", c) for c in cells if c["table"] == "table3"])
+    return lines + [""] + _table3_targets(t3, targets) + [""]
 
 
 def _table3_label(row: dict) -> str:
@@ -667,7 +815,7 @@ def _table3_label(row: dict) -> str:
     return row["recipe"] if row["recipe"] == SCRATCH else f"with teacher: {row['recipe']}"
 
 
-def _your_table3_targets(t3) -> list[str]:
+def _your_table3_targets(t3, targets: list) -> list[str]:
     """Each of your runs against the paper's Table 3, every seed at 0.45 in both modes (none from another world)."""
     lines = []
     for r in (r for r in t3 if r["recipe"] == YOURS):
@@ -676,10 +824,10 @@ def _your_table3_targets(t3) -> list[str]:
                          f"{PAPER_TABLE3[r['space']]:.0%}, trained in another world ({world_text(r['world'])})")
             continue
         for mode, key in (("sampled", "sampled"), ("greedy", "fresh")):
-            worst = min(c["success_rate"] for c in r[key])
-            lines.append(f"- {YOURS} `{r['folder']}` ({r['space']}), {mode}: ≥ {r['paper']:.0%} in every seed shown: "
-                         f"{'yes' if worst >= r['paper'] else 'no'} (worst seed {pct(worst)}, "
-                         f"{100 * (worst - r['paper']):+.1f} points)")
+            targets.append(_seed_target(f"{YOURS} `{r['folder']}` ({r['space']}), {mode}, ≥ {r['paper']:.0%} in every "
+                                        "seed shown", r[key], r["paper"], kind="table3", table="table3",
+                                        policy=r["folder"], mode=mode))
+            lines.append(f"- {targets[-1]['name']}: {verdict(targets[-1])}")
     return ["", "Your runs against the paper's Table 3:"] + lines if lines else []
 
 
@@ -688,17 +836,19 @@ def _table3_cells(t3, recipe: str, space: str, mode: str) -> list:
     return [c for r in t3 if r["space"] == space and r["recipe"] == recipe for c in r[key]]
 
 
-def _table3_targets(t3) -> list[str]:
-    """Issue 22's Table 3 targets from scratch (every seed, both modes, bio ≥ 97% and original ≥ 89%), the two spaces'
-    seed means (and at the harder a_max when both are ≥ 99%), and issue 13's target for the flagship."""
-    lines = ["Targets from scratch (issue 22), every seed at 0.45 in both modes:"]
+def _table3_targets(t3, targets: list) -> list[str]:
+    """The paper's Table 3 for the runs from scratch (every seed, both modes, bio ≥ 97% and original ≥ 89%), the two
+    spaces' seed means (and at the harder a_max when both are ≥ 99%), and the flagship's bar: ≥ 99% at 0.45 in every
+    seed, greedy; the targets are added to ``targets``."""
+    lines = ["The paper's Table 3 as the bar for the runs from scratch, every seed at 0.45 in both modes:"]
     for space in ACTION_SPACES:
         for mode in MODES:
-            rates = [c["success_rate"] for c in _table3_cells(t3, SCRATCH, space, mode)]
-            if rates:
+            cells = _table3_cells(t3, SCRATCH, space, mode)
+            if cells:
                 floor = PAPER_TABLE3[space]
-                lines.append(f"- {space}, {mode}: ≥ {floor:.0%} in every seed: {'yes' if min(rates) >= floor else 'no'} "
-                             f"(worst seed {pct(min(rates))}, {100 * (min(rates) - floor):+.1f} points)")
+                targets.append(_seed_target(f"{space}, {mode}, ≥ {floor:.0%} in every seed", cells, floor,
+                                            kind="table3", table="table3", policy=cells[0]["policy"], mode=mode))
+                lines.append(f"- {targets[-1]['name']}: {verdict(targets[-1])}")
     means = {(s, m): float(np.mean([c["success_rate"] for c in _table3_cells(t3, SCRATCH, s, m)]))
              for s in ACTION_SPACES for m in MODES if _table3_cells(t3, SCRATCH, s, m)}
     if ("bio", "sampled") in means and ("original", "sampled") in means:
@@ -710,11 +860,12 @@ def _table3_targets(t3) -> list[str]:
         lines.append("Both at ≥ 99%, so compared at harder enemies too (sampled, seed means): " + "; ".join(
             f"a_max {a:g}: " + ", ".join(f"{r['space']} {pct(np.mean([cells[i]['success_rate'] for cells in r['harder']]))}"
                                          for r in harder) for i, a in enumerate(HARDER_TABLE3)))
-    flagship = [c["success_rate"] for s in ACTION_SPACES for c in _table3_cells(t3, "flagship", s, "greedy")]
+    flagship = [c for s in ACTION_SPACES for c in _table3_cells(t3, "flagship", s, "greedy")]
     if flagship:
-        lines += ["", "Target (issue 13), ≥ 99% at 0.45 in every seed of the flagship, both spaces, greedy: "
-                  + ("yes" if min(flagship) >= 0.99 else "no") + f" (worst seed {pct(min(flagship))})."]
-    return lines + _your_table3_targets(t3)
+        targets.append(_seed_target("The flagship's bar, ≥ 99% at 0.45 in every seed of both spaces, greedy", flagship,
+                                    0.99, policy_named=True, kind="flagship", table="table3", mode="greedy"))
+        lines += ["", f"{targets[-1]['name']}: {verdict(targets[-1])}."]
+    return lines + _your_table3_targets(t3, targets)
 
 
 def _beyond_teacher_section(data: dict) -> list[str]:
@@ -797,7 +948,8 @@ def _scale_section(rows, cfg) -> list[str]:
         ratios = {u: c / cost[12] for u, c in cost.items()}
         worst = max(ratios.values())
         lines += ["", "Cost per UAV-step relative to 12 UAVs: " + ", ".join(f"{u}: {x:.2f}x" for u, x in ratios.items())
-                  + f"; target (no size above 1.5x): {'yes' if worst <= 1.5 else 'no'}. The cost falls with size because "
+                  + f"; target, no size above 1.5x: {'met' if worst <= 1.5 else 'missed'} (worst {worst:.2f}x). "
+                  "The cost falls with size because "
                   "each step's fixed overhead (the loop, the queue, one actor call per attack group) is shared by more UAVs."]
     lines += ["", "![scale](scale.png)", ""]
     return lines
