@@ -8,13 +8,10 @@ import sys
 import time
 from pathlib import Path
 
-import jax
-
-from packhunt.core.evaluate import run_episodes, summarize_results
+from packhunt.app import trained
 from packhunt.io import read_csv_rows
-from packhunt.app.trained import load
 from packhunt.train import checkpoint
-from packhunt.train.config import from_dict
+from packhunt.train.config import flat_table, from_dict
 from packhunt.train.runner import METRICS, train
 
 
@@ -28,10 +25,11 @@ def first_at(rows: list[dict], seed: int, target: float):
 
 def train_and_evaluate(config, run: Path, env, params, episodes: int, target: float, reuse: Path | None = None) -> dict:
     """Train ``config`` afresh into ``run`` (or, with ``reuse``, take that finished run of the same config); each
-    seed's ``best.ckpt`` policy plays ``episodes`` episodes of ``env`` (``packhunt eval``'s seed 0), in the env of its
-    obs_stack and decision period. Returns the training time, the PPO env-steps/s, the held-out scores and one
-    summary per seed (greedy) with ``first_at_s`` (the wall time to ``target`` on the held-out episodes), and one
-    summary per seed of the sampled policy on the same episodes (``sampled_cells``)."""
+    seed's ``best.ckpt`` policy plays ``episodes`` episodes of ``env`` at its enemy a_max (``packhunt eval``'s seed 0),
+    in the env of its obs_stack and decision period. Returns the training time, the PPO env-steps/s, the held-out
+    scores, one result cell per seed (greedy, :meth:`TrainedPolicy.cells`, its training seed ``train_seed``) with
+    ``first_at_s`` (the wall time to ``target`` on the held-out episodes), and one cell per seed of the sampled
+    policy on the same episodes (``sampled_cells``)."""
     if reuse is None:
         shutil.rmtree(run, ignore_errors=True)
         t0 = time.perf_counter()
@@ -41,16 +39,10 @@ def train_and_evaluate(config, run: Path, env, params, episodes: int, target: fl
         run, rows, best = reuse, *finished_run(reuse, config)
         train_s = float(rows[-1]["wall_s"])
     cells, sampled = [], []
-    for i in range(config.num_seeds):
-        learned = load(run, i)
-        played = learned.wrap(env)
-        seed = config.seed + i
+    for learned in trained.load_seeds(run):
         for mode, out in (("greedy", cells), ("sampled", sampled)):
-            policy = learned.policy(played, mode)
-            res = jax.jit(lambda p, k, policy=policy: run_episodes(played, p, policy, k, episodes))(
-                params, jax.random.PRNGKey(0))
-            out.append(dict(seed=seed, **summarize_results(res.outcome, res.steps, env.config.dt)))
-        cells[-1]["first_at_s"] = first_at(rows, seed, target)
+            out += learned.cells(env, params, mode, 0, episodes, [float(params.enemy_max_accel)], policy=str(run))
+        cells[-1]["first_at_s"] = first_at(rows, learned.train_seed, target)
     ppo = [float(r["env_steps_per_s"]) for r in rows if r["phase"] == "ppo"]
     return dict(train_s=round(train_s, 1), env_steps_per_s=sum(ppo) / max(len(ppo), 1),
                 best_held_out=best, cells=cells, sampled_cells=sampled, reused=None if reuse is None else str(reuse))
@@ -62,7 +54,8 @@ def finished_run(run: Path, config) -> tuple[list[dict], list[float]]:
     meta, _ = checkpoint.read_header(checkpoint.resolve(run / "best.ckpt"))
     stored = from_dict(meta["config"])
     if stored != config:
-        diff = {k: (v, getattr(config, k)) for k, v in vars(stored).items() if getattr(config, k) != v}
+        wanted = flat_table(config)
+        diff = {k: (v, wanted.get(k)) for k, v in flat_table(stored).items() if wanted.get(k) != v}
         sys.exit(f"{run}: trained with another config than the ablation's: {diff} (stored, wanted)")
     rows = read_csv_rows(run / METRICS)
     if not rows or int(rows[-1]["env_steps"]) < config.num_updates * config.steps_per_update:

@@ -46,9 +46,9 @@ def main() -> None:
         if digest is None:
             digest = hashlib.sha256(b"".join(np.asarray(x).tobytes() for x in jax.tree_util.tree_leaves(runner.params)))
     cfg = trainer.config
-    rate = cfg.updates_per_chunk * cfg.steps_per_update * args.seeds / best
+    rate = cfg.run.updates_per_chunk * cfg.steps_per_update * args.seeds / best
     print(f"{packhunt.__file__}: {args.preset} x{args.seeds}: compile {compile_s:.1f} s, chunk {best:.2f} s, "
-          f"{rate:,.0f} decisions/s ({rate * cfg.decision_period:,.0f} steps of dt/s), params after one chunk "
+          f"{rate:,.0f} decisions/s ({rate * cfg.actor.decision_period:,.0f} steps of dt/s), params after one chunk "
           f"{digest.hexdigest()[:16]}", flush=True)
 
 

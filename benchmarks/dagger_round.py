@@ -42,7 +42,7 @@ def main() -> None:
     overrides = {k: coerce(k, v) for k, v in (p.split("=", 1) for p in args.param)}
     for seeds in (int(s) for s in args.seeds.split(",")):
         run_s, compile_s, cfg = time_round(args.preset, seeds, **overrides)
-        print(f"{args.preset} x{seeds} (clone_steps {cfg.clone_steps}, {cfg.clone_envs} envs x {cfg.clone_rollout} "
+        print(f"{args.preset} x{seeds} (warm_start.steps {cfg.warm_start.steps}, {cfg.clone_envs} envs x {cfg.warm_start.rollout} "
               f"steps): one DAgger round {run_s:.1f} s, compile {compile_s:.1f} s", flush=True)
 
 

@@ -15,7 +15,9 @@ fresh episodes at enemy a_max 0.45 with its Wilson 95% interval.
 
     .venv/bin/python benchmarks/grouping_ablation.py --out docs/ablations      # make ablation-grouping
 
-Writes ``grouping.json`` and ``grouping.md`` under ``--out``; the runs go to ``--runs`` (not committed). Each seed
+Writes the result cells (labelled with the method, the training seed and the run's facts) as ``grouping.csv``,
+``grouping.json`` and ``grouping.md`` under ``--out`` (:func:`packhunt.app.results.write_cells`), after each arm;
+the runs go to ``--runs`` (not committed). Each seed
 trains as a run of its own: with three seeds vmapped in one run, jaxlib 0.10.2 crashed (a segfault in an XLA CPU
 thread) during the first DAgger round of the 8-UAV grouping run, twice; one seed a run did not.
 """
@@ -23,17 +25,14 @@ thread) during the first DAgger round of the 8-UAV grouping run, twice; one seed
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 from ablation_common import train_and_evaluate
 
 from packhunt import make
-from packhunt.io import atomic_write_text
+from packhunt.app.results import CELL_COLUMNS, format_cell, write_cells
 from packhunt.train.config import make_config
-from packhunt.params import UAVS_PER_GROUP
-from packhunt.app.results import format_cell
 
 BUDGET = dict(num_envs=256, clone_rounds=6, clone_steps=300, warmup_chunks=1, eval_every=1, eval_episodes=128)
 
@@ -43,15 +42,35 @@ def run_config(method: str, groups: int, seed: int, args):
     return make_config("fast", seed=seed, total_steps=args.total_steps, **BUDGET, **extra)
 
 
-def markdown(results: dict) -> str:
+COLUMNS = CELL_COLUMNS + ("method", "train_seed", "first_at_s", "train_s", "env_steps_per_s", "env_steps")
+
+
+def markdown(results: dict, cells) -> str:
+    """The table of the greedy ``cells``, one a run and seed."""
     lines = [f"| UAVs | method | seed | success, {results['episodes']} episodes [95% CI] | held-out ≥ "
              f"{results['target']:.0%} after | training wall time | PPO env-steps/s (first chunk compiles) |", "|---:|---|---:|---:|---:|---:|---:|"]
-    for run in results["runs"]:
-        for cell in run["cells"]:
-            first = "never" if cell["first_at_s"] is None else f"{cell['first_at_s']:.0f} s"
-            lines.append(f"| {UAVS_PER_GROUP * run['groups']} | {run['method']} | {cell['seed']} | {format_cell(cell)} "
-                         f"| {first} | {cell['train_s']:.0f} s | {cell['env_steps_per_s']:,.0f} |")
+    for cell in cells:
+        first = "never" if cell["first_at_s"] is None else f"{cell['first_at_s']:.0f} s"
+        lines.append(f"| {cell['uavs']} | {cell['method']} | {cell['train_seed']} | {format_cell(cell)} "
+                     f"| {first} | {cell['train_s']:.0f} s | {cell['env_steps_per_s']:,.0f} |")
     return "\n".join(lines) + "\n"
+
+
+def arm(method: str, groups: int, args) -> list[dict]:
+    """The greedy cells of one method on swarms of ``groups`` groups, one run a seed (see the module docstring),
+    labelled with the method and the run's facts."""
+    env, params = make("swarm", groups=groups, grouping=method == "grouping")
+    cells = []
+    for seed in range(args.seeds):
+        config = run_config(method, groups, seed, args)
+        r = train_and_evaluate(config, Path(args.runs) / f"{method}-{4 * groups}-s{seed}", env, params,
+                               args.episodes, args.target)
+        facts = dict(method=method, train_s=r["train_s"], env_steps_per_s=r["env_steps_per_s"],
+                     env_steps=config.clone_env_steps + config.run.total_steps)
+        cells += [dict(c, **facts) for c in r["cells"]]
+    print(f"{4 * groups} UAVs, {method}: " + ", ".join(
+        f"seed {c['train_seed']} {c['success_rate']:.1%} in {c['train_s']:.0f} s" for c in cells), flush=True)
+    return cells
 
 
 def main() -> int:
@@ -65,26 +84,15 @@ def main() -> int:
     ap.add_argument("--target", type=float, default=0.9)
     args = ap.parse_args()
     results = dict(budget=dict(BUDGET, total_steps=args.total_steps), seeds=args.seeds, episodes=args.episodes,
-                   target=args.target, enemy_accel=0.45, runs=[],
-                   command=" ".join(["benchmarks/grouping_ablation.py"] + sys.argv[1:]))
+                   target=args.target, enemy_accel=0.45)
+    command = " ".join(["benchmarks/grouping_ablation.py"] + sys.argv[1:])
+    cells = []
     for groups in (int(g) for g in args.groups.split(",")):
         for method in ("grouping", "direct"):
-            env, params = make("swarm", groups=groups, grouping=method == "grouping")
-            cells = []
-            for seed in range(args.seeds):  # one run a seed: see the module docstring
-                config = run_config(method, groups, seed, args)
-                r = train_and_evaluate(config, Path(args.runs) / f"{method}-{4 * groups}-s{seed}", env, params,
-                                       args.episodes, args.target)
-                cells += [dict(c, train_s=r["train_s"], env_steps_per_s=r["env_steps_per_s"]) for c in r["cells"]]
-            results["runs"].append(dict(method=method, groups=groups, cells=cells,
-                                        env_steps=config.clone_env_steps + config.total_steps))
-            print(f"{4 * groups} UAVs, {method}: " + ", ".join(
-                f"seed {c['seed']} {c['success_rate']:.1%} in {c['train_s']:.0f} s" for c in cells), flush=True)
-            out_dir = Path(args.out)
-            out_dir.mkdir(parents=True, exist_ok=True)
-            atomic_write_text(out_dir / "grouping.json", json.dumps(results, indent=1) + "\n")
-            atomic_write_text(out_dir / "grouping.md", markdown(results))
-    print(markdown(results))
+            cells += arm(method, groups, args)
+            write_cells(args.out, cells, command, "grouping", table=markdown(results, cells), columns=COLUMNS,
+                        meta=results, head=False)
+    print(markdown(results, cells))
     return 0
 
 

@@ -123,7 +123,7 @@ def measure(preset: str, seeds: int, updates: int, **overrides) -> dict:
     else:
         compiled, args, program = trainer.chunk.lower(runner).compile(), (runner,), f"one PPO chunk of {updates} updates"
     wall, parts = profile(compiled, *args)
-    axis = getattr(trainer.config, "seed_axis", "vmap")  # (commits before it had vmap alone)
+    axis = getattr(getattr(trainer.config, "run", trainer.config), "seed_axis", "vmap")  # (flat configs; before: vmap alone)
     return dict(preset=preset, seeds=seeds, seed_axis=axis, program=program, wall_s=wall,
                 parts=parts, top=top_ops(compiled, *args))
 

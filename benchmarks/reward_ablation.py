@@ -11,43 +11,57 @@ held-out evaluation at or above ``--target`` (or none).
 
 ``--reuse potential=runs/bio-scratch-s{seed}`` (repeatable, one per reward) takes that arm's seeds from runs already
 trained with exactly that config (checked: a run of a preset since changed is refused, naming the fields; the runs of
-``make scratch-runs`` are the scratch preset's potential arm); a seed whose folder does not exist is trained. Each seed's policy plays greedy and sampled on the same episodes. Writes ``reward.json`` and ``reward.md`` under ``--out``; the runs go to ``--runs`` (not committed).
+``make scratch-runs`` are the scratch preset's potential arm); a seed whose folder does not exist is trained. Each seed's policy plays greedy and sampled on the same episodes. Writes their result cells (labelled with the reward,
+the training seed and the run's facts) as ``reward.csv``, ``reward.json`` and ``reward.md`` under ``--out``
+(:func:`packhunt.app.results.write_cells`); the runs go to ``--runs`` (not committed).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 from ablation_common import train_and_evaluate
 
 from packhunt import make
-from packhunt.io import atomic_write_text
+from packhunt.app.results import CELL_COLUMNS, format_cell, outcome_share, pct, write_cells
 from packhunt.train.config import make_config
-from packhunt.app.results import format_cell
 
 REWARDS = ("potential", "dense", "sparse")
 
 
-def markdown(results: dict) -> str:
-    reused = [r for reward in REWARDS for r in results[reward]["reused"] if r]
+COLUMNS = CELL_COLUMNS + ("reward", "train_seed", "first_at_s", "best_held_out", "train_s", "reused")
+
+
+def markdown(results: dict, cells) -> str:
+    """The table of ``cells`` (each seed's greedy and sampled cells, labelled with its reward) under its caption."""
+    reused = [c["reused"] for c in cells if c["mode"] == "greedy" and c["reused"]]  # one a run
     reused = "" if not reused else "; reused runs (same config, checked): " + ", ".join(f"`{r}`" for r in reused)
     lines = [f"The `{results['preset']}` preset, {results['total_steps']:,} env-steps a seed (a decision every "
              f"{results['decision_period']} steps of 0.2 s), each seed trained alone{reused}.", "",
-             "| reward | seed | success, greedy, 1000 episodes [95% CI] | exposed | timeout | success, sampled | "
-             f"best held-out | first held-out ≥ {results['target']:.0%} |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
-    for reward in REWARDS:
-        r = results[reward]
-        sampled = r.get("sampled_cells") or [None] * len(r["cells"])
-        for cell, drawn, best in zip(r["cells"], sampled, r["best_held_out"]):
-            first = "never" if cell["first_at_s"] is None else f"{cell['first_at_s']:.0f} s"
-            n, split = cell["episodes"], cell["outcomes"]
-            lines.append(f"| {reward} | {cell['seed']} | {format_cell(cell)} | "
-                         f"{split['exposed'] / n:.1%} | {split['timeout'] / n:.1%} | "
-                         f"{'-' if drawn is None else format_cell(drawn)} | {best:.1%} | {first} |")
+             f"| reward | seed | success, greedy, {results['episodes']} episodes [95% CI] | exposed | timeout | "
+             f"success, sampled | best held-out | first held-out ≥ {results['target']:.0%} |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    sampled = {(c["reward"], c["train_seed"]): c for c in cells if c["mode"] == "sampled"}
+    for cell in (c for c in cells if c["mode"] == "greedy"):
+        first = "never" if cell["first_at_s"] is None else f"{cell['first_at_s']:.0f} s"
+        drawn = sampled.get((cell["reward"], cell["train_seed"]))
+        lines.append(f"| {cell['reward']} | {cell['train_seed']} | {format_cell(cell)} | "
+                     f"{outcome_share(cell, 'exposed')} | {outcome_share(cell, 'timeout')} | "
+                     f"{'-' if drawn is None else format_cell(drawn)} | {pct(cell['best_held_out'])} | {first} |")
     return "\n".join(lines) + "\n"
+
+
+def arm_cells(reward: str, runs: list[dict]) -> list[dict]:
+    """The cells of one reward's runs (of :func:`ablation_common.train_and_evaluate`), greedy then sampled per seed,
+    labelled with the reward and the run's facts."""
+    out = []
+    for run in runs:
+        facts = dict(reward=reward, best_held_out=run["best_held_out"][0], train_s=run["train_s"], reused=run["reused"])
+        first = run["cells"][0]["first_at_s"]
+        out += [dict(c, **facts, first_at_s=first) for c in run["cells"] + run["sampled_cells"]]
+    return out
 
 
 def reuse_patterns(ap, given: list[str]) -> dict[str, str]:
@@ -77,7 +91,8 @@ def main() -> int:
     reuse = reuse_patterns(ap, args.reuse)
     budget = {} if args.total_steps is None else {"total_steps": args.total_steps}
     results = dict(preset=args.preset, seeds=args.seeds, episodes=args.episodes, target=args.target, enemy_accel=0.45,
-                   teacher="none", command=" ".join(["benchmarks/reward_ablation.py"] + sys.argv[1:]))
+                   teacher="none")
+    cells = []
     for reward in REWARDS:
         runs = []
         for seed in range(args.seeds):
@@ -86,18 +101,14 @@ def main() -> int:
             found = Path(reuse[reward].format(seed=seed)) if reward in reuse else None
             runs.append(train_and_evaluate(config, Path(args.runs) / f"{reward}-s{seed}", env, params, args.episodes,
                                            args.target, found if found is not None and found.exists() else None))
-        results["total_steps"] = config.total_steps
-        results["decision_period"] = config.decision_period
-        results[reward] = r = dict(train_s=[x["train_s"] for x in runs], best_held_out=[x["best_held_out"][0] for x in runs],
-                                   cells=[x["cells"][0] for x in runs], sampled_cells=[x["sampled_cells"][0] for x in runs],
-                                   reused=[x["reused"] for x in runs])
-        print(f"{reward}: trained {sum(r['train_s']):.0f} s; success " + ", ".join(f"{c['success_rate']:.1%}" for c in r["cells"]),
-              flush=True)
-    out_dir = Path(args.out)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out_dir / "reward.json", json.dumps(results, indent=1) + "\n")
-    atomic_write_text(out_dir / "reward.md", markdown(results))
-    print(markdown(results))
+        results.update(total_steps=config.run.total_steps, decision_period=config.actor.decision_period)
+        cells += arm_cells(reward, runs)
+        print(f"{reward}: trained {sum(x['train_s'] for x in runs):.0f} s; success "
+              + ", ".join(f"{x['cells'][0]['success_rate']:.1%}" for x in runs), flush=True)
+    table = markdown(results, cells)
+    write_cells(args.out, cells, " ".join(["benchmarks/reward_ablation.py"] + sys.argv[1:]), "reward", table=table,
+                columns=COLUMNS, meta=results, head=False)
+    print(table)
     return 0
 
 

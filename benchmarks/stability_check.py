@@ -29,11 +29,23 @@ from flax import serialization
 
 from packhunt.io import atomic_write_text
 from packhunt.train import checkpoint
-from packhunt.train.config import PRESETS, coerce, from_dict
+from packhunt.train.config import PRESETS, coerce, current_name, from_dict
 from packhunt.train.mappo import Trainer
 
 # The update of the from-scratch recipe (the scratch preset, decision T18); ``--param`` replaces any of them.
-STABLE = {k: PRESETS["scratch"][k] for k in ("num_epochs", "num_minibatches", "clip_value", "anneal_lr", "decision_period")}
+STABLE = {k: PRESETS["scratch"][k] for k in ("ppo.num_epochs", "ppo.num_minibatches", "ppo.clip_value", "ppo.anneal_lr",
+                                              "actor.decision_period")}
+
+
+def replaced(config, values: dict):
+    """``config`` with ``values`` (dotted names: ``group.name``, or a top-level field) replaced, checked again."""
+    groups: dict[str, dict] = {}
+    top = {}
+    for name, value in values.items():
+        group, _, field = name.rpartition(".")
+        (groups.setdefault(group, {}) if group else top)[field] = value
+    new = {g: dataclasses.replace(getattr(config, g), **v) for g, v in groups.items()}
+    return dataclasses.replace(config, **top, **new).validate()
 
 
 def start_from(trainer: Trainer, path, seed_index: int, keep_critic: bool):
@@ -61,16 +73,17 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     meta, _ = checkpoint.read_header(checkpoint.resolve(args.checkpoint))
     start_config = from_dict(meta["config"])
-    settings = dict(STABLE, **{k: coerce(k, v) for k, v in (p.split("=", 1) for p in args.param)})
-    fixed = dict(enemy_max_accel=args.enemy_accel, enemy_max_accel_high=0.0, curriculum_start=0.0, curriculum_spread=0.0,
-                 curriculum_spread_from=0.0, curriculum_replay=0.0, potential_from=0.0, eval_scenario="group",
-                 eval_enemy_max_accels=str(args.enemy_accel), eval_episodes=args.episodes)
-    config = dataclasses.replace(start_config, teacher="none", pull_coef=0.0, num_seeds=1, warmup_chunks=0,
-                                 seed=start_config.seed + args.seed_index, total_steps=args.total_steps,
-                                 **dict(fixed, **settings)).validate()
+    settings = dict(STABLE, **{current_name(k): coerce(k, v) for k, v in (p.split("=", 1) for p in args.param)})
+    fixed = {"enemy_max_accel": args.enemy_accel, "enemy_max_accel_spread": None, "curriculum.start": None,
+             "curriculum.spread_from": None, "curriculum.potential_from": None, "evaluation.scenario": "group",
+             "evaluation.enemy_max_accels": (args.enemy_accel,), "evaluation.episodes": args.episodes,
+             "warm_start.teacher": "none", "warm_start.pull_coef": 0.0, "warm_start.warmup_chunks": 0,
+             "run.num_seeds": 1, "run.seed": start_config.run.seed + args.seed_index, "run.total_steps": args.total_steps}
+    config = replaced(start_config, dict(fixed, **settings))
     trainer = Trainer(config)
     # a critic of another reward or decision period values other returns: it is trained afresh first
-    keep_critic = (config.reward, config.decision_period) == (start_config.reward, start_config.decision_period)
+    keep_critic = (config.reward, config.actor.decision_period) == (start_config.reward,
+                                                                     start_config.actor.decision_period)
     runner = start_from(trainer, args.checkpoint, args.seed_index, keep_critic)
     eval_key, rows, t0 = trainer.eval_key(), [], time.perf_counter()
     chunks = ([("critic", trainer.warmup_chunk)] * (0 if keep_critic else args.critic_chunks)
@@ -86,7 +99,7 @@ def main(argv=None) -> int:
         runner, metrics = run(runner)
         sampled, greedy = score(runner, i)
         ended = max(int(np.sum(metrics.episodes)), 1)
-        row = {"chunk": i, "phase": phase, "env_steps": (i + 1) * config.updates_per_chunk * config.steps_per_update,
+        row = {"chunk": i, "phase": phase, "env_steps": (i + 1) * config.run.updates_per_chunk * config.steps_per_update,
                "greedy": greedy, "sampled": sampled, "train_success": int(np.sum(metrics.successes)) / ended,
                "entropy": float(np.mean(metrics.loss.entropy)), "approx_kl": float(np.mean(metrics.loss.approx_kl)),
                "wall_s": round(time.perf_counter() - t0, 1)}

@@ -12,10 +12,8 @@ import argparse
 import json
 from pathlib import Path
 
-import jax
-
-from packhunt import actor_env, make
-from packhunt.core.evaluate import actor_policy, run_episodes, summarize_results
+from packhunt import make
+from packhunt.app import trained
 from packhunt.train.config import coerce, make_config
 from packhunt.train.runner import train
 from packhunt.viz.training import plot_training_curves
@@ -37,14 +35,12 @@ def main() -> None:
         config = make_config("fast", action_space=space, total_steps=10**10, **overrides)
         out = Path(args.out) / space
         result = train(config, out, progress=False, time_limit_s=60 * args.minutes)
-        trainer, runner = result["trainer"], result["runner"]
-        actor_params = jax.tree_util.tree_map(lambda x: x[0], runner.params["actor"])
+        learned = trained.load(result["checkpoint"], 0)  # the final policy: the checkpoint written at the stop
         env, params = make("group", action_space=space, enemy_max_accel=config.enemy_max_accel)
-        env = actor_env(env, config.obs_stack, config.decision_period)  # the run's env (env itself for 1, 1)
-        policy = actor_policy(trainer.actor.apply, actor_params, env, "greedy")
-        res = jax.jit(lambda p, k: run_episodes(env, p, policy, k, args.episodes))(params, jax.random.PRNGKey(10_000))
-        summary[space] = dict(summarize_results(res.outcome, res.steps, env.config.dt),
-                              env_steps=int(result["rows"][-1]["env_steps"]), wall_s=float(result["rows"][-1]["wall_s"]))
+        (cell,) = learned.cells(env, params, "greedy", 10_000, args.episodes, [config.enemy_max_accel], "group",
+                                policy=str(out))
+        summary[space] = dict(cell, env_steps=int(result["rows"][-1]["env_steps"]),
+                              wall_s=float(result["rows"][-1]["wall_s"]))
         print(space, json.dumps(summary[space]), flush=True)
         runs[space] = out / "metrics.csv"
     how = "from scratch, no warm start" if overrides["teacher"] == "none" else f"warm start from {overrides['teacher']}"

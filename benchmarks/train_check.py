@@ -26,11 +26,8 @@ import sys
 import time
 from pathlib import Path
 
-import jax
-
-from packhunt.app.trained import load_actor
-from packhunt import actor_env, make
-from packhunt.core.evaluate import actor_policy, run_episodes, summarize_results
+from packhunt import make
+from packhunt.app import trained
 from packhunt.app.paper import PAPER_TABLE3
 from packhunt.train.config import coerce, make_config
 from packhunt.train.runner import train
@@ -58,7 +55,7 @@ def main() -> int:
     t0 = time.perf_counter()
     result = train(config, out, progress=sys.stdout.isatty())
     t_train = time.perf_counter() - t0
-    reports = [check_seed(args, config, result, i) for i in range(config.num_seeds)]
+    reports = [check_seed(args, config, result, i) for i in range(config.run.num_seeds)]
     t_eval = time.perf_counter() - t0 - t_train
     print(json.dumps(dict(train_s=round(t_train, 1), eval_s=round(t_eval, 1), seeds=reports), indent=1))
     passed = True
@@ -74,18 +71,14 @@ def main() -> int:
 
 
 def check_seed(args, config, result, index: int) -> dict:
-    """Seed ``index``'s best policy on fresh episodes at 0.45, greedy and sampled, and its curriculum's reach."""
-    out = Path(args.out)
-    logits_fn, actor_params, _ = load_actor(out, index)
-    # the paper's a_max 0.45 (a curriculum may train past it), in the env of the run's obs_stack and decision period
+    """Seed ``index``'s best policy on fresh episodes at 0.45, greedy and sampled (one result cell each), and its
+    curriculum's reach."""
+    learned = trained.load(args.out, index)
+    # the paper's a_max 0.45 (a curriculum may train past it); the cells play in the env of its obs_stack and period
     env, params = make("group", action_space=args.action_space, enemy_max_accel=0.45)
-    env = actor_env(env, config.obs_stack, config.decision_period)
-    summary = {}
-    for mode in ("greedy", "sampled"):
-        policy = actor_policy(logits_fn, actor_params, env, mode)
-        res = jax.jit(lambda p, k, policy=policy: run_episodes(env, p, policy, k, args.episodes))(params, jax.random.PRNGKey(0))
-        summary[mode] = summarize_results(res.outcome, res.steps, env.config.dt)
-    seed = config.seed + index
+    summary = {mode: learned.cells(env, params, mode, 0, args.episodes, [0.45], "group", policy=args.out)[0]
+               for mode in ("greedy", "sampled")}
+    seed = learned.train_seed
     rows = [r for r in result["rows"] if int(r["seed"]) == seed]
     first = next((float(r["wall_s"]) for r in rows if float(r["eval_success"]) >= args.target), None)
     levels = [float(r["curriculum_level"]) for r in rows if r.get("curriculum_level") == r.get("curriculum_level")]

@@ -50,14 +50,14 @@ def update_flops(trainer) -> float:
     (2 m n k) and, past the first layer, its input gradient (2 m n k), for the actor on every UAV sample and the
     critic on every env-step, over every epoch. Elementwise work is not counted."""
     cfg, env = trainer.config, trainer.env
-    actor = [env.obs_size] + [cfg.hidden] * cfg.layers + [env.n_actions]
-    critic = [env.global_state_size * cfg.groups] + [cfg.hidden] * cfg.layers + [4 * cfg.groups]
+    actor = [env.obs_size] + [cfg.ppo.hidden] * cfg.ppo.layers + [env.n_actions]
+    critic = [env.global_state_size * cfg.groups] + [cfg.ppo.hidden] * cfg.ppo.layers + [4 * cfg.groups]
 
     def per_sample(widths):
         macs = [a * b for a, b in zip(widths[:-1], widths[1:])]
         return 2 * (2 * sum(macs) + sum(macs[1:]))
 
-    return cfg.num_epochs * cfg.steps_per_update * (trainer.n_uavs * per_sample(actor) + per_sample(critic))
+    return cfg.ppo.num_epochs * cfg.steps_per_update * (trainer.n_uavs * per_sample(actor) + per_sample(critic))
 
 
 def matmul_gflops(rows: int, width: int) -> float:
@@ -83,12 +83,12 @@ def split(trainer, runner) -> dict:
     _, (traj, swarm_traj) = rollout(runner)
     batch = seeds(trainer._batch)
     flat = batch(traj, swarm_traj)
-    minibatches = jax.tree_util.tree_map(lambda x: x.reshape((x.shape[0], cfg.num_minibatches, -1) + x.shape[2:]), flat)
-    imitation = 0.0 if trainer.teacher is None else cfg.pull_coef
+    minibatches = jax.tree_util.tree_map(lambda x: x.reshape((x.shape[0], cfg.ppo.num_minibatches, -1) + x.shape[2:]), flat)
+    imitation = 0.0 if trainer.teacher is None else cfg.warm_start.pull_coef
 
     def loss(params, mb):
-        return ppo_loss(params, trainer.actor.apply, trainer.critic.apply, mb, cfg.clip_eps, cfg.vf_coef,
-                        cfg.ent_coef, 1.0, imitation, cfg.clip_value)[0]
+        return ppo_loss(params, trainer.actor.apply, trainer.critic.apply, mb, cfg.ppo.clip_eps, cfg.ppo.vf_coef,
+                        cfg.ppo.ent_coef, 1.0, imitation, cfg.ppo.clip_value)[0]
 
     def forward(params, mbs):  # one epoch of the loss alone
         return jax.lax.scan(lambda c, mb: (c + loss(params, mb), None), 0.0, mbs)[0]
@@ -106,11 +106,11 @@ def split(trainer, runner) -> dict:
     parts = dict(
         rollout=timed(rollout, runner),
         gae=timed(batch, traj, swarm_traj),
-        shuffle=cfg.num_epochs * timed(seeds(shuffle), runner.key, flat),
-        forward=cfg.num_epochs * timed(seeds(forward), runner.params, minibatches),
+        shuffle=cfg.ppo.num_epochs * timed(seeds(shuffle), runner.key, flat),
+        forward=cfg.ppo.num_epochs * timed(seeds(forward), runner.params, minibatches),
         learn=timed(learn, runner.params, runner.opt_state, flat, runner.key),
     )
-    fwd_bwd = cfg.num_epochs * timed(seeds(backward), runner.params, minibatches)
+    fwd_bwd = cfg.ppo.num_epochs * timed(seeds(backward), runner.params, minibatches)
     parts["backward"] = fwd_bwd - parts["forward"]
     parts["adam"] = max(parts["learn"] - fwd_bwd - parts["shuffle"], 0.0)
     return parts
@@ -123,18 +123,18 @@ def bare_env_decisions_per_s(trainer, runner) -> float:
     import jax.numpy as jnp
 
     cfg, env = trainer.config, trainer.env
-    actions = jnp.zeros((cfg.num_envs, trainer.n_uavs), jnp.int32)
+    actions = jnp.zeros((cfg.ppo.num_envs, trainer.n_uavs), jnp.int32)
 
     def one(state, level, key):
         params, axes = trainer.rollout_params_at(level)
 
         def body(s, k):
-            _, s, r, *_ = jax.vmap(env.step, in_axes=(0, 0, 0, axes))(jax.random.split(k, cfg.num_envs), s, actions, params)
+            _, s, r, *_ = jax.vmap(env.step, in_axes=(0, 0, 0, axes))(jax.random.split(k, cfg.ppo.num_envs), s, actions, params)
             return s, r.sum()
-        return jax.lax.scan(body, state, jax.random.split(key, cfg.rollout_len))
+        return jax.lax.scan(body, state, jax.random.split(key, cfg.ppo.rollout_len))
 
     keys = jax.random.split(jax.random.PRNGKey(0), runner.level.shape[0])
-    return cfg.num_envs * cfg.rollout_len / timed(jax.jit(jax.vmap(one)), runner.env_state, runner.level, keys)
+    return cfg.ppo.num_envs * cfg.ppo.rollout_len / timed(jax.jit(jax.vmap(one)), runner.env_state, runner.level, keys)
 
 
 def emit(**row) -> None:
@@ -156,7 +156,7 @@ def one_preset(preset: str, seed_counts: list[int], axes: list[str], updates: in
 
     single = build(1, "vmap")
     cfg = single[0].config
-    decisions = cfg.updates_per_chunk * cfg.steps_per_update
+    decisions = cfg.run.updates_per_chunk * cfg.steps_per_update
     for seeds, axis in ((s, a) for s in seed_counts for a in axes):
         _, runner, chunk = build(seeds, axis)
         ones, many = [], []
@@ -165,26 +165,26 @@ def one_preset(preset: str, seed_counts: list[int], axes: list[str], updates: in
             many.append(timed(chunk, runner, repeats=1))
             ones.append(timed(single[2], single[1], repeats=1))
         one_rate = decisions / (sum(ones) / len(ones))
-        emit(preset=preset, what="seeds", seeds=seeds, axis=axis, decision_period=cfg.decision_period,
+        emit(preset=preset, what="seeds", seeds=seeds, axis=axis, decision_period=cfg.actor.decision_period,
              one_seed_decisions_per_s=one_rate, decisions_per_s=decisions * seeds / min(many),
              ratio=decisions * seeds / min(many) / one_rate, one_seed_chunk_s=min(ones), chunk_s=min(many))
     trainer, runner, _ = single
     parts = split(trainer, runner)
     flops = update_flops(trainer)
     emit(preset=preset, what="split", parts=parts, update_gflops=flops / parts["learn"] / 1e9,
-         matmul_gflops=matmul_gflops(cfg.minibatch_size * trainer.n_uavs, cfg.hidden),
+         matmul_gflops=matmul_gflops(cfg.minibatch_size * trainer.n_uavs, cfg.ppo.hidden),
          rollout_decisions_per_s=cfg.steps_per_update / parts["rollout"],
          bare_env_decisions_per_s=bare_env_decisions_per_s(trainer, runner),
          eval_s=timed(trainer.evaluate, runner, trainer.eval_key(), repeats=1),
          curriculum_check_s=(timed(trainer.curriculum_check, runner, trainer.curriculum_key(), repeats=1)
-                             if cfg.curriculum_start else None))
-    if cfg.teacher != "none" and preset == "flagship":
+                             if cfg.curriculum.start else None))
+    if cfg.warm_start.teacher != "none" and preset == "flagship":
         from dagger_round import time_round  # beside this file
 
         for num_seeds in (1, max(seed_counts)):
             run_s, compile_s, config = time_round(preset, num_seeds)
             emit(preset=preset, what="dagger", seeds=num_seeds, compile_s=compile_s, seconds=run_s,
-                 rounds=config.clone_rounds)
+                 rounds=config.warm_start.rounds)
 
 
 def run_child(preset: str, args) -> tuple[list[dict], bool]:

@@ -9,13 +9,13 @@ Wall-clock is the run's own (all its vmapped seeds share the machine); env-steps
 from __future__ import annotations
 
 import argparse
-import csv
 from pathlib import Path
+
+from packhunt.io import read_csv_rows
 
 
 def summarize(folder: Path, target: float) -> list[str]:
-    with open(folder / "metrics.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
+    rows = read_csv_rows(folder / "metrics.csv")
     lines = []
     for seed in sorted({int(r["seed"]) for r in rows}):
         mine = [r for r in rows if int(r["seed"]) == seed]

@@ -88,19 +88,47 @@ def cells_markdown(cells) -> str:
     return "\n".join(lines) + "\n\n" + TIME_NOTE + ".\n"
 
 
-def write_cells(folder, cells, command: str) -> None:
-    """``eval.csv``, ``eval.json`` and ``eval.md`` of the cells in ``folder``, each written atomically."""
-    folder = Path(folder)
+def accel_table(cells, heads, row) -> str:
+    """A Markdown table of one row per ``row(cell)`` (a tuple of texts, under the headers ``heads``) and one column
+    per enemy a_max, in order of first appearance, each entry :func:`format_cell` ("-" where a row has no cell)."""
+    accels = list(dict.fromkeys(c["enemy_max_accel"] for c in cells))
+    lines = ["| " + " | ".join([*heads, *(f"{a:.2f}" for a in accels)]) + " |", "|" + "---|" * (len(heads) + len(accels))]
+    for key in dict.fromkeys(row(c) for c in cells):
+        mine = {c["enemy_max_accel"]: c for c in cells if row(c) == key}
+        lines.append("| " + " | ".join([*key, *(format_cell(mine[a]) if a in mine else "-" for a in accels)]) + " |")
+    return "\n".join(lines)
+
+
+def labelled(cells, **labels) -> list[dict]:
+    """Each cell with ``labels`` added, as ``packhunt eval`` labels the cells of
+    :func:`packhunt.core.evaluate.evaluate_grid` (policy, mode, scenario, action_space, a checkpoint's file)."""
+    return [dict(c, **labels) for c in cells]
+
+
+def cells_csv(cells, columns=CELL_COLUMNS) -> str:
+    """The cells as CSV text, one row a cell (:func:`flat_cell`), the ``columns`` in order (absent ones empty)."""
     buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=CELL_COLUMNS)
+    writer = csv.DictWriter(buf, fieldnames=columns, extrasaction="ignore")
     writer.writeheader()
     for c in cells:
-        writer.writerow(flat_cell(c))
-    atomic_write_text(folder / "eval.csv", buf.getvalue())
-    atomic_write_text(folder / "eval.json", json.dumps({"command": command, "cells": cells}, indent=1))
+        writer.writerow({**c, **flat_cell(c)})
+    return buf.getvalue()
+
+
+def write_cells(folder, cells, command: str, name: str = "eval", *, table: str | None = None,
+                columns=CELL_COLUMNS, meta: dict | None = None, head: bool = True) -> None:
+    """``NAME.csv``, ``NAME.json`` and ``NAME.md`` of the cells in ``folder``, each written atomically: the
+    one writer of ``packhunt eval --out`` and the benchmarks.
+
+    The CSV has a row a cell (``columns``: :data:`CELL_COLUMNS`, or more of the cells' labels); the JSON the
+    command, ``meta`` (a benchmark's other facts) and the cells; the Markdown, with ``head``, the command and the
+    checkpoints read, then ``table`` (default: :func:`cells_markdown`)."""
+    folder = Path(folder)
+    atomic_write_text(folder / f"{name}.csv", cells_csv(cells, columns))
+    atomic_write_text(folder / f"{name}.json", json.dumps({"command": command, **(meta or {}), "cells": cells}, indent=1))
     read = sorted({c["checkpoint"] for c in cells if c.get("checkpoint")})
-    head = f"`{command}`\n\n" + "".join(f"Checkpoint read: `{path}`\n\n" for path in read)
-    atomic_write_text(folder / "eval.md", head + cells_markdown(cells))
+    top = f"`{command}`\n\n" + "".join(f"Checkpoint read: `{path}`\n\n" for path in read) if head else ""
+    atomic_write_text(folder / f"{name}.md", top + (cells_markdown(cells) if table is None else table.rstrip() + "\n"))
 
 
 def console(file=None) -> Console:
