@@ -1,4 +1,4 @@
-"""The README's examples run as written.
+"""The README's examples run as written, and the commands of docs/ parse.
 
 - Every Python block runs here, each in its own test, found by the section it sits in (not by its index): the ONNX
   one in tests/test_export.py::test_readme_example (beside a model exported by the README's command, without JAX),
@@ -7,6 +7,11 @@
   commands) is in :data:`PLAN`, parses with the CLI's parser (a make target: ``make -n`` and the commands of its
   recipe), and names paths that exist (or that a command before it makes). Those that take a minute or less run
   as written in a fresh clone's folder; the plan says why each other one is only parsed.
+- Every command of docs/*.md and of checkpoints/*/COMMAND.md (those of packhunt, make and the repository's scripts,
+  but the ones written with a placeholder such as ``RUN``) parses the same way and names paths that exist, but run
+  folders and results (runs/, results/: what the runs there made); :data:`DOCS_RUNS` are run as written too.
+- Every ``packhunt train`` command of them all builds its run's config as the CLI builds it (the trainer stubbed out),
+  so a renamed or removed training parameter cannot linger in a command.
 """
 
 from __future__ import annotations
@@ -18,9 +23,11 @@ import shlex
 import shutil
 import subprocess
 from pathlib import Path
+from unittest import mock
 
 import pytest
 
+from packhunt.frontends import cli
 from packhunt.frontends.cli import build_parser, main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -76,7 +83,7 @@ BLOCK_CHECKS = {
     "The JAX API #0": _check_jax_api,
     "PettingZoo #0": _check_pettingzoo,
     "PettingZoo #1": _check_trained,
-    "Other learners: the batched env, Stable-Baselines3, RLlib #0": _check_vector,
+    "The batched Gymnasium env #0": _check_vector,
 }
 
 
@@ -106,15 +113,11 @@ EXPORT = RUN + " (and tests/test_export.py::test_readme_example runs the ONNX sn
 PLAN = {
     "make reproduce": "parsed: 14.2 min",
     "make test": "parsed: the test suite itself",
-    "packhunt reproduce --train": "parsed: trains two runs of 15-24 min, then the 14.2 min report",
-    "make demo": SLOW,
     "make test-all": "parsed: the test suite itself",
-    "packhunt eval --checkpoint checkpoints/bio --enemy-accel 0.45:0.9:0.05 --groups 1,3 --out results/eval-bio":
-        "parsed: 40 cells of 1000 episodes, minutes",
+    "make demo": SLOW,
     "make test-clients": "parsed: a test suite (and builds .venv-clients)",
     "nice -n 5 .venv-clients/bin/python examples/sb3_ppo.py --minutes 15 --seed 0": "parsed: trains for 15 min",
     "make bench-vector": "parsed: a throughput benchmark (timed repeats; meaningless beside the tests)",
-    "make bench-env": "parsed: a throughput benchmark (timed repeats; meaningless beside the tests)",
     "packhunt export --checkpoint checkpoints/bio --out policy.onnx": EXPORT,
     ".venv/bin/packhunt sweep --config examples/sweep.toml --out runs/sweep": "parsed: trains 8 runs of 100k env-steps",
     ".venv/bin/packhunt sweep --config examples/sweep.toml --out runs/sweep --backend ray":
@@ -122,29 +125,16 @@ PLAN = {
     ".venv/bin/packhunt simulate --scenario swarm --groups 3 --policy formation --enemy-accel 0.45 --seed 0 --plot "
     "results/swarm.png --curves results/swarm-curves.png --json": SLOW,
     "packhunt simulate --help": RUN,
-    "packhunt eval --checkpoint checkpoints/bio --mode greedy --enemy-accel 0.75 --scenario swarm --episodes 100 "
-    "--html results/episode.html --html-episode 3": SLOW,
     "make test-viewer": "parsed: a test suite (headless Chromium)",
     "make baselines": "parsed: every scripted policy, 20 cells of 1000 episodes each",
-    "benchmarks/scripted_baselines.py --policies formation --out docs/baselines/formation":
-        "parsed: 20 cells of 1000 episodes, and it rewrites the committed docs/baselines/formation",
-    ".venv/bin/packhunt train --preset fast --action-space bio --enemy-accel 0.45 --seed 0 --out runs/bio":
-        "parsed: trains for 5.2 min",
+}
+
+# The commands of docs/ that run as written here too (the others there train or evaluate for minutes).
+DOCS_RUNS = {
     ".venv/bin/packhunt eval --checkpoint runs/bio --scenario swarm --groups 3 --enemy-accel 0.45 --episodes 1000 --json":
         SLOW + " (checkpoints/bio-eq40, a run of the fast preset, stands in for the train command's 5.2 min run)",
     ".venv/bin/packhunt eval --policy heuristic --scenario group --episodes 1000": SLOW,
-    ".venv/bin/packhunt reproduce --checkpoint runs/bio --tables-only --out results/mine":
-        "parsed: about 10 min (Tables 3-5 of the report); tests/test_report.py runs that report on a tiny grid",
     "packhunt train --help": RUN,
-    "make bench-train": "parsed: about 10 min of training benchmarks",
-    ".venv/bin/packhunt eval --checkpoint checkpoints/bio --groups 1,3 --enemy-accel 0.45:0.9:0.05 --episodes 1000":
-        "parsed: 20 cells of 1000 episodes, 1 min 41 s",
-    "make scratch-runs SPACE=bio": "parsed: trains three runs of 15-24 min",
-    "make stability-check": "parsed: 9.0 min of training",
-    "make train-scratch-check": "parsed: trains a run of the scratch preset (15-24 min)",
-    "make train-check": "parsed: trains a run of the fast preset (minutes)",
-    "make ablation-reward": "parsed: trains runs of about 15 min each",
-    "make ablation-grouping": "parsed: trains 3 seeds of three arms",
 }
 
 
@@ -171,6 +161,38 @@ def test_every_command_has_a_plan():
     assert sorted(set(PLAN) - set(commands)) == [], "a PLAN entry the README no longer shows"
 
 
+# -- the commands of docs/ ---------------------------------------------------------------------------------------
+DOCS = sorted((ROOT / "docs").glob("*.md"))
+PAGES = DOCS + sorted((ROOT / "checkpoints").glob("*/COMMAND.md"))  # the pages whose commands docs_commands checks
+# A command written as a pattern rather than as one to type: a placeholder (RUN, RUN_FOLDER, <space>, --seed-index i,
+# "..."), or the error line a command prints.
+PLACEHOLDER = re.compile(r"\bRUN(?:_FOLDER)?\b|<[^>]*>|\.\.\.|--seed-index [iI]\b|^packhunt \w+: error:")
+
+
+def docs_commands() -> dict[str, str]:
+    """``{command: the page that shows it}`` of every command of :data:`PAGES` that packhunt, make or a repository
+    script runs (a fenced line of another tool, such as ``ray start`` or ``cp``, is not ours to check), placeholders
+    left out."""
+    out = {}
+    for page in PAGES:
+        for command in readme_commands(page.read_text()):
+            if COMMAND.match(command) and not PLACEHOLDER.search(command):
+                out.setdefault(command, str(page.relative_to(ROOT)))
+    return out
+
+
+def test_docs_show_commands():
+    commands = docs_commands()
+    pages = {f"docs/{name}" for name in ("training.md", "checkpoints.md", "performance.md", "cluster.md")}
+    assert len(commands) > 30 and pages <= set(commands.values())
+    assert sorted(set(DOCS_RUNS) - set(commands)) == [], "a DOCS_RUNS entry docs/ no longer shows"
+
+
+def _a_docs_output(path: str) -> bool:
+    """A path the docs' own runs write (run folders and results are not committed)."""
+    return path.split("/")[0] in ("runs", "results")
+
+
 def _made_by_readme() -> set[str]:
     """The run folders the README's train commands make (a later command may read them)."""
     return {vars(build_parser().parse_args(words[1:]))["out"] for words in map(_packhunt_words, readme_commands())
@@ -182,8 +204,9 @@ def _packhunt_words(command: str) -> list[str] | None:
     return ["packhunt", *words[1:]] if Path(words[0]).name == "packhunt" else None
 
 
-def _check_packhunt(argv: list[str]) -> None:
-    """``argv`` (after ``packhunt``) parses with the CLI's parser, and the files it reads exist."""
+def _check_packhunt(argv: list[str], made=None) -> None:
+    """``argv`` (after ``packhunt``) parses with the CLI's parser, and the files it reads exist (or ``made(path)``:
+    a command before it makes them; by default the README's train commands)."""
     try:
         args = build_parser().parse_args(argv)
     except SystemExit as exit_:  # --help
@@ -192,7 +215,24 @@ def _check_packhunt(argv: list[str]) -> None:
     reads = [getattr(args, name, None) for name in ("checkpoint", "config", "init")]
     reads += list(getattr(args, "checkpoints", None) or [])  # reproduce --checkpoint RUN ...
     for path in [p for p in reads if isinstance(p, str)]:
-        assert (ROOT / path).exists() or path in _made_by_readme(), f"{shlex.join(argv)}: no {path}"
+        made = made or (lambda path: path in _made_by_readme())
+        assert (ROOT / path).exists() or made(path), f"{shlex.join(argv)}: no {path}"
+    if argv[0] == "train":
+        _check_train_config(argv)
+
+
+class _Built(Exception):
+    """What the stubbed trainer raises: the CLI got as far as the run's config."""
+
+
+def _check_train_config(argv: list[str]) -> None:
+    """``packhunt train ARGV`` builds its config (every ``--param`` a training parameter or an EnvParams field, each
+    value allowed) as the CLI builds it; the trainer is stubbed out, so nothing trains."""
+    def trainer(config, *args, **kwargs):
+        raise _Built(config)
+
+    with mock.patch.object(cli, "train", trainer), pytest.raises(_Built):
+        main(argv)
 
 
 def _check_script(words: list[str]) -> None:
@@ -214,16 +254,16 @@ def _make_recipe(words: list[str]) -> list[list[str]]:
     return [shlex.split(line) for line in proc.stdout.replace("\\\n", " ").splitlines() if line.strip()]
 
 
-def _check_command(command: str) -> None:
+def _check_command(command: str, made=None) -> None:
     words = shlex.split(command)
     if words[:2] == ["nice", "-n"]:
         words = words[3:]
     if Path(words[0]).name == "packhunt":
-        _check_packhunt(words[1:])
+        _check_packhunt(words[1:], made)
     elif words[0] == "make":
         for line in _make_recipe(words):
             if line and Path(line[0]).name == "packhunt":
-                _check_packhunt(line[1:])
+                _check_packhunt(line[1:], made)
             elif line[:1] and Path(line[0]).name == "python" and line[1:2] and line[1].endswith(".py"):
                 _check_script(line[1:])
     else:
@@ -237,6 +277,11 @@ def _id(command: str) -> str:
 @pytest.mark.parametrize("command", list(PLAN), ids=_id)
 def test_command_parses_and_its_paths_exist(command, capsys):
     _check_command(command)
+
+
+@pytest.mark.parametrize("command", list(docs_commands()), ids=lambda c: f"{docs_commands()[c]}: {_id(c)}")
+def test_docs_command_parses_and_its_paths_exist(command, capsys):
+    _check_command(command, made=_a_docs_output)
 
 
 @pytest.fixture
@@ -262,15 +307,15 @@ def _runs(plan: str) -> bool:
     return plan.startswith(RUN)
 
 
-@pytest.mark.parametrize("command", [pytest.param(c, marks=[pytest.mark.slow] if PLAN[c].startswith(SLOW) else [])
-                                     for c in PLAN if _runs(PLAN[c])], ids=_id)
+@pytest.mark.parametrize("command", [pytest.param(c, marks=[pytest.mark.slow] if plan.startswith(SLOW) else [])
+                                     for c, plan in {**PLAN, **DOCS_RUNS}.items() if _runs(plan)], ids=_id)
 def test_command_runs_as_written(command, fresh_clone, capsys):
     words = shlex.split(command)
     if words[0] == "make":  # its recipe's packhunt commands
         lines = [line[1:] for line in _make_recipe(words) if line and Path(line[0]).name == "packhunt"]
     else:
         lines = [words[1:]]
-    if "runs/bio" in command:  # what the README's train command makes: checkpoints/bio-eq40 is that command's run
+    if "runs/bio" in command:  # what docs/training.md's train command makes: checkpoints/bio-eq40 is that command's run
         (fresh_clone / "runs" / "bio").mkdir(parents=True)
         for name in ("best.ckpt", "metrics.csv"):
             shutil.copy(ROOT / "checkpoints" / "bio-eq40" / name, fresh_clone / "runs" / "bio" / name)
@@ -289,7 +334,32 @@ def test_inline_paths_exist():
     """The checkout's files and folders the README names in code spans exist (outputs excepted)."""
     prose = FENCE.sub("", README.read_text())
     named = {" ".join(s.split()) for s in re.findall(r"`([^`]+)`", prose)}
-    named |= set(re.findall(r"\]\(((?:docs|examples|checkpoints|benchmarks|tests)/[^)]+)\)", prose))
+    named |= {link.split("#")[0] for link in re.findall(r"\]\(((?:docs|examples|checkpoints|benchmarks|tests)/[^)]+)\)",
+                                                          prose)}
     paths = [p for p in named if re.fullmatch(r"(?:checkpoints|docs|examples|benchmarks|tests)/[\w./-]+", p)]
-    assert len(paths) > 20
+    assert len(paths) > 10
     assert [p for p in sorted(paths) if not (ROOT / p).exists()] == []
+
+
+def _slug(heading: str) -> str:
+    """GitHub's anchor of a heading: lower case, punctuation dropped (the backticks too), spaces as hyphens."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def _anchors(path: Path) -> set[str]:
+    return {_slug(m.group(1)) for m in re.finditer(r"^#+ (.+)$", FENCE.sub("", path.read_text()), re.M)}
+
+
+@pytest.mark.parametrize("page", [README, *PAGES], ids=lambda p: str(p.relative_to(ROOT)))
+def test_links_resolve(page):
+    """Every relative link of the README and docs/*.md names a file that exists and, after a '#', one of its
+    headings."""
+    broken = []
+    for link in re.findall(r"\]\(([^)\s]+)\)", FENCE.sub("", page.read_text())):
+        if re.match(r"\w+://|mailto:", link):
+            continue
+        target, _, anchor = link.partition("#")
+        path = (page.parent / target).resolve() if target else page
+        if not path.exists() or (anchor and path.suffix == ".md" and anchor not in _anchors(path)):
+            broken.append(link)
+    assert broken == []
