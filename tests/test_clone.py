@@ -20,6 +20,7 @@ def _seed0(tree):
     return jax.tree_util.tree_map(lambda x: x[0], tree)
 
 
+@pytest.mark.slow
 def test_swarm_samples_are_the_attack_groups_states_and_the_teachers_labels():
     # With beta = 1 the teacher drives every UAV. Replaying the 3 swarms by hand (teacher actions, the env's step),
     # the samples must be, step by step and swarm by swarm, observe_group(state, first) of the attack group
@@ -55,6 +56,7 @@ def test_swarm_samples_are_the_attack_groups_states_and_the_teachers_labels():
     np.testing.assert_allclose(sw.env.core_state(end).uav_pos, sw.env.core_state(world).uav_pos, rtol=1e-5, atol=1e-4)
 
 
+@pytest.mark.slow
 def test_a_round_fills_the_replay_with_group_and_swarm_samples():
     # One round: 4 groups x 4 UAVs + 3 swarms x 4 attack-group UAVs, 6 steps each = (16 + 12) * 6 = 168 rows;
     # the env-steps of the warm start count both: (4 + 3) * 6 per round.
@@ -68,6 +70,7 @@ def test_a_round_fills_the_replay_with_group_and_swarm_samples():
     assert Trainer(make_config("fast", **dict(SMALL, clone_swarm_envs=0))).swarm is None
 
 
+@pytest.mark.slow
 def test_held_out_evaluation_on_both_scenarios_is_their_mean():
     # eval_scenario='both': the group of 4, then the swarm of eval_groups groups, each at every eval a_max; the score is
     # the mean success over all of them, so it equals the mean of the two single-scenario scores on the same episodes.

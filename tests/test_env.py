@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import copy
 import functools
-import math
 import re
 from types import SimpleNamespace
 
@@ -17,7 +16,7 @@ import pytest
 
 import packhunt
 from packhunt import AutoResetWrapper, ConfigError, Outcome, hold, stack
-from packhunt.core.env import check_positive_int
+from packhunt.params import check_positive_int
 from packhunt.sim import swarm
 from packhunt.core.scripted import get_policy
 

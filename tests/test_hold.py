@@ -84,6 +84,7 @@ def test_hold_checks_its_input():
         make_config("fast", decision_period=0)
 
 
+@pytest.mark.slow
 def test_the_trainer_and_the_policy_layer_play_in_the_held_env():
     config = make_config("fast", **dict(TINY, teacher="none", warmup_chunks=0, decision_period=3))
     trainer = Trainer(config)

@@ -155,6 +155,7 @@ def test_scratch_run_with_curriculum_and_potential_reward(tmp_path):
     assert set("".join(e["outcomes"] for e in episodes)) <= set("SET")
 
 
+@pytest.mark.slow
 def test_stack_seeds_joins_one_seed_runs(tmp_path):
     """Two one-seed runs (seeds 0 and 1) stacked: seed index i of the result is run i's actor, the header lists join,
     and a run of another config or a seed out of order is refused."""

@@ -45,6 +45,7 @@ def _one_chunk(seed, num_seeds, seed_axis):
     return runner
 
 
+@pytest.mark.slow
 def test_a_seed_of_a_mapped_run_is_its_one_seed_run_bit_for_bit():
     # seeds 3 and 4 in one program, one after the other (lax.map), against seed 4 alone
     both, alone = _one_chunk(3, 2, "map"), _one_chunk(4, 1, "map")
@@ -53,6 +54,7 @@ def test_a_seed_of_a_mapped_run_is_its_one_seed_run_bit_for_bit():
     np.testing.assert_array_equal(both.level[1], alone.level[0])
 
 
+@pytest.mark.slow
 def test_a_seed_of_a_vmapped_run_is_its_one_seed_run_up_to_rounding():
     # vmap batches the seeds' matrix products, which XLA's CPU backend sums in another order: after one chunk
     # (4 Adam steps from the same init and the same episodes) the params agree to float32 rounding, amplified by

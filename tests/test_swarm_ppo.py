@@ -23,6 +23,7 @@ def one_seed(tree):
     return jax.tree_util.tree_map(lambda x: x[0], tree)
 
 
+@pytest.mark.slow
 def test_mixed_batch_shapes():
     trainer = Trainer(make_config("fast", **MIXED))
     runner = one_seed(trainer.init(trainer.seed_keys()))
@@ -50,6 +51,7 @@ def _handover_state(trainer, key):
     return state.replace(enemy_pos=enemy_pos, enemy_vel=enemy_vel), params
 
 
+@pytest.mark.slow
 def test_handover_truncates_the_old_groups_transitions():
     trainer = Trainer(make_config("fast", **dict(MIXED, swarm_envs=2, decision_period=5)))
     runner = one_seed(trainer.init(trainer.seed_keys()))
@@ -104,6 +106,7 @@ def test_handover_cuts_the_advantage_trace():
     assert not np.allclose(batch.advantage[1], td1)
 
 
+@pytest.mark.slow
 def test_resume_with_swarm_envs_is_bit_identical(tmp_path):
     config = make_config("fast", **MIXED)
     whole = train(config, tmp_path / "whole", progress=False)
@@ -114,6 +117,7 @@ def test_resume_with_swarm_envs_is_bit_identical(tmp_path):
     assert last(tmp_path / "parts") == last(tmp_path / "whole")
 
 
+@pytest.mark.slow
 def test_sampled_evaluation_chooses_best_and_logs_greedy(tmp_path):
     config = make_config("fast", **dict(MIXED, eval_mode="sampled", total_steps=2 * 12 * 16))
     result = train(config, tmp_path / "run", progress=False)

@@ -22,6 +22,8 @@ import math
 import textwrap
 from typing import Any
 
+import numbers
+
 import numpy as np
 from flax import struct
 
@@ -198,6 +200,13 @@ def validate_params(params: EnvParams) -> EnvParams:
     return params
 
 
+def check_positive_int(name: str, value) -> int:
+    """``value`` as an ``int``; :class:`ConfigError` naming ``name`` unless it is an integer >= 1 (a bool is not)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+        raise ConfigError(f"{name} = {value!r} is out of range; allowed: an integer >= 1")
+    return int(value)
+
+
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
     """Static values of an environment: they set array shapes and the episode's step limit."""
@@ -235,8 +244,7 @@ class EnvConfig:
             raise ConfigError(f"scenario = {self.scenario!r} is not known; allowed: 'group' or 'swarm'")
         if self.action_space not in ACTION_SPACES:
             raise ConfigError(f"action_space = {self.action_space!r} is not known; allowed: 'bio' or 'original'")
-        if isinstance(self.groups, bool) or not isinstance(self.groups, (int, np.integer)) or self.groups < 1:
-            raise ConfigError(f"groups = {self.groups!r} is out of range; allowed: an integer >= 1")
+        check_positive_int("groups", self.groups)
         if self.scenario == "group" and self.groups != 1:
             raise ConfigError(f"groups = {self.groups} is out of range for the group scenario; allowed: 1")
         if not isinstance(self.grouping, (bool, np.bool_)):

@@ -17,15 +17,14 @@ newest first: ``obs [k, 12 obs_stack]`` (:class:`StackedEnv`; ``obs_stack = 1`` 
 
 from __future__ import annotations
 
-import numbers
-
 import jax
 import jax.numpy as jnp
 from flax import struct
 
 from packhunt.sim import actions as actions_lib
 from packhunt.sim import observe, reward, swarm
-from packhunt.params import UAVS_PER_GROUP, ConfigError, EnvConfig, EnvParams, apply_overrides, default_params, validate_params
+from packhunt.params import (UAVS_PER_GROUP, ConfigError, EnvConfig, EnvParams, apply_overrides, check_positive_int,
+                             default_params, validate_params)
 from packhunt.sim import dynamics, enemy, outcome
 from packhunt.sim.layout import check_layout, reset_layout
 from packhunt.sim.outcome import Outcome
@@ -201,13 +200,6 @@ class Wrapper:
 
     def __repr__(self):
         return f"{type(self).__name__}({', '.join(f'{name}={getattr(self, name)!r}' for name in self.fields)})"
-
-
-def check_positive_int(name: str, value) -> int:
-    """``value`` as an ``int``; :class:`ConfigError` naming ``name`` unless it is an integer >= 1 (a bool is not)."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-        raise ConfigError(f"{name} = {value!r} is out of range; allowed: an integer >= 1")
-    return int(value)
 
 
 @struct.dataclass
@@ -423,5 +415,5 @@ def make(
 
 
 __all__ = ["ACTOR_ENVS", "AutoResetWrapper", "ConfigError", "EnvConfig", "EnvParams", "EnvState", "HeldEnv",
-           "PackHuntEnv", "StackedEnv", "StackedState", "Wrapper", "actor_env", "check_positive_int", "hold", "make",
+           "PackHuntEnv", "StackedEnv", "StackedState", "Wrapper", "actor_env", "hold", "make",
            "stack"]

@@ -29,7 +29,7 @@ from packhunt.app.paper import (PAPER_ACCELS, PAPER_GROUP_DEMO_TIME_S, PAPER_SWA
 from packhunt.core.env import make
 from packhunt.core.evaluate import evaluate_grid, simulate, summarize_results
 from packhunt.io import atomic_write_text, read_csv_rows
-from packhunt.params import ACTION_SPACES, UAVS_PER_GROUP, ConfigError, EnvParams
+from packhunt.params import ACTION_SPACES, UAVS_PER_GROUP, ConfigError, EnvParams, check_positive_int
 from packhunt.core.scripted import get_policy
 from packhunt.app.results import format_cell, interval, outcome_share, pct, seconds
 from packhunt.sim.outcome import OUTCOME_NAMES, Outcome
@@ -102,9 +102,7 @@ class ReportConfig:
 
     def validate(self) -> "ReportConfig":
         for name in ("episodes", "scale_episodes", "demo_seeds", "gif_frames"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
-                raise ConfigError(f"{name} = {value!r} is out of range; allowed: an integer >= 1")
+            check_positive_int(name, getattr(self, name))
         for name in ("enemy_max_accels", "scale_enemy_max_accels", "off_table_enemy_max_accels",
                      "beyond_teacher_enemy_max_accels"):
             if not getattr(self, name) or min(getattr(self, name)) <= 0:

@@ -7,7 +7,7 @@ import warnings
 
 import numpy as np
 
-from packhunt.core.env import check_positive_int
+from packhunt.params import check_positive_int
 from packhunt.params import UAVS_PER_GROUP, EnvParams
 from packhunt.train.checkpoint import play_settings, play_world
 

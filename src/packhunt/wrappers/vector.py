@@ -83,7 +83,7 @@ from matplotlib.figure import Figure
 
 from packhunt.sim import reward, swarm
 from packhunt.core.env import PackHuntEnv, StackedEnv, StackedState, hold, make, stack
-from packhunt.params import SCENARIOS, UAVS_PER_GROUP, ConfigError, EnvParams, param_names
+from packhunt.params import SCENARIOS, UAVS_PER_GROUP, ConfigError, EnvParams, check_positive_int, param_names
 from packhunt.wrappers.spaces import actor_settings, checkpoint_world, observation_bounds
 from packhunt.sim.outcome import Outcome
 from packhunt.sim.state import EnvState
@@ -305,9 +305,7 @@ def check_reward_form(reward_form, gamma) -> float | None:
 
 
 def check_worlds(num_worlds) -> int:
-    if isinstance(num_worlds, bool) or not isinstance(num_worlds, (int, np.integer)) or num_worlds < 1:
-        raise ConfigError(f"num_worlds = {num_worlds!r} is out of range; allowed: an integer >= 1")
-    return int(num_worlds)
+    return check_positive_int("num_worlds", num_worlds)
 
 
 def check_limit(limit) -> float:
