@@ -455,8 +455,8 @@ def _run_eval_cells(args, grids, modes, accels, progress, labels: dict) -> list[
             def ended(cell, tag=tag):
                 progress.cell(dict(cell, **tag))
 
-            cells += [dict(cell, **tag) for cell in
-                      evaluate_grid(env, params, policies[mode], args.seed, args.episodes, accels, on_cell=ended)]
+            cells += results.labelled(
+                evaluate_grid(env, params, policies[mode], args.seed, args.episodes, accels, on_cell=ended), **tag)
     return cells
 
 
