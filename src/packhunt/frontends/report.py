@@ -29,7 +29,8 @@ from packhunt.app.paper import (PAPER_ACCELS, PAPER_GROUP_DEMO_TIME_S, PAPER_SWA
 from packhunt.core.env import make
 from packhunt.core.evaluate import evaluate_grid, simulate, summarize_results
 from packhunt.io import atomic_write_text, read_csv_rows
-from packhunt.params import ACTION_SPACES, UAVS_PER_GROUP, ConfigError, EnvParams, check_positive_int
+from packhunt.params import ACTION_SPACES, UAVS_PER_GROUP, ConfigError, EnvParams
+from packhunt.fields import FieldError, check_all, field
 from packhunt.core.scripted import get_policy
 from packhunt.app.results import format_cell, interval, outcome_share, pct, seconds
 from packhunt.sim.outcome import OUTCOME_NAMES, Outcome
@@ -50,9 +51,9 @@ class ReportConfig:
 
     out: str = "results"
     """folder of REPORT.md and its images."""
-    episodes: int = 1000
+    episodes: int = field(1000, int, ge=1, allowed="an integer >= 1")
     """fresh episodes per cell of Tables 3-5 and the ablations."""
-    seed: int = 0
+    seed: int = field(0, int, ge=0)
     """PRNG seed of the evaluation episodes (the same episodes for every policy)."""
     bio: str = "checkpoints/bio"
     """run folder of the flagship bio-inspired policy (stacked observations, trained on the group and the swarm's
@@ -71,21 +72,21 @@ class ReportConfig:
     bio_stack_045: str = "checkpoints/bio-stack-045"
     """run folder of the stacked policy trained on the group at a_max 0.45 alone: does seeing motion alone carry
     over to faster enemies?"""
-    enemy_max_accels: tuple = PAPER_ACCELS
+    enemy_max_accels: tuple = field(PAPER_ACCELS, float, many=True, gt=0)
     """enemy a_max of Tables 4 and 5 [m/s^2]."""
-    beyond_teacher_enemy_max_accels: tuple = (0.75, 0.8, 0.9)
+    beyond_teacher_enemy_max_accels: tuple = field((0.75, 0.8, 0.9), float, many=True, gt=0)
     """enemy a_max at which the flagship run's stages (the end of DAgger, the end of PPO) face its teacher [m/s^2]."""
-    off_table_enemy_max_accels: tuple = (0.95, 1.0)
+    off_table_enemy_max_accels: tuple = field((0.95, 1.0), float, many=True, gt=0)
     """enemy a_max past the paper's tables at which the flagship plays the swarm of 12 [m/s^2]."""
-    scale_groups: tuple = (2, 3, 4, 5, 6, 7, 8)
+    scale_groups: tuple = field((2, 3, 4, 5, 6, 7, 8), int, many=True, ge=2)
     """swarm sizes of the scale study, in groups of 4."""
-    scale_enemy_max_accels: tuple = (0.6, 0.75, 0.9)
+    scale_enemy_max_accels: tuple = field((0.6, 0.75, 0.9), float, many=True, gt=0)
     """enemy a_max of the scale study and of the backup ablation [m/s^2]."""
-    scale_episodes: int = 100
+    scale_episodes: int = field(100, int, ge=1, allowed="an integer >= 1")
     """episodes per cell of the scale study."""
-    demo_seeds: int = 40
+    demo_seeds: int = field(40, int, ge=1, allowed="an integer >= 1")
     """seeds searched for the swarm demo's handover episode."""
-    gif_frames: int = 120
+    gif_frames: int = field(120, int, ge=1, allowed="an integer >= 1")
     """frames of each animated GIF at most."""
     baselines: tuple = ("formation", "formation-tuned", "heuristic")
     """scripted policies evaluated beside ours (bio-inspired space)."""
@@ -101,14 +102,10 @@ class ReportConfig:
     """Tables 3-5 and Figures 17-19 only: no demonstrations, stages, off-table cells, scale study or backup ablation."""
 
     def validate(self) -> "ReportConfig":
-        for name in ("episodes", "scale_episodes", "demo_seeds", "gif_frames"):
-            check_positive_int(name, getattr(self, name))
-        for name in ("enemy_max_accels", "scale_enemy_max_accels", "off_table_enemy_max_accels",
-                     "beyond_teacher_enemy_max_accels"):
-            if not getattr(self, name) or min(getattr(self, name)) <= 0:
-                raise ConfigError(f"{name} = {getattr(self, name)!r} is out of range; allowed: a non-empty list of numbers > 0")
-        if not self.scale_groups or min(self.scale_groups) < 2:
-            raise ConfigError(f"scale_groups = {self.scale_groups} is out of range; allowed: integers >= 2")
+        try:
+            check_all(self)  # every ranged field against its fields.Rule
+        except FieldError as err:
+            raise ConfigError(str(err)) from None
         for name in RUN_FOLDERS:
             if not Path(getattr(self, name)).exists():
                 raise ConfigError(f"{name} = {getattr(self, name)!r}: no such run folder or checkpoint")
