@@ -1,6 +1,5 @@
 """Runs you can extend, interrupt and read: --resume with a larger total, Ctrl-C, the progress lines, TensorBoard."""
 
-import dataclasses
 import os
 import re
 import signal
@@ -8,7 +7,6 @@ import subprocess
 import sys
 import time
 
-import numpy as np
 import optax
 import pytest
 
@@ -45,7 +43,7 @@ def _as_text(rows):
 def test_extending_a_run_is_bit_identical_to_the_longer_run(tmp_path):
     longer = make_config("fast", **PPO_ONLY, total_steps=3 * CHUNK)
     whole = train(longer, tmp_path / "whole", progress=False)
-    train(dataclasses.replace(longer, total_steps=2 * CHUNK), tmp_path / "grown", progress=False)
+    train(make_config("fast", **PPO_ONLY, total_steps=2 * CHUNK), tmp_path / "grown", progress=False)
     grown = train(longer, tmp_path / "grown", resume=True, progress=False)
     assert grown["result"].status == "finished" and grown["result"].chunk == 3
     assert _final_payload(tmp_path / "grown") == _final_payload(tmp_path / "whole")
@@ -63,7 +61,7 @@ def test_refused_resumes_name_each_field_and_anneal_restart_extends(tmp_path):
     # minibatches a chunk)
     train(make_config("fast", **annealed, total_steps=2 * CHUNK), tmp_path / "run", progress=False, max_chunks=1)
     newest = checkpoint.list_checkpoints(tmp_path / "run")[0]
-    with pytest.raises(ConfigError, match=r"lr = 0.0003 there, 0.001 here; hidden = 16 there, 32 here"):
+    with pytest.raises(ConfigError, match=r"ppo.lr = 0.0003 there, 0.001 here; ppo.hidden = 16 there, 32 here"):
         train(make_config("fast", **dict(annealed, lr=1e-3, hidden=32), total_steps=2 * CHUNK), tmp_path / "run",
               resume=True, progress=False)
     with pytest.raises(ConfigError, match=rf"total_steps = {3 * CHUNK} differs .* with anneal_lr = True.*anneal_restart"):

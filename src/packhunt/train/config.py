@@ -526,7 +526,7 @@ def flat_values(values: dict, where: str = "training parameter") -> dict[str, An
         if name == "curriculum_spread":
             items = [(BELOW, float(value or 0.0))]
         elif name in ("enemy_max_accel_high", "enemy_accel_max"):
-            items = [(ABOVE, float(value or 0.0))]  # the top for now; resolve_spread subtracts a
+            items = [(ABOVE, (name, float(value or 0.0)))]  # the top, as given: resolve_spread subtracts a
         else:
             items = _group_items(name, value) if name in GROUPS else [(current_name(name), value)]
         for dotted, v in items:
@@ -545,7 +545,9 @@ def resolve_spread(values: dict[str, Any]) -> dict[str, Any]:
     below, above = values.get("enemy_max_accel_spread") or (0.0, 0.0)
     below = values.pop(BELOW, below)
     if ABOVE in values:
-        top, a = values.pop(ABOVE), float(values.get("enemy_max_accel", TrainConfig.enemy_max_accel))
+        (name, top), a = values.pop(ABOVE), float(values.get("enemy_max_accel", TrainConfig.enemy_max_accel))
+        if 0 < top < a:
+            raise ConfigError(f"{name} = {top:g} is out of range; allowed: 0 (off) or >= enemy_max_accel = {a:g}")
         above = top - a if top > a else 0.0
     values["enemy_max_accel_spread"] = None if below == 0 and above == 0 else (below, above)
     return values
