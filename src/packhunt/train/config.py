@@ -73,6 +73,13 @@ class PPOConfig(Group):
     """PPO clipping epsilon (policy and value)."""
     ent_coef: float = field(0.01, float, ge=0)
     """entropy bonus (ML-Agents' beta)."""
+    ent_coef_end: float | None = field(None, float, ge=0, off=True)
+    """the entropy bonus once ent_decay_steps decisions are trained: the coefficient moves linearly from ent_coef to
+    it, then stays (none: ent_coef throughout, as ML-Agents' constant beta). A policy whose sampled actions are what
+    is played keeps less noise at the end (decision T28)."""
+    ent_decay_steps: int = field(16_000_000, int, **POSITIVE)
+    """decisions (PPO env-steps) over which the entropy bonus moves to ent_coef_end; a fixed count, so that
+    extending a run with --resume keeps it bit for bit."""
     vf_coef: float = field(0.5, float, ge=0)
     """weight of the value loss."""
     clip_value: bool = field(True, bool)
@@ -164,6 +171,9 @@ class CurriculumConfig(Group):
     threshold: float = field(0.8, float, gt=0, le=1)
     """the success rate at the current a_max that advances: the sampled policy on `episodes` fresh group episodes
     after each chunk, each run to its end (so neither the episodes that end first nor a greedy argmax can pass it)."""
+    swarm_threshold: float | None = field(None, float, gt=0, le=1, off=True)
+    """with scenario 'both': the success rate the swarm's check must reach (none: threshold). The paper's swarm of
+    12 wins less than its group of 4 asks at the same a_max only above 0.8, ours from scratch wins less from 0.7."""
     episodes: int = field(256, int, **POSITIVE)
     """the fresh episodes of each check."""
     scenario: str = field("group", str, choices=CURRICULUM_SCENARIOS)

@@ -339,7 +339,8 @@ class Trainer:
             flat = self._batch(traj, swarm_traj)
         with jax.named_scope("update"):
             key, k_epochs = jax.random.split(runner.key)
-            (params, opt_state), infos = self._learn(runner.params, runner.opt_state, flat, k_epochs, warmup)
+            (params, opt_state), infos = self._learn(runner.params, runner.opt_state, flat, k_epochs, warmup,
+                                                     self.entropy_coef(runner.update))
         runner = runner._replace(params=params, opt_state=opt_state, key=key, update=runner.update + 1)
         return runner, self._metrics(traj, infos, swarm_traj)
 
@@ -365,13 +366,23 @@ class Trainer:
             teacher_action=None if self.teacher is None else traj.teacher_action.reshape(n, k),
         )
 
-    def _learn(self, params, opt_state, flat: Batch, key, warmup: bool):
-        """``num_epochs`` passes of ``num_minibatches`` Adam steps of the PPO loss over ``flat``, shuffled each epoch.
-        Returns ``((params, opt_state), LossInfo [epochs, minibatches])``."""
+    def entropy_coef(self, update):
+        """The entropy bonus of update ``update`` (traced): ``ent_coef``, or with ``ent_coef_end`` linear from
+        ``ent_coef`` to it over ``ent_decay_steps`` decisions, then constant (decision T28)."""
+        ppo = self.config.ppo
+        if ppo.ent_coef_end is None:
+            return ppo.ent_coef  # a Python float: the program of every run before the schedule
+        done = jnp.minimum(1.0, update.astype(jnp.float32) * self.config.steps_per_update / ppo.ent_decay_steps)
+        return ppo.ent_coef + (ppo.ent_coef_end - ppo.ent_coef) * done
+
+    def _learn(self, params, opt_state, flat: Batch, key, warmup: bool, ent_coef=None):
+        """``num_epochs`` passes of ``num_minibatches`` Adam steps of the PPO loss over ``flat``, shuffled each epoch,
+        with entropy bonus ``ent_coef`` (default ``ppo.ent_coef``). Returns ``((params, opt_state), LossInfo [epochs,
+        minibatches])``."""
         cfg = self.config
         grad_fn = jax.value_and_grad(ppo_loss, has_aux=True)
         policy_coef = 0.0 if warmup else 1.0
-        ent_coef = 0.0 if warmup else cfg.ppo.ent_coef
+        ent_coef = 0.0 if warmup else (cfg.ppo.ent_coef if ent_coef is None else ent_coef)
         imitation_coef = 0.0 if self.teacher is None else (1.0 if warmup else cfg.warm_start.pull_coef)
         n, num_minibatches = flat.action.shape[0], cfg.ppo.num_minibatches
 

@@ -482,7 +482,7 @@ def _advance_curriculum(trainer: Trainer, runner, chunk: int, rows: list[dict]):
     swarm = np.full_like(success, np.nan)
     if config.curriculum.scenario == "both":
         swarm = np.asarray(trainer.curriculum_swarm_check(runner, key))
-        passed &= swarm >= config.curriculum.threshold
+        passed &= swarm >= (config.curriculum.swarm_threshold or config.curriculum.threshold)
     raised = np.round(np.where(passed, np.minimum(level + config.curriculum.step, config.enemy_max_accel), level), 6)
     for row, trained_at, score, swarm_score in zip(rows, level, success, swarm):
         row.update(curriculum_level=round(float(trained_at), 6), curriculum_success=float(score),
