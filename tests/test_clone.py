@@ -78,7 +78,7 @@ def test_held_out_evaluation_on_both_scenarios_is_their_mean():
     assert [env.n_uavs for env, _ in both.eval_sets] == [4, 12]
     runner = both.init(both.seed_keys())
     key = jax.random.PRNGKey(3)
-    score, _ = both.evaluate(runner, key)
+    score = both.evaluate(runner, key)[0]
     singles = [Trainer(make_config("fast", **dict(SMALL, eval_scenario=s, eval_enemy_max_accels="0.45,0.9")))
                for s in ("group", "swarm")]
     parts = [float(t.evaluate(runner, key)[0][0]) for t in singles]

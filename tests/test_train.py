@@ -123,7 +123,7 @@ def test_best_checkpoint_holds_each_seeds_best_policy(tmp_path):
         _, actor, _ = load_actor(tmp_path / "run", seed)
         stacked = jax.tree_util.tree_map(lambda x: jnp.stack([x, x]), actor)
         runner = res["runner"]._replace(params=dict(res["runner"].params, actor=stacked))
-        success, time_s = trainer.evaluate(runner, trainer.eval_key())
+        success, time_s, _ = trainer.evaluate(runner, trainer.eval_key())
         assert float(success[0]) == meta["best_eval_success"][seed]
         assert float(time_s[0]) == pytest.approx(meta["best_eval_time_s"][seed], rel=1e-6) or not np.isfinite(time_s[0])
 

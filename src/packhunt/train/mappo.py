@@ -117,6 +117,7 @@ class Trainer:
         self.rollout_params, self.params_axes = envs.rollout_params, envs.rollout_axes
         self.eval_sets = envs.eval_sets
         self.eval_env, self.eval_params = self.eval_sets[0]
+        self.eval_names = tuple("group" if env.n_groups == 1 else "swarm" for env, _ in self.eval_sets)
         self.teacher, self.swarm, self.ppo_swarm = envs.teacher, envs.clone_swarm, envs.ppo_swarm
         self.curriculum_envs = envs.curriculum_envs
         if self.ppo_swarm is not None:
@@ -449,7 +450,8 @@ class Trainer:
     def _evaluate_seeds(self, runner: RunnerState, key, mode: str = "greedy"):
         """Each seed's actor (``mode``: 'greedy' or 'sampled') on ``eval_episodes`` fresh episodes at each of
         ``evaluation.enemy_max_accels`` (in ``evaluation.scenario``, each of the two for 'both'): ``(success rate, mean
-        interception time [s])`` over all of them, each ``[num_seeds]``; the time is ``inf`` without a success."""
+        interception time [s], cells)`` over all of them, the first two ``[num_seeds]`` (the time is ``inf`` without a
+        success), ``cells [num_seeds, eval sets, enemy_max_accels]`` each cell's success rate."""
 
         def one(actor_params):
             successes, steps = [], []
@@ -461,7 +463,7 @@ class Trainer:
                 steps.append(result.steps)
             success, steps = jnp.stack(successes), jnp.stack(steps)
             time = jnp.sum(jnp.where(success, steps, 0)) * self.eval_env.config.dt / jnp.sum(success)
-            return jnp.mean(success), jnp.where(jnp.any(success), time, jnp.inf)
+            return jnp.mean(success), jnp.where(jnp.any(success), time, jnp.inf), jnp.mean(success, axis=-1)
 
         return jax.vmap(one)(runner.params["actor"])
 

@@ -29,7 +29,7 @@ METRIC_FIELDS = (
      "timeout_rate", "mean_return", "mean_length"]
     + [f"score_{t}" for t in TERMS]
     + ["loss", "policy_loss", "value_loss", "entropy", "approx_kl", "clip_frac", "imitation_loss", "teacher_agreement",
-       "eval_success", "eval_greedy", "eval_sampled", "curriculum_level", "curriculum_success", "curriculum_swarm_success",
+       "eval_success", "eval_greedy", "eval_sampled", "eval_cells", "curriculum_level", "curriculum_success", "curriculum_swarm_success",
        "swarm_episodes", "swarm_success_rate", "handovers"]
 )
 BEST = checkpoint.BEST
@@ -60,7 +60,7 @@ def summarize(metrics: Metrics, seed: int, chunk: int, updates: int, env_steps: 
                entropy=float(np.mean(loss.entropy)), approx_kl=float(np.mean(loss.approx_kl)),
                clip_frac=float(np.mean(loss.clip_frac)), imitation_loss=float(np.mean(loss.imitation)),
                teacher_agreement=float(np.mean(loss.agreement)), eval_success=float("nan"), eval_greedy=float("nan"),
-               eval_sampled=float("nan"), curriculum_level=float("nan"), curriculum_success=float("nan"),
+               eval_sampled=float("nan"), eval_cells="", curriculum_level=float("nan"), curriculum_success=float("nan"),
                curriculum_swarm_success=float("nan"))
     row.update(_swarm_columns(metrics))
     return row
@@ -79,6 +79,7 @@ def _clone_row(metrics, seed: int, round_: int, rounds: int, env_steps: int, wal
                score: float) -> dict:
     """A metrics row of one DAgger round (``chunk`` counts up to -1 before PPO's chunk 0)."""
     row = {name: float("nan") for name in METRIC_FIELDS}
+    row["eval_cells"] = ""
     row.update(seed=seed, phase="clone", chunk=round_ - rounds, updates=0, env_steps=env_steps, wall_s=round(wall_s, 3),
                env_steps_per_s=round(rate, 1), episodes=0, imitation_loss=float(metrics.loss),
                teacher_agreement=float(metrics.accuracy), eval_success=score)
@@ -130,9 +131,9 @@ class BestTracker:
             warn(f"{self.path}: unreadable; the best policy is tracked afresh")
 
     def update(self, runner, evaluation, chunk: int, header: dict) -> None:
-        """Take each seed of ``runner`` that beats its best (``evaluation``: ``(success [S], time [S])``)
+        """Take each seed of ``runner`` that beats its best (``evaluation``: ``(success [S], time [S], ...)``)
         and write ``path`` if any did; ``chunk`` is recorded as the seed's best chunk."""
-        scores, times = evaluation
+        scores, times = evaluation[:2]
         better = (scores > self.score) | ((scores == self.score) & (times < self.time))
         if not np.any(better):
             return
@@ -194,7 +195,7 @@ class _TensorBoard:
             return
         for row in rows:
             for name, value in row.items():
-                if name in ("seed", "phase", "chunk", "updates", "env_steps") or value in ("", None):
+                if name in ("seed", "phase", "chunk", "updates", "env_steps", "eval_cells") or value in ("", None):
                     continue
                 value = float(value)
                 if value == value:
@@ -466,7 +467,26 @@ def held_out(trainer: Trainer, runner, eval_key, rows: list[dict]):
     for i, row in enumerate(rows):
         row["eval_success"] = float(results[modes[0]][0][i])
         row.update({f"eval_{mode}": float(result[0][i]) for mode, result in results.items()})
+        row["eval_cells"] = eval_cells_text(trainer, results[modes[0]][2][i])
     return results[modes[0]]
+
+
+def eval_cells_text(trainer: Trainer, cells) -> str:
+    """A held-out evaluation's cells ``[eval sets, a_max]`` as :data:`METRICS` holds them (``eval_cells``):
+    ``group@0.45=0.9844;group@0.75=0.9297;swarm@0.45=...``, in ``evaluation.mode`` (:func:`parse_eval_cells`)."""
+    accels = trainer.config.eval_enemy_max_accel_values
+    return ";".join(f"{name}@{a:g}={float(v):.4f}" for name, row in zip(trainer.eval_names, np.asarray(cells))
+                    for a, v in zip(accels, row))
+
+
+def parse_eval_cells(text: str) -> dict[tuple[str, float], float]:
+    """``{(scenario, a_max): success}`` of an ``eval_cells`` value ({} for an empty one, a row without it)."""
+    out = {}
+    for item in filter(None, (text or "").split(";")):
+        where, value = item.split("=")
+        scenario, accel = where.split("@")
+        out[(scenario, round(float(accel), 4))] = float(value)
+    return out
 
 
 def _advance_curriculum(trainer: Trainer, runner, chunk: int, rows: list[dict]):

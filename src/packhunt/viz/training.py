@@ -30,9 +30,9 @@ def low_pass(values, alpha: float = 0.9):
 
 
 def read_metrics(path) -> dict[str, np.ndarray]:
-    """A metrics.csv as one float array per numeric column (every column but ``phase``)."""
+    """A metrics.csv as one float array per numeric column (every column but ``phase`` and ``eval_cells``)."""
     rows = read_csv_rows(path)
-    numeric = [k for k in (rows[0] if rows else {}) if k != "phase"]
+    numeric = [k for k in (rows[0] if rows else {}) if k not in ("phase", "eval_cells")]
     return {k: np.asarray([float(r[k]) for r in rows]) for k in numeric}
 
 
