@@ -30,8 +30,9 @@ reproduce: $(STAMP)
 
 # The report's invariant across two commits: every success_rate and ci95 of two report.json files (e.g. two clean clones' make reproduce)
 # equal, keyed by table, policy, mode, seed index, groups and a_max: make report-invariant OLD=a/report.json NEW=b/report.json
+# (NEW_KEYS=1: cells found in one file only, new seeds or rows, are listed apart; only a changed value fails)
 report-invariant: $(STAMP)
-	$(BIN)/python benchmarks/report_invariant.py $(OLD) $(NEW)
+	$(BIN)/python benchmarks/report_invariant.py $(if $(NEW_KEYS),--allow-new-keys) $(OLD) $(NEW)
 
 # A swarm of 12 against the enemy at a_max 0.45 with the scripted heuristic (no training needed).
 demo: $(STAMP)

@@ -2,12 +2,15 @@
 number of the report.
 
     benchmarks/report_invariant.py OLD.json NEW.json
+    benchmarks/report_invariant.py --allow-new-keys OLD.json NEW.json   # cells added or dropped listed, not failed
 
 A cell is keyed by its table, the policy (its checkpoint path as the report was given it, or the scripted policy's
 name), the mode (sampled or greedy; none for a scripted policy), the seed index, the swarm's groups and the enemy's
 a_max. A report.json that has the flat list ``cells`` is read from it; an older one from its tables, each row's policy
 named from its label and the report's config. Prints the number of cells compared and every difference, and exits 1
-if any value differs, if a key is in one file only, or if one file gives a key two values. Timings are not compared.
+if any value differs, if a key is in one file only, or if one file gives a key two values. With ``--allow-new-keys``
+the keys found in one file only (new seeds, new rows) are listed apart and do not fail it: only a changed value, or a
+key given two values, does. Timings are not compared.
 """
 
 from __future__ import annotations
@@ -101,29 +104,33 @@ def keyed(report: dict, name: str, problems: list[str]) -> dict:
     return out
 
 
-def compare(old: dict, new: dict) -> tuple[int, list[str]]:
-    """``(cells compared, every difference)`` of two report.json dicts."""
+def compare(old: dict, new: dict, allow_new_keys: bool = False) -> tuple[int, list[str], list[str]]:
+    """``(cells compared, every difference, the keys in one file only)`` of two report.json dicts; the keys in one
+    file only are differences too unless ``allow_new_keys``."""
     problems = []
     a, b = keyed(old, "OLD", problems), keyed(new, "NEW", problems)
-    problems += [f"only in OLD: {key_text(k)}" for k in a if k not in b]
-    problems += [f"only in NEW: {key_text(k)}" for k in b if k not in a]
+    alone = [f"only in OLD: {key_text(k)}" for k in a if k not in b] + [f"only in NEW: {key_text(k)}" for k in b if k not in a]
+    if not allow_new_keys:
+        problems += alone
     both = [k for k in a if k in b]
     for k in both:
         for name, x, y in zip(VALUES, a[k], b[k]):
             if x != y:
                 problems.append(f"{key_text(k)}: {name} {list(x) if name == 'ci95' else x} -> "
                                 f"{list(y) if name == 'ci95' else y}")
-    return len(both), problems
+    return len(both), problems, alone if allow_new_keys else []
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("old", type=Path, help="the report.json before")
     parser.add_argument("new", type=Path, help="the report.json after")
+    parser.add_argument("--allow-new-keys", action="store_true",
+                        help="list the cells found in one file only apart; fail only on a changed value")
     args = parser.parse_args(argv)
     old, new = (json.loads(p.read_text()) for p in (args.old, args.new))
     try:
-        count, problems = compare(old, new)
+        count, problems, alone = compare(old, new, args.allow_new_keys)
     except (KeyError, ValueError) as e:
         print(f"report_invariant: cannot read the cells: {e}", file=sys.stderr)
         return 2
@@ -132,9 +139,14 @@ def main(argv=None) -> int:
         tables[k[0]] = tables.get(k[0], 0) + 1
     print(f"compared {count} cells (success_rate and ci95); NEW by table: "
           + ", ".join(f"{t} {n}" for t, n in tables.items()))
+    for line in alone:
+        print(line)
+    if alone:
+        print(f"{len(alone)} key(s) in one file only (--allow-new-keys: listed, not failed)")
     for line in problems:
         print(line)
-    print(f"{len(problems)} difference(s)" if problems else "no difference")
+    print(f"{len(problems)} changed value(s)" if problems and args.allow_new_keys else
+          f"{len(problems)} difference(s)" if problems else "no changed value" if args.allow_new_keys else "no difference")
     return 1 if problems else 0
 
 

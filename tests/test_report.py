@@ -145,7 +145,7 @@ def test_report_on_a_tiny_grid(tmp_path):
     assert {"table3", "off_table", "beyond_teacher/group", "beyond_teacher/swarm", "scale"} <= tables
     assert {t for t in tables if t.startswith("backups/")} == {f"backups/{label}" for label in data["backups"]}
     older = {k: v for k, v in data.items() if k not in ("cells", "targets")}
-    assert _invariant().compare(older, data) == (len(data["cells"]), [])
+    assert _invariant().compare(older, data) == (len(data["cells"]), [], [])
     assert not re.search(r"issue \d", text, re.I)  # no issue numbers in the report
     assert "| sparse | 7 |" in text and "`benchmarks/reward_ablation.py --seeds 1`" in text
     assert "no results in" in text and "make ablation-grouping" in text
@@ -187,6 +187,17 @@ def test_the_invariant_compares_every_cell(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "only in OLD: table4 | checkpoints/bio-scratch | sampled" in out and "only in NEW: table4 | " \
            "checkpoints/bio-scratch | greedy" in out
+    # --allow-new-keys: the keys in one file only are listed apart, and only a changed value fails
+    assert inv.main(["--allow-new-keys", str(old), str(new)]) == 0
+    out = capsys.readouterr().out
+    assert "2 key(s) in one file only" in out and "no changed value" in out and "only in NEW: table4" in out
+    both = dict(_tiny_report(ci95=(0.9, 0.98)))
+    both["table4"]["ours: from scratch, bio-inspired space, seed index 1 [sampled]"] = both["table4"][
+        "ours: from scratch, bio-inspired space, seed index 0 [sampled]"]
+    new.write_text(json.dumps(both))
+    assert inv.main(["--allow-new-keys", str(old), str(new)]) == 1
+    out = capsys.readouterr().out
+    assert "1 key(s) in one file only" in out and "ci95 [0.9, 0.99] -> [0.9, 0.98]" in out and "1 changed value(s)" in out
 
 
 def test_report_targets_say_met_or_missed_with_the_margin():
@@ -308,5 +319,5 @@ def test_your_runs_beside_the_paper(tmp_path):
                 (m, i) for m in ("sampled", "greedy") for i in run["seed_indices"] for _ in cfg.enemy_max_accels)
             assert all((c["margin_points"] is None) == (run is other) for c in cells)
     inv = _invariant()
-    count, problems = inv.compare({k: v for k, v in data.items() if k not in ("cells", "targets")}, data)
+    count, problems, _ = inv.compare({k: v for k, v in data.items() if k not in ("cells", "targets")}, data)
     assert problems == [] and count == len({inv.key_of(c) for c in data["cells"]}) < len(data["cells"])
