@@ -14,6 +14,7 @@ import pytest
 from PIL import Image
 
 import packhunt
+from packhunt.io import cells_text, parse_cells_text
 from packhunt.frontends import cli
 from packhunt.core.evaluate import Trajectory, simulate
 from packhunt.core.scripted import get_policy
@@ -266,6 +267,30 @@ def test_training_figures_legends_outside(tmp_path):
     _assert_legends_outside_axes(fig, fig.legends, n_expected=1)
     bold = [line for line in fig.axes[0].get_lines() if not line.get_label().startswith("_")]
     assert len({_look(line) for line in bold}) == 3
+
+
+def test_heldout_curves_read_the_paper_cell_and_the_level(tmp_path):
+    """Figure 17's held-out curve from eval_cells: the group's cell at 0.45 after each evaluated PPO chunk, against
+    the training episodes so far (the clone rows and the chunks without an evaluation left out), with the level."""
+    rows = [dict(seed=0, phase="ppo", chunk=c, episodes=100 * (c + 1), curriculum_level=0.15 + 0.05 * c,
+                 eval_cells="" if c == 1 else cells_text({("group", 0.45): 0.1 * c, ("swarm", 0.45): 0.5,
+                                                          ("group", 0.75): 0.9}))
+            for c in range(4)]
+    path = _write_csv(tmp_path / "m.csv", [dict(seed=0, phase="clone", chunk=-1, episodes=0, curriculum_level="",
+                                                eval_cells=cells_text({("group", 0.45): 1.0}))] + rows)
+    (curve,) = training.heldout_curves(path).values()
+    # episodes so far: 100, 300, 600, 1000; chunk 1 has no evaluation
+    assert curve["episodes"].tolist() == [100, 600, 1000]
+    assert curve["success"] == pytest.approx([0.0, 0.2, 0.3])
+    assert curve["level"] == pytest.approx([0.15, 0.25, 0.30])
+    assert training.heldout_curves(path, "swarm")[0]["success"] == pytest.approx([0.5] * 3)
+    assert parse_cells_text(cells_text({("group", 0.45): 0.98437})) == {("group", 0.45): 0.9844}
+    other = _write_csv(tmp_path / "m2.csv", [dict(r, seed=1, eval_cells=cells_text({("group", 0.45): 0.5})) for r in rows])
+    episodes = {k: _write_csv(tmp_path / f"e{k}.csv", [dict(seed=0, chunk=0, env_steps=1, outcomes="SE" * 300)])
+                for k in ("bio", "original")}
+    fig = training.plot_figure17_heldout({"bio": path, "original": other}, episodes, tmp_path / "f17h.png")
+    _assert_legends_outside_axes(fig, fig.legends, n_expected=1)
+    assert fig.axes[2].get_ylabel().startswith("curriculum level")  # the second axis of the left panel
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,5 @@
-"""Atomic file writes (a file is either absent or complete, never half-written) and the one CSV reader."""
+"""Atomic file writes (a file is either absent or complete, never half-written), the one CSV reader, and the text of
+a metrics row's evaluation cells."""
 
 from __future__ import annotations
 
@@ -58,3 +59,19 @@ def read_csv_rows(path, *, missing_ok: bool = False) -> list[dict[str, str]]:
         if missing_ok:
             return []
         raise
+
+
+def cells_text(cells: dict[tuple[str, float], float]) -> str:
+    """``{(scenario, a_max): success}`` as one CSV field: ``group@0.45=0.9844;swarm@0.45=0.9727``, in order (a run's
+    ``metrics.csv`` column ``eval_cells``; :func:`parse_cells_text` reads it)."""
+    return ";".join(f"{scenario}@{accel:g}={float(value):.4f}" for (scenario, accel), value in cells.items())
+
+
+def parse_cells_text(text: str | None) -> dict[tuple[str, float], float]:
+    """``{(scenario, a_max rounded to 4 places): success}`` of :func:`cells_text`'s field ({} for an empty one)."""
+    out = {}
+    for item in filter(None, (text or "").split(";")):
+        where, value = item.split("=")
+        scenario, accel = where.split("@")
+        out[(scenario, round(float(accel), 4))] = float(value)
+    return out

@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from packhunt.io import atomic_write_text, read_csv_rows
+from packhunt.io import atomic_write_text, cells_text, read_csv_rows
 from packhunt.params import ConfigError
 from packhunt.sim.reward import TERMS
 from packhunt.sim.outcome import OUTCOME_CODES, Outcome
@@ -472,21 +472,10 @@ def held_out(trainer: Trainer, runner, eval_key, rows: list[dict]):
 
 
 def eval_cells_text(trainer: Trainer, cells) -> str:
-    """A held-out evaluation's cells ``[eval sets, a_max]`` as :data:`METRICS` holds them (``eval_cells``):
-    ``group@0.45=0.9844;group@0.75=0.9297;swarm@0.45=...``, in ``evaluation.mode`` (:func:`parse_eval_cells`)."""
+    """A held-out evaluation's cells ``[eval sets, a_max]`` as :data:`METRICS` holds them (``eval_cells``, in
+    ``evaluation.mode``; :func:`packhunt.io.cells_text`)."""
     accels = trainer.config.eval_enemy_max_accel_values
-    return ";".join(f"{name}@{a:g}={float(v):.4f}" for name, row in zip(trainer.eval_names, np.asarray(cells))
-                    for a, v in zip(accels, row))
-
-
-def parse_eval_cells(text: str) -> dict[tuple[str, float], float]:
-    """``{(scenario, a_max): success}`` of an ``eval_cells`` value ({} for an empty one, a row without it)."""
-    out = {}
-    for item in filter(None, (text or "").split(";")):
-        where, value = item.split("=")
-        scenario, accel = where.split("@")
-        out[(scenario, round(float(accel), 4))] = float(value)
-    return out
+    return cells_text({(name, a): v for name, row in zip(trainer.eval_names, np.asarray(cells)) for a, v in zip(accels, row)})
 
 
 def _advance_curriculum(trainer: Trainer, runner, chunk: int, rows: list[dict]):

@@ -8,8 +8,9 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.figure import Figure
+from scipy.stats import trim_mean
 
-from packhunt.io import read_csv_rows
+from packhunt.io import parse_cells_text, read_csv_rows
 from packhunt.sim.outcome import OUTCOME_CODES, Outcome
 from packhunt.viz.success import legend_below, new_figure, save_figure, series_style
 
@@ -158,3 +159,78 @@ def plot_figure17_episodes(runs: dict[str, str | Path], path, block: int = 100, 
     legend_below(fig, axes_height=4.8)
     return save_figure(fig, path)
 
+
+
+def heldout_curves(path, scenario: str = "group", accel: float = 0.45) -> dict[int, dict[str, np.ndarray]]:
+    """``{seed: {"episodes", "success", "level"}}`` of a run's metrics.csv: after each evaluated PPO chunk, the
+    training episodes of the groups so far, the held-out success at ``(scenario, accel)`` (its ``eval_cells``, in the
+    evaluation's mode) and the curriculum level the chunk trained at (NaN without a curriculum). A run whose rows
+    lack the cell gives empty arrays."""
+    out = {}
+    rows = [r for r in read_csv_rows(path) if r.get("phase", "ppo") == "ppo"]
+    for seed in sorted({int(r["seed"]) for r in rows}):
+        mine = [r for r in rows if int(r["seed"]) == seed]
+        episodes = np.cumsum([int(float(r["episodes"])) for r in mine])
+        cells = [parse_cells_text(r.get("eval_cells")).get((scenario, round(accel, 4))) for r in mine]
+        keep = np.asarray([c is not None for c in cells], bool)
+        level = np.asarray([float(r.get("curriculum_level") or "nan") for r in mine])
+        out[seed] = dict(episodes=episodes[keep], success=np.asarray([c for c in cells if c is not None], float),
+                         level=level[keep])
+    return out
+
+
+def plot_figure17_heldout(metrics: dict[str, str | Path], episodes: dict[str, str | Path], path, accel: float = 0.45,
+                          block: int = 100, alpha: float = 0.9, title: str | None = None) -> Figure:
+    """Figure 17 from runs whose curriculum moves the enemy: left, the held-out success of the group at the paper's
+    a_max ``accel`` (sampled, the evaluation's mode; thin: each seed, bold: the seeds' IQM, :func:`iqm_curve`) against
+    the training episodes so far, the curriculum's level on a second axis (dotted, one line per seed); right, the raw
+    training success per ``block`` episodes at the level the curriculum set (:func:`plot_figure17_episodes`'s curves).
+
+    ``metrics`` and ``episodes``: label -> the run's metrics.csv and episodes.csv. Returns the saved figure."""
+    fig = new_figure(14, 4.8)
+    ax, ax_train = fig.subplots(1, 2)
+    ax_level = ax.twinx()
+    for i, (label, csv_path) in enumerate(metrics.items()):
+        curves = heldout_curves(csv_path, "group", accel)
+        style = _smooth_style(i, 10)
+        for j, c in enumerate(curves.values()):
+            x = c["episodes"] / 1000
+            ax.plot(x, 100 * c["success"], color=style["color"], alpha=0.3, lw=0.7)
+            ax_level.plot(x, c["level"], color=style["color"], ls=":", lw=1.0, alpha=0.8,
+                          label=f"{label}: curriculum level (one line a seed)" if j == 0 else None)
+        iqm = iqm_curve([(c["episodes"], c["success"]) for c in curves.values()])
+        if iqm is not None:
+            ax.plot(iqm[0] / 1000, 100 * iqm[1], label=f"{label}: the seeds' IQM",
+                    **{**style, "markevery": max(1, len(iqm[0]) // 10)})
+        for j, (seed, outcomes) in enumerate(sorted(episode_outcomes(episodes[label]).items())):
+            rate = 100 * success_per_block(outcomes, block)
+            xb = (np.arange(len(rate)) + 1) * block / 1000
+            ax_train.plot(xb, rate, color=style["color"], alpha=0.25, lw=0.6)
+            ax_train.plot(xb, low_pass(rate, alpha), **{**_smooth_style(i, len(xb)), "lw": 1.2})
+    ax.set_ylabel(f"held-out success at a_max {accel:g} [%]")
+    ax_level.set_ylabel("curriculum level: the enemy's a_max [m/s²]")
+    ax_level.set_ylim(0, 1.05)
+    ax_train.set_ylabel(f"training success per {block} episodes [%]")
+    for a, name in ((ax, f"the group at the paper's a_max {accel:g}, held-out episodes, sampled"),
+                    (ax_train, "training episodes, at the curriculum's a_max (sampled, as trained)")):
+        a.set_xlabel("training episodes [thousands]")
+        a.set_ylim(-2, 102)
+        a.grid(alpha=0.3)
+        a.set_title(name, fontsize=10)
+    fig.suptitle(title or f"Figure 17: success during training, from scratch (thin: raw, bold: first-order low-pass, "
+                          f"alpha {alpha})")
+    legend_below(fig, axes_height=4.8)
+    return save_figure(fig, path)
+
+
+def iqm_curve(curves: list[tuple[np.ndarray, np.ndarray]], points: int = 200):
+    """The seeds' interquartile mean (the mean of the middle half, as rliable's ``aggregate_iqm``) on a common grid
+    of training episodes, each seed's curve interpolated, up to the shortest run's last episode: ``(x, iqm)``, or
+    None without a point."""
+    curves = [(x, y) for x, y in curves if len(x)]
+    if not curves:
+        return None
+    end = min(x[-1] for x, _ in curves)
+    start = max(x[0] for x, _ in curves)
+    grid = np.linspace(start, end, points) if end > start else np.asarray([end], float)
+    return grid, trim_mean(np.asarray([np.interp(grid, x, y) for x, y in curves]), 0.25, axis=0)
