@@ -182,6 +182,12 @@ class CurriculumConfig(Group):
     spread_from: float | None = field(None, float, gt=0, off=True)
     """the level from which enemy_max_accel_spread applies (every env at the level below it); none: from the start.
     E.g. spread (0.15, 0) from 0.6: the climb trains at each level, the top at [0.45, 0.6]."""
+    floor_share: float = field(0.0, float, ge=0, check=lambda v: v < 1, allowed="a number >= 0 and < 1")
+    """the share of the envs (groups and swarms alike) whose enemy a_max spreads evenly over [floor, level] once the
+    spread applies (curriculum.spread_from), so that the enemies the climb has left behind are still played; the
+    rest spread as enemy_max_accel_spread says. 0: none (decision T29)."""
+    floor: float = field(0.45, float, gt=0)
+    """the lowest enemy a_max of floor_share [m/s^2]: the paper's slowest enemy of Tables 4 and 5."""
     potential_from: float | None = field(None, float, gt=0, off=True)
     """with reward 'potential': the level from which the potential form pays; below it eq. (48) pays as printed,
     whose dense terms teach the first approach (decision T18). none: the potential form always."""

@@ -216,7 +216,12 @@ class Trainer:
         on = level >= (cfg.curriculum.spread_from or 0.0)
         low = jnp.maximum(cfg.curriculum.start, level - jnp.where(on, below, 0.0))
         high = level + jnp.where(on, above, 0.0) if above else level
-        accels = low + (high - low) * jnp.linspace(0.0, 1.0, n_envs, dtype=jnp.float32)
+        floor_envs = int(round(cfg.curriculum.floor_share * n_envs))
+        accels = low + (high - low) * jnp.linspace(0.0, 1.0, n_envs - floor_envs, dtype=jnp.float32)
+        if floor_envs:  # the first envs over [floor, level] once the spread is on, the rest as before (decision T29)
+            floor = jnp.where(on, jnp.minimum(cfg.curriculum.floor, level), level)
+            accels = jnp.concatenate([floor + (level - floor) * jnp.linspace(0.0, 1.0, floor_envs, dtype=jnp.float32),
+                                      accels])
         return params.replace(enemy_max_accel=accels), batch_axes(params, "enemy_max_accel")
 
     def _rollout(self, runner: RunnerState):
