@@ -124,6 +124,40 @@ def test_curriculum_both_needs_the_swarm_to_pass_too():
     assert [r["curriculum_swarm_success"] for r in rows] == pytest.approx([0.8, 0.6, 0.85])
 
 
+def test_the_swarm_has_its_own_threshold():
+    # group threshold 0.8, the swarm's 0.7: seed 0 (0.9, 0.72) rises; seed 1 (0.9, 0.69) stays; seed 2 (0.79, 0.95)
+    # stays on the group's own 0.8
+    config = make_config("fast", **dict(SCRATCH, num_seeds=3, curriculum_start=0.15, curriculum_scenario="both",
+                                        **{"curriculum.swarm_threshold": 0.7}))
+    runner = Trainer(config).init(Trainer(config).seed_keys())
+    runner = runner._replace(level=jnp.asarray([0.30, 0.30, 0.30], jnp.float32))
+    runner = _advance_curriculum(FakeTrainer(config, [0.9, 0.9, 0.79], [0.72, 0.69, 0.95]), runner, 0, [{}, {}, {}])
+    np.testing.assert_allclose(runner.level, [0.35, 0.30, 0.30], rtol=1e-6)
+
+
+def test_the_floor_share_keeps_the_slow_enemies_in_play():
+    # 20 envs, floor_share 0.3 -> the first 6 over [0.45, level], the other 14 as the spread says; spread (0.15, 0)
+    # from 0.6: at level 0.5 every env at 0.5; at 0.9: 6 over [0.45, 0.9] (step 0.09), 14 over [0.75, 0.9]
+    trainer = Trainer(make_config("fast", **dict(SCRATCH, num_envs=20, curriculum_start=0.15, enemy_max_accel=1.0,
+                                                 curriculum_spread=0.15, curriculum_spread_from=0.6,
+                                                 **{"curriculum.floor_share": 0.3})))
+    np.testing.assert_allclose(trainer.rollout_params_at(jnp.float32(0.5))[0].enemy_max_accel, [0.5] * 20, rtol=1e-6)
+    accels = trainer.rollout_params_at(jnp.float32(0.9))[0].enemy_max_accel
+    np.testing.assert_allclose(accels[:6], [0.45, 0.54, 0.63, 0.72, 0.81, 0.9], rtol=1e-6)
+    np.testing.assert_allclose(accels[6:], 0.75 + np.arange(14) * 0.15 / 13, rtol=1e-6)
+    with pytest.raises(ConfigError, match="floor_share = 1.0 is out of range; allowed: a number >= 0 and < 1"):
+        make_config("scratch", **{"curriculum.floor_share": 1.0})
+
+
+def test_the_entropy_bonus_moves_to_its_end():
+    # 8 envs x 16 steps = 128 decisions an update; ent_coef 0.01 -> 0.001 over 256 decisions: 0.01 at update 0,
+    # 0.0055 at update 1 (half way), 0.001 from update 2 on; without an end, the constant 0.01 itself
+    trainer = Trainer(make_config("fast", **dict(SCRATCH, ent_coef=0.01, **{"ppo.ent_coef_end": 0.001,
+                                                                            "ppo.ent_decay_steps": 256})))
+    assert [float(trainer.entropy_coef(jnp.int32(u))) for u in (0, 1, 2, 7)] == pytest.approx([0.01, 0.0055, 0.001, 0.001])
+    assert Trainer(make_config("fast", **SCRATCH)).entropy_coef(jnp.int32(5)) == 0.01
+
+
 def test_the_scratch_preset_pays_the_potential_form():
     # eq. (48)'s potential form in both action spaces (decision T24); eq. (48) as printed one setting away
     assert make_config("scratch").reward == make_config("scratch", action_space="original").reward == "potential"

@@ -206,6 +206,9 @@ class EvalConfig(Group):
     """its actions: 'greedy' (argmax) or 'sampled' (drawn from the policy, as ML-Agents plays a policy unless
     DeterministicInference is set; decision T23). With 'sampled' the greedy policy plays the same episodes too,
     logged beside it (eval_greedy)."""
+    greedy: bool = field(True, bool)
+    """with mode 'sampled': the greedy policy also plays the same episodes, logged beside it (eval_greedy); false
+    halves the evaluation's cost."""
     scenario: str = field("group", str, choices=EVAL_SCENARIOS)
     """'group' (the paper's group of 4), 'swarm' (`groups` groups, the policy playing the attack group) or 'both'
     (scored by the mean of the two)."""

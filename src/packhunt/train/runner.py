@@ -461,8 +461,9 @@ def _train_chunk(trainer: Trainer, runner, chunk: int, elapsed: float, eval_key,
 def held_out(trainer: Trainer, runner, eval_key, rows: list[dict]):
     """The held-out evaluation of every seed: ``(success [S], time [S])`` in ``eval_mode``, which chooses best.ckpt.
     Each row gets it as ``eval_success``, and each mode's success as ``eval_greedy`` / ``eval_sampled`` (with
-    'sampled' the greedy policy plays the same episodes beside it)."""
-    modes = ("sampled", "greedy") if trainer.config.evaluation.mode == "sampled" else ("greedy",)
+    'sampled' the greedy policy plays the same episodes beside it, unless ``evaluation.greedy`` is false)."""
+    evaluation = trainer.config.evaluation
+    modes = ("sampled", "greedy") if evaluation.mode == "sampled" and evaluation.greedy else (evaluation.mode,)
     results = {mode: tuple(map(np.asarray, trainer.evaluate(runner, eval_key, mode=mode))) for mode in modes}
     for i, row in enumerate(rows):
         row["eval_success"] = float(results[modes[0]][0][i])
