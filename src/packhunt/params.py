@@ -98,6 +98,15 @@ class EnvParams:
     """probability that a reset draws the randomised pursuit layout instead of the paper's (group scenario only)."""
     pursuit_max_dist: float = 60.0
     """the pursuit layout's largest distance from the enemy to the group's centre [m]."""
+    sensing_delay: float = 0.0
+    """what our UAVs sense of the enemy and of each other is the world this long ago [s]: a whole number of steps of
+    dt, at most max_sensing_delay of them (0: the paper's, no delay)."""
+    position_noise: float = 0.0
+    """sigma of the zero-mean Gaussian noise on every position a UAV senses of the enemy and of its mates [m]."""
+    velocity_noise: float = 0.0
+    """sigma of the same on every velocity it senses [m/s]."""
+    message_loss: float = 0.0
+    """the probability, each step, that a mate's message does not arrive (the UAV keeps the last one received)."""
 
     @property
     def max_speed(self):
@@ -144,7 +153,13 @@ _RANGES: dict[str, tuple[float | None, float | None, bool, bool]] = {
     "enemy_y_noise": (0.0, None, True, True),
     "pursuit_prob": (0.0, 1.0, True, True),
     "pursuit_max_dist": (5.0, None, True, True),
+    "sensing_delay": (0.0, None, True, True),
+    "position_noise": (0.0, None, True, True),
+    "velocity_noise": (0.0, None, True, True),
+    "message_loss": (0.0, 1.0, True, False),
 }
+SENSING_FIELDS = ("sensing_delay", "position_noise", "velocity_noise", "message_loss")
+"""the EnvParams fields of what our UAVs sense (:mod:`packhunt.sim.sensing`); all 0: the paper's world."""
 
 
 def _describe(low, high, low_incl, high_incl) -> str:
@@ -225,6 +240,12 @@ class EnvConfig:
     """swarm: True = the grouping mechanism of §3.2 (the group whose zone holds the enemy acts on its policy, the
     others are backups under the PD controller); False = every UAV acts on its policy (one policy on the whole
     swarm, the ablation of grouping)."""
+    sensing: bool = False
+    """True: our UAVs observe and act on what they sense (sensing_delay, position_noise, velocity_noise,
+    message_loss; the state holds what each one senses); False: on the world itself, the paper's (those four
+    must then be 0). make() turns it on when any of them is given non-zero."""
+    max_sensing_delay: int = 0
+    """the steps of past worlds the state keeps for sensing_delay (0: none, and no ring in the state)."""
 
     @property
     def n_uavs(self) -> int:
@@ -255,7 +276,40 @@ class EnvConfig:
             raise ConfigError(f"dt = {self.dt:g} is out of range; allowed: <= t_max = {self.t_max:g}")
         if self.max_steps > 10_000_000:
             raise ConfigError(f"t_max / dt = {self.max_steps} steps is out of range; allowed: <= 1e7")
+        if not isinstance(self.sensing, (bool, np.bool_)):
+            raise ConfigError(f"sensing = {self.sensing!r} is out of range; allowed: True or False")
+        if isinstance(self.max_sensing_delay, bool) or not isinstance(self.max_sensing_delay, numbers.Integral) \
+                or not 0 <= self.max_sensing_delay <= 1000:
+            raise ConfigError(f"max_sensing_delay = {self.max_sensing_delay!r} is out of range; allowed: an integer "
+                              "from 0 to 1000 [steps]")
+        if self.max_sensing_delay and not self.sensing:
+            raise ConfigError(f"max_sensing_delay = {self.max_sensing_delay} needs sensing = True")
         return self
+
+
+def check_sensing(params: EnvParams, config: EnvConfig) -> EnvParams:
+    """The sensing fields against the env's static ones: every value >= 0, a loss < 1 (the field ranges), and
+    ``sensing_delay`` a whole number of steps of dt, at most ``max_sensing_delay`` of them; without ``sensing`` all
+    four 0. :class:`ConfigError` naming the field otherwise, before anything is compiled."""
+    for name in SENSING_FIELDS:
+        value = np.asarray(getattr(params, name), np.float64)
+        if not config.sensing and np.any(value != 0):
+            raise ConfigError(f"{name} = {_shown(value)} needs an env that senses: make(..., {name}=...) with the "
+                              "value turns it on, or sensing=True")
+    steps = np.asarray(params.sensing_delay, np.float64) / config.dt
+    if np.any(np.abs(steps - np.round(steps)) > 1e-6):
+        raise ConfigError(f"sensing_delay = {_shown(params.sensing_delay)} is out of range; allowed: a whole number "
+                          f"of steps of dt = {config.dt:g} s (0, {config.dt:g}, {2 * config.dt:g}, ...)")
+    if np.any(np.round(steps) > config.max_sensing_delay):
+        raise ConfigError(f"sensing_delay = {_shown(params.sensing_delay)} is out of range; allowed: <= "
+                          f"max_sensing_delay x dt = {config.max_sensing_delay} x {config.dt:g} s (the ring the state "
+                          "keeps; give max_sensing_delay to make it longer)")
+    return params
+
+
+def _shown(value):
+    arr = np.asarray(value, np.float64)
+    return f"{arr.item():g}" if arr.size == 1 else str(arr.tolist())
 
 
 def default_params(scenario: str, groups: int) -> EnvParams:
@@ -265,7 +319,7 @@ def default_params(scenario: str, groups: int) -> EnvParams:
     return EnvParams()
 
 
-STATIC_FIELDS = ("dt", "t_max")
+STATIC_FIELDS = ("dt", "t_max", "max_sensing_delay")
 SCENARIO_FIELDS = {"swarm": ("field_length",)}
 """EnvParams fields whose value follows the scenario: a swarm's field is ZONE_LENGTH a group."""
 
@@ -291,7 +345,7 @@ def apply_overrides(params: EnvParams, config: EnvConfig, overrides: dict[str, A
     known = param_names()
     for name, value in overrides.items():
         if name in STATIC_FIELDS:
-            static[name] = _as_float(name, value)
+            static[name] = _as_steps(name, value) if name == "max_sensing_delay" else _as_float(name, value)
         elif name in known:
             traced[name] = _as_float(name, value)
         else:
@@ -299,6 +353,13 @@ def apply_overrides(params: EnvParams, config: EnvConfig, overrides: dict[str, A
                 f"parameter {name!r} is not known; allowed: {', '.join(sorted(known + list(STATIC_FIELDS)))}"
             )
     return params.replace(**traced), dataclasses.replace(config, **static)
+
+
+def _as_steps(name: str, value: Any) -> int:
+    number = _as_float(name, value)
+    if number != round(number):
+        raise ConfigError(f"{name} = {value!r} is out of range; allowed: a whole number of steps")
+    return int(round(number))
 
 
 def _as_float(name: str, value: Any) -> float:

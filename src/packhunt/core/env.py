@@ -17,14 +17,17 @@ newest first: ``obs [k, 12 obs_stack]`` (:class:`StackedEnv`; ``obs_stack = 1`` 
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
+import numpy as np
 from flax import struct
 
 from packhunt.sim import actions as actions_lib
-from packhunt.sim import observe, reward, swarm
-from packhunt.params import (UAVS_PER_GROUP, ConfigError, EnvConfig, EnvParams, apply_overrides, check_positive_int,
-                             default_params, validate_params)
+from packhunt.sim import observe, reward, sensing, swarm
+from packhunt.params import (SENSING_FIELDS, UAVS_PER_GROUP, ConfigError, EnvConfig, EnvParams, apply_overrides,
+                             check_positive_int, check_sensing, default_params, validate_params)
 from packhunt.sim import dynamics, enemy, outcome
 from packhunt.sim.layout import check_layout, reset_layout
 from packhunt.sim.outcome import Outcome
@@ -77,27 +80,40 @@ class PackHuntEnv:
     def reset(self, key, params: EnvParams):
         """A seeded episode in the paper's layout (or the pursuit layout, see ``pursuit_prob``).
         Returns ``(obs [k, 12], state)``."""
-        state = reset_layout(key, params, self.n_groups)
+        state = self._sensing_start(reset_layout(key, params, self.n_groups), key, params)
         return self.observe(state), state
 
-    def reset_to(self, layout, params: EnvParams):
-        """An episode from given bodies: a dict with base, uav_pos, uav_vel, enemy_pos, enemy_vel."""
+    def reset_to(self, layout, params: EnvParams, key=None):
+        """An episode from given bodies: a dict with base, uav_pos, uav_vel, enemy_pos, enemy_vel (``key``: the first
+        sensing noise's, of an env that senses; default ``PRNGKey(0)``)."""
         checked = check_layout(dict(layout), self.n_uavs, params)
         state = make_state(checked["uav_pos"], checked["uav_vel"], checked["enemy_pos"], checked["enemy_vel"], checked["base"])
+        state = self._sensing_start(state, jax.random.PRNGKey(0) if key is None else key, params)
         return self.observe(state), state
 
+    def _sensing_start(self, state: EnvState, key, params) -> EnvState:
+        """``state`` with what its UAVs sense at the start (an env that senses), its own key folded off ``key``."""
+        if not self.config.sensing:
+            return state
+        return state.replace(sensing=sensing.start(state.uav_pos, state.uav_vel, state.enemy_pos, state.enemy_vel,
+                                                   sensing.step_key(key, 0), params, self.config.max_sensing_delay))
+
     def step(self, key, state: EnvState, actions, params: EnvParams):
-        """One decision step of ``dt``; the world is deterministic, ``key`` is kept for the API."""
-        del key
+        """One decision step of ``dt``; the world is deterministic, ``key`` draws only what an env that senses
+        senses (:mod:`packhunt.sim.sensing`)."""
         cfg = self.config
         attacker, is_backup, uav_is_backup = swarm.roles(state.enemy_pos[0], params.field_length, self.n_groups, cfg.grouping)
 
-        # Every control comes from the state before the step.
+        # Every control comes from the state before the step: our side's from what it senses (the world itself
+        # unless the env senses), the enemy's from the world.
+        sensed = state.sensing.sensed if cfg.sensing else None
         policy_accel = actions_lib.controls(
-            cfg.action_space, actions, state.uav_pos, state.uav_vel, state.enemy_pos, state.enemy_vel, params
+            cfg.action_space, actions, state.uav_pos, state.uav_vel, state.enemy_pos, state.enemy_vel, params, sensed
         )
         centers = swarm.group_centers(state.uav_pos)
-        target = swarm.backup_target(centers, state.base, state.enemy_pos, params.field_width)
+        seen_enemy = state.enemy_pos if sensed is None else jnp.mean(
+            sensed.enemy_pos.reshape(-1, UAVS_PER_GROUP, 2), axis=1)  # each backup group's mean of its members' view
+        target = swarm.backup_target(centers, state.base, seen_enemy, params.field_width)
         pd_accel, pd_error = swarm.pd_control(
             centers, target, state.pd_prev_error, state.was_backup, params.pd_kp, params.pd_kd, params.max_accel, cfg.dt
         )
@@ -129,6 +145,9 @@ class PackHuntEnv:
             pd_prev_error=pd_error,
             was_backup=is_backup,
             outcome=result,
+            sensing=None if sensed is None else sensing.advance(
+                state.sensing, (state.uav_pos, state.uav_vel, state.enemy_pos, state.enemy_vel),
+                (uav_pos, uav_vel, enemy_pos, enemy_vel), sensing.step_key(key, step), params, cfg.dt),
         )
         terms = reward.reward_terms(uav_pos, enemy_pos, state.base, step, result, params, cfg.dt, cfg.t_max)
         rew = reward.total_reward(terms, params)
@@ -147,13 +166,17 @@ class PackHuntEnv:
         return self.observe(new_state), new_state, rew, terminated, truncated, info
 
     def observe(self, state: EnvState):
-        """Eq. (40) for every UAV: ``[k, 12]``."""
+        """Eq. (40) for every UAV: ``[k, 12]`` (of what each senses, in an env that senses)."""
+        if self.config.sensing:
+            return observe.sensed_observation(state.uav_pos, state.uav_vel, state.base, state.sensing.sensed)
         return observe.local_observation(state.uav_pos, state.uav_vel, state.enemy_pos, state.enemy_vel, state.base)
 
     def observe_group(self, state: EnvState, first):
         """Eq. (40) for the four UAVs ``first .. first + 3`` (one group; ``first`` may be traced): ``[4, 12]``."""
-        pos = jax.lax.dynamic_slice_in_dim(state.uav_pos, first, UAVS_PER_GROUP)
-        vel = jax.lax.dynamic_slice_in_dim(state.uav_vel, first, UAVS_PER_GROUP)
+        group = lambda x: jax.lax.dynamic_slice_in_dim(x, first, UAVS_PER_GROUP)  # noqa: E731
+        pos, vel = group(state.uav_pos), group(state.uav_vel)
+        if self.config.sensing:
+            return observe.sensed_observation(pos, vel, state.base, jax.tree_util.tree_map(group, state.sensing.sensed))
         return observe.local_observation(pos, vel, state.enemy_pos, state.enemy_vel, state.base)
 
     def global_state(self, state: EnvState):
@@ -397,12 +420,15 @@ def make(
     dt: float = 0.2,
     t_max: float = 500.0,
     grouping: bool = True,
+    sensing: bool | None = None,
     **overrides,
 ) -> tuple[PackHuntEnv, EnvParams]:
     """The environment and its default parameters, checked before anything is compiled.
 
-    ``overrides`` set :class:`EnvParams` fields by name (e.g. ``enemy_max_accel=0.6``); ``grouping=False``
-    lets every UAV of a swarm act on its policy (no backups).
+    ``overrides`` set :class:`EnvParams` fields by name (e.g. ``enemy_max_accel=0.6``), and the static
+    ``max_sensing_delay``; ``grouping=False`` lets every UAV of a swarm act on its policy (no backups). ``sensing``:
+    whether our UAVs act on what they sense (None: where any of ``sensing_delay``, ``position_noise``,
+    ``velocity_noise``, ``message_loss`` or ``max_sensing_delay`` is given non-zero; True to sweep them from 0).
     """
     if groups is None:
         groups = 3 if scenario == "swarm" else 1
@@ -411,7 +437,18 @@ def make(
     if scenario == "swarm" and float(params.pursuit_prob) != 0.0:
         raise ConfigError(f"pursuit_prob = {float(params.pursuit_prob):g} is out of range for the swarm; allowed: 0 "
                           "(the pursuit layout is for one group)")
-    return PackHuntEnv(config.validate()), validate_params(params)
+    params = validate_params(params)
+    config = sensing_config(config.validate(), params, sensing)
+    return PackHuntEnv(config.validate()), check_sensing(params, config)
+
+
+def sensing_config(config: EnvConfig, params: EnvParams, sensing: bool | None = None) -> EnvConfig:
+    """``config`` with ``sensing`` on where asked, or (None) where any sensing field of ``params`` is non-zero or a
+    ring is asked for; its ``max_sensing_delay`` at least the delay of ``params`` (in steps) unless given."""
+    delay = int(np.round(np.max(np.asarray(params.sensing_delay, np.float64)) / config.dt))
+    given = any(np.any(np.asarray(getattr(params, name)) != 0) for name in SENSING_FIELDS)
+    on = (given or config.max_sensing_delay > 0) if sensing is None else bool(sensing)
+    return dataclasses.replace(config, sensing=on, max_sensing_delay=config.max_sensing_delay or (delay if on else 0))
 
 
 __all__ = ["ACTOR_ENVS", "AutoResetWrapper", "ConfigError", "EnvConfig", "EnvParams", "EnvState", "HeldEnv",

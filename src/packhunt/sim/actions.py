@@ -110,9 +110,35 @@ def cohesion(uav_pos, max_accel):
     return max_accel * unit(_mean_of_others(uav_pos) - uav_pos)
 
 
-def bio_controls(uav_pos, uav_vel, enemy_pos, enemy_vel, params):
-    """The control of every bio-inspired action for every UAV: ``[k, 9, 2]`` in BIO_ACTIONS order."""
+def separation_from(uav_pos, mate_pos, max_accel):
+    """Eqs. (30)-(31) from each UAV's sensed mates ``mate_pos [k, 3, 2]``: the push of :func:`separation`. ``[k, 2]``."""
+    diff = uav_pos[:, None, :] - mate_pos  # p_i - p_j
+    dist = jnp.maximum(norm(diff), EPS)  # [k, 3]
+    push = jnp.sum(diff / (dist**2)[..., None], axis=1)
+    return max_accel * push / jnp.sum(1.0 / dist, axis=1)[..., None]
+
+
+def alignment_from(mate_vel, max_accel):
+    """Eqs. (32)-(33) from each UAV's sensed mates' velocities ``[k, 3, 2]``. ``[k, 2]``."""
+    return max_accel * unit(jnp.mean(mate_vel, axis=1))
+
+
+def cohesion_from(uav_pos, mate_pos, max_accel):
+    """Eqs. (34)-(35) from each UAV's sensed mates ``[k, 3, 2]``. ``[k, 2]``."""
+    return max_accel * unit(jnp.mean(mate_pos, axis=1) - uav_pos)
+
+
+def bio_controls(uav_pos, uav_vel, enemy_pos, enemy_vel, params, sensed=None):
+    """The control of every bio-inspired action for every UAV: ``[k, 9, 2]`` in BIO_ACTIONS order. With ``sensed``
+    (:class:`packhunt.sim.sensing.Sensed`) each UAV acts on what it senses of the enemy and of its mates, and
+    ``enemy_pos``, ``enemy_vel`` are not read."""
     a_max = params.max_accel
+    if sensed is not None:
+        enemy_pos, enemy_vel = sensed.enemy_pos, sensed.enemy_vel  # [k, 2]: each UAV's own
+        among_us = (separation_from(uav_pos, sensed.mate_pos, a_max), alignment_from(sensed.mate_vel, a_max),
+                    cohesion_from(uav_pos, sensed.mate_pos, a_max))
+    else:
+        among_us = (separation(uav_pos, a_max), alignment(uav_vel, a_max), cohesion(uav_pos, a_max))
     watch_cw, watch_ccw = watch_both(uav_pos, uav_vel, enemy_pos, enemy_vel, a_max)
     return jnp.stack(
         [
@@ -121,9 +147,7 @@ def bio_controls(uav_pos, uav_vel, enemy_pos, enemy_vel, params):
             watch_ccw,
             attack(uav_pos, enemy_pos, enemy_vel, a_max, params.lambda_p),
             retreat(uav_pos, enemy_pos, enemy_vel, a_max, params.lambda_p),
-            separation(uav_pos, a_max),
-            alignment(uav_vel, a_max),
-            cohesion(uav_pos, a_max),
+            *among_us,
             jnp.zeros_like(uav_pos),
         ],
         axis=1,
@@ -138,10 +162,11 @@ def original_controls(n_uavs, params):
     return jnp.broadcast_to(params.max_accel * _ORIGINAL_DIRECTIONS, (n_uavs, 5, 2))
 
 
-def controls(action_space: str, actions, uav_pos, uav_vel, enemy_pos, enemy_vel, params):
-    """The control input of each UAV's chosen action. ``actions``: int ``[k]``; returns ``[k, 2]``."""
+def controls(action_space: str, actions, uav_pos, uav_vel, enemy_pos, enemy_vel, params, sensed=None):
+    """The control input of each UAV's chosen action (on what it senses, with ``sensed``). ``actions``: int ``[k]``;
+    returns ``[k, 2]``."""
     if action_space == "bio":
-        table = bio_controls(uav_pos, uav_vel, enemy_pos, enemy_vel, params)
+        table = bio_controls(uav_pos, uav_vel, enemy_pos, enemy_vel, params, sensed)
     else:
         table = original_controls(uav_pos.shape[0], params)
     # Ids outside the space are clamped to it (an index can't be checked inside jit).

@@ -26,6 +26,20 @@ def local_observation(uav_pos, uav_vel, enemy_pos, enemy_vel, base):
     return jnp.concatenate([enemy_rel, enemy_vel_rel, base_rel, mates], axis=-1)
 
 
+def mates_of(x):
+    """``x [k, d]`` of every UAV as each UAV's three group mates, in ascending index order: ``[k, 3, d]``."""
+    k, d = x.shape
+    return x.reshape(-1, UAVS_PER_GROUP, d)[:, _OTHERS, :].reshape(k, UAVS_PER_GROUP - 1, d)
+
+
+def sensed_observation(uav_pos, uav_vel, base, sensed):
+    """Eq. (40) of what each UAV senses (:class:`packhunt.sim.sensing.Sensed`): its own body and the base exactly, the
+    enemy and its mates as sensed. ``[k, 12]``."""
+    k = uav_pos.shape[0]
+    mates = (sensed.mate_pos - uav_pos[:, None, :]).reshape(k, 2 * (UAVS_PER_GROUP - 1))  # eq. (39), as sensed
+    return jnp.concatenate([sensed.enemy_pos - uav_pos, sensed.enemy_vel - uav_vel, base - uav_pos, mates], axis=-1)
+
+
 def global_state(uav_pos, uav_vel, enemy_pos, enemy_vel, base, time_fraction):
     """The centralised critic's input for each group: ``[G, 23]``.
 

@@ -1,5 +1,7 @@
 """The environment's state."""
 
+from typing import Any
+
 import jax.numpy as jnp
 from flax import struct
 
@@ -16,6 +18,8 @@ class EnvState:
     pd_prev_error: ``[G]`` the distance error e of eq. (19) at each group's last step.
     was_backup: ``[G]`` bool, whether each group was a backup group at its last step (eq. 20's D term).
     outcome: ``[]`` int32 :class:`~packhunt.sim.outcome.Outcome` of the last step.
+    sensing: what each UAV senses (:class:`~packhunt.sim.sensing.SensingState`) in an env that senses; None (no
+        leaves) in the paper's world.
     """
 
     uav_pos: jnp.ndarray
@@ -27,6 +31,7 @@ class EnvState:
     pd_prev_error: jnp.ndarray
     was_backup: jnp.ndarray
     outcome: jnp.ndarray
+    sensing: Any = None
 
 
 def make_state(uav_pos, uav_vel, enemy_pos, enemy_vel, base) -> EnvState:

@@ -55,12 +55,13 @@ def group_centers(uav_pos):
 def backup_target(center, base, enemy_pos, field_width):
     """Eqs. (17)-(18): the point of the base-enemy line at the group's own x. ``[G, 2]``.
 
-    If the enemy is at the base's x (``|x_e - x_b| <= 1e-9``) the group keeps its y; the target's
-    y is clamped into the field.
+    ``enemy_pos`` is ``[2]``, or ``[G, 2]`` where each group places its line on the enemy as it senses it. If the
+    enemy is at the base's x (``|x_e - x_b| <= 1e-9``) the group keeps its y; the target's y is clamped into the
+    field.
     """
-    dx = enemy_pos[0] - base[0]
+    dx = enemy_pos[..., 0] - base[0]
     safe_dx = jnp.where(jnp.abs(dx) > EPS, dx, 1.0)
-    on_line = base[1] + (enemy_pos[1] - base[1]) / safe_dx * (center[:, 0] - base[0])  # eq. (18)
+    on_line = base[1] + (enemy_pos[..., 1] - base[1]) / safe_dx * (center[:, 0] - base[0])  # eq. (18)
     y = jnp.clip(jnp.where(jnp.abs(dx) > EPS, on_line, center[:, 1]), 0.0, field_width)
     return jnp.stack([center[:, 0], y], axis=-1)  # eq. (17): x_c^e = x_c
 
