@@ -18,7 +18,7 @@ from packhunt.core.evaluate import actor_policy
 from packhunt.params import ConfigError
 from packhunt.core.scripted import get_policy
 from packhunt.train import checkpoint
-from packhunt.train.config import TrainConfig, from_dict, make_config
+from packhunt.train.config import TrainConfig, config_table, from_dict, make_config
 from packhunt.train.envs import on_world
 from packhunt.train.networks import Actor
 
@@ -169,7 +169,7 @@ def test_the_teacher_reads_the_world_of_a_stacked_state():
 
 
 def test_a_config_without_obs_stack_loads_as_one():
-    stored = checkpoint.config_dict(make_config("fast"))
+    stored = config_table(make_config("fast"))
     del stored["actor"]["obs_stack"]  # a checkpoint's config from before the field
     assert from_dict(stored).actor.obs_stack == 1 and TrainConfig().actor.obs_stack == 1
     from packhunt.app import trained

@@ -9,7 +9,7 @@ import pytest
 from packhunt.frontends.cli import main
 from packhunt.params import ConfigError
 from packhunt.train import checkpoint
-from packhunt.train.config import make_config, training_overrides
+from packhunt.train.config import config_table, make_config, training_overrides
 from packhunt.train.mappo import Trainer
 from packhunt.train.runner import train
 
@@ -56,7 +56,7 @@ def test_every_env_the_trainer_builds_is_in_the_world():
 
 
 def test_a_checkpoint_from_before_worlds_loads_as_the_papers_world():
-    old = checkpoint.config_dict(make_config("fast"))
+    old = config_table(make_config("fast"))
     del old["env"], old["run"]["anneal_restart"]
     assert checkpoint.world_overrides({"config": old}) == {}
 

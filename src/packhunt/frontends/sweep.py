@@ -57,7 +57,8 @@ from packhunt.fields import FieldError, field, read_tables, to_table
 from packhunt.io import atomic_write_text
 from packhunt.params import ACTION_SPACES, MODES, ConfigError, param_names
 from packhunt.train import checkpoint
-from packhunt.train.config import GROUPS, PRESETS, TrainConfig, coerce, current_name, dotted_names, from_dict, make_config
+from packhunt.train.config import (GROUPS, PRESETS, TrainConfig, coerce, config_table, current_name, dotted_names, from_dict,
+                                   make_config)
 from packhunt.train.runner import check_resume, train
 
 DONE = "DONE"
@@ -379,7 +380,7 @@ def run_one(spec: RunSpec, out_dir, warn: Callable[[str], None] | None = None) -
     _log_attempt(folder, dict(host=socket.gethostname(), pid=os.getpid(), started=time.time(), resumed_from=resumed,
                               status="running"))
     atomic_write_text(folder / SPEC, json.dumps(
-        dict(name=spec.name, train_config=checkpoint.config_dict(config), eval=to_table(spec.eval)), indent=1))
+        dict(name=spec.name, train_config=config_table(config), eval=to_table(spec.eval)), indent=1))
     cache = spec.compile_cache
     if cache and not Path(cache).is_absolute():
         cache = str(Path(out_dir) / cache)

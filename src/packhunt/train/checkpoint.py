@@ -134,12 +134,6 @@ def prune(folder, keep: int = KEEP) -> None:
         old.unlink(missing_ok=True)
 
 
-def config_dict(config) -> dict[str, Any]:
-    """A config as a checkpoint's header stores it: its groups as tables, its world ``env`` as a table of EnvParams
-    fields (:func:`packhunt.train.config.config_table`)."""
-    return config_table(config)
-
-
 def world_overrides(meta: dict[str, Any]) -> dict[str, float]:
     """The EnvParams overrides of the world a checkpoint (its header ``meta``) was trained in; {} for the paper's
     world, and for a checkpoint written before worlds were stored."""

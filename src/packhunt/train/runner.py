@@ -19,7 +19,7 @@ from packhunt.sim.reward import TERMS
 from packhunt.sim.outcome import OUTCOME_CODES, Outcome
 from packhunt.train import checkpoint
 from packhunt.train.clone import Cloner
-from packhunt.train.config import TrainConfig, flat_table, from_dict
+from packhunt.train.config import TrainConfig, config_table, flat_table, from_dict
 from packhunt.train.interrupt import Interrupt
 from packhunt.train.progress import RunProgress, plan_line, progress_mode
 from packhunt.train.mappo import Metrics, RunnerState, Trainer
@@ -209,7 +209,7 @@ class _TensorBoard:
 
 def _header(trainer: Trainer, chunk: int, updates: int, env_steps: int, wall_s: float) -> dict:
     """A checkpoint's header: the config, where the run stands and the learning rate's segments."""
-    return dict(config=checkpoint.config_dict(trainer.config), chunk=chunk, updates=updates, env_steps=env_steps,
+    return dict(config=config_table(trainer.config), chunk=chunk, updates=updates, env_steps=env_steps,
                 wall_s=wall_s, lr_segments=[list(s) for s in trainer.lr_segments])
 
 
