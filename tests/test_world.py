@@ -9,8 +9,9 @@ import pytest
 from packhunt.frontends.cli import main
 from packhunt.params import ConfigError
 from packhunt.train import checkpoint
-from packhunt.train.config import config_table, make_config, training_overrides
+from packhunt.train.config import config_table, from_dict, make_config, training_overrides
 from packhunt.train.mappo import Trainer
+from packhunt.train.play import play_overrides
 from packhunt.train.runner import train
 
 # PPO alone, tiny: 8 envs x 16 steps an update, 2 updates a chunk, 2 chunks; 16-unit networks.
@@ -58,7 +59,7 @@ def test_every_env_the_trainer_builds_is_in_the_world():
 def test_a_checkpoint_from_before_worlds_loads_as_the_papers_world():
     old = config_table(make_config("fast"))
     del old["env"], old["run"]["anneal_restart"]
-    assert checkpoint.world_overrides({"config": old}) == {}
+    assert play_overrides(from_dict(old), "group") == play_overrides(from_dict(old), "swarm") == {}
 
 
 # A cloned formation teacher that intercepts (3 DAgger rounds of 32 envs x 64 steps, 300 Adam steps each; one PPO

@@ -13,6 +13,8 @@ A policy trained on ``obs_stack`` stacked observations, deciding every ``decisio
 ``learned.wrap(env)`` (``packhunt.core.env.actor_env``: the plain env for 1 and 1): :meth:`TrainedPolicy.grid` and
 :func:`actor_episode_grid` wrap the plain env they are given themselves; the policy of
 :meth:`TrainedPolicy.policy` takes the wrapped env's states, so run its episodes in ``learned.wrap(env)``.
+``learned.play_env("swarm", world="paper")`` gives that env and its params in one call, in the world it was trained
+in (``world="own"``) or the paper's (:mod:`packhunt.train.play`); ``learned.plain_env(...)`` the plain env for a grid.
 """
 
 from __future__ import annotations
@@ -32,8 +34,8 @@ from packhunt.sim.actions import ACTION_NAMES
 from packhunt.core.env import actor_env
 from packhunt.core.evaluate import EpisodeResults, actor_policy, grid_cells, run_episodes_grid
 from packhunt.sim.observe import OBS_SIZE
-from packhunt.params import ConfigError, world_for_scenario
-from packhunt.train import checkpoint
+from packhunt.params import ConfigError
+from packhunt.train import checkpoint, play
 from packhunt.train.config import TrainConfig, from_dict
 from packhunt.train.networks import Actor
 
@@ -95,7 +97,19 @@ class TrainedPolicy:
     def wrap(self, env):
         """The env this policy plays in: :func:`packhunt.core.env.actor_env` of its ``obs_stack`` and ``decision_period``
         (``env``'s core itself for 1 and 1)."""
-        return actor_env(env, self.obs_stack, self.config.actor.decision_period)
+        return play.policy_env(self.config, env)
+
+    def play_env(self, scenario: str, groups: int | None = None, world: str = "own", warn=None, **overrides):
+        """``(env, params)``: the env this policy plays in (:meth:`wrap` of the plain env of its action space) for
+        ``scenario`` and ``groups``, in ``world`` ('own': the world it was trained in, a swarm keeping its own
+        field_length, ``warn`` says so; 'paper': Table 1's), with EnvParams ``overrides`` on top
+        (:func:`packhunt.train.play.play_env`). Run :meth:`policy`'s episodes in it."""
+        return play.play_env(self.config, scenario, groups, world, warn, **overrides)
+
+    def plain_env(self, scenario: str, groups: int | None = None, world: str = "own", warn=None, **overrides):
+        """``(env, params)`` as :meth:`play_env` gives them, but the plain env, not wrapped: what :meth:`grid`,
+        :meth:`cells` and :func:`actor_episode_grid` take (they wrap it themselves)."""
+        return play.plain_env(self.config, scenario, groups, world, warn, **overrides)
 
     def policy(self, env, mode: str = "greedy"):
         """The actor as a policy of ``wrap(env)`` (see :func:`packhunt.core.evaluate.actor_policy`): it takes that
@@ -110,7 +124,7 @@ class TrainedPolicy:
 
     def world_for(self, scenario: str, warn=None) -> dict:
         """:attr:`world` as it applies to ``scenario``: a swarm keeps its own field_length (``warn`` says so)."""
-        return world_for_scenario(self.world, scenario, warn)
+        return play.play_overrides(self.config, scenario, "own", warn)
 
     def grid(self, env, params, mode: str, seed: int, n_episodes: int, enemy_max_accels, lanes: int | None = None):
         """:func:`evaluate_actor_grid` of this policy: one result cell per enemy a_max."""

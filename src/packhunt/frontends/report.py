@@ -6,7 +6,7 @@ the paper's numbers are the constants of :mod:`packhunt.app.paper`, copied from 
 
 ``packhunt reproduce --checkpoint PATH`` (:attr:`ReportConfig.runs`) adds your own runs as rows of Tables 3-5, on the
 same episodes, in both modes and always in the paper's world; a run trained in another world (its checkpoint's
-EnvParams overrides, :func:`packhunt.train.checkpoint.world_overrides`) is labelled with the fields that differ and
+EnvParams overrides, :attr:`packhunt.train.config.TrainConfig.env`) is labelled with the fields that differ and
 gets no margin to the paper. ``report.json`` holds every table's cells, the same cells in one flat list (``cells``:
 each named by its table, policy, mode, seed index, groups and a_max, :data:`JOIN_KEYS`), the targets met or missed
 (``targets``) and, under ``runs``, what each of yours is.
@@ -125,6 +125,8 @@ OURS = "ours: from scratch"
 # The modes every learned policy plays in Tables 3-5: sampled, the mode compared with the paper (ML-Agents samples at
 # inference unless DeterministicInference is set; decision T23), and greedy beside it.
 MODES = ("sampled", "greedy")
+REPORT_WORLD = "paper"
+"""the world every policy plays in here, whatever world it was trained in (:data:`packhunt.train.play.WORLDS`)."""
 HARDER_TABLE3 = (0.55, 0.65, 0.75)  # where Table 3's spaces are compared when both are at >= 99% at 0.45
 
 
@@ -175,18 +177,19 @@ def table3(cfg: ReportConfig, yours: list[dict] = ()):
     scratch = [r for r in rows if r["recipe"] == SCRATCH]
     if all(np.mean([c["success_rate"] for c in r["sampled"]]) >= 0.99 for r in scratch):
         for r in scratch:
-            env, params = make("group", action_space=r["space"])
-            r["harder"] = [_tag(trained.load(r["folder"], i).grid(env, params, "sampled", cfg.seed, cfg.episodes,
-                                                                   HARDER_TABLE3), r["folder"], "sampled", i)
-                           for i in range(r["seeds"])]
+            seeds = [trained.load(r["folder"], i) for i in range(r["seeds"])]
+            env, params = seeds[0].plain_env("group", world=REPORT_WORLD)
+            r["harder"] = [_tag(learned.grid(env, params, "sampled", cfg.seed, cfg.episodes, HARDER_TABLE3), r["folder"],
+                                "sampled", learned.seed_index) for learned in seeds]
     return rows
 
 
 def _table3_row(space: str, recipe: str, folder: str, cfg: ReportConfig, seed_indices=None, world=None) -> dict:
     """A row of Table 3: the run's training log and its seeds (``seed_indices``, default every one) at 0.45 in the
     paper's world; ``paper`` is None for a run trained in another ``world`` (the fields that differ)."""
-    config = trained.load(folder).config
-    env, params = make("group", action_space=config.action_space)
+    first = trained.load(folder)
+    config = first.config
+    env, params = first.plain_env("group", world=REPORT_WORLD)
     fresh, sampled = [], []
     for i in range(config.run.num_seeds) if seed_indices is None else seed_indices:
         learned = trained.load(folder, i)
@@ -276,10 +279,10 @@ def user_runs(cfg: ReportConfig) -> list[dict]:
     ({seed index: its label in Tables 4 and 5})."""
     out = []
     for path in dict.fromkeys(str(p) for p in cfg.runs):
-        source, meta, config = run_header(path)
+        source, _, config = run_header(path)
         indices = list(range(config.run.num_seeds)) if cfg.run_seed_index is None else [cfg.run_seed_index]
         run = dict(path=path, checkpoint=str(source), action_space=config.action_space, seed_indices=indices,
-                   world=other_world(checkpoint.world_overrides(meta)))
+                   world=other_world(config.env_overrides))
         run["compared"] = not run["world"]
         where = f", trained in another world ({world_text(run['world'])})" if run["world"] else ""
         run["labels"] = {i: f"{YOURS} {path} ({config.action_space} space), seed index {i}{where}" for i in indices}
@@ -334,7 +337,7 @@ def success_vs_accel(cfg: ReportConfig, scenario: str, groups: int, yours: list[
     rows = learned_rows(cfg) + [(label, r["path"], i) for r in yours for i, label in r["labels"].items()]
     for label, folder, index in rows:
         learned = trained.load(folder, index)
-        space_env, space_params = make(scenario, groups=groups, action_space=learned.config.action_space)
+        space_env, space_params = learned.plain_env(scenario, groups, world=REPORT_WORLD)
         out.update(_both_modes(learned, space_env, space_params, cfg, accels, label, folder))
     for name in cfg.baselines:
         label = TEACHER_LABELS.get(name, f"scripted {name}")
@@ -359,7 +362,7 @@ def beyond_teacher(cfg: ReportConfig, table4: dict, table5: dict) -> dict:
             "formation", env, params, cfg, accels)}
         for label, folder in [(FLAGSHIP, cfg.bio)] + run_stages(cfg):
             learned = trained.load(folder, 0)
-            space_env, space_params = make(scenario, groups=groups, action_space=learned.config.action_space)
+            space_env, space_params = learned.plain_env(scenario, groups, world=REPORT_WORLD)
             rows[label] = (_cells_at(table.get(mode_label(label, "greedy")), accels)
                            or _greedy_grid(learned, space_env, space_params, cfg, accels, folder))
         out[scenario] = rows
@@ -379,7 +382,7 @@ def off_table(cfg: ReportConfig):
     for label, folder in ((ours_label("bio", 0), cfg.bio_scratch), (ours_label("original", 0), cfg.original_scratch),
                           (FLAGSHIP, cfg.bio)):
         learned = trained.load(folder, 0)
-        env, params = make("swarm", groups=3, action_space=learned.config.action_space)
+        env, params = learned.plain_env("swarm", 3, world=REPORT_WORLD)
         out.update(_both_modes(learned, env, params, cfg, cfg.off_table_enemy_max_accels, label, folder))
     env, params = make("swarm", groups=3, action_space="bio")
     out[TEACHER_LABELS["formation"]] = _scripted("formation", env, params, cfg, cfg.off_table_enemy_max_accels)
@@ -392,7 +395,7 @@ def scale_study(cfg: ReportConfig, folder: str):
     accels = cfg.scale_enemy_max_accels
     rows = []
     for g in cfg.scale_groups:
-        env, params = make("swarm", groups=g, action_space=learned.config.action_space, t_max=scale_t_max(g))
+        env, params = learned.plain_env("swarm", g, world=REPORT_WORLD, t_max=scale_t_max(g))
         args = (params, jax.random.PRNGKey(cfg.seed), learned.actor_params, jnp.asarray(accels, jnp.float32))
         static = dict(env=env, actor_spec=learned.spec, mode="greedy", n_episodes=cfg.scale_episodes, lanes=None)
         t0 = time.perf_counter()
@@ -423,7 +426,7 @@ def backup_ablation(cfg: ReportConfig, folder: str, table5=None):
         if not gains and all(round(a, 4) in known for a in accels):
             out[label] = [known[round(a, 4)] for a in accels]
             continue
-        env, params = make("swarm", groups=3, action_space=learned.config.action_space, **gains)
+        env, params = learned.plain_env("swarm", 3, world=REPORT_WORLD, **gains)
         out[label] = _greedy_grid(learned, env, params, cfg, accels, folder)
     return out
 
@@ -445,8 +448,7 @@ def _draw_episode(traj, state, env, params, out: Path, figures: tuple[str, str, 
 def _group_demo(cfg: ReportConfig, out: Path, folder: str) -> dict:
     """Figures 20-21 and the group's GIF: the flagship at a_max 0.45."""
     learned = trained.load(folder)
-    env, params = make("group", action_space=learned.config.action_space, enemy_max_accel=0.45)
-    env = learned.wrap(env)  # the env of its obs_stack (env itself for 1)
+    env, params = learned.play_env("group", world=REPORT_WORLD, enemy_max_accel=0.45)  # its obs_stack's env
     key_layout, key_run = jax.random.split(jax.random.PRNGKey(cfg.seed))
     _, state = env.reset(key_layout, params)
     traj = simulate(env, params, learned.policy(env), key_run, state)
@@ -462,8 +464,7 @@ def _swarm_demo(cfg: ReportConfig, out: Path, folder: str) -> dict:
     """Figures 22-23 and the swarm's GIF: the first seed where the enemy breaks through group 2 and group 1 intercepts
     (counted from 0; the paper's groups 3 and 2), as in the paper (else the first seed searched)."""
     learned = trained.load(folder, 0)
-    env, params = make("swarm", groups=3, action_space=learned.config.action_space, enemy_max_accel=0.75)
-    env = learned.wrap(env)  # the env of its obs_stack (env itself for 1)
+    env, params = learned.play_env("swarm", 3, world=REPORT_WORLD, enemy_max_accel=0.75)  # its obs_stack's env
     chosen_policy = learned.policy(env)
     chosen, first = None, None
     for seed in range(cfg.seed, cfg.seed + cfg.demo_seeds):

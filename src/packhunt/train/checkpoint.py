@@ -20,8 +20,8 @@ import numpy as np
 from flax import serialization
 
 from packhunt.io import atomic_write_bytes
-from packhunt.params import ConfigError, world_for_scenario
-from packhunt.train.config import config_table, from_dict
+from packhunt.params import ConfigError
+from packhunt.train.config import TrainConfig, config_table, from_dict
 from packhunt.version import __version__
 
 MAGIC = b"PACKHUNT-CKPT\n"
@@ -134,18 +134,10 @@ def prune(folder, keep: int = KEEP) -> None:
         old.unlink(missing_ok=True)
 
 
-def world_overrides(meta: dict[str, Any]) -> dict[str, float]:
-    """The EnvParams overrides of the world a checkpoint (its header ``meta``) was trained in; {} for the paper's
-    world, and for a checkpoint written before worlds were stored."""
-    return dict(from_dict(meta.get("config", {})).env)
-
-
-def play_world(path, scenario: str, given: dict[str, Any] | None = None, warn=None) -> dict[str, Any]:
-    """The EnvParams overrides an env of ``scenario`` takes for the policy of a checkpoint (file or run folder) to
-    play in the world it was trained in: its stored world (a swarm keeps its own field_length, ``warn`` says so),
-    with ``given`` (a caller's own overrides) on top."""
-    world = world_for_scenario(world_overrides(read_header(resolve(path))[0]), scenario, warn)
-    return {**world, **(given or {})}
+def read_config(path, warn=None) -> TrainConfig:
+    """The training configuration stored in a checkpoint (file or run folder; a config older than a field: that
+    field's default)."""
+    return from_dict(read_header(resolve(path, warn))[0]["config"])
 
 
 def stack_seeds(paths, out) -> Path:
@@ -212,7 +204,7 @@ def play_settings(path, given: dict[str, Any] | None = None) -> dict[str, Any]:
     that field's default). ``given`` holds the values a caller set itself (None: not set); one that differs from
     the checkpoint's raises :class:`ConfigError` naming the field."""
     source = resolve(path)
-    config = from_dict(read_header(source)[0]["config"])
+    config = read_config(source)
     settings = {name: config.action_space if name == "action_space" else getattr(config.actor, name)
                 for name in PLAY_SETTINGS}
     for name, value in (given or {}).items():

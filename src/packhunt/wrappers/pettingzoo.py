@@ -34,12 +34,12 @@ from pettingzoo import ParallelEnv
 
 from packhunt.sim import swarm
 from packhunt.sim.actions import ACTION_NAMES
-from packhunt.core.env import PackHuntEnv, StackedState, actor_env, make, stack
+from packhunt.core.env import PackHuntEnv, StackedState, actor_env, stack
 from packhunt.params import ConfigError, EnvConfig, EnvParams
 from packhunt.sim.outcome import Outcome, outcome_name
 from packhunt.sim.state import EnvState
 from packhunt.viz import plots
-from packhunt.wrappers.spaces import actor_settings, checkpoint_world, observation_bounds, state_bounds
+from packhunt.wrappers.spaces import actor_settings, core_env, observation_bounds, state_bounds
 
 RENDER_DPI = 80
 # The head of _pack's int array: terminated, truncated, the outcome, the attack group, the steps of dt so far.
@@ -157,7 +157,7 @@ class PackHuntParallelEnv(ParallelEnv):
             raise ConfigError(f"render_mode = {render_mode!r} is not known; allowed: None, 'rgb_array' or 'human'")
         action_space, self.obs_stack, self.decision_period = actor_settings(action_space, obs_stack, decision_period,
                                                                             checkpoint)
-        self.core, env_params = make(scenario, groups=groups, action_space=action_space, **checkpoint_world(checkpoint, scenario, params))
+        self.core, env_params = core_env(scenario, groups, action_space, checkpoint, params)
         # what reset and step run: the core, or its stack, held for the period
         self._env = actor_env(self.core, self.obs_stack, self.decision_period)
         # float32 leaves: every wrapper of a config calls one compiled program, whatever the values;

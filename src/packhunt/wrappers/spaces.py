@@ -1,5 +1,6 @@
-"""What the wrappers share: the observation and state spaces' bounds, the actor's settings and the world a
-checkpoint's policy plays in (PettingZoo, the Gymnasium vector env and its SB3 adapter all build on these)."""
+"""What the wrappers share: the observation and state spaces' bounds, the actor's settings and the plain env a
+checkpoint's policy plays in, in its world (PettingZoo, the Gymnasium vector env and its SB3 adapter all build on
+these)."""
 
 from __future__ import annotations
 
@@ -7,9 +8,11 @@ import warnings
 
 import numpy as np
 
+from packhunt.core.env import make
 from packhunt.params import check_positive_int
 from packhunt.params import UAVS_PER_GROUP, EnvParams
-from packhunt.train.checkpoint import play_settings, play_world
+from packhunt.train.checkpoint import play_settings, read_config
+from packhunt.train.play import plain_env
 
 # Float32 rounding (of L and W, of differences, of clip_norm's rescale) moves values by a few ulps,
 # ~1e-7 relative; the spaces are widened by far more than that.
@@ -116,9 +119,11 @@ def actor_settings(action_space: str | None, obs_stack: int | None, decision_per
     return action_space, obs_stack, check_positive_int("decision_period", decision_period)
 
 
-def checkpoint_world(checkpoint, scenario: str, params: dict) -> dict:
-    """A wrapper's EnvParams overrides: with ``checkpoint``, the world its policy was trained in (its stored
-    overrides; a swarm keeps its own field_length, with a warning) and ``params`` on top; else ``params``."""
+def core_env(scenario: str, groups: int | None, action_space: str, checkpoint, params: dict):
+    """``(env, params)``: a wrapper's plain env and its params. With ``checkpoint`` (a file or run folder), the env its
+    policy plays in, in the world it was trained in (:func:`packhunt.train.play.plain_env`: its stored overrides; a
+    swarm keeps its own field_length, with a warning) with ``params`` on top; else ``make`` of ``params``."""
     if checkpoint is None:
-        return params
-    return play_world(checkpoint, scenario, params, lambda message: warnings.warn(f"checkpoint {checkpoint}: {message}"))
+        return make(scenario, groups=groups, action_space=action_space, **params)
+    return plain_env(read_config(checkpoint), scenario, groups, "own",
+                     lambda message: warnings.warn(f"checkpoint {checkpoint}: {message}"), **params)

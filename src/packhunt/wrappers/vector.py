@@ -82,9 +82,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from packhunt.sim import reward, swarm
-from packhunt.core.env import PackHuntEnv, StackedEnv, StackedState, hold, make, stack
+from packhunt.core.env import PackHuntEnv, StackedEnv, StackedState, hold, stack
 from packhunt.params import SCENARIOS, UAVS_PER_GROUP, ConfigError, EnvParams, check_positive_int, param_names
-from packhunt.wrappers.spaces import actor_settings, checkpoint_world, observation_bounds
+from packhunt.wrappers.spaces import actor_settings, core_env, observation_bounds
 from packhunt.sim.outcome import Outcome
 from packhunt.sim.state import EnvState
 from packhunt.viz import plots
@@ -394,7 +394,7 @@ class PackHuntVectorEnv(gymnasium.vector.VectorEnv):
             raise ConfigError(f"scenario = {scenario!r} is not known; allowed: 'group' or 'swarm'")
         if render_mode not in (None, "rgb_array"):
             raise ConfigError(f"render_mode = {render_mode!r} is not known; allowed: None or 'rgb_array'")
-        core, env_params = make(scenario, groups=groups, action_space=action_space, **checkpoint_world(checkpoint, scenario, params))
+        core, env_params = core_env(scenario, groups, action_space, checkpoint, params)
         self.core = stack(core, self.obs_stack)  # the frames of every UAV live in the worlds' states (decision O3)
         limit = check_limit(float(env_params.enemy_max_accel) if enemy_accel_limit is None else enemy_accel_limit)
         accels = check_enemy_accels(env_params.enemy_max_accel, self.num_worlds, limit)
