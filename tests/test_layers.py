@@ -40,9 +40,10 @@ def _folder(module: str) -> str:
 
 
 def _unit(module: str) -> str:
-    """What the front-end rule compares: the front-end module itself, else its folder."""
+    """What the front-end rule compares: the front-end itself, else its folder. A front-end is a module of
+    ``frontends/`` or a package there (``frontends/report/``), whose modules are one front-end."""
     folder = _folder(module)
-    return module if folder == FRONT_ENDS else folder
+    return ".".join(module.split(".")[:3]) if folder == FRONT_ENDS else folder
 
 
 def _layer(folder: str) -> int:
@@ -100,7 +101,7 @@ def test_imports_follow_the_layers(module, path, tree):
             assert _layer(other) <= _layer(folder), f"{where}: {other or 'the top level'} is in a higher layer than " \
                                                     f"{folder or 'the top level'}"
             if folder == FRONT_ENDS == other and module != CLI:
-                assert _unit(t) == module, f"{where}: a front-end imports another front-end"
+                assert _unit(t) == _unit(module), f"{where}: a front-end imports another front-end"
 
 
 def _targets(target: str, names: list[str]) -> list[str]:
@@ -201,6 +202,15 @@ def test_the_checker_sees_what_it_must():
     with pytest.raises(AssertionError, match="another front-end"):
         test_imports_follow_the_layers("packhunt.frontends.sweep", Path("sweep.py"),
                                        ast.parse("from packhunt.frontends import report\n"))
+    # a package of front-end modules is one front-end: its modules import one another, not another front-end
+    cells = "packhunt.frontends.report.cells"
+    test_imports_follow_the_layers(cells, Path("cells.py"),
+                                   ast.parse("from packhunt.frontends.report.config import ReportConfig\n"))
+    with pytest.raises(AssertionError, match="another front-end"):
+        test_imports_follow_the_layers(cells, Path("cells.py"), ast.parse("from packhunt.frontends import sweep\n"))
+    with pytest.raises(AssertionError, match="another front-end"):
+        test_imports_follow_the_layers("packhunt.frontends.export", Path("export.py"),
+                                       ast.parse("from packhunt.frontends.report.cells import table3\n"))
     script = ast.parse("from packhunt.frontends.report import build_report\n")
     assert [_layer(_folder(t)) for target, names, _ in _imports("script", script) for t in _targets(target, names)] \
         == [_layer("frontends")]  # what test_scripts_import_the_application_layer_or_below refuses
