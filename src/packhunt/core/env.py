@@ -103,21 +103,7 @@ class PackHuntEnv:
         senses (:mod:`packhunt.sim.sensing`)."""
         cfg = self.config
         attacker, is_backup, uav_is_backup = swarm.roles(state.enemy_pos[0], params.field_length, self.n_groups, cfg.grouping)
-
-        # Every control comes from the state before the step: our side's from what it senses (the world itself
-        # unless the env senses), the enemy's from the world.
-        sensed = state.sensing.sensed if cfg.sensing else None
-        policy_accel = actions_lib.controls(
-            cfg.action_space, actions, state.uav_pos, state.uav_vel, state.enemy_pos, state.enemy_vel, params, sensed
-        )
-        centers = swarm.group_centers(state.uav_pos)
-        seen_enemy = state.enemy_pos if sensed is None else jnp.mean(
-            sensed.enemy_pos.reshape(-1, UAVS_PER_GROUP, 2), axis=1)  # each backup group's mean of its members' view
-        target = swarm.backup_target(centers, state.base, seen_enemy, params.field_width)
-        pd_accel, pd_error = swarm.pd_control(
-            centers, target, state.pd_prev_error, state.was_backup, params.pd_kp, params.pd_kd, params.max_accel, cfg.dt
-        )
-        uav_accel = jnp.where(uav_is_backup[:, None], jnp.repeat(pd_accel, UAVS_PER_GROUP, axis=0), policy_accel)
+        uav_accel, pd_error = self._our_controls(state, actions, uav_is_backup, params)
         enemy_accel = enemy.enemy_control(
             state.base, state.enemy_pos, state.uav_pos, params.enemy_max_accel, params.detect_range
         )
@@ -145,7 +131,7 @@ class PackHuntEnv:
             pd_prev_error=pd_error,
             was_backup=is_backup,
             outcome=result,
-            sensing=None if sensed is None else sensing.advance(
+            sensing=None if not cfg.sensing else sensing.advance(
                 state.sensing, (state.uav_pos, state.uav_vel, state.enemy_pos, state.enemy_vel),
                 (uav_pos, uav_vel, enemy_pos, enemy_vel), sensing.step_key(key, step), params, cfg.dt),
         )
@@ -164,6 +150,23 @@ class PackHuntEnv:
             "enemy_accel": enemy_accel,
         }
         return self.observe(new_state), new_state, rew, terminated, truncated, info
+
+    def _our_controls(self, state: EnvState, actions, uav_is_backup, params):
+        """Our UAVs' controls from the state before the step, on what they sense (the world itself unless the env
+        senses): the attack group's actions, the backups' PD of eqs. (17)-(20). ``(uav_accel [k, 2], pd_error [G])``."""
+        cfg = self.config
+        sensed = state.sensing.sensed if cfg.sensing else None
+        policy_accel = actions_lib.controls(
+            cfg.action_space, actions, state.uav_pos, state.uav_vel, state.enemy_pos, state.enemy_vel, params, sensed
+        )
+        centers = swarm.group_centers(state.uav_pos)
+        seen_enemy = state.enemy_pos if sensed is None else jnp.mean(
+            sensed.enemy_pos.reshape(-1, UAVS_PER_GROUP, 2), axis=1)  # each backup group's mean of its members' view
+        target = swarm.backup_target(centers, state.base, seen_enemy, params.field_width)
+        pd_accel, pd_error = swarm.pd_control(
+            centers, target, state.pd_prev_error, state.was_backup, params.pd_kp, params.pd_kd, params.max_accel, cfg.dt
+        )
+        return jnp.where(uav_is_backup[:, None], jnp.repeat(pd_accel, UAVS_PER_GROUP, axis=0), policy_accel), pd_error
 
     def observe(self, state: EnvState):
         """Eq. (40) for every UAV: ``[k, 12]`` (of what each senses, in an env that senses)."""
