@@ -68,11 +68,18 @@ def _short_tables(text: str, title: str) -> tuple[list[list[str]], list[str]]:
     return tables, legend
 
 
+def _seeds(cfg) -> dict:
+    """The seeds of each run from scratch: {folder: count}."""
+    return {folder: trained.load(folder).config.run.num_seeds for folder in (cfg.bio_scratch, cfg.original_scratch)}
+
+
 def _check_tables_4_and_5(cfg, data, text):
     """Every policy of Tables 4 and 5 has a cell per a_max in report.json's cells, with its interval and its margin
-    to the paper; REPORT.md shows them as short tables, a legend key for each column."""
-    learned = {(folder, mode, i) for folder in (cfg.bio_scratch, cfg.original_scratch) for i in range(3)
+    to the paper; REPORT.md shows them as short tables, a legend key for each column, and ours over its seeds."""
+    seeds = _seeds(cfg)
+    learned = {(folder, mode, i) for folder, n in seeds.items() for i in range(n)
                for mode in ("sampled", "greedy")} | {(cfg.bio, mode, 0) for mode in ("sampled", "greedy")}
+    keys = [f"bio{i}" for i in range(seeds[cfg.bio_scratch])] + [f"orig{i}" for i in range(seeds[cfg.original_scratch])]
     for table, paper, title in (("table4", PAPER_TABLE4, "Table 4"), ("table5", PAPER_TABLE5, "Table 5")):
         cells = [c for c in data["cells"] if c["table"] == table]
         by = {}
@@ -83,42 +90,61 @@ def _check_tables_4_and_5(cfg, data, text):
             assert c["margin_points"] == pytest.approx(100 * (c["success_rate"] - c["paper"]))
         assert set(by) == learned | {("heuristic", None, None)}
         assert all(accels == list(cfg.enemy_max_accels) for accels in by.values())
-        (sampled, greedy), legend = _short_tables(text, title)
-        assert sampled[0] == ["bio0", "bio1", "bio2", "orig0", "orig1", "orig2", "flag", "heur"]
-        assert greedy[0] == ["bio0", "bio1", "bio2", "orig0", "orig1", "orig2", "flag"] and legend == sampled[0]
-        for keys, *rows in (sampled, greedy):
-            assert len(rows) == len(cfg.enemy_max_accels) and all(len(row) == len(keys) + 2 for row in rows)
+        (sampled, greedy, over_sampled, over_greedy), legend = _short_tables(text, title)
+        assert sampled[0] == keys + ["flag", "heur"]
+        assert greedy[0] == keys + ["flag"] and legend == sampled[0]
+        for table_rows in (sampled, greedy, over_sampled, over_greedy):
+            assert len(table_rows) == len(cfg.enemy_max_accels) + 1
         rate = {c["enemy_max_accel"]: c["success_rate"] for c in cells if c["policy"] == cfg.bio_scratch
                 and c["mode"] == "sampled" and c["seed_index"] == 2}
         assert [row[4] for row in sampled[1:]] == [f"{100 * rate[a]:.1f}%" for a in cfg.enemy_max_accels]
+        # ours over its seeds: the IQM of the seeds' cells (rliable's: the mean of the middle half), the worst seed
+        for space, folder in (("bio", cfg.bio_scratch), ("original", cfg.original_scratch)):
+            for mode in ("sampled", "greedy"):
+                rows = data["seeds"][table][space][mode]
+                for row, a in zip(rows, cfg.enemy_max_accels):
+                    values = sorted(c["success_rate"] for c in cells if c["policy"] == folder and c["mode"] == mode
+                                    and c["enemy_max_accel"] == a)
+                    cut = len(values) // 4
+                    assert row["iqm"] == pytest.approx(np.mean(values[cut:len(values) - cut]))
+                    assert row["worst"] == values[0] and row["ci95"][0] <= row["iqm"] <= row["ci95"][1]
+
+
+def _meets(cell, paper):
+    """The report's rule: the upper end of the Wilson interval at or above the paper's value (100% as 99%)."""
+    return cell["ci95"][1] >= min(paper, 0.99)
 
 
 def _check_targets(cfg, data):
-    """The targets in report.json follow from the cells: Table 3's bar for the runs from scratch, each compared row
-    of Tables 4 and 5 against the paper's, and ours against the flagship."""
-    cells = data["cells"]
-    for space, folder, floor in (("bio", cfg.bio_scratch, 0.97), ("original", cfg.original_scratch, 0.89)):
+    """The targets in report.json follow from the cells: Table 3's bar for the runs from scratch (every seed meets
+    the paper), each compared row of Tables 4 and 5 against the paper's, and ours over its seeds."""
+    cells, seeds = data["cells"], _seeds(cfg)
+    for space, folder, paper in (("bio", cfg.bio_scratch, 0.97), ("original", cfg.original_scratch, 0.89)):
         for mode in ("sampled", "greedy"):
-            rates = [c["success_rate"] for c in cells if c["table"] == "table3" and c["policy"] == folder
-                     and c["mode"] == mode]
-            assert len(rates) == 3 and {c["paper"] for c in cells if c["policy"] == folder and c["table"] == "table3"} == {floor}
+            mine = [c for c in cells if c["table"] == "table3" and c["policy"] == folder and c["mode"] == mode]
+            assert len(mine) == seeds[folder] and {c["paper"] for c in mine} == {paper}
             (t,) = [t for t in data["targets"] if t["kind"] == "table3" and t["policy"] == folder and t["mode"] == mode]
-            assert t["met"] == (min(rates) >= floor) and t["margin_points"] == pytest.approx(100 * (min(rates) - floor))
-    paper = [t for t in data["targets"] if t["kind"] == "paper"]
-    compared = [(f, "sampled", i) for f in (cfg.bio_scratch, cfg.original_scratch) for i in range(3)]
-    assert sorted((t["table"], t["policy"], t["mode"], t["seed_index"]) for t in paper) == sorted(
+            assert t["met"] == all(_meets(c, paper) for c in mine)
+            assert t["margin_points"] == pytest.approx(min(100 * (c["ci95"][1] - paper) for c in mine))
+    rows = [t for t in data["targets"] if t["kind"] == "paper"]
+    compared = [(f, "sampled", i) for f, n in seeds.items() for i in range(n)]
+    assert sorted((t["table"], t["policy"], t["mode"], t["seed_index"]) for t in rows) == sorted(
         (table, *who) for table in ("table4", "table5") for who in compared + [(cfg.bio, "sampled", 0),
                                                                                ("heuristic", None, None)])
-    for t in paper:
+    for t in rows:
         row = [c for c in cells if c["table"] == t["table"] and (c["policy"], c["mode"], c["seed_index"])
                == (t["policy"], t["mode"], t["seed_index"])]
-        floors = [min(c["paper"], 0.99) for c in row]
-        assert t["met"] == all(c["success_rate"] >= f for c, f in zip(row, floors))
-        assert t["margin_points"] == pytest.approx(100 * min(c["success_rate"] - f for c, f in zip(row, floors)))
-        assert t["missed_at"] == [c["enemy_max_accel"] for c, f in zip(row, floors) if c["success_rate"] < f]
+        assert t["met"] == all(_meets(c, c["paper"]) for c in row)
+        assert t["margin_points"] == pytest.approx(min(100 * (c["ci95"][1] - min(c["paper"], 0.99)) for c in row))
+        assert t["missed_at"] == [c["enemy_max_accel"] for c in row if not _meets(c, c["paper"])]
+    for t in (t for t in data["targets"] if t["kind"] == "iqm" and t["table"] != "table3"):
+        iqm = {r["enemy_max_accel"]: r["iqm"] for r in data["seeds"][t["table"]][
+            "bio" if t["policy"] == cfg.bio_scratch else "original"][t["mode"]]}
+        paper = PAPER_TABLE4 if t["table"] == "table4" else PAPER_TABLE5
+        assert t["met"] == all(v >= min(paper[a], 0.99) for a, v in iqm.items())
     flagship = [t for t in data["targets"] if t["kind"] == "flagship" and t["table"] == "table4"]
-    assert {(t["policy"], t["mode"], t["seed_index"]) for t in flagship} == {
-        (f, m, 0) for f in (cfg.bio_scratch, cfg.original_scratch) for m in ("sampled", "greedy")}
+    assert {(t["policy"], t["mode"]) for t in flagship} == {
+        (f, m) for f in (cfg.bio_scratch, cfg.original_scratch) for m in ("sampled", "greedy")}
 
 
 @pytest.mark.slow

@@ -25,13 +25,15 @@ from pathlib import Path
 from packhunt.app.paper import PAPER_TABLE4, PAPER_TABLE5
 from packhunt.frontends.report.cells import (JOIN_KEYS, backup_ablation, beyond_teacher, off_table, report_cells,
                                              run_margins, scale_study, scale_t_max, success_vs_accel, table3, user_runs)
-from packhunt.frontends.report.config import FLAGSHIP, ReportConfig, compared, mode_label
+from packhunt.frontends.report.config import FLAGSHIP, REPORT_MODES, ReportConfig, compared, mode_label
 from packhunt.frontends.report.demo import demos
-from packhunt.frontends.report.figures import figure17_facts, plot_scale_figure, plot_table_figure
+from packhunt.frontends.report.figures import (figure17_facts, figure17_heldout_facts, plot_scale_figure,
+                                               plot_table_figure)
 from packhunt.frontends.report.markdown import write_report
+from packhunt.frontends.report.seeds import seed_aggregates
 from packhunt.frontends.report.targets import verdict
-from packhunt.train.runner import EPISODES
-from packhunt.viz.training import plot_figure17_episodes
+from packhunt.train.runner import EPISODES, METRICS
+from packhunt.viz.training import plot_figure17_heldout
 
 __all__ = ["JOIN_KEYS", "PAPER_TABLE4", "PAPER_TABLE5", "ReportConfig", "build_report", "mode_label", "report_cells",
            "scale_t_max", "user_runs", "verdict"]
@@ -63,15 +65,18 @@ def build_report(cfg: ReportConfig, echo=print, command: str = "packhunt reprodu
     data["table5"] = stages.run("Table 5 (swarm sweep)", success_vs_accel, cfg, "swarm", 3, data["runs"])
     for run in data["runs"]:
         run["margin_points"] = run_margins(run, data)
+    data["seeds"] = seed_aggregates(data, REPORT_MODES)
 
     def figures():
         plot_table_figure(compared(data["table4"]), PAPER_TABLE4, out / "fig18_group_success.png",
                           "Figure 18: attack group of 4 vs the enemy's acceleration (learned: sampled)")
         plot_table_figure(compared(data["table5"]), PAPER_TABLE5, out / "fig19_swarm_success.png",
                           "Figure 19: swarm of 12 (3 groups) vs the enemy's acceleration (learned: sampled)")
-        runs = {"bio-inspired": Path(cfg.bio_scratch) / EPISODES, "original": Path(cfg.original_scratch) / EPISODES}
-        plot_figure17_episodes(runs, out / "fig17_training.png")
-        data["figure17"] = figure17_facts(runs)
+        folders = {"bio-inspired": Path(cfg.bio_scratch), "original": Path(cfg.original_scratch)}
+        runs = {label: folder / EPISODES for label, folder in folders.items()}
+        metrics = {label: folder / METRICS for label, folder in folders.items()}
+        plot_figure17_heldout(metrics, runs, out / "fig17_training.png")
+        data["figure17"] = dict(figure17_facts(runs), heldout=figure17_heldout_facts(metrics))
 
     stages.run("Figures 17-19", figures)
     if not cfg.tables_only:

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 
 from packhunt.viz.success import Curve, plot_scale, plot_success_vs_ratio
-from packhunt.viz.training import episode_outcomes, success_per_block
+from packhunt.app.targets import iqm
+from packhunt.viz.training import episode_outcomes, heldout_curves, success_per_block
 
 
 def _curve(cells, x_key: str = "enemy_max_accel") -> Curve:
@@ -27,6 +28,27 @@ def plot_scale_figure(rows, path) -> None:
               for a in sorted({r["enemy_max_accel"] for r in rows})}
     per_size = {r["uavs"]: r["ns_per_uav_step"] for r in rows}
     plot_scale(curves, list(per_size), list(per_size.values()), path)
+
+
+def figure17_heldout_facts(metrics: dict, accel: float = 0.45) -> dict:
+    """The paper's two facts (the bio-inspired space slower early, higher at the end) on Figure 17's held-out curves:
+    for each space (``metrics``: label -> metrics.csv), each seed's mean held-out success at ``accel`` (the group,
+    the evaluation's mode) over the first and the last quarter of its training episodes, and their IQM across the
+    seeds (:func:`packhunt.app.targets.iqm`); None for a space whose runs logged no held-out cells."""
+    out = {"early": {}, "end": {}, "per_seed": {}, "episodes": {}, "accel": accel}
+    for label, csv_path in metrics.items():
+        key = "bio" if label.startswith("bio") else "original"
+        curves = [c for c in heldout_curves(csv_path, "group", accel).values() if len(c["episodes"])]
+        if not curves:
+            out["early"][key] = out["end"][key] = None
+            continue
+        early = [float(np.mean(c["success"][c["episodes"] <= c["episodes"][-1] / 4] if np.any(
+            c["episodes"] <= c["episodes"][-1] / 4) else c["success"][:1])) for c in curves]
+        end = [float(np.mean(c["success"][c["episodes"] >= 3 * c["episodes"][-1] / 4])) for c in curves]
+        out["per_seed"][key] = dict(early=early, end=end)
+        out["early"][key], out["end"][key] = iqm(early)["iqm"], iqm(end)["iqm"]
+        out["episodes"][key] = [int(c["episodes"][-1]) for c in curves]
+    return out
 
 
 def figure17_facts(runs, block: int = 100) -> dict:

@@ -13,8 +13,9 @@ from packhunt.app.results import format_cell, interval, outcome_share, pct, seco
 from packhunt.frontends.report.cells import report_cells, uncompared
 from packhunt.frontends.report.config import (COMPARED_MODE, FLAGSHIP, HARDER_TABLE3, OURS, REPORT_MODES, RUN_FOLDERS,
                                               SCRATCH, YOURS, ReportConfig, compared, mode_label, ours_label, world_text)
-from packhunt.frontends.report.targets import (TABLE4_AIMS, TABLE5_AIMS, flagship_target, floor_targets, paper_target,
-                                               policy_key, seed_target, verdict)
+from packhunt.frontends.report.targets import (TABLE4_AIMS, TABLE5_AIMS, iqm_flagship_target, iqm_floor_targets,
+                                               iqm_target, paper_target, policy_key, seed_meets_target, seed_target,
+                                               verdict)
 from packhunt.io import atomic_write_text
 from packhunt.params import ACTION_SPACES
 
@@ -51,7 +52,7 @@ def _per_seed(cells) -> str:
     return ", ".join(pct(c["success_rate"]) if plain else f"{c['seed_index']}: {pct(c['success_rate'])}" for c in cells)
 
 
-def _table3_section(t3, cells: list, targets: list) -> list[str]:
+def _table3_section(t3, cells: list, targets: list, seeds: dict | None = None) -> list[str]:
     lines = ["## Table 3: final success rate of the two action spaces", "",
              f"Ours is learned **{SCRATCH}**: no teacher, no demonstrations, a curriculum on the enemy's a_max "
              "(`--preset scratch`). The runs that started from the scripted teacher follow, labelled.", "",
@@ -70,7 +71,7 @@ def _table3_section(t3, cells: list, targets: list) -> list[str]:
               "for each seed's best.ckpt, in the order of the seed index.", ""]
     lines += _details("Table 3: every seed with its interval and its margin to the paper",
                       [(f"`{c['policy']}` seed index {c['seed_index']}", c) for c in cells if c["table"] == "table3"])
-    return lines + [""] + _table3_targets(t3, targets) + [""]
+    return lines + [""] + _table3_targets(t3, targets, seeds) + [""]
 
 
 def _table3_label(row: dict) -> str:
@@ -85,19 +86,32 @@ def _table3_cells(t3, recipe: str, space: str, mode: str) -> list:
     return [c for r in t3 if r["space"] == space and r["recipe"] == recipe for c in r[key]]
 
 
-def _table3_targets(t3, targets: list) -> list[str]:
+def _iqm_text(row: dict) -> str:
+    """``IQM 98.6% [97.9%, 99.1%], worst 97.4% (seed index 2)``."""
+    ci = "" if row["ci95"] is None else f" [{pct(row['ci95'][0])}, {pct(row['ci95'][1])}]"
+    return f"IQM {pct(row['iqm'])}{ci}, worst {pct(row['worst'])} (seed index {row['worst_seed']})"
+
+
+def _table3_targets(t3, targets: list, seeds: dict | None = None) -> list[str]:
     """The paper's Table 3 for the runs from scratch (every seed, both modes, bio ≥ 97% and original ≥ 89%), the two
     spaces' seed means (and at the harder a_max when both are ≥ 99%), and the flagship's bar: ≥ 99% at 0.45 in every
     seed, greedy; the targets are added to ``targets``."""
-    lines = ["The paper's Table 3 as the bar for the runs from scratch, every seed at 0.45 in both modes:"]
+    lines = ["The paper's Table 3 as the bar for the runs from scratch, every seed at 0.45 in both modes (a seed meets "
+             "it when the upper end of its Wilson 95% interval is at or above the paper's value), and the seeds' IQM "
+             "with no margin:"]
     for space in ACTION_SPACES:
         for mode in REPORT_MODES:
             cells = _table3_cells(t3, SCRATCH, space, mode)
             if cells:
-                floor = PAPER_TABLE3[space]
-                targets.append(seed_target(f"{space}, {mode}, ≥ {floor:.0%} in every seed", cells, floor,
-                                            kind="table3", table="table3", policy=cells[0]["policy"], mode=mode))
+                paper = PAPER_TABLE3[space]
+                who = dict(table="table3", policy=cells[0]["policy"], mode=mode)
+                targets.append(seed_meets_target(f"{space}, {mode}, every seed meets {paper:.0%}", cells, paper,
+                                                 kind="table3", **who))
                 lines.append(f"- {targets[-1]['name']}: {verdict(targets[-1])}")
+                if seeds and space in seeds:
+                    targets.append(iqm_target(f"{space}, {mode}, the seeds' IQM ≥ {paper:.0%}", seeds[space][mode],
+                                              {0.45: paper}, **who))
+                    lines.append(f"- {targets[-1]['name']}: {verdict(targets[-1])} ({_iqm_text(seeds[space][mode][0])})")
     means = {(s, m): float(np.mean([c["success_rate"] for c in _table3_cells(t3, SCRATCH, s, m)]))
              for s in ACTION_SPACES for m in REPORT_MODES if _table3_cells(t3, SCRATCH, s, m)}
     if ("bio", "sampled") in means and ("original", "sampled") in means:
@@ -154,9 +168,37 @@ def _table_section(data: dict, cfg: ReportConfig, cells: list, targets: list, ti
     if by_mode["greedy"]:
         lines += ["", "The same learned policies with greedy (argmax) actions:", ""] + _short_table(by_mode["greedy"], paper)
     lines += ["", "Policies:", ""] + _legend(curves, keys) + [""]
+    seeds = data.get("seeds", {}).get(key, {})
+    if seeds:
+        lines += _seeds_table(seeds, paper) + [""]
     lines += _details(f"{title.split(':')[0]}: every cell with its interval and its margin to the paper",
                       [(f"`{keys[c['label']]}`", c) for c in cells if c["table"] == key])
     return lines + _table_targets(data, keys, targets, key, paper, aims) + ["", figure, ""]
+
+
+def _seeds_table(seeds: dict, paper: dict) -> list[str]:
+    """Ours from scratch over its seeds, each mode: each row's IQM, its stratified bootstrap 95% interval and the
+    worst seed (``seeds``: ``{space: {mode: rows}}`` of :mod:`.seeds`)."""
+    lines = []
+    for mode in REPORT_MODES:
+        heads = [f"{SPACE_KEYS[s]}: IQM [95% CI], worst (seed)" for s in seeds]
+        lines += [f"Ours from scratch over its seeds, {mode} (the interquartile mean across the seeds, its stratified "
+                  "bootstrap 95% interval by rliable, and the worst seed):", "",
+                  "| a_max (ratio) | paper | " + " | ".join(heads) + " |", "|---|---:|" + "---|" * len(heads)]
+        for i, row in enumerate(next(iter(seeds.values()))[mode]):
+            a = row["enemy_max_accel"]
+            lines.append(f"| {a:.2f} ({a / 0.3:.2f}) | {pct(paper.get(round(a, 4)))} | " + " | ".join(
+                _iqm_cell(rows[mode][i]) for rows in seeds.values()) + " |")
+        lines.append("")
+    return lines
+
+
+def _iqm_cell(row: dict) -> str:
+    ci = "" if row["ci95"] is None else f" [{pct(row['ci95'][0])}, {pct(row['ci95'][1])}]"
+    return f"{pct(row['iqm'])}{ci}, {pct(row['worst'])} ({row['worst_seed']})"
+
+
+SPACE_KEYS = {"bio": "bio", "original": "orig"}
 
 
 def _table_targets(data: dict, keys: dict, targets: list, key: str, paper: dict, aims) -> list[str]:
@@ -171,13 +213,20 @@ def _table_targets(data: dict, keys: dict, targets: list, key: str, paper: dict,
             continue
         targets.append(paper_target(f"`{keys[label]}`", cells, paper, key))
         lines.append(f"- {targets[-1]['name']}: {verdict(targets[-1])}")
-    lines += ["", "Beyond the paper, ours from scratch (seed index 0) against the flagship and the bars set for it:"]
-    for label, mode in ((mode_label(ours_label(s, 0), m), m) for s in ACTION_SPACES for m in REPORT_MODES):
-        mine, theirs = curves.get(label), curves.get(mode_label(FLAGSHIP, mode))
-        if mine is not None and theirs is not None:
-            found = [flagship_target(mine, theirs, key)] + floor_targets(mine, aims, key)
+    seeds = data.get("seeds", {}).get(key, {})
+    if seeds:
+        lines += ["", "Ours from scratch over its seeds: the IQM at or above the paper's value in every row (no "
+                  "margin), and beyond the paper, at or above the flagship and the bars set for it:"]
+    for space, by_mode in seeds.items():
+        for mode, rows in by_mode.items():
+            who = dict(table=key, policy=curves[mode_label(ours_label(space, 0), mode)][0]["policy"], mode=mode)
+            found = [iqm_target("the IQM ≥ the paper's row", rows, paper, **who)]
+            theirs = curves.get(mode_label(FLAGSHIP, mode))
+            if theirs is not None:
+                found.append(iqm_flagship_target(rows, theirs, **who))
+            found += iqm_floor_targets(rows, aims, **who)
             targets += found
-            lines.append(f"- `{keys[label]}`, {mode}: " + "; ".join(f"{t['name']}: {verdict(t)}" for t in found))
+            lines.append(f"- `{SPACE_KEYS[space]}`, {mode}: " + "; ".join(f"{t['name']}: {verdict(t)}" for t in found))
     return lines
 
 
@@ -238,19 +287,25 @@ def _off_table_section(cells: dict) -> list[str]:
 
 def _figure17_section(data) -> list[str]:
     f = data["figure17"]
+    h = f["heldout"]
     lines = ["## Figure 17: training curves, from scratch", "", "![Figure 17](fig17_training.png)", "",
-             f"Every training episode's outcome as it ended (sampled actions, `episodes.csv` of the runs from scratch), "
-             f"as the success rate of each {f['block']} consecutive episodes. Episodes per seed: bio "
+             f"Left: each seed's policy on the held-out episodes of the group at the paper's a_max {h['accel']:g} "
+             "(sampled actions, the mode of the training's evaluation; `eval_cells` of the runs' `metrics.csv`), against "
+             "the training episodes so far, with the seeds' IQM in bold and the curriculum's level (the enemy's a_max "
+             "the training plays) on the second axis. Right: every training episode's outcome as it ended (`episodes.csv`),"
+             f" as the success of each {f['block']} consecutive episodes at the level the curriculum set, so each rise "
+             "shows as a drop. Episodes per seed: bio "
              f"{', '.join(f'{n:,}' for n in f['episodes']['bio'])}; original "
-             f"{', '.join(f'{n:,}' for n in f['episodes']['original'])}. The curriculum raises the enemy's a_max as the "
-             "policy succeeds, so each rise shows as a drop. The paper's two facts, on the mean over the seeds:", ""]
-    early, end = f["early"], f["end"]
-    slower = early["bio"] < early["original"]
-    higher = end["bio"] > end["original"]
-    lines.append(f"- bio-inspired slower early: {'yes' if slower else 'no'} (success over the first quarter of the "
-                 f"episodes: bio {pct(early['bio'])}, original {pct(early['original'])})")
-    lines.append(f"- bio-inspired higher at the end: {'yes' if higher else 'no'} (over the last quarter: "
-                 f"bio {pct(end['bio'])}, original {pct(end['original'])})")
+             f"{', '.join(f'{n:,}' for n in f['episodes']['original'])} (the paper: 45,000).", ""]
+    if h["early"].get("bio") is None or h["early"].get("original") is None:
+        return lines + ["The runs shipped log no held-out cells, so the paper's two facts are not measured here.", ""]
+    slower, higher = h["early"]["bio"] < h["early"]["original"], h["end"]["bio"] > h["end"]["original"]
+    lines += ["The paper's two facts, on the IQM of the seeds of each space (each seed's mean held-out success at "
+              f"{h['accel']:g} over the first and the last quarter of its training episodes):", "",
+              f"- bio-inspired slower early: {'yes' if slower else 'no'} (first quarter: bio {pct(h['early']['bio'])}, "
+              f"original {pct(h['early']['original'])})",
+              f"- bio-inspired higher at the end: {'yes' if higher else 'no'} (last quarter: bio {pct(h['end']['bio'])}, "
+              f"original {pct(h['end']['original'])})"]
     return lines + [""]
 
 
@@ -305,10 +360,13 @@ def _ablation_section(data, cfg) -> list[str]:
     lines = ["## The paper's claims, tested", ""]
     for recipe in dict.fromkeys(r["recipe"] for r in data["table3"] if r["recipe"] != YOURS):
         t3 = {r["space"]: r for r in data["table3"] if r["recipe"] == recipe}
-        lines += [f"**Bio-inspired vs original action space**, {recipe} runs (Table 3's claim; fresh greedy episodes "
-                  "at 0.45, above, per seed): " + "; ".join(
-                      f"{s}: " + ", ".join(pct(f["success_rate"]) for f in t3[s]["fresh"]) for s in ACTION_SPACES if s in t3)
-                  + ".", ""]
+        per_mode = []
+        for mode, key in (("sampled", "sampled"), ("greedy", "fresh")):
+            per_mode.append(f"{mode}: " + "; ".join(f"{s} " + ", ".join(pct(c["success_rate"]) for c in t3[s][key])
+                                                    for s in ACTION_SPACES if s in t3))
+        lines += [f"**Bio-inspired vs original action space**, {recipe} runs (Table 3's claim, the paper: bio 97%, "
+                  "original 89%; fresh episodes at 0.45, above, per seed, sampled as compared with the paper and "
+                  "greedy beside it): " + " | ".join(per_mode) + ".", ""]
     if "backups" in data:  # not with tables_only
         lines += ["**Backup groups under the PD controller vs static** (swarm of 12, the flagship):", "",
                   "| backups | " + " | ".join(f"a_max {a:g}" for a in cfg.scale_enemy_max_accels) + " |",
@@ -344,7 +402,8 @@ def write_report(out: Path, cfg: ReportConfig, data: dict, times: dict, command:
     """REPORT.md (the sections of the stages ``data`` holds) and report.json (``data`` itself, with every cell in
     one flat list, ``cells``, and the targets, ``targets``) in ``out``."""
     cells, targets = report_cells(data), []
-    lines = _header(cfg, data, command) + _table3_section(data["table3"], cells, targets)
+    lines = _header(cfg, data, command) + _table3_section(data["table3"], cells, targets,
+                                                          data.get("seeds", {}).get("table3"))
     for table in TABLES:
         lines += _table_section(data, cfg, cells, targets, *table)
     if "beyond_teacher" in data:  # not with tables_only

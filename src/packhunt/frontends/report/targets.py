@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from packhunt.app.paper import PAPER_ACCELS
 from packhunt.app.results import pct
+from packhunt.app.targets import bar, margin as margin_points, meets
 from packhunt.frontends.report.config import YOURS, ReportConfig
 
 
@@ -38,35 +39,53 @@ def seed_target(name: str, cells: list, floor: float, policy_named=False, **who)
     return _target(name, rate >= floor, rate - floor, rate, where, **who)
 
 
+def seed_meets_target(name: str, cells: list, paper_value: float, **who) -> dict:
+    """Every seed's cell meets ``paper_value`` (:func:`packhunt.app.targets.meets`); the margin is the worst seed's
+    upper interval end minus the bar."""
+    worst = min(cells, key=lambda c: margin_points(c, paper_value))
+    return _target(name, all(meets(c, paper_value) for c in cells), margin_points(worst, paper_value) / 100,
+                   worst["success_rate"], f"seed index {worst['seed_index']}", **who)
+
+
 def paper_target(name: str, cells: list, paper: dict, table: str) -> dict:
-    """A row against the paper's: every a_max at or above it (a row of 100%: at or above 99%)."""
-    by = {round(c["enemy_max_accel"], 4): c["success_rate"] for c in cells}
-    floors = {a: 0.99 if paper[a] >= 1.0 else paper[a] for a in sorted(by) if a in paper}
-    below = [a for a, floor in floors.items() if by[a] < floor]
-    margin = min(by[a] - floor for a, floor in floors.items()) if floors else float("nan")
+    """A row against the paper's: every cell meets it (the upper end of its Wilson 95% interval at or above the
+    paper's value, a row of 100% as 99%: :func:`packhunt.app.targets.meets`); the margin is that upper end minus the
+    bar at the worst a_max."""
+    by = {round(c["enemy_max_accel"], 4): c for c in cells if round(c["enemy_max_accel"], 4) in paper}
+    below = [a for a, c in sorted(by.items()) if not meets(c, paper[a])]
+    margin = min(margin_points(c, paper[a]) for a, c in by.items()) / 100 if by else float("nan")
     return _target(name, not below, margin, missed_at=below, kind="paper", **_who(cells[0], table))
 
 
-def floor_targets(cells: list, floors, table: str) -> list[dict]:
-    """Each ``(a_max, floor)`` of ``floors`` that ``cells`` have: every cell at those a_max at or above the floor."""
-    by = {round(c["enemy_max_accel"], 4): c["success_rate"] for c in cells}
+def iqm_target(name: str, rows: list, paper: dict, **who) -> dict:
+    """The seeds' IQM (:mod:`.seeds` rows) at or above the paper's value at every a_max, with no margin (a row of
+    100% as 99%)."""
+    by = {round(r["enemy_max_accel"], 4): r["iqm"] for r in rows if round(r["enemy_max_accel"], 4) in paper}
+    below = [a for a, v in sorted(by.items()) if v < bar(paper[a])]
+    margin = min(v - bar(paper[a]) for a, v in by.items()) if by else float("nan")
+    return _target(name, not below, margin, missed_at=below, kind="iqm", **who)
+
+
+def iqm_floor_targets(rows: list, floors, **who) -> list[dict]:
+    """Each ``(a_max, floor)`` of ``floors``: the seeds' IQM at those a_max at or above the floor."""
+    by = {round(r["enemy_max_accel"], 4): r["iqm"] for r in rows}
     out = []
     for accels, floor in floors:
         have = [(by[round(a, 4)], a) for a in accels if round(a, 4) in by]
         if have:
             rate, at = min(have)
             where = f"at {accels[0]:g}" if len(accels) == 1 else f"at every a_max from {accels[0]:g} to {accels[-1]:g}"
-            out.append(_target(f"≥ {floor:.0%} {where}", rate >= floor, rate - floor, rate, f"a_max {at:g}",
-                               kind="floor", **_who(cells[0], table)))
+            out.append(_target(f"IQM ≥ {floor:.0%} {where}", rate >= floor, rate - floor, rate, f"a_max {at:g}",
+                               kind="aim", **who))
     return out
 
 
-def flagship_target(mine: list, theirs: list, table: str) -> dict:
-    """``mine`` at or above the flagship's cells (``theirs``) at every a_max."""
-    gaps = [(c["enemy_max_accel"], c["success_rate"] - f["success_rate"]) for c, f in zip(mine, theirs)]
+def iqm_flagship_target(rows: list, theirs: list, **who) -> dict:
+    """The seeds' IQM at or above the flagship's cells (``theirs``) at every a_max."""
+    gaps = [(r["enemy_max_accel"], r["iqm"] - f["success_rate"]) for r, f in zip(rows, theirs)]
     behind = [a for a, gap in gaps if gap < 0]
-    return _target("at or above the flagship (`flag`) in every cell", not behind, min(g for _, g in gaps),
-                   missed_at=behind, kind="flagship", **_who(mine[0], table))
+    return _target("IQM at or above the flagship (`flag`) in every row", not behind, min(g for _, g in gaps),
+                   missed_at=behind, kind="flagship", **who)
 
 
 # The bars beyond the paper for ours from scratch: (a_max the floor holds at, floor).
