@@ -12,13 +12,29 @@ for _flag, _value in _DEFAULTS.items():
     if _flag not in _os.environ.get("XLA_FLAGS", ""):
         _os.environ["XLA_FLAGS"] = (_os.environ.get("XLA_FLAGS", "") + f" {_flag}={_value}").strip()
 
-# The one home of each name a user imports (the wrappers for other libraries: packhunt.wrappers).
-from packhunt.core.env import AutoResetWrapper, PackHuntEnv, StackedEnv, actor_env, hold, make, stack
-from packhunt.core.evaluate import evaluate_grid
-from packhunt.params import ConfigError, EnvConfig, EnvParams, batch_axes
-from packhunt.sim.outcome import Outcome
-from packhunt.sim.state import EnvState
+# The one home of each name a user imports (the wrappers for other libraries: packhunt.wrappers), each loaded when it
+# is first read (PEP 562): importing a light module of the package (packhunt.assignments, the CLI's parsers) loads no jax.
+_HOMES = {"AutoResetWrapper": "packhunt.core.env", "PackHuntEnv": "packhunt.core.env", "StackedEnv": "packhunt.core.env",
+          "actor_env": "packhunt.core.env", "hold": "packhunt.core.env", "make": "packhunt.core.env",
+          "stack": "packhunt.core.env", "evaluate_grid": "packhunt.core.evaluate", "ConfigError": "packhunt.params",
+          "EnvConfig": "packhunt.params", "EnvParams": "packhunt.params", "batch_axes": "packhunt.params",
+          "Outcome": "packhunt.sim.outcome", "EnvState": "packhunt.sim.state"}
+
 from packhunt.version import __version__
 
-__all__ = ["AutoResetWrapper", "ConfigError", "EnvConfig", "EnvParams", "EnvState", "Outcome", "PackHuntEnv", "StackedEnv",
-           "actor_env", "batch_axes", "evaluate_grid", "hold", "make", "stack"]
+__all__ = sorted(_HOMES)
+
+
+def __getattr__(name: str):
+    """``packhunt.NAME`` of :data:`__all__`, imported from its home on first use."""
+    if name not in _HOMES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(_HOMES[name]), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_HOMES})

@@ -27,17 +27,12 @@ import numbers
 import numpy as np
 from flax import struct
 
+from packhunt.choices import ACTION_SPACES, MODES, SCENARIOS, SWARM_GROUPS, ConfigError  # noqa: F401 (re-exported)
+
 SQRT2_MINUS_1 = math.sqrt(2.0) - 1.0
 PRINTED_LJ_CONSTANT = 2.0 * math.sqrt(2.0) - 1.0
 UAVS_PER_GROUP = 4
-ACTION_SPACES = ("bio", "original")  # the 9 bio-inspired actions, the 5 original ones (§3.3.1, §4.2)
-SCENARIOS = ("group", "swarm")  # one group of 4 (Table 4), groups of 4 in zones (Table 5)
-MODES = ("greedy", "sampled")  # how a learned policy picks its action: argmax, or a draw from its distribution
 ZONE_LENGTH = 175.0 / 3.0  # m, one zone of the paper's 175 m field of 3 groups
-
-
-class ConfigError(ValueError):
-    """A parameter, an option or an input file is out of its allowed range."""
 
 
 @struct.dataclass

@@ -1,0 +1,12 @@
+"""The world's named choices and the error of a value outside what is allowed, in plain Python (no jax, no numpy), so
+that a command line can offer and refuse them before anything heavy loads. :mod:`packhunt.params` re-exports each
+name; import them from there unless a module must stay light (the CLI's parsers, :mod:`packhunt.assignments`)."""
+
+ACTION_SPACES = ("bio", "original")  # the 9 bio-inspired actions, the 5 original ones (§3.3.1, §4.2)
+SCENARIOS = ("group", "swarm")  # one group of 4 (Table 4), groups of 4 in zones (Table 5)
+MODES = ("greedy", "sampled")  # how a learned policy picks its action: argmax, or a draw from its distribution
+SWARM_GROUPS = 3  # the swarm's groups of 4 when none are given: the paper's swarm of 12 (Table 5)
+
+
+class ConfigError(ValueError):
+    """A parameter, an option or an input file is out of its allowed range."""
