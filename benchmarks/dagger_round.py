@@ -15,6 +15,7 @@ import time
 
 import jax
 
+from packhunt.assignments import parse_assignments
 from packhunt.train.clone import Cloner
 from packhunt.train.config import coerce, make_config
 from packhunt.train.mappo import Trainer
@@ -39,7 +40,7 @@ def main() -> None:
     ap.add_argument("--seeds", default="1,4")
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
     args = ap.parse_args()
-    overrides = {k: coerce(k, v) for k, v in (p.split("=", 1) for p in args.param)}
+    overrides = {k: coerce(k, v) for k, v in parse_assignments(args.param).items()}
     for seeds in (int(s) for s in args.seeds.split(",")):
         run_s, compile_s, cfg = time_round(args.preset, seeds, **overrides)
         print(f"{args.preset} x{seeds} (warm_start.steps {cfg.warm_start.steps}, {cfg.clone_envs} envs x {cfg.warm_start.rollout} "

@@ -23,6 +23,7 @@ import time
 
 import jax
 
+from packhunt.assignments import parse_assignments
 from packhunt.io import atomic_write_text
 from packhunt.train.clone import Cloner
 from packhunt.train.config import coerce, make_config
@@ -145,7 +146,7 @@ def main() -> None:
     ap.add_argument("--param", action="append", default=[], help="NAME=VALUE training overrides (e.g. seed_axis=vmap)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    overrides = {k: coerce(k, v) for k, v in (p.split("=", 1) for p in args.param)}
+    overrides = {k: coerce(k, v) for k, v in parse_assignments(args.param).items()}
     print(f"jax {jax.__version__} | {jax.default_backend()} | CPUs {len(os.sched_getaffinity(0))}", flush=True)
     rows = []
     for preset in args.presets.split(","):

@@ -27,6 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 from flax import serialization
 
+from packhunt.assignments import parse_assignments
 from packhunt.io import atomic_write_text
 from packhunt.train import checkpoint
 from packhunt.train.config import PRESETS, coerce, current_name, from_dict
@@ -73,7 +74,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     meta, _ = checkpoint.read_header(checkpoint.resolve(args.checkpoint))
     start_config = from_dict(meta["config"])
-    settings = dict(STABLE, **{current_name(k): coerce(k, v) for k, v in (p.split("=", 1) for p in args.param)})
+    settings = dict(STABLE, **{current_name(k): coerce(k, v) for k, v in parse_assignments(args.param).items()})
     fixed = {"enemy_max_accel": args.enemy_accel, "enemy_max_accel_spread": None, "curriculum.start": None,
              "curriculum.spread_from": None, "curriculum.potential_from": None, "evaluation.scenario": "group",
              "evaluation.enemy_max_accels": (args.enemy_accel,), "evaluation.episodes": args.episodes,

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from packhunt import make
 from packhunt.app import trained
+from packhunt.assignments import parse_assignments
 from packhunt.train.config import coerce, make_config
 from packhunt.train.runner import train
 from packhunt.viz.training import plot_training_curves
@@ -29,7 +30,7 @@ def main() -> None:
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
     args = ap.parse_args()
     # from scratch unless told otherwise: no teacher, no warm start, no pull
-    overrides = {"teacher": "none", **{k: coerce(k, v) for k, v in (p.split("=", 1) for p in args.param)}}
+    overrides = {"teacher": "none", **{k: coerce(k, v) for k, v in parse_assignments(args.param).items()}}
     runs, summary = {}, {}
     for space in args.spaces.split(","):
         config = make_config("fast", action_space=space, total_steps=10**10, **overrides)

@@ -28,6 +28,7 @@ from packhunt.params import (ACTION_SPACES, MODES, SCENARIOS, STATIC_FIELDS, Con
 from packhunt.core.scripted import get_policy
 from packhunt.frontends.report import ReportConfig, build_report
 from packhunt.app.results import parse_values
+from packhunt.assignments import parse_assignments
 from packhunt.sim.layout import load_layout
 from packhunt.sim.outcome import OUTCOME_NAMES
 from packhunt.frontends.sweep import load_config, print_table, run_sweep
@@ -70,16 +71,6 @@ def _scenario_default(name: str, swarm_groups: int) -> str:
         return f"{group:g} for the group, {one:g} for the swarm"
     per = f"{one:.4g} a group" if math.isclose(default, swarm_groups * one) else f"{one:.4g} for 1 group"
     return f"{group:g} for the group; the swarm's depends on its groups: {per}, {default:g} for {swarm_groups}"
-
-
-def _parse_overrides(items: list[str] | None) -> dict[str, str]:
-    overrides = {}
-    for item in items or []:
-        name, sep, value = item.partition("=")
-        if not sep or not name:
-            raise ConfigError(f"--param {item!r} is malformed; expected NAME=VALUE, e.g. lambda_p=0.25")
-        overrides[name.strip()] = value.strip()
-    return overrides
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -269,7 +260,7 @@ def cmd_export(args) -> int:
 
 
 def cmd_train(args) -> int:
-    overrides = training_overrides(_parse_overrides(args.param))
+    overrides = training_overrides(parse_assignments(args.param))
     overrides.update(action_space=args.action_space, seed=args.seed)
     if args.enemy_accel is not None:  # else the preset's (or --param enemy_max_accel=...)
         overrides["enemy_max_accel"] = args.enemy_accel
@@ -336,7 +327,7 @@ def _eval_world(args, learned, scenario: str, groups: int, space: str, enemy_max
     defaults, a checkpoint's own world (``learned``: the EnvParams overrides it was trained with; a swarm keeps its
     own field_length, with a warning) and ``--param`` over them."""
     world = {} if learned is None else learned.world_for(scenario, _warner("eval"))
-    overrides = {**world, "enemy_max_accel": enemy_max_accel, **_parse_overrides(args.param)}
+    overrides = {**world, "enemy_max_accel": enemy_max_accel, **parse_assignments(args.param)}
     return make(scenario, groups=groups, action_space=space, **overrides)
 
 
@@ -344,7 +335,7 @@ def _world_note(args, learned) -> str | None:
     """What eval says of a checkpoint's world: the overrides it plays with, and those a ``--param`` replaces."""
     if learned is None or not learned.world:
         return None
-    given = _parse_overrides(args.param)
+    given = parse_assignments(args.param)
     stored = ", ".join(f"{name} = {value:g}" for name, value in learned.world.items())
     replaced = [f"{name} = {given[name]} (trained with {value:g})" for name, value in learned.world.items() if name in given]
     note = f"eval: the checkpoint's world: {stored}"
@@ -553,7 +544,7 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_simulate(args) -> int:
-    overrides = {"enemy_max_accel": args.enemy_accel, **_parse_overrides(args.param)}
+    overrides = {"enemy_max_accel": args.enemy_accel, **parse_assignments(args.param)}
     if args.groups is not None and args.scenario == "group" and args.groups != 1:
         raise ConfigError(f"--groups {args.groups} is out of range for the group scenario; allowed: 1")
     env, params = make(args.scenario, groups=args.groups, action_space=args.action_space, **overrides)
