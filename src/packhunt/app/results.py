@@ -18,7 +18,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from packhunt.io import atomic_write_text
-from packhunt.params import ConfigError
+from packhunt.choices import ConfigError
 
 CELL_COLUMNS = ("policy", "mode", "scenario", "groups", "uavs", "action_space", "enemy_max_accel", "accel_ratio", "episodes",
                 "seed", "success_rate", "ci95_low", "ci95_high", "success", "exposed", "timeout", "running",
