@@ -1,6 +1,7 @@
 """``NAME=VALUE`` assignments as a command line gives them (``--param lambda_p=0.25``), and ``LOW:HIGH`` ranges of
 values: the one reader of both for the CLI and the benchmarks. It reads text only: what a name means and what its
-value may be is the caller's (:func:`packhunt.params.apply_overrides`, :func:`packhunt.train.config.training_overrides`).
+value may be is the caller's (:func:`packhunt.params.apply_overrides`,
+:func:`packhunt.train.config.training_overrides`).
 
 Plain Python, no jax: a parser can read its ``--param`` items before anything heavy loads.
 
