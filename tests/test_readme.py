@@ -27,8 +27,8 @@ from unittest import mock
 
 import pytest
 
-from packhunt.frontends import cli
 from packhunt.frontends.cli import build_parser, main
+from packhunt.train import runner
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -231,7 +231,7 @@ def _check_train_config(argv: list[str]) -> None:
     def trainer(config, *args, **kwargs):
         raise _Built(config)
 
-    with mock.patch.object(cli, "train", trainer), pytest.raises(_Built):
+    with mock.patch.object(runner, "train", trainer), pytest.raises(_Built):
         main(argv)
 
 

@@ -214,9 +214,10 @@ def test_report_targets_say_met_or_missed_with_the_margin():
 def _reproduce(monkeypatch, capsys, *argv):
     """``packhunt reproduce ARGV`` with build_report replaced: ``(exit code, stderr, {cfg, command} it was given)``."""
     import packhunt.frontends.cli as cli
+    import packhunt.frontends.report as report
 
     given = {}
-    monkeypatch.setattr(cli, "build_report", lambda cfg, echo, command: given.update(cfg=cfg, command=command))
+    monkeypatch.setattr(report, "build_report", lambda cfg, echo, command: given.update(cfg=cfg, command=command))
     rc = cli.main(["reproduce", *argv])
     return rc, capsys.readouterr().err, given
 

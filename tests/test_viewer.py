@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import packhunt
-from packhunt.frontends import cli
+from packhunt.app import evaluation
 from packhunt.sim import swarm
 from packhunt.core.env import hold
 from packhunt.core.evaluate import Trajectory, replay_episode, run_episodes, simulate
@@ -186,7 +186,7 @@ def _no_evaluation(*args, **kwargs):
     (["--html-episode", "-1"], "--html-episode -1 is out of range"),
 ])
 def test_eval_html_flags_exit_2_naming_the_flag(capsys, tmp_path, monkeypatch, argv, needle):
-    monkeypatch.setattr(cli, "evaluate_grid", _no_evaluation)
+    monkeypatch.setattr(evaluation, "evaluate_grid", _no_evaluation)
     rc, out, err = run(capsys, "eval", "--policy", "heuristic", "--episodes", "5", "--html", str(tmp_path / "e.html"),
                        *argv)
     assert rc == 2 and needle in err and "Traceback" not in out + err
@@ -194,7 +194,7 @@ def test_eval_html_flags_exit_2_naming_the_flag(capsys, tmp_path, monkeypatch, a
 
 
 def test_eval_html_needs_one_mode_and_html_episode_needs_html(capsys, tmp_path, monkeypatch):
-    monkeypatch.setattr(cli, "evaluate_grid", _no_evaluation)
+    monkeypatch.setattr(evaluation, "evaluate_grid", _no_evaluation)
     rc, _, err = run(capsys, "eval", "--policy", "heuristic", "--html-episode", "1")
     assert rc == 2 and "--html-episode needs --html" in err
     # checked before the checkpoint is read: this one does not exist

@@ -15,6 +15,7 @@ from PIL import Image
 
 import packhunt
 from packhunt.io import cells_text, parse_cells_text
+from packhunt.app import episode
 from packhunt.frontends import cli
 from packhunt.core.evaluate import Trajectory, simulate
 from packhunt.core.scripted import get_policy
@@ -406,7 +407,7 @@ def test_simulate_titles_name_policy_seed_and_a_max(tmp_path, monkeypatch):
         return wrapped
 
     for name in ("plot_trajectory", "plot_state_curves", "animate_trajectory"):
-        monkeypatch.setattr(cli, name, spy(name, getattr(cli, name)))
+        monkeypatch.setattr(episode, name, spy(name, getattr(episode, name)))
     argv = ["simulate", "--scenario", "swarm", "--groups", "3", "--policy", "formation", "--seed", "2", "--steps", "5",
             "--enemy-accel", "0.6", "--plot", str(tmp_path / "t.png"), "--curves", str(tmp_path / "c.png"),
             "--animate", str(tmp_path / "e.gif")]

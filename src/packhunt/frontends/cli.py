@@ -1,48 +1,51 @@
-"""The ``packhunt`` command line. Bad input exits with code 2 and a one-line message, no traceback."""
+"""The ``packhunt`` command line: argparse, and a ``cmd_*`` function a command that checks its flags and calls the
+application layer (:mod:`packhunt.app`) or a front-end. Bad input exits with code 2 and a one-line message, no
+traceback.
+
+A command's parser is built when that command is named (or its help shown), and each ``cmd_*`` imports what it runs
+itself, so ``packhunt --help``, a typo and the refusal of a flag load no jax.
+"""
 
 from __future__ import annotations
 
 import argparse
-import io
-import json
-import math
 import shlex
 import sys
-import time
-from datetime import timedelta
-from pathlib import Path
 
-import jax
-import numpy as np
-from rich.console import Console
-from rich.markup import escape
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-
-from packhunt.app import results, trained
-from packhunt.core.env import make
-from packhunt.core.evaluate import evaluate_grid, replay_episode, simulate
-from packhunt.frontends.export import export_checkpoint
-from packhunt.io import atomic_write_bytes
-from packhunt.params import (ACTION_SPACES, MODES, SCENARIOS, STATIC_FIELDS, ConfigError, EnvConfig, EnvParams,
-                             default_params, field_docs, param_names)
-from packhunt.core.scripted import get_policy
-from packhunt.frontends.report import ReportConfig, build_report
-from packhunt.app.results import parse_values
 from packhunt.assignments import parse_assignments
-from packhunt.sim.layout import load_layout
-from packhunt.sim.outcome import OUTCOME_NAMES
-from packhunt.frontends.sweep import load_config, print_table, run_sweep
-from packhunt.train import checkpoint
-from packhunt.train.config import PRESETS, help_text, make_config, training_overrides
+from packhunt.choices import ACTION_SPACES, MODES, SCENARIOS, SWARM_GROUPS, ConfigError
 from packhunt.train.interrupt import EXIT_CODE
-from packhunt.train.runner import train
-from packhunt.viz.animate import animate_trajectory
-from packhunt.viz.html import write_episode_html
-from packhunt.viz.plots import plot_state_curves, plot_trajectory
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # argparse's own exit code is 2 as well; keep its usage line
+    """argparse's parser, built when first used: a command's ``arguments(parser)`` are added when it parses or shows
+    its usage, its ``epilog()`` is written when it shows its help, so that a command not named loads nothing. An
+    error exits with code 2 (argparse's own) under the usage line."""
+
+    def __init__(self, *args, arguments=None, epilog=None, **kwargs):
+        self._late_epilog = epilog if callable(epilog) else None
+        super().__init__(*args, epilog=None if callable(epilog) else epilog, **kwargs)
+        self._pending_arguments = arguments
+
+    def _built(self) -> _Parser:
+        arguments, self._pending_arguments = self._pending_arguments, None
+        if arguments is not None:
+            arguments(self)
+        return self
+
+    def parse_known_args(self, args=None, namespace=None):
+        return super(_Parser, self._built()).parse_known_args(args, namespace)
+
+    def format_usage(self) -> str:
+        return super(_Parser, self._built()).format_usage()
+
+    def format_help(self) -> str:
+        self._built()
+        if self._late_epilog is not None:
+            self.epilog, self._late_epilog = self._late_epilog(), None
+        return super().format_help()
+
+    def error(self, message):
         self.print_usage(sys.stderr)
         self.exit(2, f"{self.prog}: error: {message}\n")
 
@@ -50,9 +53,10 @@ class _Parser(argparse.ArgumentParser):
 def _param_help() -> str:
     """``--param``'s fields with the defaults of the code (``default_params``, ``EnvConfig``): the group's, and how a
     swarm's differs where it does."""
+    from packhunt.params import STATIC_FIELDS, EnvConfig, EnvParams, field_docs, param_names
+
     docs = {**field_docs(EnvParams), **field_docs(EnvConfig)}
-    swarm_groups = make("swarm")[0].n_groups  # the swarm's default size
-    lines = [f"  {name} (default {_scenario_default(name, swarm_groups)}): {docs.get(name, '')}"
+    lines = [f"  {name} (default {_scenario_default(name, SWARM_GROUPS)}): {docs.get(name, '')}"
              for name in param_names()]
     config = EnvConfig()
     lines += [f"  {name} (default {getattr(config, name):g}): {docs.get(name, '')}" for name in STATIC_FIELDS]
@@ -63,6 +67,10 @@ def _param_help() -> str:
 def _scenario_default(name: str, swarm_groups: int) -> str:
     """The default of EnvParams field ``name`` in each scenario, from ``default_params``: e.g. ``100 for the group;
     the swarm's depends on its groups: 58.33 a group, 175 for 3``."""
+    import math
+
+    from packhunt.params import default_params
+
     group = getattr(default_params("group", 1), name)
     one, default = (getattr(default_params("swarm", g), name) for g in (1, swarm_groups))
     if group == one == default:
@@ -74,25 +82,54 @@ def _scenario_default(name: str, swarm_groups: int) -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The parser of every command; a command's own arguments are added when it is named (:class:`_Parser`)."""
     parser = _Parser(prog="packhunt", description="UAV-swarm attack-defense confrontation (Wang et al. 2023) in JAX.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for add in (_add_simulate, _add_train, _add_eval, _add_reproduce, _add_sweep, _add_export):
-        add(sub)
+    raw = argparse.RawDescriptionHelpFormatter
+    sub.add_parser(
+        "simulate", arguments=_simulate_arguments, epilog=_param_help, formatter_class=raw,
+        help="run one episode with a scripted policy",
+        description="Run one episode with a scripted policy; print its outcome, optionally save, plot and animate it.")
+    sub.add_parser(
+        "train", arguments=_train_arguments, epilog=_train_epilog, formatter_class=raw,
+        help="train a MAPPO policy on one group of 4 (or, --param groups=G, on a whole swarm)",
+        description="Train MAPPO (shared actor on local observations, centralised critic) on one group of 4, or with "
+                    "--param groups=G directly on a swarm of 4G UAVs without grouping (the ablation of §3.2).")
+    sub.add_parser(
+        "eval", arguments=_eval_arguments, epilog=_param_help, formatter_class=raw,
+        help="evaluate a checkpoint or a scripted policy over many episodes",
+        description="Evaluate a learned or scripted policy over fresh episodes. A cell is one (groups, enemy a_max, "
+                    "mode) of the grid: its episodes run as one vmapped program, the cells one after another, each "
+                    "reported as it ends.")
+    sub.add_parser(
+        "reproduce", arguments=_reproduce_arguments,
+        help="write results/REPORT.md: Tables 3-5 and Figures 17-23, ours beside the paper's",
+        description="Evaluate the shipped checkpoints (or retrain them with --train) and write the reproduction report; "
+                    "--checkpoint adds your own runs to Tables 3-5.")
+    sub.add_parser(
+        "sweep", arguments=_sweep_arguments,
+        help="train and evaluate a grid of runs (seeds x action spaces x enemy accelerations x presets)",
+        description="Run a sweep.toml grid of training runs, then each run's evaluation grid: in-process (local) or as "
+                    "Ray tasks on a cluster (ray; docs/cluster.md). Each run writes DIR/<run-name>/ (the name holds the "
+                    "[env] overrides); a finished run of the file's config is skipped, a larger total_steps extends "
+                    "it, another config is refused naming the fields; a run that dies is retried from its last "
+                    "checkpoint; DIR/sweep.json sums up.")
+    sub.add_parser(
+        "export", arguments=_export_arguments,
+        help="write a checkpoint's actor as an ONNX model (obs [batch, 12 k] -> logits, action)",
+        description="Write the trained actor of a checkpoint as an ONNX model: input obs float32 [batch, 12 k] "
+                    "(the checkpoint's obs_stack k observations of eq. 40, newest first, raw metres and m/s), outputs "
+                    "logits [batch, n_actions] and the greedy action int64 [batch].")
     return parser
 
 
-def _add_simulate(sub) -> None:
-    sim = sub.add_parser(
-        "simulate",
-        help="run one episode with a scripted policy",
-        description="Run one episode with a scripted policy; print its outcome, optionally save, plot and animate it.",
-        epilog=_param_help(),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    swarm_groups, enemy_accel = make("swarm")[0].n_groups, EnvParams().enemy_max_accel
+def _simulate_arguments(sim) -> None:
+    from packhunt.params import EnvParams  # the world's a_max (params loads jax: of the parsers, simulate's alone)
+
+    enemy_accel = EnvParams().enemy_max_accel
     sim.add_argument("--scenario", choices=SCENARIOS, default="group",
                      help="one group of 4, or a swarm of groups in zones (its field_length follows --groups)")
-    sim.add_argument("--groups", type=int, default=None, help=f"number of groups of 4 (swarm; default {swarm_groups})")
+    sim.add_argument("--groups", type=int, default=None, help=f"number of groups of 4 (swarm; default {SWARM_GROUPS})")
     sim.add_argument("--action-space", choices=ACTION_SPACES, default="bio", help="bio-inspired (9) or original (5) actions")
     sim.add_argument("--policy", default="heuristic", help="formation, heuristic, random, or constant:<action> (default heuristic)")
     sim.add_argument("--enemy-accel", type=float, default=enemy_accel,
@@ -110,17 +147,17 @@ def _add_simulate(sub) -> None:
     sim.set_defaults(func=cmd_simulate)
 
 
-def _add_train(sub) -> None:
-    tr = sub.add_parser(
-        "train",
-        help="train a MAPPO policy on one group of 4 (or, --param groups=G, on a whole swarm)",
-        description="Train MAPPO (shared actor on local observations, centralised critic) on one group of 4, or with "
-                    "--param groups=G directly on a swarm of 4G UAVs without grouping (the ablation of §3.2).",
-        epilog="training parameters for --param GROUP.NAME=VALUE (or the flat name given; none = off):\n" + help_text()
-               + "\n\nthe world: --param env.NAME=VALUE (or NAME=VALUE) for any EnvParams field of `packhunt simulate "
-               "--help` but enemy_max_accel (the training field above), stored in the checkpoint as its world",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+def _train_epilog() -> str:
+    from packhunt.train.config import help_text
+
+    return ("training parameters for --param GROUP.NAME=VALUE (or the flat name given; none = off):\n" + help_text()
+            + "\n\nthe world: --param env.NAME=VALUE (or NAME=VALUE) for any EnvParams field of `packhunt simulate "
+            "--help` but enemy_max_accel (the training field above), stored in the checkpoint as its world")
+
+
+def _train_arguments(tr) -> None:
+    from packhunt.train.config import PRESETS  # the presets' names (train.config loads jax: train's parser alone)
+
     tr.add_argument("--preset", choices=list(PRESETS), default="fast", help="fast (2-core CPU), flagship (the stacked policy of Tables 4-5), scratch (no teacher: a curriculum on the enemy) or paper (Table 2)")
     tr.add_argument("--action-space", choices=ACTION_SPACES, default="bio", help="bio-inspired (9) or original (5)")
     tr.add_argument("--enemy-accel", type=float, default=None,
@@ -143,16 +180,7 @@ def _add_train(sub) -> None:
     tr.set_defaults(func=cmd_train)
 
 
-def _add_eval(sub) -> None:
-    ev = sub.add_parser(
-        "eval",
-        help="evaluate a checkpoint or a scripted policy over many episodes",
-        description="Evaluate a learned or scripted policy over fresh episodes. A cell is one (groups, enemy a_max, "
-                    "mode) of the grid: its episodes run as one vmapped program, the cells one after another, each "
-                    "reported as it ends.",
-        epilog=_param_help(),
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+def _eval_arguments(ev) -> None:
     who = ev.add_mutually_exclusive_group(required=True)
     who.add_argument("--checkpoint", metavar="PATH",
                      help="a checkpoint file, or a run folder: its best.ckpt (each seed's best greedy policy on its "
@@ -181,13 +209,7 @@ def _add_eval(sub) -> None:
     ev.set_defaults(func=cmd_eval)
 
 
-def _add_reproduce(sub) -> None:
-    rp = sub.add_parser(
-        "reproduce",
-        help="write results/REPORT.md: Tables 3-5 and Figures 17-23, ours beside the paper's",
-        description="Evaluate the shipped checkpoints (or retrain them with --train) and write the reproduction report; "
-                    "--checkpoint adds your own runs to Tables 3-5.",
-    )
+def _reproduce_arguments(rp) -> None:
     rp.add_argument("--out", default="results", help="folder of REPORT.md and its images (default results)")
     rp.add_argument("--episodes", type=int, default=1000, help="episodes per cell of Tables 3-5 (default 1000)")
     rp.add_argument("--scale-episodes", type=int, default=100, help="episodes per cell of the scale study (default 100)")
@@ -214,16 +236,7 @@ def _add_reproduce(sub) -> None:
     rp.set_defaults(func=cmd_reproduce)
 
 
-def _add_sweep(sub) -> None:
-    sw = sub.add_parser(
-        "sweep",
-        help="train and evaluate a grid of runs (seeds x action spaces x enemy accelerations x presets)",
-        description="Run a sweep.toml grid of training runs, then each run's evaluation grid: in-process (local) or as "
-                    "Ray tasks on a cluster (ray; docs/cluster.md). Each run writes DIR/<run-name>/ (the name holds the "
-                    "[env] overrides); a finished run of the file's config is skipped, a larger total_steps extends "
-                    "it, another config is refused naming the fields; a run that dies is retried from its last "
-                    "checkpoint; DIR/sweep.json sums up.",
-    )
+def _sweep_arguments(sw) -> None:
     sw.add_argument("--config", required=True, metavar="sweep.toml", help="the grid (see examples/sweep.toml)")
     sw.add_argument("--out", required=True, metavar="DIR", help="folder of the runs' folders and sweep.json")
     sw.add_argument("--backend", choices=["local", "ray"], default="local", help="local (default) or ray")
@@ -232,18 +245,16 @@ def _add_sweep(sub) -> None:
     sw.set_defaults(func=cmd_sweep)
 
 
-def _add_export(sub) -> None:
-    xp = sub.add_parser(
-        "export",
-        help="write a checkpoint's actor as an ONNX model (obs [batch, 12 k] -> logits, action)",
-        description="Write the trained actor of a checkpoint as an ONNX model: input obs float32 [batch, 12 k] "
-                    "(the checkpoint's obs_stack k observations of eq. 40, newest first, raw metres and m/s), outputs "
-                    "logits [batch, n_actions] and the greedy action int64 [batch].",
-    )
+def _export_arguments(xp) -> None:
     xp.add_argument("--checkpoint", required=True, metavar="PATH", help="a checkpoint file, or a run folder (its best.ckpt)")
     xp.add_argument("--out", required=True, metavar="OUT.onnx", help="the ONNX file to write (atomically)")
     xp.add_argument("--seed-index", type=int, default=0, help="which of a multi-seed run's policies (default 0)")
     xp.set_defaults(func=cmd_export)
+
+
+def _echo(line: str) -> None:
+    """A line of a long command's progress, printed at once."""
+    print(line, flush=True)
 
 
 def _warner(command: str):
@@ -252,6 +263,8 @@ def _warner(command: str):
 
 
 def cmd_export(args) -> int:
+    from packhunt.frontends.export import export_checkpoint
+
     info = export_checkpoint(args.checkpoint, args.out, args.seed_index, _warner("export"))
     print(f"wrote {info['path']} ({info['bytes']} bytes): {info['action_space']} actor of {info['checkpoint']} "
           f"seed index {info['seed_index']}, obs [batch, {info['obs_size']}] (obs_stack {info['obs_stack']}), "
@@ -260,6 +273,9 @@ def cmd_export(args) -> int:
 
 
 def cmd_train(args) -> int:
+    from packhunt.train.config import make_config, training_overrides
+    from packhunt.train.runner import train
+
     overrides = training_overrides(parse_assignments(args.param))
     overrides.update(action_space=args.action_space, seed=args.seed)
     if args.enemy_accel is not None:  # else the preset's (or --param enemy_max_accel=...)
@@ -306,42 +322,6 @@ def _report_run(args, config, result) -> int:
     return 0
 
 
-def _eval_grids(args, learned, accels, groups, space, modes):
-    """``[(scenario, env, params, {mode: policy})]`` of every swarm size, all built (and so checked) before
-    anything compiles: the policies of the trained policy ``learned``, or of ``args.policy`` if it is None."""
-    grids = []
-    for g in groups:
-        scenario = args.scenario or ("group" if g == 1 else "swarm")
-        env, params = _eval_world(args, learned, scenario, g, space, accels[0])
-        if learned is None:
-            policies = {m: get_policy(args.policy, env) for m in modes}
-        else:  # it plays in the env of its checkpoint's obs_stack (env itself for 1)
-            env = learned.wrap(env)
-            policies = {m: learned.policy(env, m) for m in modes}
-        grids.append((scenario, env, params, policies))
-    return grids
-
-
-def _eval_world(args, learned, scenario: str, groups: int, space: str, enemy_max_accel: float):
-    """The plain env and the params of one swarm size: the one place eval builds its world: the scenario's
-    defaults, a checkpoint's own world (``learned``: the EnvParams overrides it was trained with; a swarm keeps its
-    own field_length, with a warning) and ``--param`` over them."""
-    world = {} if learned is None else learned.world_for(scenario, _warner("eval"))
-    overrides = {**world, "enemy_max_accel": enemy_max_accel, **parse_assignments(args.param)}
-    return make(scenario, groups=groups, action_space=space, **overrides)
-
-
-def _world_note(args, learned) -> str | None:
-    """What eval says of a checkpoint's world: the overrides it plays with, and those a ``--param`` replaces."""
-    if learned is None or not learned.world:
-        return None
-    given = parse_assignments(args.param)
-    stored = ", ".join(f"{name} = {value:g}" for name, value in learned.world.items())
-    replaced = [f"{name} = {given[name]} (trained with {value:g})" for name, value in learned.world.items() if name in given]
-    note = f"eval: the checkpoint's world: {stored}"
-    return note + (f"; --param overrides it: {', '.join(replaced)}" if replaced else "")
-
-
 def _check_html_flags(args, accels, groups) -> None:
     """``--html`` plays one episode of one cell: :class:`ConfigError` naming the flags otherwise (before anything runs)."""
     if args.html is None:
@@ -360,142 +340,56 @@ def _check_html_flags(args, accels, groups) -> None:
                           f"{args.episodes})")
 
 
-def _write_eval_html(args, grid, mode: str, label: str) -> None:
-    """The page of episode ``--html-episode`` of the one cell ``grid`` (its start and keys are the evaluation's)."""
-    scenario, env, params, policies = grid
-    episode = args.html_episode or 0
-    traj, state = replay_episode(env, params, policies[mode], jax.random.PRNGKey(args.seed), episode)
-    title = (f"packhunt eval: {label} [{mode}], {scenario} of {env.n_uavs} UAVs, a_max^enemy "
-             f"{float(params.enemy_max_accel):g} m/s\u00b2, episode {episode} of seed {args.seed}: "
-             f"{OUTCOME_NAMES[traj.outcome]} after {int(traj.step[-1]) * env.config.dt:.1f} s")
-    size = write_episode_html(traj, env, params, args.html, base=np.asarray(env.core_state(state).base), title=title)
-    print(f"wrote {args.html} ({size} bytes): episode {episode}, {OUTCOME_NAMES[traj.outcome]}", file=sys.stderr)
-
-
-class _EvalProgress:
-    """eval's progress, cell by cell: a rich bar on a terminal, else (``--no-progress``, a pipe, a log) one plain line
-    per cell. It writes on stdout, or with ``--json`` on stderr (stdout then holds the JSON alone)."""
-
-    def __init__(self, args, total: int):
-        self.stream = sys.stderr if args.json else sys.stdout
-        self.bars = not args.no_progress and self.stream.isatty()
-        self.total, self.done, self.started, self.bar = total, 0, time.perf_counter(), None
-
-    def say(self, line: str) -> None:
-        if self.bar is not None:
-            self.bar.console.print(escape(line), soft_wrap=True, highlight=False)
-        else:
-            print(line, file=self.stream, flush=True)
-
-    def __enter__(self):
-        self.started = time.perf_counter()
-        if self.bars:
-            self.bar = Progress(TextColumn("[bold]eval"), BarColumn(), MofNCompleteColumn(), TextColumn("cells"),
-                                TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
-                                console=Console(file=self.stream))
-            self.task = self.bar.add_task("eval", total=self.total)
-            self.bar.start()
-        return self
-
-    def cell(self, cell: dict) -> None:
-        """Cell ``cell`` (labelled with its mode) has ended."""
-        self.done += 1
-        elapsed = time.perf_counter() - self.started
-        eta = timedelta(seconds=round(elapsed / self.done * (self.total - self.done)))
-        self.say(f"cell {self.done}/{self.total}: {results.cell_line(cell)}; {elapsed:.1f} s in all, ETA {eta}")
-        if self.bar is not None:
-            self.bar.update(self.task, completed=self.done)
-
-    def __exit__(self, *exc) -> None:
-        if self.bar is not None:
-            self.bar.stop()
-            self.bar = None
-
-
 def _eval_axes(args) -> tuple[list, list]:
     """The grid's enemy a_max values and swarm sizes: :class:`ConfigError` naming the flag and its range if bad."""
     if args.episodes < 1:
         raise ConfigError(f"--episodes {args.episodes} is out of range; allowed: >= 1")
+    from packhunt.app.results import parse_values
+
     accels = parse_values(args.enemy_accel, "--enemy-accel")
-    default_groups = "3" if args.scenario == "swarm" else "1"
+    default_groups = str(SWARM_GROUPS) if args.scenario == "swarm" else "1"
     groups = parse_values(args.groups or default_groups, "--groups", int, low=1)
     if args.scenario == "group" and any(g != 1 for g in groups):
         raise ConfigError(f"--groups {args.groups} is out of range for the group scenario; allowed: 1")
     return accels, groups
 
 
-def _eval_header(args, learned, source, space: str, n_cells: int) -> str:
-    """What is evaluated, said before it starts: the checkpoint file read (its full path) or the scripted policy."""
-    if learned is None:
-        who = f"scripted policy {args.policy} ({space} actions)"
-    else:
-        folder = Path(args.checkpoint)
-        which = "best.ckpt" if Path(source).name == checkpoint.BEST else "latest valid checkpoint"
-        how = f" (the {which} of run folder {folder})" if folder.is_dir() else ""
-        who = f"checkpoint {source}{how}, seed index {learned.seed_index}, {space} actions"
-    return f"eval: {who}; {n_cells} cell{'s' if n_cells != 1 else ''} x {args.episodes} episodes, seed {args.seed}"
-
-
-def _run_eval_cells(args, grids, modes, accels, progress, labels: dict) -> list[dict]:
-    """Every cell of the grid in order (swarm size, then mode, then enemy a_max), each reported as it ends."""
-    cells = []
-    for scenario, env, params, policies in grids:
-        for mode in modes:
-            tag = {"policy": labels["policy"], "mode": mode, "scenario": scenario, **labels}
-
-            def ended(cell, tag=tag):
-                progress.cell(dict(cell, **tag))
-
-            cells += results.labelled(
-                evaluate_grid(env, params, policies[mode], args.seed, args.episodes, accels, on_cell=ended), **tag)
-    return cells
-
-
-def _print_eval(args, cells, modes, title: str) -> None:
-    """The table, or with ``--json`` one object: a one-cell grid's summary (all modes under "modes"), else the cells."""
-    if not args.json:
-        results.print_cells(cells, title)
-    elif len(cells) == len(modes):
-        summary = dict(cells[0])
-        if len(modes) > 1:
-            summary["modes"] = {c["mode"]: c for c in cells}
-        print(json.dumps(summary))
-    else:
-        print(json.dumps({"cells": cells}))
-
-
 def cmd_eval(args) -> int:
     accels, groups = _eval_axes(args)
     _check_html_flags(args, accels, groups)
-    learned = trained.load(args.checkpoint, args.seed_index, _warner("eval")) if args.checkpoint else None
-    if learned is not None:
-        space, label, source = learned.config.action_space, str(args.checkpoint), str(Path(learned.source).resolve())
-        modes = list(MODES) if args.mode == "both" else [args.mode]
-    else:
-        space, label, source, modes = args.action_space, args.policy, None, ["scripted"]
-    grids = _eval_grids(args, learned, accels, groups, space, modes)
-    progress = _EvalProgress(args, len(grids) * len(modes) * len(accels))
-    progress.say(_eval_header(args, learned, source, space, progress.total))
-    note = _world_note(args, learned)
-    if note:
-        progress.say(note)
-    labels = dict(policy=label, action_space=space, **({"checkpoint": source} if source else {}))
+    from packhunt.app import evaluation, results
+
+    grid = evaluation.plan(args.checkpoint, args.policy, action_space=args.action_space, scenario=args.scenario,
+                           groups=groups, accels=accels, mode=args.mode, seed=args.seed, episodes=args.episodes,
+                           seed_index=args.seed_index, overrides=parse_assignments(args.param), warn=_warner("eval"))
+    stream = sys.stderr if args.json else sys.stdout  # with --json, stdout holds the JSON alone
+    progress = evaluation.EvalProgress(grid.n_cells, stream, bars=not args.no_progress and stream.isatty())
+    for line in (grid.header(), grid.world_note()):
+        if line:
+            progress.say(line)
     with progress:
-        cells = _run_eval_cells(args, grids, modes, accels, progress, labels)
+        cells = grid.run(on_cell=progress.cell)
     if args.html:
-        _write_eval_html(args, grids[0], modes[0], label)
+        episode = args.html_episode or 0
+        size, outcome = grid.write_page(args.html, episode)
+        print(f"wrote {args.html} ({size} bytes): episode {episode}, {outcome}", file=sys.stderr)
     if args.out:
         results.write_cells(args.out, cells, f"packhunt eval {' '.join(sys.argv[2:])}".strip())
-    _print_eval(args, cells, modes, f"{source or label}: {args.episodes} episodes a cell, seed {args.seed}")
+    if args.json:
+        print(evaluation.json_text(cells, grid.modes))
+    else:
+        results.print_cells(cells, grid.title)
     return 0
 
 
 def cmd_sweep(args) -> int:
     if args.address is not None and args.backend != "ray":
         raise ConfigError("--address is for --backend ray")
+    from packhunt.frontends.sweep import load_config, print_table, run_sweep
+
     config = load_config(args.config)
     summary = run_sweep(config, args.out, backend=args.backend, address=args.address,
-                        echo=lambda m: print(m, flush=True), warn=_warner("sweep"))
+                        echo=_echo, warn=_warner("sweep"))
     print_table(summary)
     print(f"wrote {args.out}/sweep.json ({summary['wall_s']:.0f} s)")
     if summary["failed"]:
@@ -505,9 +399,8 @@ def cmd_sweep(args) -> int:
     return 0
 
 
-# What ``reproduce --train`` / ``--train-flagship`` retrain: (flag, preset, ReportConfig field of each action space).
-RETRAIN = (("train", "scratch", {"bio": "bio_scratch", "original": "original_scratch"}),
-           ("train_flagship", "flagship", {"bio": "bio", "original": "original"}))
+RETRAIN_FLAGS = {"train": "scratch", "train_flagship": "flagship"}
+"""reproduce's flags that retrain, and the preset each retrains (:data:`packhunt.app.retrain.RETRAINED`)."""
 
 
 def cmd_reproduce(args) -> int:
@@ -517,114 +410,48 @@ def cmd_reproduce(args) -> int:
             raise ConfigError(f"--{name.replace('_', '-')} {value} is out of range; allowed: >= 1")
     if args.seed_index is not None and not args.checkpoints:
         raise ConfigError("--seed-index picks a seed of each --checkpoint; give --checkpoint PATH too")
+    from packhunt.app.retrain import retrain
+    from packhunt.frontends.report import ReportConfig, build_report
+
     yours = dict(runs=tuple(args.checkpoints or ()), run_seed_index=args.seed_index, tables_only=args.tables_only)
     ReportConfig(**yours).validate()  # your runs are checked before anything trains
-    folders = {}
-    for flag, preset, fields in RETRAIN:
-        if not getattr(args, flag):
-            continue
-        for space, field in fields.items():
-            folder = Path(args.out) / "train" / f"{space}-{preset}"
-            steps = {} if args.train_steps is None else dict(total_steps=args.train_steps)
-            config = make_config(preset, action_space=space, num_seeds=1, seed=0, **steps)
-            print(f"training {space} (the {preset} preset, seed 0, {config.run.total_steps} env-steps) into {folder}",
-                  flush=True)
-            train(config, folder, resume=True, progress=False)  # a second --train continues (or reuses) the run
-            folders[field] = str(folder)
+    presets = [preset for flag, preset in RETRAIN_FLAGS.items() if getattr(args, flag)]
+    folders = retrain(args.out, presets, args.train_steps, echo=_echo)
     cfg = ReportConfig(out=args.out, episodes=args.episodes, scale_episodes=args.scale_episodes, seed=args.seed,
                        **folders, **yours)
     command = (f"packhunt reproduce --out {args.out} --episodes {args.episodes} --scale-episodes {args.scale_episodes} "
-               f"--seed {args.seed}" + "".join(f" --{flag.replace('_', '-')}" for flag, _, _ in RETRAIN if getattr(args, flag))
+               f"--seed {args.seed}" + "".join(f" --{flag.replace('_', '-')}" for flag in RETRAIN_FLAGS if getattr(args, flag))
                + (f" --train-steps {args.train_steps}" if args.train_steps is not None else "")
                + "".join(f" --checkpoint {path}" for path in cfg.runs)
                + (f" --seed-index {args.seed_index}" if args.seed_index is not None else "")
                + (" --tables-only" if args.tables_only else ""))
-    build_report(cfg, echo=lambda m: print(m, flush=True), command=command)
+    build_report(cfg, echo=_echo, command=command)
     return 0
 
 
 def cmd_simulate(args) -> int:
-    overrides = {"enemy_max_accel": args.enemy_accel, **parse_assignments(args.param)}
     if args.groups is not None and args.scenario == "group" and args.groups != 1:
         raise ConfigError(f"--groups {args.groups} is out of range for the group scenario; allowed: 1")
-    env, params = make(args.scenario, groups=args.groups, action_space=args.action_space, **overrides)
     if args.steps is not None and args.steps < 1:
         raise ConfigError(f"--steps {args.steps} is out of range; allowed: >= 1")
-    scripted = get_policy(args.policy, env)
-    key_layout, key_run = jax.random.split(jax.random.PRNGKey(args.seed))
-    if args.init:
-        _, state = env.reset_to(load_layout(args.init, env.n_uavs, params), params)
-    else:
-        _, state = env.reset(key_layout, params)
-    n_steps = env.max_steps if args.steps is None else min(args.steps, env.max_steps)
-    traj = simulate(env, params, scripted, key_run, state, n_steps)
-    _write_episode_files(args, traj, state, env, params)
-    summary = _episode_summary(args, traj, env, params)
+    import json
+
+    from packhunt.app import episode, results
+
+    overrides = {"enemy_max_accel": args.enemy_accel, **parse_assignments(args.param)}
+    played = episode.run_scripted(args.scenario, args.groups, args.action_space, args.policy, args.seed, args.steps,
+                                  args.init, **overrides)
+    episode.write_files(played, args.trajectory, args.plot, args.curves, args.animate, args.html)
+    summary = episode.summary(played)
     if args.json:
         print(json.dumps(summary))
     else:
         results.console().print(
-            f"[bold]{summary['outcome']}[/bold] after {traj.steps} steps ({summary['time_s']:.1f} s): "
-            f"{args.scenario} of {env.n_uavs} UAVs, policy {args.policy}, enemy a_max {summary['enemy_max_accel']:g} m/s², seed {args.seed}"
+            f"[bold]{summary['outcome']}[/bold] after {summary['steps']} steps ({summary['time_s']:.1f} s): "
+            f"{args.scenario} of {played.env.n_uavs} UAVs, policy {args.policy}, enemy a_max "
+            f"{summary['enemy_max_accel']:g} m/s², seed {args.seed}"
         )
     return 0
-
-
-def _write_episode_files(args, traj, state, env, params) -> None:
-    """What ``simulate`` was asked to write: the arrays, the trajectory plot, the curves, the GIF, the page."""
-    dt, base = env.config.dt, np.asarray(env.core_state(state).base)
-    if args.trajectory:
-        _save_trajectory(args.trajectory, traj, base, dt)
-    run = dict(policy=args.policy, seed=args.seed)  # the titles name them and the enemy's a_max
-    if args.plot:
-        plot_trajectory(traj, params, env.n_groups, args.plot, dt=dt, base=base, **run)
-    if args.curves:
-        plot_state_curves(traj, env.n_groups, args.curves, dt=dt, attack_range=float(params.attack_range),
-                          enemy_max_accel=float(params.enemy_max_accel), **run)
-    if args.animate:
-        animate_trajectory(traj, params, env.n_groups, args.animate, dt=dt, base=base, **run)
-    if args.html:
-        write_episode_html(traj, env, params, args.html, base=base,
-                           title=f"packhunt simulate: {args.scenario} of {env.n_uavs} UAVs, policy {args.policy}, "
-                                 f"a_max^enemy {float(params.enemy_max_accel):g} m/s\u00b2, seed {args.seed}")
-
-
-def _episode_summary(args, traj, env, params) -> dict:
-    return {
-        "outcome": OUTCOME_NAMES[traj.outcome],
-        "steps": traj.steps,
-        "time_s": round(traj.steps * env.config.dt, 6),
-        "scenario": args.scenario,
-        "groups": env.n_groups,
-        "action_space": args.action_space,
-        "policy": args.policy,
-        "seed": args.seed,
-        "enemy_max_accel": float(params.enemy_max_accel),
-        "final": {
-            "uav_pos": traj.uav_pos[-1].tolist(),
-            "uav_vel": traj.uav_vel[-1].tolist(),
-            "enemy_pos": traj.enemy_pos[-1].tolist(),
-            "enemy_vel": traj.enemy_vel[-1].tolist(),
-        },
-    }
-
-
-def _save_trajectory(path, traj, base, dt):
-    buf = io.BytesIO()
-    np.savez(
-        buf,
-        uav_pos=traj.uav_pos,
-        uav_vel=traj.uav_vel,
-        enemy_pos=traj.enemy_pos,
-        enemy_vel=traj.enemy_vel,
-        actions=traj.actions,
-        reward=traj.reward,
-        attack_group=traj.attack_group,
-        base=base,
-        dt=np.float64(dt),
-        outcome=np.int32(traj.outcome),
-    )
-    atomic_write_bytes(path, buf.getvalue())
 
 
 def main(argv: list[str] | None = None) -> int:
