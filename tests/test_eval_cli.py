@@ -3,6 +3,7 @@ progress per cell; the defaults ``--help`` gives for each scenario."""
 
 import json
 import re
+import shlex
 import sys
 from pathlib import Path
 
@@ -91,6 +92,18 @@ def test_table_and_markdown_name_units_groups_and_what_the_times_are_over(capsys
     assert "mean t [s] of successes" in md and "over the successful episodes only" in md
     header = (tmp_path / "eval.csv").read_text().splitlines()[0].split(",")
     assert {"groups", "uavs", "enemy_max_accel", "mean_time_s", "median_time_s"} <= set(header)  # readers' names
+
+
+def test_eval_records_the_command_it_was_given(capsys, tmp_path, monkeypatch):
+    # main(argv) called from Python records its own argv in eval.json and eval.md, not the process's sys.argv
+    monkeypatch.setattr(sys, "argv", ["pytest", "-q", "tests"])
+    argv = ["eval", "--policy", "constant:approach", "--episodes", "2", "--param", "lambda_p = 0.3", "--out",
+            str(tmp_path)]
+    assert main(argv) == 0
+    command = "packhunt " + shlex.join(argv)
+    assert json.loads((tmp_path / "eval.json").read_text())["command"] == command
+    assert (tmp_path / "eval.md").read_text().startswith(f"`{command}`")
+    assert "'lambda_p = 0.3'" in command
 
 
 @pytest.mark.slow

@@ -6,6 +6,7 @@ import importlib.util
 import json
 import re
 import struct
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -232,6 +233,15 @@ def test_reproduce_passes_your_runs_and_keeps_its_defaults(monkeypatch, capsys):
     assert cfg.run_seed_index == 2 and cfg.tables_only and cfg.episodes == 1000
     assert given["command"].endswith("--checkpoint checkpoints/bio-eq40 --checkpoint checkpoints/bio-scratch/best.ckpt "
                                      "--seed-index 2 --tables-only")
+
+
+def test_reproduce_records_the_command_it_was_given(monkeypatch, capsys):
+    # main(argv) called from Python records its own argv, not the process's sys.argv
+    monkeypatch.setattr(sys, "argv", ["pytest", "-q", "tests"])
+    rc, _, given = _reproduce(monkeypatch, capsys, "--episodes", "20", "--out", "my results", "--tables-only")
+    assert rc == 0 and given["command"] == "packhunt reproduce --episodes 20 --out 'my results' --tables-only"
+    rc, _, given = _reproduce(monkeypatch, capsys)
+    assert rc == 0 and given["command"] == "packhunt reproduce"
 
 
 @pytest.mark.parametrize("argv, needle", [

@@ -374,7 +374,7 @@ def cmd_eval(args) -> int:
         size, outcome = grid.write_page(args.html, episode)
         print(f"wrote {args.html} ({size} bytes): episode {episode}, {outcome}", file=sys.stderr)
     if args.out:
-        results.write_cells(args.out, cells, f"packhunt eval {' '.join(sys.argv[2:])}".strip())
+        results.write_cells(args.out, cells, shlex.join(["packhunt", *args.argv]))
     if args.json:
         print(evaluation.json_text(cells, grid.modes))
     else:
@@ -419,13 +419,7 @@ def cmd_reproduce(args) -> int:
     folders = retrain(args.out, presets, args.train_steps, echo=_echo)
     cfg = ReportConfig(out=args.out, episodes=args.episodes, scale_episodes=args.scale_episodes, seed=args.seed,
                        **folders, **yours)
-    command = (f"packhunt reproduce --out {args.out} --episodes {args.episodes} --scale-episodes {args.scale_episodes} "
-               f"--seed {args.seed}" + "".join(f" --{flag.replace('_', '-')}" for flag in RETRAIN_FLAGS if getattr(args, flag))
-               + (f" --train-steps {args.train_steps}" if args.train_steps is not None else "")
-               + "".join(f" --checkpoint {path}" for path in cfg.runs)
-               + (f" --seed-index {args.seed_index}" if args.seed_index is not None else "")
-               + (" --tables-only" if args.tables_only else ""))
-    build_report(cfg, echo=_echo, command=command)
+    build_report(cfg, echo=_echo, command=shlex.join(["packhunt", *args.argv]))
     return 0
 
 
