@@ -3,12 +3,14 @@ application layer (:mod:`packhunt.app`) or a front-end. Bad input exits with cod
 traceback.
 
 A command's parser is built when that command is named (or its help shown), and each ``cmd_*`` imports what it runs
-itself, so ``packhunt --help``, a typo and the refusal of a flag load no jax.
+itself, so ``packhunt --help``, a mistyped command and the refusals of eval's, reproduce's and sweep's flags load no
+jax (simulate's and train's parsers read ``EnvParams`` and the presets, which load it).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import shlex
 import sys
 
@@ -27,17 +29,18 @@ class _Parser(argparse.ArgumentParser):
         super().__init__(*args, epilog=None if callable(epilog) else epilog, **kwargs)
         self._pending_arguments = arguments
 
-    def _built(self) -> _Parser:
+    def _built(self) -> None:
         arguments, self._pending_arguments = self._pending_arguments, None
         if arguments is not None:
             arguments(self)
-        return self
 
     def parse_known_args(self, args=None, namespace=None):
-        return super(_Parser, self._built()).parse_known_args(args, namespace)
+        self._built()
+        return super().parse_known_args(args, namespace)
 
     def format_usage(self) -> str:
-        return super(_Parser, self._built()).format_usage()
+        self._built()
+        return super().format_usage()
 
     def format_help(self) -> str:
         self._built()
@@ -67,8 +70,6 @@ def _param_help() -> str:
 def _scenario_default(name: str, swarm_groups: int) -> str:
     """The default of EnvParams field ``name`` in each scenario, from ``default_params``: e.g. ``100 for the group;
     the swarm's depends on its groups: 58.33 a group, 175 for 3``."""
-    import math
-
     from packhunt.params import default_params
 
     group = getattr(default_params("group", 1), name)
@@ -263,6 +264,7 @@ def _warner(command: str):
 
 
 def cmd_export(args) -> int:
+    """``packhunt export``: a checkpoint's actor as an ONNX model (:func:`~packhunt.frontends.export.export_checkpoint`)."""
     from packhunt.frontends.export import export_checkpoint
 
     info = export_checkpoint(args.checkpoint, args.out, args.seed_index, _warner("export"))
@@ -273,6 +275,7 @@ def cmd_export(args) -> int:
 
 
 def cmd_train(args) -> int:
+    """``packhunt train``: a run of the preset, the flags and ``--param`` on top (:func:`~packhunt.train.runner.train`)."""
     from packhunt.train.config import make_config, training_overrides
     from packhunt.train.runner import train
 
@@ -355,6 +358,7 @@ def _eval_axes(args) -> tuple[list, list]:
 
 
 def cmd_eval(args) -> int:
+    """``packhunt eval``: the grid of a checkpoint or a scripted policy (:func:`~packhunt.app.evaluation.plan`)."""
     accels, groups = _eval_axes(args)
     _check_html_flags(args, accels, groups)
     from packhunt.app import evaluation, results
@@ -383,6 +387,7 @@ def cmd_eval(args) -> int:
 
 
 def cmd_sweep(args) -> int:
+    """``packhunt sweep``: a sweep.toml grid of runs (:func:`packhunt.frontends.sweep.run_sweep`)."""
     if args.address is not None and args.backend != "ray":
         raise ConfigError("--address is for --backend ray")
     from packhunt.frontends.sweep import load_config, print_table, run_sweep
@@ -404,6 +409,7 @@ RETRAIN_FLAGS = {"train": "scratch", "train_flagship": "flagship"}
 
 
 def cmd_reproduce(args) -> int:
+    """``packhunt reproduce``: retrain what the flags ask (:func:`~packhunt.app.retrain.retrain`), then the report."""
     for name in ("episodes", "scale_episodes", "train_steps"):
         value = getattr(args, name)
         if value is not None and value < 1:
@@ -424,6 +430,7 @@ def cmd_reproduce(args) -> int:
 
 
 def cmd_simulate(args) -> int:
+    """``packhunt simulate``: one episode of a scripted policy (:func:`~packhunt.app.episode.run_scripted`)."""
     if args.groups is not None and args.scenario == "group" and args.groups != 1:
         raise ConfigError(f"--groups {args.groups} is out of range for the group scenario; allowed: 1")
     if args.steps is not None and args.steps < 1:
@@ -449,6 +456,7 @@ def cmd_simulate(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """The ``packhunt`` command: parse ``argv`` (default ``sys.argv[1:]``), run its command; the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
     args.argv = list(sys.argv[1:] if argv is None else argv)
