@@ -276,6 +276,7 @@ def cmd_export(args) -> int:
 
 def cmd_train(args) -> int:
     """``packhunt train``: a run of the preset, the flags and ``--param`` on top (:func:`~packhunt.train.runner.train`)."""
+    from packhunt.app import training
     from packhunt.train.config import make_config, training_overrides
     from packhunt.train.runner import train
 
@@ -288,41 +289,15 @@ def cmd_train(args) -> int:
     config = make_config(args.preset, **overrides)
     result = train(config, args.out, resume=args.resume, progress="lines" if args.no_progress else True,
                    warn=_warner("train"))
-    return _report_run(args, config, result)
+    for line in training.end_lines(result, config, args.out, _resume_command(args)):
+        _echo(line)
+    return EXIT_CODE if result["result"].status == "interrupted" else 0
 
 
 def _resume_command(args) -> str:
     """The command line of this run with ``--resume`` (added if it was not given)."""
     argv = ["packhunt", *args.argv]
     return shlex.join(argv if "--resume" in argv else [*argv, "--resume"])
-
-
-def _report_run(args, config, result) -> int:
-    """What a training run says at its end; 130 after a Ctrl-C."""
-    status = result["result"]
-    if status.status == "interrupted":
-        if status.phase == "warm start":
-            print(f"interrupted during the warm start after {status.env_steps:,} env-steps: no checkpoint written (the "
-                  f"warm start restarts on resume); resume with: {_resume_command(args)}", flush=True)
-        else:
-            print(f"interrupted after PPO chunk {status.chunk} of {config.num_chunks} ({status.env_steps:,} env-steps): "
-                  f"saved {result['checkpoint']}; resume with: {_resume_command(args)}", flush=True)
-        return EXIT_CODE
-    if status.status == "already finished":
-        print(f"already finished: {config.num_chunks} of {config.num_chunks} PPO chunks ({status.env_steps:,} env-steps); "
-              f"its final checkpoint is {result['checkpoint']}; a larger --total-steps with --resume extends it")
-        return 0
-    last = [r for r in result["rows"] if int(r["chunk"]) == int(result["rows"][-1]["chunk"])] if result["rows"] else []
-    for row in last:
-        rate = float(row["success_rate"])
-        success = f"success {rate:.1%} over the last {row['episodes']} training episodes" if rate == rate else \
-            "no training episode ended in the last chunk"
-        print(f"seed {row['seed']}: {int(float(row['env_steps'])):,} env-steps, {success}; checkpoint {result['checkpoint']}")
-    if result.get("best"):
-        scores = ", ".join(f"{s:.1%}" for s in result["best_eval_success"])
-        print(f"best {config.evaluation.mode} policy per seed: {result['best']} (held-out success {scores}); "
-              f"packhunt eval --checkpoint {args.out} reads it")
-    return 0
 
 
 def _check_html_flags(args, accels, groups) -> None:
