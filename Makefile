@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 PIP := $(BIN)/python -m pip
 PYTEST_WORKERS ?= 2
 
-.PHONY: venv test test-all reproduce report-invariant demo bench-env bench-train baselines train-curves train-check train-scratch-check scratch-runs stability-check ablation-reward ablation-grouping bench-vector test-clients test-viewer clean
+.PHONY: venv test test-all reproduce report-invariant demo bench-env bench-eval bench-train baselines train-curves train-check train-scratch-check scratch-runs stability-check ablation-reward ablation-grouping bench-vector test-clients test-viewer clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -44,6 +44,11 @@ demo: $(STAMP)
 bench-env: $(STAMP)
 	$(PIP) install -q -c constraints.txt -e '.[dev,bench]'
 	$(BIN)/python benchmarks/env_throughput.py
+
+# The report's evaluation against the machine's limit: a row of Table 4 and of Table 5 (1000 episodes a cell) against a
+# bare vmapped env-plus-actor step at the same lane count (docs/performance.md).
+bench-eval: $(STAMP)
+	$(BIN)/python benchmarks/eval_throughput.py --json docs/eval_throughput.json
 
 # Every shipped preset, one seed against 4 in one program, the split of an update and its distance to the machine's
 # limit, in about 10 min: fills the table of docs/performance.md.

@@ -1,0 +1,152 @@
+"""Evaluation against the machine's limit: one row of Table 4 and one of Table 5 as the report runs them, set against
+a bare vmapped env-plus-actor step at the same lane count.
+
+    .venv/bin/python benchmarks/eval_throughput.py                        # make bench-eval
+    .venv/bin/python benchmarks/eval_throughput.py --checkpoint checkpoints/bio-scratch --modes sampled
+
+For each scenario (the group of 4: a row of Table 4; the swarm of 12: a row of Table 5) and each mode, the report's
+program (:meth:`packhunt.app.trained.TrainedPolicy.grid`: ``--episodes`` episodes at each a_max of the paper's
+table, the a_max vmapped, each cell's episodes queued through its lanes) is compiled, then run ``--repeats`` times.
+It prints and writes (``--json``):
+
+- ``live_steps_per_s``: the env-steps (of dt) of the episodes themselves per second of the program;
+- ``idle_share``: the share of the env-steps the program ran that belong to no live episode: a lane whose queue is
+  empty, or a cell whose episodes are all done while another cell runs on (a vmapped loop runs to its longest
+  member), each lane-decision counted as ``decision_period`` env-steps (a held step scans them all);
+- ``compile_s``;
+- ``bare_steps_per_s``: a ``lax.scan`` of the same vmapped actor and held env step, every lane live, at the same
+  lane count;
+- ``ratio``: ``live_steps_per_s / bare_steps_per_s``, the evaluation's share of the machine's limit.
+
+The lane-decisions run are counted on the host by replaying the queue's rule (a lane whose episode ends takes the
+next one, in lane order) on the episode lengths the program returned.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from packhunt.app import trained
+from packhunt.app.paper import PAPER_ACCELS
+from packhunt.core.evaluate import default_lanes
+from packhunt.io import atomic_write_text
+
+
+def queue_iterations(decisions: np.ndarray, lanes: int) -> int:
+    """The loop iterations of one cell's queue: ``lanes`` lanes take the episodes in order, a lane whose episode ends
+    taking the next one (lane order) from the next iteration, until every episode is done (``decisions``: each
+    episode's decisions). A lane's episodes run back to back, so this is the longest lane's total."""
+    busy = np.asarray(decisions[:lanes], np.int64)
+    queue, elapsed = min(lanes, len(decisions)), 0
+    while np.any(busy > 0):
+        jump = int(busy[busy > 0].min())  # to the next iteration at which a lane's episode ends
+        elapsed += jump
+        busy = np.where(busy > 0, busy - jump, 0)
+        for lane in np.flatnonzero(busy == 0):
+            if queue < len(decisions):
+                busy[lane], queue = decisions[queue], queue + 1
+    return elapsed
+
+
+def report_program(learned, scenario: str, groups: int, mode: str, episodes: int, repeats: int) -> dict:
+    """Time the report's program of one row: ``compile_s``, ``run_s`` (best of ``repeats``), the episodes' steps."""
+    env, params = learned.plain_env(scenario, groups=groups, world="paper")
+    accels = jnp.asarray(PAPER_ACCELS, jnp.float32)
+    args = (params, jax.random.PRNGKey(0), learned.actor_params, accels)
+    static = dict(env=env, actor_spec=learned.spec, mode=mode, n_episodes=episodes, lanes=None)
+    t0 = time.perf_counter()
+    compiled = trained.actor_episode_grid.lower(*args, **static).compile()
+    compile_s = time.perf_counter() - t0
+    runs = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        result = jax.block_until_ready(compiled(*args))
+        runs.append(time.perf_counter() - t0)
+    return dict(env=env, params=params, compile_s=compile_s, run_s=min(runs), steps=np.asarray(result.steps))
+
+
+def bare_rate(learned, env, params, mode: str, lanes: int, iterations: int, repeats: int) -> float:
+    """Env-steps (of dt) per second of a ``lax.scan`` of the vmapped actor and held env step over ``lanes`` lanes,
+    every lane live (the same env, actor and a_max grid as the report's program)."""
+    actor_env = learned.wrap(env)
+    policy = learned.policy(env, mode)
+    per_cell = lanes // len(PAPER_ACCELS)
+    grid = params.replace(enemy_max_accel=jnp.repeat(jnp.asarray(PAPER_ACCELS, jnp.float32), per_cell))
+    axes = params.replace(**{f: (0 if f == "enemy_max_accel" else None) for f in params.__dataclass_fields__})
+    keys = jax.random.split(jax.random.PRNGKey(1), lanes)
+    _, states = jax.vmap(actor_env.reset, in_axes=(0, axes))(keys, grid)
+
+    def one(state, key, p):
+        return actor_env.step(key, state, policy(key, state, p), p)[1]
+
+    @jax.jit
+    def run(states):
+        def body(s, t):
+            return jax.vmap(one, in_axes=(0, 0, axes))(s, jax.vmap(lambda k: jax.random.fold_in(k, t))(keys), grid), None
+        return jax.lax.scan(body, states, jnp.arange(iterations))[0]
+
+    jax.block_until_ready(run(states))
+    best = min(_timed(run, states) for _ in range(repeats))
+    return lanes * env_period(actor_env) * iterations / best
+
+
+def _timed(fn, *args) -> float:
+    t0 = time.perf_counter()
+    jax.block_until_ready(fn(*args))
+    return time.perf_counter() - t0
+
+
+def env_period(actor_env) -> int:
+    return getattr(actor_env, "decision_period", 1)
+
+
+def measure(learned, scenario: str, groups: int, mode: str, episodes: int, repeats: int, iterations: int) -> dict:
+    prog = report_program(learned, scenario, groups, mode, episodes, repeats)
+    period = learned.config.actor.decision_period
+    lanes = default_lanes(episodes)
+    decisions = -(-prog["steps"] // period)  # [cells, episodes]
+    per_cell = [queue_iterations(d, lanes) for d in decisions]
+    ran = max(per_cell) * lanes * len(PAPER_ACCELS) * period  # a vmapped loop runs to its longest cell
+    live = int(prog["steps"].sum())
+    live_rate = live / prog["run_s"]
+    bare = bare_rate(learned, prog["env"], prog["params"], mode, lanes * len(PAPER_ACCELS), iterations, repeats)
+    return dict(scenario=scenario, groups=groups, mode=mode, episodes=episodes, lanes=lanes * len(PAPER_ACCELS),
+                compile_s=round(prog["compile_s"], 2), run_s=round(prog["run_s"], 3), live_steps=live,
+                ran_steps=int(ran), idle_share=round(1 - live / ran, 4), cell_iterations=per_cell,
+                live_steps_per_s=round(live_rate), bare_steps_per_s=round(bare), ratio=round(live_rate / bare, 4))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--checkpoint", default="checkpoints/bio-scratch")
+    ap.add_argument("--seed-index", type=int, default=0)
+    ap.add_argument("--modes", default="sampled,greedy")
+    ap.add_argument("--episodes", type=int, default=1000, help="episodes a cell (the report's)")
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--iterations", type=int, default=200, help="decisions of the bare scan")
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    learned = trained.load(args.checkpoint, args.seed_index)
+    rows = []
+    for scenario, groups in (("group", 1), ("swarm", 3)):
+        for mode in args.modes.split(","):
+            rows.append(measure(learned, scenario, groups, mode, args.episodes, args.repeats, args.iterations))
+            r = rows[-1]
+            print(f"{scenario} {mode}: live {r['live_steps_per_s']:,} env-steps/s ({r['live_steps']:,} in "
+                  f"{r['run_s']} s), idle {r['idle_share']:.0%} of {r['ran_steps']:,} run, compile {r['compile_s']} s; "
+                  f"bare {r['bare_steps_per_s']:,} env-steps/s at {r['lanes']} lanes: ratio {r['ratio']:.0%}",
+                  flush=True)
+    if args.json:
+        atomic_write_text(args.json, json.dumps(dict(checkpoint=args.checkpoint, rows=rows), indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
