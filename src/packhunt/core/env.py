@@ -441,14 +441,14 @@ def make(
         raise ConfigError(f"pursuit_prob = {float(params.pursuit_prob):g} is out of range for the swarm; allowed: 0 "
                           "(the pursuit layout is for one group)")
     params = validate_params(params)
-    config = sensing_config(config.validate(), params, sensing)
-    return PackHuntEnv(config.validate()), check_sensing(params, config)
+    config = sensing_config(config, params, sensing).validate()
+    return PackHuntEnv(config), check_sensing(params, config)
 
 
 def sensing_config(config: EnvConfig, params: EnvParams, sensing: bool | None = None) -> EnvConfig:
     """``config`` with ``sensing`` on where asked, or (None) where any sensing field of ``params`` is non-zero or a
     ring is asked for; its ``max_sensing_delay`` at least the delay of ``params`` (in steps) unless given."""
-    delay = int(np.round(np.max(np.asarray(params.sensing_delay, np.float64)) / config.dt))
+    delay = int(np.round(np.max(np.asarray(params.sensing_delay, np.float64)) / config.dt)) if config.dt > 0 else 0
     given = any(np.any(np.asarray(getattr(params, name)) != 0) for name in SENSING_FIELDS)
     on = (given or config.max_sensing_delay > 0) if sensing is None else bool(sensing)
     return dataclasses.replace(config, sensing=on, max_sensing_delay=config.max_sensing_delay or (delay if on else 0))

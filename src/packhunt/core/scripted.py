@@ -25,6 +25,7 @@ from typing import Callable, NamedTuple
 import jax
 import jax.numpy as jnp
 
+from packhunt.sim import swarm
 from packhunt.sim.actions import ACTION_NAMES, BIO_ACTIONS, bio_controls, original_controls
 from packhunt.geometry import norm, unit
 from packhunt.params import UAVS_PER_GROUP, ConfigError
@@ -139,13 +140,51 @@ def formation(action_space: str, local: bool = False, gains: FormationGains = SH
     return policy
 
 
+def perceived(state, uav):
+    """The world as UAV ``uav`` (traced) senses it, as a state a scripted policy reads: its own body and the base as
+    they are, the enemy and its group's three mates as it senses them (:mod:`packhunt.sim.sensing`); the other
+    groups' UAVs, which a group's policy never reads, as they are."""
+    sensed = state.sensing.sensed
+    mates = (uav // UAVS_PER_GROUP) * UAVS_PER_GROUP + MATE_INDEX[uav % UAVS_PER_GROUP]  # [3]
+    return state.replace(uav_pos=state.uav_pos.at[mates].set(sensed.mate_pos[uav]),
+                         uav_vel=state.uav_vel.at[mates].set(sensed.mate_vel[uav]),
+                         enemy_pos=sensed.enemy_pos[uav], enemy_vel=sensed.enemy_vel[uav])
+
+
+# For UAV i of a group, its three mates in ascending order (eq. 40's order, as sim.observe.mates_of gives them).
+MATE_INDEX = jnp.array([[j for j in range(UAVS_PER_GROUP) if j != i] for i in range(UAVS_PER_GROUP)])
+
+
+def on_senses(policy: Policy, env) -> Policy:
+    """``policy`` deciding on what each UAV senses, in an env that senses (``env.config.sensing``; else ``policy``
+    itself): each UAV of the attack group (of every group, without grouping) runs the policy on its own
+    :func:`perceived` world and takes its own action there; the backups' actions, which the env ignores, are 0."""
+    config = env.config
+    if not config.sensing:
+        return policy
+    n_groups, acting = config.groups, config.n_uavs if not config.grouping else UAVS_PER_GROUP
+
+    def sensed_policy(key, state, params):
+        first = 0 if acting == config.n_uavs else swarm.attack_first(state.enemy_pos[0], params.field_length, n_groups)
+        uavs = first + jnp.arange(acting)
+        actions = jax.vmap(lambda u: policy(key, perceived(state, u), params)[u])(uavs)
+        return jnp.zeros(config.n_uavs, jnp.int32).at[uavs].set(actions.astype(jnp.int32))
+
+    return sensed_policy
+
+
 def policy_names(action_space: str) -> list[str]:
     names = [f"constant:{a}" for a in ACTION_NAMES[action_space]] + ["random", "formation", "formation-tuned"]
     return names + (["formation-local", "heuristic"] if action_space == "bio" else [])
 
 
 def get_policy(name: str, env) -> Policy:
-    """The scripted policy called ``name`` for ``env``; :class:`ConfigError` if there is none."""
+    """The scripted policy called ``name`` for ``env``, deciding on what each UAV senses where ``env`` senses
+    (:func:`on_senses`); :class:`ConfigError` if there is none."""
+    return on_senses(_named_policy(name, env), env)
+
+
+def _named_policy(name: str, env) -> Policy:
     space = env.config.action_space
     if name.startswith("constant:"):
         action = name.split(":", 1)[1]
