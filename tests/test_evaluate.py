@@ -156,3 +156,18 @@ def test_cli_grid_bad_input_exits_2(argv, needle, capsys):
     assert main(["eval", "--policy", "formation", "--episodes", "4"] + argv) == 2
     err = capsys.readouterr().err
     assert needle in err and "Traceback" not in err
+
+
+def test_grid_queue_is_shared_across_cells():
+    """A lane freed by a cell's short episode takes the next episode of any cell: with 3 lanes for 2 cells x 6
+    episodes, refilled every 2 decisions, every episode is still the one the default lanes run, bit for bit."""
+    env, params = packhunt.make("group")
+    policy = get_policy("formation", env)
+    key, accels = jax.random.PRNGKey(2), [0.45, 0.8]
+    ref = run_episodes_grid(env, params, policy, key, 6, "enemy_max_accel", accels)
+    got = run_episodes_grid(env, params, policy, key, 6, "enemy_max_accel", accels, lanes=3, refill_every=2)
+    assert np.array_equal(np.asarray(got.outcome), np.asarray(ref.outcome))
+    assert np.array_equal(np.asarray(got.steps), np.asarray(ref.steps))
+    assert got.outcome.shape == (2, 6)
+    with pytest.raises(packhunt.ConfigError, match="lanes = 13"):
+        run_episodes_grid(env, params, policy, key, 6, "enemy_max_accel", accels, lanes=13)

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from packhunt.sim import swarm
-from packhunt.params import MODES, ConfigError, batch_axes
+from packhunt.params import MODES, ConfigError, batch_axes, check_positive_int
 from packhunt.sim.outcome import Outcome
 
 
@@ -195,14 +195,78 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
 
 
 def run_episodes_grid(env, params, policy, key, n_episodes: int, field: str, values,
-                      lanes: int | None = None) -> EpisodeResults:
-    """``run_episodes`` for every value of one parameter as one vmapped program: results ``[len(values), n]``.
+                      lanes: int | None = None, refill_every: int = 1) -> EpisodeResults:
+    """``n_episodes`` fresh episodes at every value of one parameter (a cell each), through one queue: results
+    ``[len(values), n]``; jit this.
 
-    Every cell uses the same episode keys (common random numbers), so cells differ only by the parameter.
+    Every cell uses the same episode keys (common random numbers), so cells differ only by the parameter, and each
+    episode is the one :func:`run_episodes` would run (its start from ``fold_in(key, i)``, its policy keys folded
+    with the step). The cells' episodes share ``lanes`` lanes (default: each cell's :func:`default_lanes`, together),
+    taken in the order episode 0 of every cell, episode 1 of every cell, ...: a lane whose episode ends takes the
+    next one whatever its cell, so a cell of long episodes keeps lanes busy that a cell of short ones has freed (a
+    loop vmapped over the cells would run every cell to the longest one's end). Lanes whose episode ended wait for
+    the refill, every ``refill_every`` decisions (1: at once), which costs far more than a decision in a small env.
     """
-    batched = params.replace(**{field: jnp.asarray(values, jnp.float32)})
+    values = jnp.asarray(values, jnp.float32)
+    cells = values.shape[0]
+    lanes = cells * default_lanes(n_episodes) if lanes is None else int(lanes)
+    if not 1 <= lanes <= cells * n_episodes:
+        raise ConfigError(f"lanes = {lanes} is out of range; allowed: 1 to {cells * n_episodes} (cells x episodes)")
+    check_positive_int("refill_every", refill_every)
+    per_cell = params.replace(**{field: values})
     axes = batch_axes(params, field)
-    return jax.vmap(lambda p: run_episodes(env, p, policy, key, n_episodes, lanes), in_axes=(axes,))(batched)
+    # Every episode's start and policy key, cell-major [C, n], then in queue order [n * C]: episode e is episode
+    # e // C of cell e % C.
+    starts, policy_keys = jax.vmap(lambda p: jax.vmap(lambda i: episode_start(env, p, key, i))(jnp.arange(n_episodes)),
+                                   in_axes=(axes,))(per_cell)
+    order = lambda x: jnp.swapaxes(x, 0, 1).reshape((cells * n_episodes,) + x.shape[2:])  # noqa: E731
+    starts, policy_keys = jax.tree_util.tree_map(order, starts), order(policy_keys)
+    lane_params = lambda e: jax.tree_util.tree_map(  # noqa: E731
+        lambda v, a: v if a is None else v[e % cells], per_cell, axes)
+    outcomes, steps = _queue(env, policy, starts, policy_keys, lane_params, lanes, refill_every)
+    unorder = lambda x: x.reshape(n_episodes, cells).T  # noqa: E731
+    return EpisodeResults(unorder(outcomes), unorder(steps))
+
+
+def _queue(env, policy, starts, policy_keys, lane_params, lanes: int, refill_every: int):
+    """The episodes of ``starts`` (``[E]`` states, their ``policy_keys [E]``, their params ``lane_params(e)``) through
+    ``lanes`` lanes: ``(outcomes [E], steps [E])``. Each loop iteration takes ``refill_every`` decisions of every
+    lane whose episode runs (an ended one stays as it ended), then gives each lane whose episode ended the next one."""
+    total = policy_keys.shape[0]
+    take = lambda e: jax.tree_util.tree_map(lambda x: x[e], starts)  # noqa: E731
+
+    def lane_step(state, e):
+        params = lane_params(e)
+        policy_key = jax.random.fold_in(policy_keys[e], env.core_state(state).step)
+        return env.step(policy_key, state, policy(policy_key, state, params), params)[1]
+
+    def decide(carry, _):
+        state, episode, running, outcomes, steps = carry
+        nxt = jax.vmap(lane_step)(state, jnp.minimum(episode, total - 1))
+        world = env.core_state(nxt)
+        ended = running & (world.outcome != Outcome.RUNNING)
+        slot = jnp.where(ended, episode, total)  # out of bounds: dropped
+        outcomes = outcomes.at[slot].set(world.outcome.astype(jnp.int32), mode="drop")
+        steps = steps.at[slot].set(world.step.astype(jnp.int32), mode="drop")
+        state = jax.tree_util.tree_map(lambda n, s: jnp.where(_lanes(running, n), n, s), nxt, state)
+        return (state, episode, running & ~ended, outcomes, steps), None
+
+    def body(carry):
+        (state, episode, running, outcomes, steps), _ = jax.lax.scan(decide, carry[:5], None, length=refill_every)
+        queue = carry[5]
+        free = (~running) & (episode < total)  # ended since the last refill
+        taken = queue + jnp.cumsum(free.astype(jnp.int32)) - 1
+        fresh_ok = free & (taken < total)
+        fresh = take(jnp.minimum(taken, total - 1))
+        state = jax.tree_util.tree_map(lambda f, s: jnp.where(_lanes(fresh_ok, f), f, s), fresh, state)
+        episode = jnp.where(free, jnp.where(fresh_ok, taken, total), episode)
+        return state, episode, fresh_ok | running, outcomes, steps, queue + jnp.sum(free.astype(jnp.int32))
+
+    first = jnp.arange(lanes, dtype=jnp.int32)
+    init = (take(first), first, jnp.ones(lanes, bool), jnp.zeros(total, jnp.int32), jnp.zeros(total, jnp.int32),
+            jnp.asarray(lanes, jnp.int32))
+    result = jax.lax.while_loop(lambda c: jnp.any(c[2]), body, init)
+    return result[3], result[4]
 
 
 def actor_policy(logits_fn, actor_params, env, mode: str = "greedy"):
@@ -258,8 +322,8 @@ def summarize_results(outcome, steps, dt: float) -> dict:
 
 def evaluate_grid(env, params, policy, seed: int, n_episodes: int, enemy_max_accels, lanes: int | None = None,
                   on_cell=None) -> list[dict]:
-    """Every enemy a_max of ``enemy_max_accels`` as one jitted, vmapped program (the same episodes in each
-    cell): one summary per cell (see :func:`grid_cells`).
+    """Every enemy a_max of ``enemy_max_accels`` as one jitted program, its cells' episodes in one queue (the same
+    episodes in each cell): one summary per cell (see :func:`grid_cells`).
 
     With ``on_cell``, the cells run one after another, each as that program vmapped over one a_max (compiled once,
     the a_max an argument), and ``on_cell(cell)`` is called as each one ends: progress per cell at the same cost,
