@@ -1,21 +1,35 @@
-"""Dataclass fields that say how an input table fills them, and how one value becomes a field's type.
+"""Dataclass fields that say how an input table fills them, and how one value becomes a field's type: the one
+validator of every configuration's fields (the world's :class:`~packhunt.params.EnvParams` and ``EnvConfig``, the
+training groups, the sweep file's tables, the report's, the CLI's flags).
 
 A field made with :func:`field` carries a :class:`Rule` in its metadata: the key a table spells it with (and
 the other spellings still read, e.g. old names), its kind, its range or choices, the text of what it allows,
-and whether it holds a list. :func:`read_tables` fills such dataclasses from a parsed TOML document, checking
-its tables, unknown keys (naming the table a misplaced key belongs in), kinds, ranges, empty lists and repeated
-values; :func:`to_table` writes a dataclass back as its table. :func:`coerce` turns one value, a command-line
-string or a typed (TOML) value, into a scalar kind: the training parameters' ``--param NAME=VALUE`` and a
-sweep's ``[train]`` table both go through it.
+and whether it holds a list. :func:`check` checks one value against a rule (an array rule: every element of a
+number or an array of numbers, as a swept ``EnvParams`` field is), :func:`check_all` every rule field of a
+dataclass, :func:`store_checked_fields` sets them to what their rules store (a config's ``__post_init__``), and
+:func:`check_flag` a command-line flag's value. :func:`coerce_rule` turns one value, a command-line string or a typed
+(TOML) value, into its rule's kind and checks it: the training parameters' ``--param NAME=VALUE`` (by the rule
+:func:`packhunt.train.config.parameter_rule` finds) and a sweep's ``[train]`` table both go through it.
+:func:`read_tables` fills such dataclasses from a parsed TOML document, checking its tables, unknown keys (naming the
+table a misplaced key belongs in), kinds, ranges, empty lists and repeated values; :func:`to_table` writes a
+dataclass back as its table; :func:`field_docs` reads the docstring under each field.
 
-A leaf module: it imports nothing of packhunt. Its errors are :class:`FieldError` (a ``ValueError``) without
-the file's name; callers re-raise them as ``ConfigError`` saying where the value came from.
+Plain Python: it imports only :mod:`packhunt.choices` (for ``ConfigError``), and numpy only to check an array rule's
+value. Its errors are :class:`FieldError`, a ``ConfigError`` without the file's name; a caller that reads a file
+re-raises them saying where the value came from.
 """
 
 from __future__ import annotations
 
+import ast
 import dataclasses
+import inspect
+import math
+import numbers
+import textwrap
 from typing import Any, Callable
+
+from packhunt.choices import ConfigError
 
 RULE = "packhunt.rule"
 """the metadata key of a field's :class:`Rule`."""
@@ -26,7 +40,7 @@ TRUE_TEXT = ("1", "true", "yes", "on")
 FALSE_TEXT = ("0", "false", "no", "off")
 
 
-class FieldError(ValueError):
+class FieldError(ConfigError):
     """A table, key or value outside what its dataclass field allows (the message names the key)."""
 
 
@@ -35,7 +49,8 @@ class Rule:
     """What a table may hold under one field's key."""
 
     kind: type | None
-    """bool, int, float, str or dict (an int counts as a float; a bool as neither); None: whatever ``check`` takes."""
+    """bool, int, float, str or dict (an int counts as a float; a bool as neither; numpy's scalars as Python's);
+    None: whatever ``check`` takes."""
     key: str | None = None
     """the key in the table (None: the field's name)."""
     aliases: tuple[str, ...] = ()
@@ -48,10 +63,12 @@ class Rule:
     """values > gt."""
     le: float | None = None
     """values <= le."""
+    lt: float | None = None
+    """values < lt."""
     check: Callable[[Any], bool] | None = None
     """a further condition on a value of the kind."""
     convert: Callable[[Any], Any] | None = None
-    """the stored value of an accepted one (default: float() for a float, else the value itself)."""
+    """the stored value of an accepted one (default: the value as its kind, e.g. float() for a float)."""
     allowed: str | None = None
     """what messages say is allowed (default: from the kind, range and choices)."""
     many: bool = False
@@ -63,6 +80,14 @@ class Rule:
     off: bool = False
     """None is allowed and means off; the old spellings of off, 0 and '' (and ``none`` in a command line's text),
     read as None."""
+    array: bool = False
+    """a number or an array of numbers of any shape (an EnvParams field swept as an array): read as float64, every
+    element within the bounds, the value shown as read (``0.0``, ``[0.45, -0.6]``) and kept as given."""
+    finite: bool = False
+    """NaN and the infinities refused (``is not a finite number``)."""
+    terse: bool = False
+    """messages give the bounds alone (``> 0``, ``>= 0 and < 1``; ``finite`` for a finite rule without bounds), as the
+    world's fields and the CLI's flags say them, not the kind's words (``a number > 0``)."""
 
     def accepts(self, value) -> bool:
         """Whether one value (one item of a list) is of the kind and within the range, choices and check."""
@@ -72,7 +97,8 @@ class Rule:
             return False
         if self.choices is not None and value not in self.choices:
             return False
-        for bound, ok in ((self.ge, lambda b: value >= b), (self.gt, lambda b: value > b), (self.le, lambda b: value <= b)):
+        for bound, ok in ((self.ge, lambda b: value >= b), (self.gt, lambda b: value > b),
+                          (self.le, lambda b: value <= b), (self.lt, lambda b: value < b)):
             if bound is not None and not ok(bound):
                 return False
         return self.check is None or bool(self.check(value))
@@ -81,10 +107,11 @@ class Rule:
         """The value kept for an accepted one."""
         if self.convert is not None:
             return self.convert(value)
-        return float(value) if self.kind is float else value
+        return self.kind(value) if self.kind in (bool, int, float) else value
 
     def describe(self) -> str:
-        """What is allowed, e.g. ``an integer from 0 to 100``, ``numbers > 0``, ``'bio' or 'original'``."""
+        """What is allowed, e.g. ``an integer from 0 to 100``, ``numbers > 0``, ``'bio' or 'original'``, ``>= 0 and
+        < 1`` (terse)."""
         if self.off:
             return "none (off) or " + dataclasses.replace(self, off=False).describe()
         if self.allowed is not None:
@@ -92,9 +119,12 @@ class Rule:
         if self.choices is not None:
             return one_of(self.choices)
         words = KIND_TEXT.get(self.kind, ("a value", "values"))[1 if self.many else 0]
+        limits = [f"{op} {_number(b)}" for op, b in ((">=", self.ge), (">", self.gt), ("<=", self.le), ("<", self.lt))
+                  if b is not None]
+        if self.terse:
+            return " and ".join(limits) or ("finite" if self.finite else words)
         if self.ge is not None and self.le is not None:
             return f"{words} from {_number(self.ge)} to {_number(self.le)}"
-        limits = [f"{op} {_number(b)}" for op, b in ((">=", self.ge), (">", self.gt), ("<=", self.le)) if b is not None]
         return " ".join([words, " and ".join(limits)]) if limits else words
 
 
@@ -127,10 +157,26 @@ def keys(cls) -> tuple[str, ...]:
     return primary + tuple(a for _, rule in rules(cls).values() for a in rule.aliases)
 
 
-def kind_of(f: dataclasses.Field) -> type:
-    """A field's kind: its rule's, else its default's type."""
-    rule = f.metadata.get(RULE)
-    return rule.kind if rule is not None else type(f.default)
+def field_docs(cls: type) -> dict[str, str]:
+    """The docstring under each field of the dataclass ``cls`` and of the dataclasses it is built on, for ``--help``
+    and error messages."""
+    docs: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        if "__dataclass_fields__" in vars(klass):
+            docs.update(_own_field_docs(klass))
+    return docs
+
+
+def _own_field_docs(cls: type) -> dict[str, str]:
+    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    docs: dict[str, str] = {}
+    for node, nxt in zip(body, body[1:]):
+        if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr):
+            value = getattr(nxt, "value", None)
+            if isinstance(value, ast.Constant) and isinstance(value.value, str):
+                docs[node.target.id] = value.value  # type: ignore[attr-defined]
+    return docs
 
 
 # --------------------------------------------------------------------------------------------- one value
@@ -145,9 +191,11 @@ def is_off(value) -> bool:
 
 def check(rule: Rule, name: str, value):
     """``value`` of the key ``name`` (e.g. ``eval.accels``) checked against ``rule``; returns what is stored
-    (None for an off value of a rule that allows off)."""
+    (None for an off value of a rule that allows off; an array rule's value as given)."""
     if rule.off and is_off(value):
         return None
+    if rule.array:
+        return _check_array(rule, name, value)
     if rule.many and isinstance(value, tuple):
         value = list(value)
     if not rule.many:
@@ -178,9 +226,41 @@ def check(rule: Rule, name: str, value):
     return tuple(stored)
 
 
+def _check_array(rule: Rule, name: str, value):
+    """An array rule's value (a number, or an array of numbers of any shape), every element checked."""
+    if isinstance(value, numbers.Real):  # one number (numpy's scalars too): no array to read
+        shown = float(value)
+        extremes = [shown]
+    else:
+        import numpy as np  # only where a value is an array, which numpy (or jax) made
+
+        try:
+            arr = np.asarray(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise FieldError(f"{name} = {value!r} is not a number; allowed: {rule.describe()}") from None
+        shown = arr.item() if arr.size == 1 else arr.tolist()
+        extremes = [float(arr.min()), float(arr.max())] if arr.size else []  # NaN, if any, in both
+    if rule.finite and not all(math.isfinite(x) for x in extremes):
+        raise FieldError(f"{name} = {shown} is not a finite number; allowed: {rule.describe()}")
+    # the bounds hold for every element if they hold for the smallest and the largest
+    if not all(rule.accepts(x) for x in extremes):
+        raise FieldError(f"{name} = {shown} is out of range; allowed: {rule.describe()}")
+    return value
+
+
+def check_flag(rule: Rule, flag: str, value):
+    """A command-line flag's ``value`` checked against ``rule`` and returned (None, a flag not given, passes);
+    :class:`FieldError` ``FLAG VALUE is out of range; allowed: ...`` otherwise (e.g. ``--episodes 0``)."""
+    if value is not None and not rule.accepts(value):
+        raise FieldError(f"{flag} {value} is out of range; allowed: {rule.describe()}")
+    return value
+
+
 def coerce_rule(rule: Rule, value, name: str, *, text: bool = False):
     """``value`` for a field of ``rule``, checked (:func:`check`): with ``text`` a command-line string, parsed first
-    (``none`` is off where the rule allows off; a list is comma-separated, e.g. ``0.45,0.75``)."""
+    (``1e5`` is an int, ``yes``/``off`` a bool, ``none`` is off where the rule allows off; a list is comma-separated,
+    e.g. ``0.45,0.75``); without, a typed (TOML) value: an int counts as a float, nothing else converts (``'0.1'`` is
+    no number)."""
     if text:
         raw = str(value).strip()
         if rule.off and is_off(raw):
@@ -208,19 +288,12 @@ def check_all(obj, prefix: str = "") -> None:
         check(rule, prefix + key, value)
 
 
-def coerce(value, kind: type, name: str, *, text: bool = False):
-    """``value`` as a ``kind`` (bool, int, float or str), :class:`FieldError` naming ``name`` if it is not one.
-
-    With ``text`` the value is a command-line string, parsed: ``1e5`` is an int, ``yes``/``off`` a bool.
-    Without, it is a typed (TOML) value, checked as :func:`check` does: an int counts as a float, nothing else
-    converts (``'0.1'`` is no number).
-    """
-    if not text:
-        return check(Rule(kind), name, value)
-    try:
-        return _parse(str(value), kind)
-    except ValueError:
-        raise FieldError(f"{name} = {value!r} is not a valid {kind.__name__}") from None
+def store_checked_fields(obj, prefix: str = "") -> None:
+    """Every rule field of the frozen dataclass ``obj`` checked (:func:`coerce_rule`, a typed value; :class:`FieldError`
+    naming ``prefix + key``) and set to what its rule stores: an old spelling of off as None, a list as a tuple, an
+    int as a float where the kind is float. What a config's ``__post_init__`` does."""
+    for key, (f, rule) in rules(type(obj)).items():
+        object.__setattr__(obj, f.name, coerce_rule(rule, getattr(obj, f.name), prefix + key))
 
 
 def _parse(text: str, kind: type):
@@ -237,12 +310,19 @@ def _parse(text: str, kind: type):
 
 def _is_kind(value, kind: type) -> bool:
     if kind is bool:
-        return isinstance(value, bool)
-    if isinstance(value, bool):
+        return isinstance(value, bool) or _is_numpy_bool(value)
+    if isinstance(value, bool) or _is_numpy_bool(value):
         return False
     if kind is float:
-        return isinstance(value, (int, float))
+        return isinstance(value, numbers.Real)  # numpy's floats and ints too
+    if kind is int:
+        return isinstance(value, numbers.Integral)  # numpy's ints too
     return isinstance(value, kind)
+
+
+def _is_numpy_bool(value) -> bool:
+    dtype = getattr(value, "dtype", None)
+    return dtype is not None and dtype.kind == "b" and getattr(value, "ndim", None) == 0
 
 
 def _number(x) -> str:
