@@ -8,100 +8,31 @@ Two kinds of values:
 * :class:`EnvConfig` holds the static values (scenario, number of groups, action space, ``dt``,
   ``t_max``): they fix shapes and the episode's step limit, so they are fixed when the env is made.
 
-Both are validated on the host, before any compilation, by :func:`validate_params` and
-:meth:`EnvConfig.validate`; bad values raise :class:`ConfigError` naming the field, its value and
-the allowed range.
+Their fields, defaults, docstrings and ranges live in :mod:`packhunt.param_fields` (plain Python: a parser reads them
+without jax), each field's range its :class:`~packhunt.fields.Rule`. Both are validated on the host, before any
+compilation, by :func:`validate_params` (a field swept as an array: every element) and :meth:`EnvConfig.validate`;
+bad values raise :class:`ConfigError` naming the field, its value and the allowed range.
 """
 
 from __future__ import annotations
 
-import ast
 import dataclasses
-import inspect
-import math
-import textwrap
 from typing import Any
-
-import numbers
 
 import numpy as np
 from flax import struct
 
 from packhunt.choices import ACTION_SPACES, MODES, SCENARIOS, SWARM_GROUPS, ConfigError  # noqa: F401 (re-exported)
-
-SQRT2_MINUS_1 = math.sqrt(2.0) - 1.0
-PRINTED_LJ_CONSTANT = 2.0 * math.sqrt(2.0) - 1.0
-UAVS_PER_GROUP = 4
-ZONE_LENGTH = 175.0 / 3.0  # m, one zone of the paper's 175 m field of 3 groups
+from packhunt.fields import Rule, check, check_all
+from packhunt.param_fields import (PRINTED_LJ_CONSTANT, SENSING_FIELDS, SQRT2_MINUS_1, STATIC_FIELDS,  # noqa: F401
+                                   UAVS_PER_GROUP, ZONE_LENGTH, EnvConfig, EnvParamFields, check_positive_int,
+                                   param_names, scenario_defaults)
 
 
 @struct.dataclass
-class EnvParams:
-    """Traced parameters of the world. Defaults: Table 1, eq. (48), §3.2 and §4.1 of the paper."""
-
-    drag: float = 0.3
-    """lambda, linear drag coefficient of every UAV [1/s] (eqs 4, 7)."""
-    max_accel: float = 0.3
-    """a_max, maximum acceleration of our UAVs [m/s^2] (eq 5); v_max = a_max / lambda."""
-    enemy_max_accel: float = 0.45
-    """a_max^enemy, maximum acceleration of the enemy [m/s^2] (eq 8); v_max^enemy = a_max^enemy / lambda."""
-    attack_range: float = 5.0
-    """rho_atk, attack range of our UAVs [m] (eq 1)."""
-    detect_range: float = 5.0
-    """rho_det, detection range of the enemy [m] (eqs 2, 13)."""
-    lambda_p: float = 0.4
-    """lead coefficient of attack/retreat's predicted enemy position [s/m] (eq 29)."""
-    weight_suc: float = 10.0
-    """omega_s, weight of score_suc (eq 48)."""
-    weight_dis: float = 2.0
-    """omega_d, weight of score_dis (eq 48)."""
-    weight_encircle: float = 3.0
-    """omega_e, weight of score_encircle (eq 48)."""
-    weight_base: float = 3.0
-    """omega_b, weight of score_base (eq 48)."""
-    weight_time: float = 1.0
-    """omega_t, weight of score_time (eq 48)."""
-    timeout_score: float = -1.0
-    """score_suc paid on a timeout (eq 3: the mission failed)."""
-    lj_constant: float = SQRT2_MINUS_1
-    """c of the LJ function of eqs 42/46; sqrt(2)-1 makes LJ C1 at x = rho, the paper prints 2*sqrt(2)-1."""
-    pd_kp: float = 2.5
-    """k_p of the backup groups' PD controller [1/s^2] (eq 20)."""
-    pd_kd: float = 2.2
-    """k_d of the backup groups' PD controller [1/s] (eq 20)."""
-    field_length: float = 100.0
-    """length of the field along x [m]; the swarm's zones split it into equal parts."""
-    field_width: float = 100.0
-    """width of the field along y [m]."""
-    base_x: float = 10.0
-    """x of our base [m]."""
-    base_y: float = 50.0
-    """y of our base [m]."""
-    uav_line_offset: float = 20.0
-    """distance of each group's starting line from its zone's base-side edge [m]."""
-    uav_spacing: float = 10.0
-    """spacing of the four UAVs along their starting line, centred on base_y [m]."""
-    uav_noise: float = 2.0
-    """half-width of the uniform noise on each starting UAV coordinate [m]."""
-    enemy_offset: float = 10.0
-    """distance of the enemy's mean start from the field's far edge [m]."""
-    enemy_x_noise: float = 5.0
-    """half-width of the uniform noise on the enemy's starting x [m]."""
-    enemy_y_noise: float = 20.0
-    """half-width of the uniform noise on the enemy's starting y [m]."""
-    pursuit_prob: float = 0.0
-    """probability that a reset draws the randomised pursuit layout instead of the paper's (group scenario only)."""
-    pursuit_max_dist: float = 60.0
-    """the pursuit layout's largest distance from the enemy to the group's centre [m]."""
-    sensing_delay: float = 0.0
-    """what our UAVs sense of the enemy and of each other is the world this long ago [s]: a whole number of steps of
-    dt, at most max_sensing_delay of them (0: the paper's, no delay)."""
-    position_noise: float = 0.0
-    """sigma of the zero-mean Gaussian noise on every position a UAV senses of the enemy and of its mates [m]."""
-    velocity_noise: float = 0.0
-    """sigma of the same on every velocity it senses [m/s]."""
-    message_loss: float = 0.0
-    """the probability, each step, that a mate's message does not arrive (the UAV keeps the last one received)."""
+class EnvParams(EnvParamFields):
+    """Traced parameters of the world (the fields of :class:`~packhunt.param_fields.EnvParamFields`, each a pytree
+    leaf). Defaults: Table 1, eq. (48), §3.2 and §4.1 of the paper."""
 
     @property
     def max_speed(self):
@@ -114,83 +45,20 @@ class EnvParams:
         return self.enemy_max_accel / self.drag
 
 
-def field_docs(cls: type) -> dict[str, str]:
-    """The docstring under each dataclass field, for ``--help`` and error messages."""
-    tree = ast.parse(textwrap.dedent(inspect.getsource(cls)))
-    body = tree.body[0].body  # type: ignore[attr-defined]
-    docs: dict[str, str] = {}
-    for node, nxt in zip(body, body[1:]):
-        if isinstance(node, ast.AnnAssign) and isinstance(nxt, ast.Expr):
-            value = getattr(nxt, "value", None)
-            if isinstance(value, ast.Constant) and isinstance(value.value, str):
-                docs[node.target.id] = value.value  # type: ignore[attr-defined]
-    return docs
-
-
-# field -> (low, high, low inclusive, high inclusive); None = unbounded on that side.
-_RANGES: dict[str, tuple[float | None, float | None, bool, bool]] = {
-    "drag": (0.0, None, False, True),
-    "max_accel": (0.0, None, False, True),
-    "enemy_max_accel": (0.0, None, False, True),
-    "attack_range": (0.0, None, False, True),
-    "detect_range": (0.0, None, False, True),
-    "lambda_p": (0.0, None, True, True),
-    "lj_constant": (0.0, None, False, True),
-    "pd_kp": (0.0, None, True, True),
-    "pd_kd": (0.0, None, True, True),
-    "field_length": (0.0, None, False, True),
-    "field_width": (0.0, None, False, True),
-    "uav_line_offset": (0.0, None, True, True),
-    "uav_spacing": (0.0, None, True, True),
-    "uav_noise": (0.0, None, True, True),
-    "enemy_offset": (0.0, None, True, True),
-    "enemy_x_noise": (0.0, None, True, True),
-    "enemy_y_noise": (0.0, None, True, True),
-    "pursuit_prob": (0.0, 1.0, True, True),
-    "pursuit_max_dist": (5.0, None, True, True),
-    "sensing_delay": (0.0, None, True, True),
-    "position_noise": (0.0, None, True, True),
-    "velocity_noise": (0.0, None, True, True),
-    "message_loss": (0.0, 1.0, True, False),
-}
-SENSING_FIELDS = ("sensing_delay", "position_noise", "velocity_noise", "message_loss")
-"""the EnvParams fields of what our UAVs sense (:mod:`packhunt.sim.sensing`); all 0: the paper's world."""
-
-
-def _describe(low, high, low_incl, high_incl) -> str:
-    parts = []
-    if low is not None:
-        parts.append(f"{'>=' if low_incl else '>'} {low:g}")
-    if high is not None:
-        parts.append(f"{'<=' if high_incl else '<'} {high:g}")
-    return " and ".join(parts) if parts else "finite"
-
-
-def _check_range(name: str, value: Any, low, high, low_incl=True, high_incl=True) -> np.ndarray:
-    arr = np.asarray(value, dtype=np.float64)
-    shown = arr.item() if arr.size == 1 else arr.tolist()
-    allowed = _describe(low, high, low_incl, high_incl)
-    if not np.all(np.isfinite(arr)):
-        raise ConfigError(f"{name} = {shown} is not a finite number; allowed: {allowed}")
-    bad = np.zeros(arr.shape, bool)
-    if low is not None:
-        bad |= arr < low if low_incl else arr <= low
-    if high is not None:
-        bad |= arr > high if high_incl else arr >= high
-    if np.any(bad):
-        raise ConfigError(f"{name} = {shown} is out of range; allowed: {allowed}")
-    return arr
-
-
 def validate_params(params: EnvParams) -> EnvParams:
-    """Check every field on the host (scalars or arrays, for a sweep) and return ``params``."""
-    for field in dataclasses.fields(params):
-        value = getattr(params, field.name)
-        low, high, low_incl, high_incl = _RANGES.get(field.name, (None, None, True, True))
-        _check_range(field.name, value, low, high, low_incl, high_incl)
+    """Check every field on the host (scalars or arrays, for a sweep) against its rule, then the checks across fields
+    (:func:`check_layout_fits`), and return ``params``."""
+    check_all(params)
+    check_layout_fits(params)
+    return params
+
+
+def check_layout_fits(params: EnvParams) -> None:
+    """The checks that span fields (every element of a swept one): the base inside the field, the starting line of
+    the UAVs and the enemy's start inside it."""
     p = {f.name: np.asarray(getattr(params, f.name), np.float64) for f in dataclasses.fields(params)}
-    _check_range("base_x", p["base_x"], 0.0, float(np.min(p["field_length"])))
-    _check_range("base_y", p["base_y"], 0.0, float(np.min(p["field_width"])))
+    for name, side in (("base_x", "field_length"), ("base_y", "field_width")):
+        check(Rule(float, ge=0, le=float(np.min(p[side])), array=True, terse=True), name, p[name])
     half_line = 1.5 * p["uav_spacing"] + p["uav_noise"]
     if np.any(p["base_y"] - half_line < 0) or np.any(p["base_y"] + half_line > p["field_width"]):
         raise ConfigError(
@@ -207,84 +75,11 @@ def validate_params(params: EnvParams) -> EnvParams:
         raise ConfigError(
             f"enemy_y_noise = {p['enemy_y_noise'].tolist()} is out of range; allowed: <= field_width / 2"
         )
-    return params
-
-
-def check_positive_int(name: str, value) -> int:
-    """``value`` as an ``int``; :class:`ConfigError` naming ``name`` unless it is an integer >= 1 (a bool is not)."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
-        raise ConfigError(f"{name} = {value!r} is out of range; allowed: an integer >= 1")
-    return int(value)
-
-
-@dataclasses.dataclass(frozen=True)
-class EnvConfig:
-    """Static values of an environment: they set array shapes and the episode's step limit."""
-
-    scenario: str = "group"
-    """'group' (one group of 4 in a 100 m x 100 m field) or 'swarm' (groups of 4 in zones of 58.3 m)."""
-    groups: int = 1
-    """number of groups of 4 UAVs (1 for the group scenario)."""
-    action_space: str = "bio"
-    """'bio' (the 9 bio-inspired actions) or 'original' (up, down, left, right, void)."""
-    dt: float = 0.2
-    """integration step and decision period [s]; also T_s of the PD controller."""
-    t_max: float = 500.0
-    """maximum time of the mission [s] (eq 3)."""
-    grouping: bool = True
-    """swarm: True = the grouping mechanism of §3.2 (the group whose zone holds the enemy acts on its policy, the
-    others are backups under the PD controller); False = every UAV acts on its policy (one policy on the whole
-    swarm, the ablation of grouping)."""
-    sensing: bool = False
-    """True: our UAVs observe and act on what they sense (sensing_delay, position_noise, velocity_noise,
-    message_loss; the state holds what each one senses); False: on the world itself, the paper's (those four
-    must then be 0). make() turns it on when any of them is given non-zero."""
-    max_sensing_delay: int = 0
-    """the steps of past worlds the state keeps for sensing_delay (0: none, and no ring in the state)."""
-
-    @property
-    def n_uavs(self) -> int:
-        return UAVS_PER_GROUP * self.groups
-
-    @property
-    def max_steps(self) -> int:
-        """Number of steps after which t = step * dt >= t_max."""
-        return max(1, math.ceil(self.t_max / self.dt - 1e-9))
-
-    @property
-    def n_actions(self) -> int:
-        return 9 if self.action_space == "bio" else 5
-
-    def validate(self) -> "EnvConfig":
-        if self.scenario not in SCENARIOS:
-            raise ConfigError(f"scenario = {self.scenario!r} is not known; allowed: 'group' or 'swarm'")
-        if self.action_space not in ACTION_SPACES:
-            raise ConfigError(f"action_space = {self.action_space!r} is not known; allowed: 'bio' or 'original'")
-        check_positive_int("groups", self.groups)
-        if self.scenario == "group" and self.groups != 1:
-            raise ConfigError(f"groups = {self.groups} is out of range for the group scenario; allowed: 1")
-        if not isinstance(self.grouping, (bool, np.bool_)):
-            raise ConfigError(f"grouping = {self.grouping!r} is out of range; allowed: True or False")
-        _check_range("dt", self.dt, 0.0, None, False)
-        _check_range("t_max", self.t_max, 0.0, None, False)
-        if self.dt > self.t_max:
-            raise ConfigError(f"dt = {self.dt:g} is out of range; allowed: <= t_max = {self.t_max:g}")
-        if self.max_steps > 10_000_000:
-            raise ConfigError(f"t_max / dt = {self.max_steps} steps is out of range; allowed: <= 1e7")
-        if not isinstance(self.sensing, (bool, np.bool_)):
-            raise ConfigError(f"sensing = {self.sensing!r} is out of range; allowed: True or False")
-        if isinstance(self.max_sensing_delay, bool) or not isinstance(self.max_sensing_delay, numbers.Integral) \
-                or not 0 <= self.max_sensing_delay <= 1000:
-            raise ConfigError(f"max_sensing_delay = {self.max_sensing_delay!r} is out of range; allowed: an integer "
-                              "from 0 to 1000 [steps]")
-        if self.max_sensing_delay and not self.sensing:
-            raise ConfigError(f"max_sensing_delay = {self.max_sensing_delay} needs sensing = True")
-        return self
 
 
 def check_sensing(params: EnvParams, config: EnvConfig) -> EnvParams:
-    """The sensing fields against the env's static ones: every value >= 0, a loss < 1 (the field ranges), and
-    ``sensing_delay`` a whole number of steps of dt, at most ``max_sensing_delay`` of them; without ``sensing`` all
+    """The sensing fields against the env's static ones, a check across the two (each field's own range, >= 0 and a
+    loss < 1, is its rule): ``sensing_delay`` a whole number of steps of dt, at most ``max_sensing_delay`` of them; without ``sensing`` all
     four 0. :class:`ConfigError` naming the field otherwise, before anything is compiled."""
     for name in SENSING_FIELDS:
         value = np.asarray(getattr(params, name), np.float64)
@@ -309,13 +104,10 @@ def _shown(value):
 
 def default_params(scenario: str, groups: int) -> EnvParams:
     """Table 1 defaults with the field of the scenario: 100 x 100 for a group, 58.3 m a zone for a swarm."""
-    if scenario == "swarm":
-        return EnvParams(field_length=ZONE_LENGTH * groups)
-    return EnvParams()
+    return EnvParams(**scenario_defaults(scenario, groups))
 
 
-STATIC_FIELDS = ("dt", "t_max", "max_sensing_delay")
-SCENARIO_FIELDS = {"swarm": ("field_length",)}
+SCENARIO_FIELDS = {scenario: tuple(scenario_defaults(scenario, SWARM_GROUPS)) for scenario in SCENARIOS}
 """EnvParams fields whose value follows the scenario: a swarm's field is ZONE_LENGTH a group."""
 
 
@@ -328,10 +120,6 @@ def world_for_scenario(overrides: dict[str, Any], scenario: str, warn=None) -> d
         warn(f"{', '.join(f'{n} = {overrides[n]:g}' for n in dropped)} does not apply to the {scenario}: "
              f"it keeps the {scenario}'s own {', '.join(dropped)}")
     return {name: value for name, value in overrides.items() if name not in kept}
-
-
-def param_names() -> list[str]:
-    return [f.name for f in dataclasses.fields(EnvParams)]
 
 
 def apply_overrides(params: EnvParams, config: EnvConfig, overrides: dict[str, Any]) -> tuple[EnvParams, EnvConfig]:

@@ -56,7 +56,8 @@ class _Parser(argparse.ArgumentParser):
 def _param_help() -> str:
     """``--param``'s fields with the defaults of the code (``default_params``, ``EnvConfig``): the group's, and how a
     swarm's differs where it does."""
-    from packhunt.params import STATIC_FIELDS, EnvConfig, EnvParams, field_docs, param_names
+    from packhunt.fields import field_docs
+    from packhunt.params import STATIC_FIELDS, EnvConfig, EnvParams, param_names
 
     docs = {**field_docs(EnvParams), **field_docs(EnvConfig)}
     lines = [f"  {name} (default {_scenario_default(name, SWARM_GROUPS)}): {docs.get(name, '')}"

@@ -15,9 +15,9 @@ from __future__ import annotations
 import dataclasses
 from typing import Any, ClassVar
 
-from packhunt.fields import RULE, FieldError, Rule, coerce_rule, field, rules
+from packhunt.fields import RULE, FieldError, Rule, coerce_rule, field, field_docs, rules
 from packhunt.params import (UAVS_PER_GROUP, ZONE_LENGTH, ConfigError, EnvConfig, apply_overrides, default_params,
-                             field_docs, param_names, validate_params, world_for_scenario)
+                             param_names, validate_params, world_for_scenario)
 from packhunt.train.seeds import SEED_AXES
 
 TEACHERS = ("formation", "formation-tuned", "heuristic", "none")
