@@ -17,7 +17,7 @@ import jax
 
 from packhunt.assignments import parse_assignments
 from packhunt.train.clone import Cloner
-from packhunt.train.config import coerce, make_config
+from packhunt.train.config import make_config, training_overrides
 from packhunt.train.mappo import Trainer
 
 
@@ -40,7 +40,7 @@ def main() -> None:
     ap.add_argument("--seeds", default="1,4")
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
     args = ap.parse_args()
-    overrides = {k: coerce(k, v) for k, v in parse_assignments(args.param).items()}
+    overrides = training_overrides(parse_assignments(args.param))
     for seeds in (int(s) for s in args.seeds.split(",")):
         run_s, compile_s, cfg = time_round(args.preset, seeds, **overrides)
         print(f"{args.preset} x{seeds} (warm_start.steps {cfg.warm_start.steps}, {cfg.clone_envs} envs x {cfg.warm_start.rollout} "

@@ -26,7 +26,7 @@ import jax
 from packhunt.assignments import parse_assignments
 from packhunt.io import atomic_write_text
 from packhunt.train.clone import Cloner
-from packhunt.train.config import coerce, make_config
+from packhunt.train.config import make_config, training_overrides
 from packhunt.train.mappo import Trainer
 
 
@@ -146,7 +146,7 @@ def main() -> None:
     ap.add_argument("--param", action="append", default=[], help="NAME=VALUE training overrides (e.g. seed_axis=vmap)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args()
-    overrides = {k: coerce(k, v) for k, v in parse_assignments(args.param).items()}
+    overrides = training_overrides(parse_assignments(args.param))
     print(f"jax {jax.__version__} | {jax.default_backend()} | CPUs {len(os.sched_getaffinity(0))}", flush=True)
     rows = []
     for preset in args.presets.split(","):

@@ -30,7 +30,7 @@ from flax import serialization
 from packhunt.assignments import parse_assignments
 from packhunt.io import atomic_write_text
 from packhunt.train import checkpoint
-from packhunt.train.config import PRESETS, coerce, current_name, from_dict
+from packhunt.train.config import PRESETS, current_name, from_dict, training_overrides
 from packhunt.train.mappo import Trainer
 
 # The update of the from-scratch recipe (the scratch preset, decision T18); ``--param`` replaces any of them.
@@ -74,7 +74,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     meta, _ = checkpoint.read_header(checkpoint.resolve(args.checkpoint))
     start_config = from_dict(meta["config"])
-    settings = dict(STABLE, **{current_name(k): coerce(k, v) for k, v in parse_assignments(args.param).items()})
+    settings = dict(STABLE, **{current_name(k): v for k, v in training_overrides(parse_assignments(args.param)).items()})
     fixed = {"enemy_max_accel": args.enemy_accel, "enemy_max_accel_spread": None, "curriculum.start": None,
              "curriculum.spread_from": None, "curriculum.potential_from": None, "evaluation.scenario": "group",
              "evaluation.enemy_max_accels": (args.enemy_accel,), "evaluation.episodes": args.episodes,

@@ -15,7 +15,7 @@ from pathlib import Path
 from packhunt import make
 from packhunt.app import trained
 from packhunt.assignments import parse_assignments
-from packhunt.train.config import coerce, make_config
+from packhunt.train.config import make_config, training_overrides
 from packhunt.train.runner import train
 from packhunt.viz.training import plot_training_curves
 
@@ -30,7 +30,7 @@ def main() -> None:
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
     args = ap.parse_args()
     # from scratch unless told otherwise: no teacher, no warm start, no pull
-    overrides = {"teacher": "none", **{k: coerce(k, v) for k, v in parse_assignments(args.param).items()}}
+    overrides = {"teacher": "none", **training_overrides(parse_assignments(args.param))}
     runs, summary = {}, {}
     for space in args.spaces.split(","):
         config = make_config("fast", action_space=space, total_steps=10**10, **overrides)

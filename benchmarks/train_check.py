@@ -30,7 +30,7 @@ from packhunt import make
 from packhunt.app import trained
 from packhunt.app.paper import PAPER_TABLE3
 from packhunt.assignments import parse_assignments
-from packhunt.train.config import coerce, make_config
+from packhunt.train.config import make_config, training_overrides
 from packhunt.train.runner import train
 
 
@@ -47,7 +47,7 @@ def main() -> int:
     ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
     args = ap.parse_args()
     args.target = args.target if args.target is not None else PAPER_TABLE3[args.action_space]
-    overrides = {k: coerce(k, v) for k, v in parse_assignments(args.param).items()}
+    overrides = training_overrides(parse_assignments(args.param))
     total = args.total_steps or (3_000_000 if args.preset == "fast" else None)
     overrides.update({"total_steps": total} if total else {})
     config = make_config(args.preset, action_space=args.action_space, num_seeds=args.seeds, **overrides)

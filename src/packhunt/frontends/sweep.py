@@ -53,12 +53,12 @@ from rich.table import Table
 
 from packhunt.app import results, trained
 from packhunt.core.env import make
-from packhunt.fields import FieldError, field, read_tables, to_table
+from packhunt.fields import FieldError, coerce_rule, field, read_tables, to_table
 from packhunt.io import atomic_write_text
 from packhunt.params import ACTION_SPACES, MODES, ConfigError, param_names
 from packhunt.train import checkpoint
-from packhunt.train.config import (GROUPS, PRESETS, TrainConfig, coerce, config_table, current_name, dotted_names, from_dict,
-                                   make_config)
+from packhunt.train.config import (GROUPS, PRESETS, TrainConfig, config_table, current_name, dotted_names, from_dict,
+                                   make_config, parameter_rule)
 from packhunt.train.runner import check_resume, train
 
 DONE = "DONE"
@@ -206,15 +206,15 @@ def parse_config(text: str | dict, source: str = "sweep.toml") -> SweepConfig:
                              eval=EvalSpec(**tables["eval"]), ray=RayOptions(**tables["ray"]), source=source)
         pair_key = "enemy_max_accel" if "enemy_max_accel" in data["sweep"] else "enemy_accel"
         _check_runs(config, f"sweep.{pair_key}")
-    except (FieldError, ConfigError) as err:
+    except ConfigError as err:  # a FieldError too
         raise ConfigError(f"{source}: {err}") from None
     return config
 
 
 def _train_table(table: dict) -> tuple[tuple[str, Any], ...]:
     """A [train] table (its groups as sub-tables, e.g. ``[train.ppo]``, or dotted or flat keys) as TrainConfig
-    overrides ``((name, value), ...)``: dotted names (flat ones read as them), sorted; each value checked as
-    :func:`packhunt.train.config.coerce` does a TOML value."""
+    overrides ``((name, value), ...)``: dotted names (flat ones read as them), sorted; each value a TOML value checked
+    against its parameter's rule (:func:`packhunt.train.config.parameter_rule`)."""
     out: dict[str, Any] = {}
     written: dict[str, str] = {}
     for key, value in sorted(_train_items(table)):
@@ -225,12 +225,11 @@ def _train_table(table: dict) -> tuple[tuple[str, Any], ...]:
             raise FieldError(f"train.{written[name]} and train.{key} are one parameter ({name}); give one of them")
         written[name] = key
         try:
-            out[name] = coerce(key, value, text=False, label=f"train.{key}")
-        except ConfigError as err:
-            if "is not known" not in str(err):
-                raise
+            rule = parameter_rule(key)
+        except ConfigError:
             raise FieldError(f"train.{key} is not a training parameter; allowed: "
                              f"{', '.join(n for n in dotted_names() if n not in _GRID_KEYS)}") from None
+        out[name] = coerce_rule(rule, value, f"train.{key}")
     return tuple(sorted(out.items()))
 
 

@@ -1,253 +1,39 @@
 """Training configuration: a frozen :class:`TrainConfig` of frozen groups (PPO, the actor's input, the warm start,
 the curriculum, the held-out evaluation, the run, and the world's overrides), whose field docstrings are the CLI's
-``--help``.
+``--help``; the presets it starts from; the names a parameter is given by, and how ``--param`` and stored configs
+are read. The groups' dataclasses live in :mod:`packhunt.train.groups` and the presets in
+:mod:`packhunt.train.presets`; import them from here.
 
 A field is named ``group.name`` (``ppo.lr``, ``curriculum.start``), or ``name`` for the few fields of the task itself
 (``action_space``, ``enemy_max_accel``, ...). The flat names of earlier versions (``lr``, ``curriculum_start``) keep
 working in ``--param``, in a sweep's ``[train]`` table and in stored checkpoints (:data:`FLAT_NAMES`). "Off" is None
 (``none`` in ``--param`` and TOML; an old 0 or ``''`` reads as None). Every field's range is its
-:class:`packhunt.fields.Rule`, checked by :func:`packhunt.fields.check_all`; the checks across fields are in
+:class:`packhunt.fields.Rule`, checked when its group (or the config) is made; the checks across fields are
 :meth:`TrainConfig.validate`.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, ClassVar
+from typing import Any
 
-from packhunt.fields import RULE, FieldError, Rule, coerce_rule, field, field_docs, rules
-from packhunt.params import (UAVS_PER_GROUP, ZONE_LENGTH, ConfigError, EnvConfig, apply_overrides, default_params,
-                             param_names, validate_params, world_for_scenario)
-from packhunt.train.seeds import SEED_AXES
-
-TEACHERS = ("formation", "formation-tuned", "heuristic", "none")
-EVAL_SCENARIOS = ("group", "swarm", "both")
-EVAL_MODES = ("greedy", "sampled")
-CURRICULUM_SCENARIOS = ("group", "both")
-ACTOR_INPUTS = ("frames", "motion")
-REWARDS = ("dense", "sparse", "potential")
-LAYOUTS = ("paper", "mixed")
-POSITIVE = dict(ge=1, allowed="an integer >= 1")
-COUNT = dict(ge=0, allowed="an integer >= 0")
+from packhunt.fields import RULE, Rule, coerce_rule, field, field_docs, store_checked_fields
+from packhunt.params import (ACTION_SPACES, UAVS_PER_GROUP, ZONE_LENGTH, ConfigError, EnvConfig, apply_overrides,
+                             default_params, param_names, validate_params, world_for_scenario)
+from packhunt.train.groups import (ACTOR_INPUTS, COUNT, CURRICULUM_SCENARIOS, EVAL_SCENARIOS, GROUPS,  # noqa: F401
+                                   LAYOUTS, POSITIVE, REWARDS, TEACHERS, ActorConfig, CurriculumConfig, EvalConfig,
+                                   Group, PPOConfig, RunConfig, WarmStartConfig)
+from packhunt.train.presets import PRESETS
 
 
-class Group:
-    """A group of training parameters: its fields are ranged by their rules, checked when it is made."""
-
-    NAME: ClassVar[str] = ""
-
-    def __post_init__(self):  # old spellings of off read as None, lists as tuples; every range checked
-        for key, (f, rule) in rules(type(self)).items():
-            object.__setattr__(self, f.name, _checked(rule, f"{self.NAME}.{key}", getattr(self, f.name)))
-
-
-def _checked(rule, name: str, value):
+def world_tuple(env) -> tuple:
+    """EnvParams overrides (a dict, or pairs) as the config stores them: a sorted tuple of ``(name, float)``."""
+    pairs = env.items() if isinstance(env, dict) else env
     try:
-        return coerce_rule(rule, value, name)
-    except FieldError as err:
-        raise ConfigError(str(err)) from None
-
-
-@dataclasses.dataclass(frozen=True)
-class PPOConfig(Group):
-    """PPO's rollout, update and networks."""
-
-    NAME: ClassVar[str] = "ppo"
-    num_envs: int = field(512, int, **POSITIVE)
-    """parallel environments (groups of 4) in the rollout."""
-    rollout_len: int = field(32, int, **POSITIVE)
-    """steps (decisions) per environment per update (ML-Agents' time horizon)."""
-    num_epochs: int = field(2, int, **POSITIVE)
-    """passes over each rollout."""
-    num_minibatches: int = field(2, int, **POSITIVE)
-    """minibatches per epoch; a divisor of (num_envs + swarm_envs) x rollout_len."""
-    lr: float = field(3e-4, float, gt=0)
-    """Adam learning rate."""
-    anneal_lr: bool = field(True, bool)
-    """decay the learning rate linearly to 0 over run.total_steps."""
-    gamma: float = field(0.99, float, gt=0, le=1)
-    """discount factor (per decision)."""
-    gae_lambda: float = field(0.95, float, ge=0, le=1)
-    """GAE lambda."""
-    clip_eps: float = field(0.2, float, gt=0)
-    """PPO clipping epsilon (policy and value)."""
-    ent_coef: float = field(0.01, float, ge=0)
-    """entropy bonus (ML-Agents' beta)."""
-    ent_coef_end: float | None = field(None, float, ge=0, off=True)
-    """the entropy bonus once ent_decay_steps decisions are trained: the coefficient moves linearly from ent_coef to
-    it, then stays (none: ent_coef throughout, as ML-Agents' constant beta). A policy whose sampled actions are what
-    is played keeps less noise at the end (decision T28)."""
-    ent_decay_steps: int = field(16_000_000, int, **POSITIVE)
-    """decisions (PPO env-steps) over which the entropy bonus moves to ent_coef_end; a fixed count, so that
-    extending a run with --resume keeps it bit for bit."""
-    vf_coef: float = field(0.5, float, ge=0)
-    """weight of the value loss."""
-    clip_value: bool = field(True, bool)
-    """clip the value loss as the policy loss is clipped (|V - V_old| <= clip_eps, in reward_scale units); false:
-    plain squared error, so that the critic can follow returns that move far, e.g. when the curriculum raises a_max."""
-    max_grad_norm: float = field(0.5, float, gt=0)
-    """gradient-norm clip, the actor's and the critic's apart."""
-    reward_scale: float = field(0.1, float, gt=0)
-    """factor applied to the eq. (48) reward before learning."""
-    hidden: int = field(128, int, **POSITIVE)
-    """units per hidden layer, actor and critic."""
-    layers: int = field(2, int, **POSITIVE)
-    """hidden layers, actor and critic."""
-    swarm_envs: int = field(0, int, **COUNT)
-    """swarms (of swarm_groups groups in zones, the backups on the PD controller, handovers as the enemy crosses a
-    zone edge) rolled out beside the num_envs groups in one batch: their attack group's 4 UAVs act on the shared
-    actor and are transitions, the backups are part of the dynamics; a handover ends the old group's 4 transitions
-    as truncated (decision T22). Their enemy a_max follows the groups'. 0: the group alone, the paper's training."""
-    swarm_groups: int = field(3, int, ge=2, allowed="an integer >= 2")
-    """groups of each PPO swarm (swarm_envs)."""
-
-
-@dataclasses.dataclass(frozen=True)
-class ActorConfig(Group):
-    """What the actor reads and how often it decides."""
-
-    NAME: ClassVar[str] = "actor"
-    obs_stack: int = field(1, int, **POSITIVE)
-    """observations of eq. (40) the actor sees, stacked newest first (12 obs_stack inputs; at a reset the first one
-    repeated): 1 = eq. (40) alone, the paper's actor. The critic keeps the global state."""
-    decision_period: int = field(1, int, **POSITIVE)
-    """steps of dt (0.2 s) between the actor's decisions: each action is held for that many steps and the rewards
-    between two decisions are summed (ML-Agents' DecisionRequester); ppo.gamma and ppo.rollout_len count decisions.
-    1 = a decision every step, as the paper's dynamics are written (decision T19). The policy plays in the same held
-    env everywhere it is evaluated."""
-    input: str = field("frames", str, choices=ACTOR_INPUTS)
-    """how the actor reads its obs_stack frames: 'frames' (each scaled as eq. 40) or 'motion' (frame 0 scaled, each
-    older frame j as the rate (frame 0 - frame j) / (j 0.2 s): a fixed linear map of the same input; obs_stack >= 2)."""
-
-
-@dataclasses.dataclass(frozen=True)
-class WarmStartConfig(Group):
-    """The scripted teacher: DAgger rounds before PPO, then a pull toward it."""
-
-    NAME: ClassVar[str] = "warm_start"
-    teacher: str = field("formation", str, choices=TEACHERS)
-    """scripted policy of the warm start and of the pull: 'formation', 'formation-tuned' (its gains for the group's
-    faster enemies), 'heuristic' (bio only) or 'none' (from scratch: no cloning, no pull)."""
-    rounds: int = field(12, int, **COUNT)
-    """DAgger rounds before PPO (0: none); their env-steps come on top of run.total_steps."""
-    rollout: int = field(128, int, **POSITIVE)
-    """steps per environment rolled out in each DAgger round."""
-    steps: int = field(500, int, **POSITIVE)
-    """Adam steps of cross-entropy to the teacher per DAgger round."""
-    batch: int = field(4096, int, **POSITIVE)
-    """UAV samples per cloning minibatch."""
-    lr: float = field(1e-3, float, gt=0)
-    """learning rate of the cloning."""
-    buffer_rounds: int = field(12, int, **POSITIVE)
-    """DAgger rounds of labelled samples kept in the replay buffer."""
-    beta_rounds: int = field(4, int, **POSITIVE)
-    """rounds over which the teacher's share of the rollout's actions falls from 1 to 0."""
-    swarm_envs: int = field(0, int, **COUNT)
-    """swarms (of swarm_groups groups, in zones, backups on the PD controller) rolled out beside the ppo.num_envs
-    groups in each DAgger round: their attack group's states, driven by the actor or the teacher like the group's,
-    join the replay with the teacher's labels (0: the group's states alone). PPO stays on the group."""
-    swarm_groups: int = field(3, int, ge=2, allowed="an integer >= 2")
-    """groups of each DAgger swarm (swarm_envs)."""
-    swarm_teacher: str | None = field(None, str, choices=TEACHERS[:-1], off=True)
-    """the scripted policy that labels the DAgger swarms' states (none: the teacher; e.g. 'formation' where the
-    group's teacher is 'formation-tuned')."""
-    warmup_chunks: int = field(2, int, **COUNT)
-    """PPO chunks with the policy gradient off after the warm start: the critic learns the cloned policy's values
-    while the cross-entropy to the teacher keeps training the actor on its own states."""
-    pull_coef: float = field(0.05, float, ge=0)
-    """weight of the cross-entropy to the teacher's action once PPO runs (0: no pull after the warm start)."""
-
-
-@dataclasses.dataclass(frozen=True)
-class CurriculumConfig(Group):
-    """A curriculum on the enemy's a_max (decision T17), and what it switches at its levels."""
-
-    NAME: ClassVar[str] = "curriculum"
-    start: float | None = field(None, float, gt=0, off=True)
-    """the enemy's a_max training starts at [m/s^2]; it rises by step toward enemy_max_accel each time the policy
-    passes threshold (none: no curriculum)."""
-    step: float = field(0.05, float, gt=0)
-    """the rise of the enemy's a_max at each advance [m/s^2]."""
-    threshold: float = field(0.8, float, gt=0, le=1)
-    """the success rate at the current a_max that advances: the sampled policy on `episodes` fresh group episodes
-    after each chunk, each run to its end (so neither the episodes that end first nor a greedy argmax can pass it)."""
-    swarm_threshold: float | None = field(None, float, gt=0, le=1, off=True)
-    """with scenario 'both': the success rate the swarm's check must reach (none: threshold). The paper's swarm of
-    12 wins less than its group of 4 asks at the same a_max only above 0.8, ours from scratch wins less from 0.7."""
-    episodes: int = field(256, int, **POSITIVE)
-    """the fresh episodes of each check."""
-    scenario: str = field("group", str, choices=CURRICULUM_SCENARIOS)
-    """where the check plays: 'group' (the paper's group of 4) or 'both' (also `episodes` swarms of
-    ppo.swarm_groups groups, the policy playing the attack group; both must pass threshold)."""
-    spread_from: float | None = field(None, float, gt=0, off=True)
-    """the level from which enemy_max_accel_spread applies (every env at the level below it); none: from the start.
-    E.g. spread (0.15, 0) from 0.6: the climb trains at each level, the top at [0.45, 0.6]."""
-    floor_share: float = field(0.0, float, ge=0, check=lambda v: v < 1, allowed="a number >= 0 and < 1")
-    """the share of the envs (groups and swarms alike) whose enemy a_max spreads evenly over [floor, level] once the
-    spread applies (curriculum.spread_from), so that the enemies the climb has left behind are still played; the
-    rest spread as enemy_max_accel_spread says. 0: none (decision T29)."""
-    floor: float = field(0.45, float, gt=0)
-    """the lowest enemy a_max of floor_share [m/s^2]: the paper's slowest enemy of Tables 4 and 5."""
-    potential_from: float | None = field(None, float, gt=0, off=True)
-    """with reward 'potential': the level from which the potential form pays; below it eq. (48) pays as printed,
-    whose dense terms teach the first approach (decision T18). none: the potential form always."""
-
-
-@dataclasses.dataclass(frozen=True)
-class EvalConfig(Group):
-    """The held-out evaluation that keeps the best policy as best.ckpt."""
-
-    NAME: ClassVar[str] = "evaluation"
-    every: int | None = field(1, int, ge=1, off=True, allowed="an integer >= 1")
-    """chunks between evaluations on held-out episodes; the best policy is kept as best.ckpt (none: never)."""
-    episodes: int = field(256, int, **POSITIVE)
-    """held-out episodes of each evaluation."""
-    mode: str = field("greedy", str, choices=EVAL_MODES)
-    """its actions: 'greedy' (argmax) or 'sampled' (drawn from the policy, as ML-Agents plays a policy unless
-    DeterministicInference is set; decision T23). With 'sampled' the greedy policy plays the same episodes too,
-    logged beside it (eval_greedy)."""
-    greedy: bool = field(True, bool)
-    """with mode 'sampled': the greedy policy also plays the same episodes, logged beside it (eval_greedy); false
-    halves the evaluation's cost."""
-    scenario: str = field("group", str, choices=EVAL_SCENARIOS)
-    """'group' (the paper's group of 4), 'swarm' (`groups` groups, the policy playing the attack group) or 'both'
-    (scored by the mean of the two)."""
-    groups: int = field(3, int, **POSITIVE)
-    """groups of the swarm of the evaluation (scenario 'swarm' or 'both')."""
-    enemy_max_accels: tuple | None = field(None, float, many=True, gt=0, off=True)
-    """the enemy a_max of the evaluation [m/s^2], scored by their mean success, e.g. 0.45,0.75,0.9 (none:
-    enemy_max_accel)."""
-
-
-@dataclasses.dataclass(frozen=True)
-class RunConfig(Group):
-    """Seeds, length, chunks and checkpoints of a run."""
-
-    NAME: ClassVar[str] = "run"
-    seed: int = field(0, int, **COUNT)
-    """PRNG seed of the networks, the episodes and the sampling."""
-    num_seeds: int = field(1, int, **POSITIVE)
-    """independent runs trained at once in one program (seed, seed+1, ...), by seed_axis."""
-    seed_axis: str = field("vmap", str, choices=SEED_AXES)
-    """how a chunk runs its seeds: 'vmap' (batched; on a 2-core CPU about one seed's total rate,
-    docs/performance.md) or 'map' (one after another inside the program: seed s is bit for bit the one-seed 'map'
-    run of seed s). One vmapped seed keeps autodiff's gradient; the others write it out (decision T20)."""
-    total_steps: int = field(2_000_000, int, **POSITIVE)
-    """PPO env-steps to train for (each moves all 4 UAVs of one env; with actor.decision_period k, one decision of
-    k steps of dt), rounded up to whole chunks; the warm start's rounds x envs x rollout come on top."""
-    updates_per_chunk: int = field(10, int, **POSITIVE)
-    """updates per jitted chunk; logging, checkpoints and the progress bar run between chunks."""
-    checkpoint_every: int = field(5, int, **POSITIVE)
-    """chunks between periodic checkpoints (a final one is always written)."""
-    anneal_restart: bool = field(False, bool)
-    """with ppo.anneal_lr, when --resume extends a run to a larger total_steps: anneal the rest of the run linearly
-    from the current rate to 0 (then not bit-identical to a run given that total from the start). A resume-time
-    option, not compared against the checkpoint's config."""
-
-
-GROUPS: dict[str, type] = {cls.NAME: cls for cls in (PPOConfig, ActorConfig, WarmStartConfig, CurriculumConfig,
-                                                     EvalConfig, RunConfig)}
-"""the config's groups by name (the world, ``env``, is a table of EnvParams overrides, not a group)."""
+        out = {str(name): float(value) for name, value in pairs}
+    except (TypeError, ValueError):
+        raise ConfigError(f"env = {env!r} is malformed; allowed: a table of EnvParams field names to numbers") from None
+    return tuple(sorted(out.items()))
 
 
 def _group(cls):
@@ -259,9 +45,9 @@ class TrainConfig:
     """MAPPO's configuration. Presets: ``fast`` (2-core CPU), ``flagship`` (the stacked policy of Tables 4 and 5),
     ``scratch`` (learned without a teacher) and ``paper`` (Table 2 in ML-Agents' terms)."""
 
-    preset: str = "fast"
+    preset: str = field("fast", str, choices=tuple(PRESETS))
     """the preset these values started from ('fast', 'flagship', 'scratch' or 'paper')."""
-    action_space: str = field("bio", str, choices=("bio", "original"))
+    action_space: str = field("bio", str, choices=ACTION_SPACES)
     """'bio' (9 bio-inspired actions) or 'original' (up, down, left, right, void)."""
     enemy_max_accel: float = field(0.45, float, gt=0)
     """the enemy's maximum acceleration a_max^enemy during training [m/s^2] (the curriculum's end with one)."""
@@ -290,17 +76,15 @@ class TrainConfig:
     curriculum: CurriculumConfig = _group(CurriculumConfig)
     evaluation: EvalConfig = _group(EvalConfig)
     run: RunConfig = _group(RunConfig)
-    env: tuple = ()
+    env: tuple = field((), None, convert=world_tuple)
     """the world's EnvParams overrides, ((name, value), ...), applied to every env the trainer builds (rollout,
     held-out evaluation, curriculum check, DAgger and PPO swarms; a swarm keeps its own field_length): on the
     command line ``--param env.NAME=VALUE`` (or ``NAME`` alone where no training parameter has it), in Python
     ``env={"attack_range": 8.0}``, in a sweep an ``[env]`` table. Stored in the checkpoint, and eval, export and
     the wrappers that load it play in that world. () = the paper's world. The enemy's a_max is enemy_max_accel."""
 
-    def __post_init__(self):
-        for key, (f, rule) in rules(TrainConfig).items():
-            object.__setattr__(self, f.name, _checked(rule, key, getattr(self, f.name)))
-        object.__setattr__(self, "env", world_tuple(self.env))
+    def __post_init__(self):  # every field's range checked (the groups check their own); env as sorted pairs
+        store_checked_fields(self)
 
     # -- derived facts -------------------------------------------------------------------------
     @property
@@ -351,57 +135,60 @@ class TrainConfig:
         return self.batch_size // self.ppo.num_minibatches
 
     def validate(self) -> "TrainConfig":
-        """The checks across fields (each field's own range is checked when its group is made)."""
-        if self.preset not in PRESETS:
-            raise ConfigError(f"preset = {self.preset!r} is out of range; allowed: {' or '.join(PRESETS)}")
+        """The checks across fields (each field's own range is checked when it, or its group, is made)."""
         for check in (_check_task, _check_ppo, _check_warm_start, _check_evaluation, _check_curriculum, _check_world):
             check(self)
         return self
 
 
-def need(config: TrainConfig, ok: bool, name: str, allowed: str) -> None:
-    """:class:`ConfigError` ``NAME = VALUE is out of range; allowed: ALLOWED`` unless ``ok`` (``name`` dotted)."""
-    if not ok:
-        value = config
-        for part in name.split("."):
-            value = getattr(value, part)
-        raise ConfigError(f"{name} = {value!r} is out of range; allowed: {allowed}")
+def _out_of_range(config: TrainConfig, name: str, allowed: str) -> ConfigError:
+    """The error of a check across fields: ``NAME = VALUE is out of range; allowed: ALLOWED``, the value that of the
+    dotted field ``name`` of ``config``."""
+    value = config
+    for part in name.split("."):
+        value = getattr(value, part)
+    return ConfigError(f"{name} = {value!r} is out of range; allowed: {allowed}")
 
 
 def _check_task(c: TrainConfig) -> None:
-    need(c, c.groups == 1 or c.layout == "paper", "groups", "1 with layout 'mixed' (the pursuit layout is for one group)")
-    need(c, c.actor.input == "frames" or c.actor.obs_stack >= 2, "actor.input",
-         "'frames' with actor.obs_stack = 1 ('motion' needs obs_stack >= 2)")
+    if c.groups != 1 and c.layout != "paper":
+        raise _out_of_range(c, "groups", "1 with layout 'mixed' (the pursuit layout is for one group)")
+    if c.actor.input != "frames" and c.actor.obs_stack < 2:
+        raise _out_of_range(c, "actor.input", "'frames' with actor.obs_stack = 1 ('motion' needs obs_stack >= 2)")
     spread = c.enemy_max_accel_spread
-    need(c, spread is None or c.curriculum.start is not None or spread[0] < c.enemy_max_accel, "enemy_max_accel_spread",
-         f"below < enemy_max_accel = {c.enemy_max_accel:g} (every a_max > 0)")
+    if spread is not None and c.curriculum.start is None and not spread[0] < c.enemy_max_accel:
+        raise _out_of_range(c, "enemy_max_accel_spread", f"below < enemy_max_accel = {c.enemy_max_accel:g} (every a_max > 0)")
 
 
 def _check_ppo(c: TrainConfig) -> None:
-    need(c, c.groups == 1 or c.ppo.swarm_envs == 0, "ppo.swarm_envs", "0 with groups > 1 (no zones, no attack group)")
-    need(c, c.steps_per_update % c.ppo.num_minibatches == 0, "ppo.num_minibatches",
-         f"a divisor of (num_envs + swarm_envs) * rollout_len = {c.steps_per_update}")
+    if c.groups != 1 and c.ppo.swarm_envs != 0:
+        raise _out_of_range(c, "ppo.swarm_envs", "0 with groups > 1 (no zones, no attack group)")
+    if c.steps_per_update % c.ppo.num_minibatches != 0:
+        raise _out_of_range(c, "ppo.num_minibatches",
+                            f"a divisor of (num_envs + swarm_envs) * rollout_len = {c.steps_per_update}")
 
 
 def _check_warm_start(c: TrainConfig) -> None:
-    need(c, not (c.warm_start.teacher == "heuristic" and c.action_space != "bio"), "warm_start.teacher",
-         "'formation', 'formation-tuned' or 'none' for the original action space")
-    need(c, c.groups == 1 or c.warm_start.swarm_envs == 0, "warm_start.swarm_envs",
-         "0 with groups > 1 (no zones, no attack group)")
+    if c.warm_start.teacher == "heuristic" and c.action_space != "bio":
+        raise _out_of_range(c, "warm_start.teacher", "'formation', 'formation-tuned' or 'none' for the original action space")
+    if c.groups != 1 and c.warm_start.swarm_envs != 0:
+        raise _out_of_range(c, "warm_start.swarm_envs", "0 with groups > 1 (no zones, no attack group)")
 
 
 def _check_evaluation(c: TrainConfig) -> None:
-    need(c, c.groups == 1 or c.evaluation.scenario != "both", "evaluation.scenario", "'group' or 'swarm' with groups > 1")
+    if c.groups != 1 and c.evaluation.scenario == "both":
+        raise _out_of_range(c, "evaluation.scenario", "'group' or 'swarm' with groups > 1")
 
 
 def _check_curriculum(c: TrainConfig) -> None:
     cur = c.curriculum
-    need(c, cur.start is None or cur.start < c.enemy_max_accel, "curriculum.start",
-         f"none (off) or > 0 and < enemy_max_accel = {c.enemy_max_accel:g}")
-    need(c, cur.potential_from is None or (c.reward == "potential" and cur.start is not None), "curriculum.potential_from",
-         "none unless reward = 'potential' with a curriculum (curriculum.start set)")
-    if cur.start is not None:
-        need(c, c.groups == 1, "groups", "1 with a curriculum")
+    if cur.start is not None and not cur.start < c.enemy_max_accel:
+        raise _out_of_range(c, "curriculum.start", f"none (off) or > 0 and < enemy_max_accel = {c.enemy_max_accel:g}")
+    if cur.potential_from is not None and not (c.reward == "potential" and cur.start is not None):
+        raise _out_of_range(c, "curriculum.potential_from",
+                            "none unless reward = 'potential' with a curriculum (curriculum.start set)")
+    if cur.start is not None and c.groups != 1:
+        raise _out_of_range(c, "groups", "1 with a curriculum")
 
 
 def _check_world(c: TrainConfig) -> None:
@@ -439,51 +226,6 @@ def derived_env_fields(config: TrainConfig) -> dict[str, str]:
         out.update({name: f"reward = {config.reward!r}" for name in SPARSE_REWARD})
     return out
 
-
-def world_tuple(env) -> tuple:
-    """EnvParams overrides (a dict, or pairs) as the config stores them: a sorted tuple of ``(name, float)``."""
-    pairs = env.items() if isinstance(env, dict) else env
-    try:
-        out = {str(name): float(value) for name, value in pairs}
-    except (TypeError, ValueError):
-        raise ConfigError(f"env = {env!r} is malformed; allowed: a table of EnvParams field names to numbers") from None
-    return tuple(sorted(out.items()))
-
-
-# Presets as dotted names over the defaults (the fast preset).
-PRESETS: dict[str, dict[str, Any]] = {
-    "fast": {},
-    # The flagship policy (checkpoints/bio, checkpoints/original): two stacked frames read as motion, a larger actor,
-    # DAgger on the group's and the swarm's attack-group states with the enemy's a_max spread over [0.45, 1.0], the
-    # best policy chosen on both scenarios at 0.45 / 0.75 / 0.9; then one PPO chunk on the group (decision T14).
-    "flagship": {
-        "actor.obs_stack": 2, "actor.input": "motion", "ppo.hidden": 256, "ppo.layers": 3, "ppo.num_envs": 256,
-        "warm_start.swarm_envs": 256, "enemy_max_accel_spread": (0.0, 0.55), "warm_start.rounds": 12,
-        "warm_start.steps": 4000, "warm_start.buffer_rounds": 10, "warm_start.beta_rounds": 3,
-        "warm_start.warmup_chunks": 0, "evaluation.scenario": "both", "evaluation.enemy_max_accels": (0.45, 0.75, 0.9),
-        "evaluation.every": 1, "run.total_steps": 81_920,
-    },
-    # Learning from scratch (decisions T18, T19, T22-T25): no teacher; a decision every 5 steps (1 s); a curriculum
-    # on the enemy's a_max from 0.15 (our UAVs then twice as fast) up to 1.0, raised by 0.05 each time the sampled
-    # policy wins 80% of fresh episodes at its level in the group and in the swarm of 12, from 0.6 on played over
-    # [level - 0.15, level]; 128 swarms of 3 groups beside the 512 groups in PPO's rollout; eq. (48)'s potential
-    # form (decision T24); a stronger PPO update than fast's (4 epochs x 8 minibatches, no value clipping, constant
-    # learning rate); 16M decisions; best.ckpt chosen on the sampled held-out episodes of the group and the swarm.
-    "scratch": {
-        "warm_start.teacher": "none", "reward": "potential", "actor.decision_period": 5, "curriculum.start": 0.15,
-        "enemy_max_accel": 1.0, "enemy_max_accel_spread": (0.15, 0.0), "curriculum.spread_from": 0.6,
-        "curriculum.scenario": "both", "ppo.swarm_envs": 128, "evaluation.mode": "sampled",
-        "evaluation.scenario": "both", "evaluation.enemy_max_accels": (0.45, 0.75), "ppo.num_epochs": 4,
-        "ppo.num_minibatches": 8, "ppo.clip_value": False, "ppo.anneal_lr": False, "run.total_steps": 16_000_000,
-    },
-    # Table 2 read in Unity ML-Agents' terms: buffer 10240 agent samples = 40 envs x 64 steps x 4 UAVs, minibatch
-    # 1024 -> 10 minibatches; ML-Agents' PPO defaults for the rest.
-    "paper": {
-        "ppo.num_envs": 40, "ppo.rollout_len": 64, "ppo.num_epochs": 3, "ppo.num_minibatches": 10, "ppo.lr": 5e-5,
-        "ppo.anneal_lr": True, "ppo.gamma": 0.99, "ppo.gae_lambda": 0.95, "ppo.clip_eps": 0.2, "ppo.ent_coef": 5e-3,
-        "ppo.hidden": 512, "ppo.layers": 2, "ppo.reward_scale": 1.0,
-    },
-}
 
 
 # -- names ---------------------------------------------------------------------------------------
@@ -646,22 +388,17 @@ def _plain(value):
 
 
 # -- text ----------------------------------------------------------------------------------------
-def coerce(name: str, value: Any, text: bool = True, label: str | None = None) -> Any:
-    """A training parameter's value in its field's type: a ``--param NAME=VALUE`` string parsed (``text``), or a
-    typed value, a sweep's ``[train]`` table's, checked (``text=False``). ``label`` names the value in messages
-    (default: the name as given)."""
+def parameter_rule(name: str) -> Rule:
+    """The :class:`~packhunt.fields.Rule` of the training parameter ``name`` as given (dotted, a flat name, or an
+    earlier spread's); :class:`ConfigError` if no parameter has that name. Its value is read by
+    :func:`packhunt.fields.coerce_rule`."""
     known = dotted_names()
-    dotted = current_name(name)
     if name in SPREAD_NAMES or name in REMOVED:
-        rule = Rule(float, ge=0)
-    elif dotted in known:
-        rule = known[dotted][1].metadata[RULE]
-    else:
+        return Rule(float, ge=0)
+    dotted = current_name(name)
+    if dotted not in known:
         raise ConfigError(f"training parameter {name!r} is not known; allowed: {', '.join(known)}")
-    try:
-        return coerce_rule(rule, value, label or name, text=text)
-    except FieldError as err:
-        raise ConfigError(str(err)) from None
+    return known[dotted][1].metadata[RULE]
 
 
 def training_overrides(values: dict[str, Any], text: bool = True) -> dict[str, Any]:
@@ -676,7 +413,7 @@ def training_overrides(values: dict[str, Any], text: bool = True) -> dict[str, A
         elif name in set(param_names()) - train_names:
             world[name] = value
         else:
-            out[name] = coerce(name, value, text=text)
+            out[name] = coerce_rule(parameter_rule(name), value, name, text=text)
     for name, value in world.items():
         try:
             world[name] = float(value)

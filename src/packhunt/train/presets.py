@@ -1,0 +1,40 @@
+"""The training presets: each a table of dotted training-parameter names over the defaults (the fast preset's), which
+:func:`packhunt.train.config.make_config` starts from. Plain data."""
+
+from __future__ import annotations
+
+from typing import Any
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "fast": {},
+    # The flagship policy (checkpoints/bio, checkpoints/original): two stacked frames read as motion, a larger actor,
+    # DAgger on the group's and the swarm's attack-group states with the enemy's a_max spread over [0.45, 1.0], the
+    # best policy chosen on both scenarios at 0.45 / 0.75 / 0.9; then one PPO chunk on the group (decision T14).
+    "flagship": {
+        "actor.obs_stack": 2, "actor.input": "motion", "ppo.hidden": 256, "ppo.layers": 3, "ppo.num_envs": 256,
+        "warm_start.swarm_envs": 256, "enemy_max_accel_spread": (0.0, 0.55), "warm_start.rounds": 12,
+        "warm_start.steps": 4000, "warm_start.buffer_rounds": 10, "warm_start.beta_rounds": 3,
+        "warm_start.warmup_chunks": 0, "evaluation.scenario": "both", "evaluation.enemy_max_accels": (0.45, 0.75, 0.9),
+        "evaluation.every": 1, "run.total_steps": 81_920,
+    },
+    # Learning from scratch (decisions T18, T19, T22-T25): no teacher; a decision every 5 steps (1 s); a curriculum
+    # on the enemy's a_max from 0.15 (our UAVs then twice as fast) up to 1.0, raised by 0.05 each time the sampled
+    # policy wins 80% of fresh episodes at its level in the group and in the swarm of 12, from 0.6 on played over
+    # [level - 0.15, level]; 128 swarms of 3 groups beside the 512 groups in PPO's rollout; eq. (48)'s potential
+    # form (decision T24); a stronger PPO update than fast's (4 epochs x 8 minibatches, no value clipping, constant
+    # learning rate); 16M decisions; best.ckpt chosen on the sampled held-out episodes of the group and the swarm.
+    "scratch": {
+        "warm_start.teacher": "none", "reward": "potential", "actor.decision_period": 5, "curriculum.start": 0.15,
+        "enemy_max_accel": 1.0, "enemy_max_accel_spread": (0.15, 0.0), "curriculum.spread_from": 0.6,
+        "curriculum.scenario": "both", "ppo.swarm_envs": 128, "evaluation.mode": "sampled",
+        "evaluation.scenario": "both", "evaluation.enemy_max_accels": (0.45, 0.75), "ppo.num_epochs": 4,
+        "ppo.num_minibatches": 8, "ppo.clip_value": False, "ppo.anneal_lr": False, "run.total_steps": 16_000_000,
+    },
+    # Table 2 read in Unity ML-Agents' terms: buffer 10240 agent samples = 40 envs x 64 steps x 4 UAVs, minibatch
+    # 1024 -> 10 minibatches; ML-Agents' PPO defaults for the rest.
+    "paper": {
+        "ppo.num_envs": 40, "ppo.rollout_len": 64, "ppo.num_epochs": 3, "ppo.num_minibatches": 10, "ppo.lr": 5e-5,
+        "ppo.anneal_lr": True, "ppo.gamma": 0.99, "ppo.gae_lambda": 0.95, "ppo.clip_eps": 0.2, "ppo.ent_coef": 5e-3,
+        "ppo.hidden": 512, "ppo.layers": 2, "ppo.reward_scale": 1.0,
+    },
+}
