@@ -16,7 +16,11 @@ import sys
 
 from packhunt.assignments import parse_assignments
 from packhunt.choices import ACTION_SPACES, MODES, SCENARIOS, SWARM_GROUPS, ConfigError
+from packhunt.fields import Rule, check_flag
 from packhunt.train.interrupt import EXIT_CODE
+
+AT_LEAST_ONE = Rule(int, ge=1, terse=True)
+"""the range of a count flag: ``--episodes``, ``--steps``, ``--scale-episodes``, ``--train-steps``."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -301,6 +305,12 @@ def _resume_command(args) -> str:
     return shlex.join(argv if "--resume" in argv else [*argv, "--resume"])
 
 
+def _check_group_scenario(scenario: str | None, groups, given) -> None:
+    """A check across flags: ``--scenario group`` plays one group, so ``--groups`` (as ``given``) may only be 1."""
+    if scenario == "group" and any(g != 1 for g in groups):
+        raise ConfigError(f"--groups {given} is out of range for the group scenario; allowed: 1")
+
+
 def _check_html_flags(args, accels, groups) -> None:
     """``--html`` plays one episode of one cell: :class:`ConfigError` naming the flags otherwise (before anything runs)."""
     if args.html is None:
@@ -313,23 +323,19 @@ def _check_html_flags(args, accels, groups) -> None:
     if why:
         raise ConfigError(f"--html plays an episode of one cell, and this grid has {len(accels) * len(groups) * n_modes} "
                           f"({', '.join(why)}); allowed: one value of --enemy-accel and --groups, one --mode")
-    episode = 0 if args.html_episode is None else args.html_episode
-    if not 0 <= episode < args.episodes:
-        raise ConfigError(f"--html-episode {episode} is out of range; allowed: 0 to {args.episodes - 1} (--episodes "
-                          f"{args.episodes})")
+    episodes = Rule(int, ge=0, le=args.episodes - 1, allowed=f"0 to {args.episodes - 1} (--episodes {args.episodes})")
+    check_flag(episodes, "--html-episode", 0 if args.html_episode is None else args.html_episode)
 
 
 def _eval_axes(args) -> tuple[list, list]:
     """The grid's enemy a_max values and swarm sizes: :class:`ConfigError` naming the flag and its range if bad."""
-    if args.episodes < 1:
-        raise ConfigError(f"--episodes {args.episodes} is out of range; allowed: >= 1")
+    check_flag(AT_LEAST_ONE, "--episodes", args.episodes)
     from packhunt.app.results import parse_values
 
     accels = parse_values(args.enemy_accel, "--enemy-accel")
     default_groups = str(SWARM_GROUPS) if args.scenario == "swarm" else "1"
     groups = parse_values(args.groups or default_groups, "--groups", int, low=1)
-    if args.scenario == "group" and any(g != 1 for g in groups):
-        raise ConfigError(f"--groups {args.groups} is out of range for the group scenario; allowed: 1")
+    _check_group_scenario(args.scenario, groups, args.groups)
     return accels, groups
 
 
@@ -387,9 +393,7 @@ RETRAIN_FLAGS = {"train": "scratch", "train_flagship": "flagship"}
 def cmd_reproduce(args) -> int:
     """``packhunt reproduce``: retrain what the flags ask (:func:`~packhunt.app.retrain.retrain`), then the report."""
     for name in ("episodes", "scale_episodes", "train_steps"):
-        value = getattr(args, name)
-        if value is not None and value < 1:
-            raise ConfigError(f"--{name.replace('_', '-')} {value} is out of range; allowed: >= 1")
+        check_flag(AT_LEAST_ONE, f"--{name.replace('_', '-')}", getattr(args, name))
     if args.seed_index is not None and not args.checkpoints:
         raise ConfigError("--seed-index picks a seed of each --checkpoint; give --checkpoint PATH too")
     from packhunt.app.retrain import retrain
@@ -407,10 +411,9 @@ def cmd_reproduce(args) -> int:
 
 def cmd_simulate(args) -> int:
     """``packhunt simulate``: one episode of a scripted policy (:func:`~packhunt.app.episode.run_scripted`)."""
-    if args.groups is not None and args.scenario == "group" and args.groups != 1:
-        raise ConfigError(f"--groups {args.groups} is out of range for the group scenario; allowed: 1")
-    if args.steps is not None and args.steps < 1:
-        raise ConfigError(f"--steps {args.steps} is out of range; allowed: >= 1")
+    if args.groups is not None:
+        _check_group_scenario(args.scenario, [args.groups], args.groups)
+    check_flag(AT_LEAST_ONE, "--steps", args.steps)
     import json
 
     from packhunt.app import episode, results
