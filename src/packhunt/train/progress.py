@@ -11,17 +11,19 @@ from typing import Callable
 import numpy as np
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-MODES = ("bars", "lines", "off")
+PROGRESS_STYLES = ("bars", "lines", "off")
+"""how a run shows its progress: rich bars, one plain line per round and chunk, or nothing."""
 
 
-def progress_mode(progress: bool | str) -> str:
-    """``True``/'auto': bars on a terminal, lines elsewhere; ``False``: 'off'; or a mode of :data:`MODES`."""
+def progress_style(progress: bool | str) -> str:
+    """The style of :data:`PROGRESS_STYLES` that ``progress`` asks for: ``True``/'auto': bars on a terminal, lines
+    elsewhere; ``False``: 'off'; or the style itself."""
     if progress is True or progress == "auto":
         return "bars" if sys.stdout.isatty() else "lines"
     if progress is False:
         return "off"
-    if progress not in MODES:
-        raise ValueError(f"progress = {progress!r}; allowed: True, False, 'auto' or one of {MODES}")
+    if progress not in PROGRESS_STYLES:
+        raise ValueError(f"progress = {progress!r}; allowed: True, False, 'auto' or one of {PROGRESS_STYLES}")
     return progress
 
 
@@ -48,17 +50,18 @@ def _success_text(rows: list[dict]) -> str:
 
 
 class RunProgress:
-    """The bars or lines of one run; ``say`` prints a plain line (default: stdout, flushed)."""
+    """The bars or lines of one run, in ``style`` (of :data:`PROGRESS_STYLES`); ``say`` prints a plain line (default:
+    stdout, flushed)."""
 
-    def __init__(self, mode: str, say: Callable[[str], None] | None = None):
-        self.mode = mode
+    def __init__(self, style: str, say: Callable[[str], None] | None = None):
+        self.style = style
         self.say = say or (lambda line: print(line, flush=True))
         self.bar = None
         self.ppo_task = self.warm_task = None
         self.ppo_started = None
 
     def plan(self, line: str) -> None:
-        if self.mode != "off":
+        if self.style != "off":
             self.say(line)
 
     def _bars(self) -> Progress:
@@ -71,27 +74,27 @@ class RunProgress:
         return self.bar
 
     def start_warm(self, rounds: int) -> None:
-        if self.mode == "bars":
+        if self.style == "bars":
             self.warm_task = self._bars().add_task("warm start", total=rounds, unit="DAgger rounds", rate="", success="")
 
     def warm_round(self, done: int, rounds: int, rate: float, scores, env_steps: int) -> None:
         greedy = f"held-out {np.nanmean(scores):.0%}" if np.any(np.isfinite(scores)) else "held-out -"
-        if self.mode == "bars":
+        if self.style == "bars":
             self.bar.update(self.warm_task, completed=done, rate=f"{rate:,.0f} env-steps/s", success=greedy)
-        elif self.mode == "lines":
+        elif self.style == "lines":
             self.say(f"warm start round {done}/{rounds}: {env_steps:,} env-steps, {rate:,.0f} env-steps/s, {greedy}")
 
     def start_ppo(self, chunks: int, done: int) -> None:
         """The PPO phase from chunk ``done`` of ``chunks``: its bar (and ETA) start now, not at the warm start."""
         self.ppo_chunks, self.ppo_first, self.ppo_started = chunks, done, time.perf_counter()
-        if self.mode == "bars":
+        if self.style == "bars":
             self.ppo_task = self._bars().add_task("PPO", total=chunks, completed=done, unit="chunks", rate="", success="")
 
     def ppo_chunk(self, chunk: int, env_steps: int, rate: float, rows: list[dict]) -> None:
         done = chunk + 1
-        if self.mode == "bars":
+        if self.style == "bars":
             self.bar.update(self.ppo_task, completed=done, rate=f"{rate:,.0f} env-steps/s", success=_success_text(rows))
-        elif self.mode == "lines":
+        elif self.style == "lines":
             per_chunk = (time.perf_counter() - self.ppo_started) / (done - self.ppo_first)
             eta = timedelta(seconds=round(per_chunk * (self.ppo_chunks - done)))
             held = [r["eval_success"] for r in rows if r.get("eval_success") == r.get("eval_success")]

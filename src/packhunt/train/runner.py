@@ -21,7 +21,7 @@ from packhunt.train import checkpoint
 from packhunt.train.clone import Cloner
 from packhunt.train.config import TrainConfig, config_table, flat_table, from_dict
 from packhunt.train.interrupt import Interrupt
-from packhunt.train.progress import RunProgress, plan_line, progress_mode
+from packhunt.train.progress import RunProgress, plan_line, progress_style
 from packhunt.train.mappo import Metrics, RunnerState, Trainer
 
 METRIC_FIELDS = (
@@ -273,7 +273,7 @@ def train(
     if start.resumed:
         best.restore(start.runner, warn)
     out.mkdir(parents=True, exist_ok=True)
-    run = _Run(trainer, out, start, best, progress_mode(progress), max_chunks, time_limit_s)
+    run = _Run(trainer, out, start, best, progress_style(progress), max_chunks, time_limit_s)
     with Interrupt(boundary="the current DAgger round" if run.warm_start_due else "the current PPO chunk") as stop:
         stop.last_checkpoint = start.path
         result = run.go(stop)
@@ -284,14 +284,14 @@ def train(
 class _Run:
     """One call of :func:`train`: the warm start if due, then the PPO chunks, with their outputs."""
 
-    def __init__(self, trainer, out: Path, start: _Start, best: BestTracker, mode: str, max_chunks, time_limit_s):
+    def __init__(self, trainer, out: Path, start: _Start, best: BestTracker, style: str, max_chunks, time_limit_s):
         config = trainer.config
         self.trainer, self.out, self.start, self.best, self.config = trainer, out, start, best, config
         self.started, self.time_limit_s = time.perf_counter(), time_limit_s
         self.end_chunk = config.num_chunks if max_chunks is None else min(config.num_chunks, start.chunk + max_chunks)
         self.metrics_csv = MetricsCsv(out / METRICS, start.rows)
         self.episodes_csv = MetricsCsv(out / EPISODES, start.episodes, EPISODE_FIELDS)
-        self.progress = RunProgress(mode)
+        self.progress = RunProgress(style)
         self.runner, self.elapsed, self.last_ckpt = start.runner, start.elapsed, start.path
         self.warm_start_due = bool(config.clone_env_steps) and not start.resumed
         self.eval_key = trainer.eval_key()
