@@ -354,9 +354,10 @@ def test_the_base_forwards_static_facts_through_every_layer():
         for w in (held, wrapped):
             assert (w.n_uavs, w.max_steps, w.n_groups, w.n_actions) == (n_uavs, env.max_steps, env.n_groups, env.n_actions)
             assert w.config is env.config and w.obs_size == 24 and w.obs_stack == 2 and w.decision_period == 3
-        assert held.env == stack(env, 2) and held.env.core is env and wrapped.env is held
+        assert held.env == stack(env, 2) and held.env.env is env and wrapped.env is held
         assert not hasattr(held, "_frames") and not hasattr(held, "no_such_fact")
-    assert repr(hold(stack(env, 2), 3)).startswith("HeldEnv(env=StackedEnv(core=")
+    assert repr(hold(stack(env, 2), 3)).startswith("HeldEnv(env=StackedEnv(env=")
+    assert {type(w).fields[0] for w in (stack(env, 2), held, wrapped)} == {"env"}  # one name for the inner env
     assert copy.deepcopy(wrapped) == wrapped  # a copy starts without its fields: nothing recurses
 
 

@@ -254,17 +254,17 @@ class StackedEnv(Wrapper):
     state (:class:`StackedState`) and shift at every step, backup UAVs' included: a group that becomes
     the attack group sees its own members' past. Same API as :class:`PackHuntEnv` (``reset``,
     ``reset_to``, ``step``, ``observe``, ``observe_group``, ``global_state``, ``core_state``; its static
-    facts are ``core``'s but ``obs_size = 12 obs_stack``); make it with :func:`stack`, and wrap it in
+    facts are ``env``'s but ``obs_size = 12 obs_stack``); make it with :func:`stack`, and wrap it in
     :class:`AutoResetWrapper`, never the other way round.
     """
 
-    fields = ("core", "obs_stack")
+    fields = ("env", "obs_stack")  # the inner env first, as every Wrapper's
 
     def __init__(self, env: "PackHuntEnv", obs_stack: int):
         if not isinstance(env, PackHuntEnv):
             raise ConfigError(f"stack: env is a {type(env).__name__}; allowed: a PackHuntEnv (stack the core env, "
                               "then wrap the stack in AutoResetWrapper)")
-        self.core, self.obs_stack = env, check_positive_int("obs_stack", obs_stack)
+        self.env, self.obs_stack = env, check_positive_int("obs_stack", obs_stack)
 
     @property
     def obs_size(self) -> int:
@@ -275,21 +275,21 @@ class StackedEnv(Wrapper):
         return self.observe(stacked), stacked
 
     def reset(self, key, params: EnvParams):
-        """The core's episode, every frame its first observation: ``(obs [n_uavs, 12 obs_stack], state)``."""
-        return self._start(*self.core.reset(key, params))
+        """The env's episode, every frame its first observation: ``(obs [n_uavs, 12 obs_stack], state)``."""
+        return self._start(*self.env.reset(key, params))
 
     def reset_to(self, layout, params: EnvParams):
-        """The core's ``reset_to``, every frame its first observation."""
-        return self._start(*self.core.reset_to(layout, params))
+        """The env's ``reset_to``, every frame its first observation."""
+        return self._start(*self.env.reset_to(layout, params))
 
     def start_from(self, state: EnvState) -> StackedState:
         """A world's state as the start of an episode of this env: every frame its observation, as at a reset."""
-        return self._start(self.core.observe(state), state)[1]
+        return self._start(self.env.observe(state), state)[1]
 
     def step(self, key, state: StackedState, actions, params: EnvParams):
-        """The core's step; its observation becomes frame 0 and the oldest frame drops out."""
-        obs, core, rew, terminated, truncated, info = self.core.step(key, state.core, actions, params)
-        stacked = StackedState(core=core, frames=jnp.concatenate([obs[None], state.frames[:-1]], axis=0))
+        """The env's step; its observation becomes frame 0 and the oldest frame drops out."""
+        obs, world, rew, terminated, truncated, info = self.env.step(key, state.core, actions, params)
+        stacked = StackedState(core=world, frames=jnp.concatenate([obs[None], state.frames[:-1]], axis=0))
         return self.observe(stacked), stacked, rew, terminated, truncated, info
 
     def observe(self, state: StackedState):
@@ -303,8 +303,8 @@ class StackedEnv(Wrapper):
         return jnp.moveaxis(frames, 0, 1).reshape(UAVS_PER_GROUP, -1)
 
     def global_state(self, state: StackedState):
-        """The core's critic input, ``[G, 23]`` (the critic sees the world, not the frames)."""
-        return self.core.global_state(state.core)
+        """The env's critic input, ``[G, 23]`` (the critic sees the world, not the frames)."""
+        return self.env.global_state(state.core)
 
     def core_state(self, state: StackedState) -> EnvState:
         return state.core
@@ -319,7 +319,7 @@ class StackedEnv(Wrapper):
 def stack(env, obs_stack: int):
     """``env`` seeing the last ``obs_stack`` observations of eq. (40): ``env`` itself for 1 (eq. 40 exactly,
     :class:`EnvState` states), else a :class:`StackedEnv` of its core (a stacked ``env`` is restacked)."""
-    core = env.core if isinstance(env, StackedEnv) else env
+    core = env.env if isinstance(env, StackedEnv) else env
     if check_positive_int("obs_stack", obs_stack) == 1:
         if not isinstance(core, PackHuntEnv):
             raise ConfigError(f"stack: env is a {type(core).__name__}; allowed: a PackHuntEnv")
