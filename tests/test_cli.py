@@ -103,6 +103,16 @@ def test_bad_init_files(capsys, tmp_path, content, needle):
     assert rc == 2 and needle in err and "Traceback" not in err
 
 
+@pytest.mark.parametrize("argv", [["simulate", "--help"], ["simulate", "--enemy-acel", "1"], ["simulate", "--steps", "0"],
+                                  ["train", "--out", "runs/x", "--preset", "slow"], ["--help"]])
+def test_simulate_and_train_parsers_load_no_jax(argv):
+    # the parsers read the world's fields and the presets' names in plain Python (packhunt.param_fields, train.presets)
+    code = (f"import sys\nfrom packhunt.frontends.cli import main\ntry:\n    main({argv!r})\nexcept SystemExit:\n    pass\n"
+            "print(sorted(m for m in ('jax', 'flax', 'numpy') if m in sys.modules), file=sys.stderr)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.stderr.splitlines()[-1] == "[]", proc.stderr
+
+
 def test_console_script_exit_code_and_stderr():
     proc = subprocess.run([sys.executable, "-m", "packhunt", "simulate", "--param", "drag=-1"], capture_output=True, text=True)
     assert proc.returncode == 2

@@ -3,8 +3,9 @@ application layer (:mod:`packhunt.app`) or a front-end. Bad input exits with cod
 traceback.
 
 A command's parser is built when that command is named (or its help shown), and each ``cmd_*`` imports what it runs
-itself, so ``packhunt --help``, a mistyped command and the refusals of eval's, reproduce's and sweep's flags load no
-jax (simulate's and train's parsers read ``EnvParams`` and the presets, which load it).
+itself, so ``packhunt --help``, a mistyped command, ``packhunt simulate --help`` and every command's refusals of its
+flags load no jax (the parsers read the world's fields from :mod:`packhunt.param_fields` and the presets' names from
+:mod:`packhunt.train.presets`, plain Python); ``packhunt train --help`` does (its epilog is the training parameters').
 """
 
 from __future__ import annotations
@@ -61,9 +62,9 @@ def _param_help() -> str:
     """``--param``'s fields with the defaults of the code (``default_params``, ``EnvConfig``): the group's, and how a
     swarm's differs where it does."""
     from packhunt.fields import field_docs
-    from packhunt.params import STATIC_FIELDS, EnvConfig, EnvParams, param_names
+    from packhunt.param_fields import STATIC_FIELDS, EnvConfig, EnvParamFields, param_names
 
-    docs = {**field_docs(EnvParams), **field_docs(EnvConfig)}
+    docs = {**field_docs(EnvParamFields), **field_docs(EnvConfig)}
     lines = [f"  {name} (default {_scenario_default(name, SWARM_GROUPS)}): {docs.get(name, '')}"
              for name in param_names()]
     config = EnvConfig()
@@ -73,12 +74,14 @@ def _param_help() -> str:
 
 
 def _scenario_default(name: str, swarm_groups: int) -> str:
-    """The default of EnvParams field ``name`` in each scenario, from ``default_params``: e.g. ``100 for the group;
-    the swarm's depends on its groups: 58.33 a group, 175 for 3``."""
-    from packhunt.params import default_params
+    """The default of EnvParams field ``name`` in each scenario, as ``params.default_params`` makes it: e.g. ``100 for
+    the group; the swarm's depends on its groups: 58.33 a group, 175 for 3``."""
+    from packhunt.param_fields import EnvParamFields, scenario_defaults
 
-    group = getattr(default_params("group", 1), name)
-    one, default = (getattr(default_params("swarm", g), name) for g in (1, swarm_groups))
+    def default_in(scenario: str, groups: int) -> float:
+        return getattr(EnvParamFields(**scenario_defaults(scenario, groups)), name)
+
+    group, one, default = default_in("group", 1), default_in("swarm", 1), default_in("swarm", swarm_groups)
     if group == one == default:
         return f"{group:g}"
     if one == default:
@@ -130,9 +133,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _simulate_arguments(sim) -> None:
-    from packhunt.params import EnvParams  # the world's a_max (params loads jax: of the parsers, simulate's alone)
+    from packhunt.param_fields import EnvParamFields  # the world's a_max, in plain Python
 
-    enemy_accel = EnvParams().enemy_max_accel
+    enemy_accel = EnvParamFields().enemy_max_accel
     sim.add_argument("--scenario", choices=SCENARIOS, default="group",
                      help="one group of 4, or a swarm of groups in zones (its field_length follows --groups)")
     sim.add_argument("--groups", type=int, default=None, help=f"number of groups of 4 (swarm; default {SWARM_GROUPS})")
@@ -162,7 +165,7 @@ def _train_epilog() -> str:
 
 
 def _train_arguments(tr) -> None:
-    from packhunt.train.config import PRESETS  # the presets' names (train.config loads jax: train's parser alone)
+    from packhunt.train.presets import PRESETS  # the presets' names, plain data
 
     tr.add_argument("--preset", choices=list(PRESETS), default="fast", help="fast (2-core CPU), flagship (the stacked policy of Tables 4-5), scratch (no teacher: a curriculum on the enemy) or paper (Table 2)")
     tr.add_argument("--action-space", choices=ACTION_SPACES, default="bio", help="bio-inspired (9) or original (5)")
