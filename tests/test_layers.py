@@ -17,7 +17,7 @@ MAX_FUNCTION_LINES = 60
 # The layers, bottom up, written once: each is the folders of src/packhunt it holds ("" is the top-level modules). A
 # module may import from its own layer and the ones below; the README's house table lists the same folders.
 LAYERS = (
-    ("",),  # facts and helpers: params, choices, geometry, io, fields, assignments, version
+    ("",),  # facts and helpers: params, param_fields, choices, geometry, io, fields, assignments, version
     ("sim",),  # every equation family
     ("core", "viz"),  # the world: the functional env and its wrappers of the core, scripted policies, episodes; pictures
     ("wrappers", "train"),  # other libraries' interfaces over the core (PettingZoo, Gymnasium vector, SB3); the learner
