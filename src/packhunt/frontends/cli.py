@@ -3,8 +3,9 @@ application layer (:mod:`packhunt.app`) or a front-end. Bad input exits with cod
 traceback.
 
 A command's parser is built when that command is named (or its help shown), and each ``cmd_*`` imports what it runs
-itself, so ``packhunt --help``, a mistyped command and the refusals of eval's, reproduce's and sweep's flags load no
-jax (simulate's and train's parsers read ``EnvParams`` and the presets, which load it).
+itself, so ``packhunt --help``, a mistyped command, ``packhunt simulate --help`` and every command's refusals of its
+flags load no jax (the parsers read the world's fields from :mod:`packhunt.param_fields` and the presets' names from
+:mod:`packhunt.train.presets`, plain Python); ``packhunt train --help`` does (its epilog is the training parameters').
 """
 
 from __future__ import annotations
@@ -16,7 +17,11 @@ import sys
 
 from packhunt.assignments import parse_assignments
 from packhunt.choices import ACTION_SPACES, MODES, SCENARIOS, SWARM_GROUPS, ConfigError
+from packhunt.fields import Rule, check_flag
 from packhunt.train.interrupt import EXIT_CODE
+
+AT_LEAST_ONE = Rule(int, ge=1, terse=True)
+"""the range of a count flag: ``--episodes``, ``--steps``, ``--scale-episodes``, ``--train-steps``."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -56,9 +61,10 @@ class _Parser(argparse.ArgumentParser):
 def _param_help() -> str:
     """``--param``'s fields with the defaults of the code (``default_params``, ``EnvConfig``): the group's, and how a
     swarm's differs where it does."""
-    from packhunt.params import STATIC_FIELDS, EnvConfig, EnvParams, field_docs, param_names
+    from packhunt.fields import field_docs
+    from packhunt.param_fields import STATIC_FIELDS, EnvConfig, EnvParamFields, param_names
 
-    docs = {**field_docs(EnvParams), **field_docs(EnvConfig)}
+    docs = {**field_docs(EnvParamFields), **field_docs(EnvConfig)}
     lines = [f"  {name} (default {_scenario_default(name, SWARM_GROUPS)}): {docs.get(name, '')}"
              for name in param_names()]
     config = EnvConfig()
@@ -68,12 +74,14 @@ def _param_help() -> str:
 
 
 def _scenario_default(name: str, swarm_groups: int) -> str:
-    """The default of EnvParams field ``name`` in each scenario, from ``default_params``: e.g. ``100 for the group;
-    the swarm's depends on its groups: 58.33 a group, 175 for 3``."""
-    from packhunt.params import default_params
+    """The default of EnvParams field ``name`` in each scenario, as ``params.default_params`` makes it: e.g. ``100 for
+    the group; the swarm's depends on its groups: 58.33 a group, 175 for 3``."""
+    from packhunt.param_fields import EnvParamFields, scenario_defaults
 
-    group = getattr(default_params("group", 1), name)
-    one, default = (getattr(default_params("swarm", g), name) for g in (1, swarm_groups))
+    def default_in(scenario: str, groups: int) -> float:
+        return getattr(EnvParamFields(**scenario_defaults(scenario, groups)), name)
+
+    group, one, default = default_in("group", 1), default_in("swarm", 1), default_in("swarm", swarm_groups)
     if group == one == default:
         return f"{group:g}"
     if one == default:
@@ -125,9 +133,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _simulate_arguments(sim) -> None:
-    from packhunt.params import EnvParams  # the world's a_max (params loads jax: of the parsers, simulate's alone)
+    from packhunt.param_fields import EnvParamFields  # the world's a_max, in plain Python
 
-    enemy_accel = EnvParams().enemy_max_accel
+    enemy_accel = EnvParamFields().enemy_max_accel
     sim.add_argument("--scenario", choices=SCENARIOS, default="group",
                      help="one group of 4, or a swarm of groups in zones (its field_length follows --groups)")
     sim.add_argument("--groups", type=int, default=None, help=f"number of groups of 4 (swarm; default {SWARM_GROUPS})")
@@ -157,7 +165,7 @@ def _train_epilog() -> str:
 
 
 def _train_arguments(tr) -> None:
-    from packhunt.train.config import PRESETS  # the presets' names (train.config loads jax: train's parser alone)
+    from packhunt.train.presets import PRESETS  # the presets' names, plain data
 
     tr.add_argument("--preset", choices=list(PRESETS), default="fast", help="fast (2-core CPU), flagship (the stacked policy of Tables 4-5), scratch (no teacher: a curriculum on the enemy) or paper (Table 2)")
     tr.add_argument("--action-space", choices=ACTION_SPACES, default="bio", help="bio-inspired (9) or original (5)")
@@ -300,6 +308,12 @@ def _resume_command(args) -> str:
     return shlex.join(argv if "--resume" in argv else [*argv, "--resume"])
 
 
+def _check_group_scenario(scenario: str | None, groups, given) -> None:
+    """A check across flags: ``--scenario group`` plays one group, so ``--groups`` (as ``given``) may only be 1."""
+    if scenario == "group" and any(g != 1 for g in groups):
+        raise ConfigError(f"--groups {given} is out of range for the group scenario; allowed: 1")
+
+
 def _check_html_flags(args, accels, groups) -> None:
     """``--html`` plays one episode of one cell: :class:`ConfigError` naming the flags otherwise (before anything runs)."""
     if args.html is None:
@@ -312,23 +326,19 @@ def _check_html_flags(args, accels, groups) -> None:
     if why:
         raise ConfigError(f"--html plays an episode of one cell, and this grid has {len(accels) * len(groups) * n_modes} "
                           f"({', '.join(why)}); allowed: one value of --enemy-accel and --groups, one --mode")
-    episode = 0 if args.html_episode is None else args.html_episode
-    if not 0 <= episode < args.episodes:
-        raise ConfigError(f"--html-episode {episode} is out of range; allowed: 0 to {args.episodes - 1} (--episodes "
-                          f"{args.episodes})")
+    episodes = Rule(int, ge=0, le=args.episodes - 1, allowed=f"0 to {args.episodes - 1} (--episodes {args.episodes})")
+    check_flag(episodes, "--html-episode", 0 if args.html_episode is None else args.html_episode)
 
 
 def _eval_axes(args) -> tuple[list, list]:
     """The grid's enemy a_max values and swarm sizes: :class:`ConfigError` naming the flag and its range if bad."""
-    if args.episodes < 1:
-        raise ConfigError(f"--episodes {args.episodes} is out of range; allowed: >= 1")
+    check_flag(AT_LEAST_ONE, "--episodes", args.episodes)
     from packhunt.app.results import parse_values
 
     accels = parse_values(args.enemy_accel, "--enemy-accel")
     default_groups = str(SWARM_GROUPS) if args.scenario == "swarm" else "1"
     groups = parse_values(args.groups or default_groups, "--groups", int, low=1)
-    if args.scenario == "group" and any(g != 1 for g in groups):
-        raise ConfigError(f"--groups {args.groups} is out of range for the group scenario; allowed: 1")
+    _check_group_scenario(args.scenario, groups, args.groups)
     return accels, groups
 
 
@@ -386,9 +396,7 @@ RETRAIN_FLAGS = {"train": "scratch", "train_flagship": "flagship"}
 def cmd_reproduce(args) -> int:
     """``packhunt reproduce``: retrain what the flags ask (:func:`~packhunt.app.retrain.retrain`), then the report."""
     for name in ("episodes", "scale_episodes", "train_steps"):
-        value = getattr(args, name)
-        if value is not None and value < 1:
-            raise ConfigError(f"--{name.replace('_', '-')} {value} is out of range; allowed: >= 1")
+        check_flag(AT_LEAST_ONE, f"--{name.replace('_', '-')}", getattr(args, name))
     if args.seed_index is not None and not args.checkpoints:
         raise ConfigError("--seed-index picks a seed of each --checkpoint; give --checkpoint PATH too")
     from packhunt.app.retrain import retrain
@@ -406,10 +414,9 @@ def cmd_reproduce(args) -> int:
 
 def cmd_simulate(args) -> int:
     """``packhunt simulate``: one episode of a scripted policy (:func:`~packhunt.app.episode.run_scripted`)."""
-    if args.groups is not None and args.scenario == "group" and args.groups != 1:
-        raise ConfigError(f"--groups {args.groups} is out of range for the group scenario; allowed: 1")
-    if args.steps is not None and args.steps < 1:
-        raise ConfigError(f"--steps {args.steps} is out of range; allowed: >= 1")
+    if args.groups is not None:
+        _check_group_scenario(args.scenario, [args.groups], args.groups)
+    check_flag(AT_LEAST_ONE, "--steps", args.steps)
     import json
 
     from packhunt.app import episode, results
