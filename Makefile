@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 PIP := $(BIN)/python -m pip
 PYTEST_WORKERS ?= 2
 
-.PHONY: venv test test-all reproduce report-invariant demo bench-env bench-eval bench-train baselines train-curves train-check train-scratch-check scratch-runs stability-check ablation-reward ablation-grouping bench-vector test-clients test-viewer clean
+.PHONY: venv test test-all reproduce reproduce-quick report-invariant demo bench-env bench-eval bench-train baselines train-curves train-check train-scratch-check scratch-runs stability-check ablation-reward ablation-grouping bench-vector test-clients test-viewer clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -27,6 +27,10 @@ test-all: $(STAMP)
 # The main job: Tables 3-5 and Figures 17-23 from the shipped checkpoints, ours beside the paper's -> results/REPORT.md.
 reproduce: $(STAMP)
 	$(BIN)/packhunt reproduce --out results
+
+# A preview of the report in minutes: the whole report with 100 episodes a cell -> results-quick/REPORT.md.
+reproduce-quick: $(STAMP)
+	$(BIN)/packhunt reproduce --quick
 
 # The report's invariant across two commits: every success_rate and ci95 of two report.json files (e.g. two clean clones' make reproduce)
 # equal, keyed by table, policy, mode, seed index, groups and a_max: make report-invariant OLD=a/report.json NEW=b/report.json

@@ -6,20 +6,19 @@ a bare vmapped env-plus-actor step at the same lane count.
 
 For each scenario (the group of 4: a row of Table 4; the swarm of 12: a row of Table 5) and each mode, the report's
 program (:meth:`packhunt.app.trained.TrainedPolicy.grid`: ``--episodes`` episodes at each a_max of the paper's
-table, the a_max vmapped, each cell's episodes queued through its lanes) is compiled, then run ``--repeats`` times.
+table, all cells' episodes in one queue of lanes) is compiled, then run ``--repeats`` times.
 It prints and writes (``--json``):
 
 - ``live_steps_per_s``: the env-steps (of dt) of the episodes themselves per second of the program;
-- ``idle_share``: the share of the env-steps the program ran that belong to no live episode: a lane whose queue is
-  empty, or a cell whose episodes are all done while another cell runs on (a vmapped loop runs to its longest
-  member), each lane-decision counted as ``decision_period`` env-steps (a held step scans them all);
+- ``idle_share``: the share of the env-steps the program ran that belong to no live episode (a lane once the queue
+  is empty), each lane-decision counted as ``decision_period`` env-steps (a held step scans them all);
 - ``compile_s``;
 - ``bare_steps_per_s``: a ``lax.scan`` of the same vmapped actor and held env step, every lane live, at the same
   lane count;
 - ``ratio``: ``live_steps_per_s / bare_steps_per_s``, the evaluation's share of the machine's limit.
 
 The lane-decisions run are counted on the host by replaying the queue's rule (a lane whose episode ends takes the
-next one, in lane order) on the episode lengths the program returned.
+next one, in lane order, at the end of the decision) on the episode lengths the program returned.
 """
 
 from __future__ import annotations
@@ -110,16 +109,18 @@ def env_period(actor_env) -> int:
 def measure(learned, scenario: str, groups: int, mode: str, episodes: int, repeats: int, iterations: int) -> dict:
     prog = report_program(learned, scenario, groups, mode, episodes, repeats)
     period = learned.config.actor.decision_period
-    lanes = default_lanes(episodes)
+    cells = len(PAPER_ACCELS)
+    lanes = cells * default_lanes(episodes)  # the grid's default: each cell's lanes, in one queue
     decisions = -(-prog["steps"] // period)  # [cells, episodes]
-    per_cell = [queue_iterations(d, lanes) for d in decisions]
-    ran = max(per_cell) * lanes * len(PAPER_ACCELS) * period  # a vmapped loop runs to its longest cell
+    queued = decisions.T.reshape(-1)  # the queue's order: episode 0 of every cell, episode 1 of every cell, ...
+    iterations_run = queue_iterations(queued, lanes)
+    ran = iterations_run * lanes * period
     live = int(prog["steps"].sum())
     live_rate = live / prog["run_s"]
-    bare = bare_rate(learned, prog["env"], prog["params"], mode, lanes * len(PAPER_ACCELS), iterations, repeats)
-    return dict(scenario=scenario, groups=groups, mode=mode, episodes=episodes, lanes=lanes * len(PAPER_ACCELS),
+    bare = bare_rate(learned, prog["env"], prog["params"], mode, lanes, iterations, repeats)
+    return dict(scenario=scenario, groups=groups, mode=mode, episodes=episodes, lanes=lanes,
                 compile_s=round(prog["compile_s"], 2), run_s=round(prog["run_s"], 3), live_steps=live,
-                ran_steps=int(ran), idle_share=round(1 - live / ran, 4), cell_iterations=per_cell,
+                ran_steps=int(ran), idle_share=round(1 - live / ran, 4), queue_iterations=iterations_run,
                 live_steps_per_s=round(live_rate), bare_steps_per_s=round(bare), ratio=round(live_rate / bare, 4))
 
 

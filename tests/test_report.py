@@ -261,6 +261,26 @@ def test_reproduce_passes_your_runs_and_keeps_its_defaults(monkeypatch, capsys):
                                      "--seed-index 2 --tables-only")
 
 
+def test_reproduce_quick_is_a_preview_beside_the_report(monkeypatch, capsys):
+    rc, _, given = _reproduce(monkeypatch, capsys, "--quick")
+    assert rc == 0 and given["cfg"] == ReportConfig(out="results-quick", episodes=100, preview=True)
+    rc, _, given = _reproduce(monkeypatch, capsys, "--quick", "--out", "elsewhere", "--episodes", "50")
+    assert rc == 0 and (given["cfg"].out, given["cfg"].episodes, given["cfg"].preview) == ("elsewhere", 50, True)
+    rc, err, given = _reproduce(monkeypatch, capsys, "--quick", "--episodes", "0")
+    assert rc == 2 and "--episodes" in err and given == {}
+
+
+def test_a_preview_says_so_and_shows_its_intervals():
+    from packhunt.frontends.report import markdown
+
+    cell = dict(success_rate=0.9, ci95=[0.8256, 0.9448], enemy_max_accel=0.45, episodes=100)
+    # 100 episodes: a Wilson interval at 50% spans about 1.96 * 0.5 / 10 = +-9.8 points, +-3.1 at 1000
+    note = markdown._preview_note(ReportConfig(episodes=100, preview=True))
+    assert note.startswith("**A preview**") and "±10 points" in note and "±3.1 at the full report's 1000" in note
+    assert "90.0% [82.6%, 94.5%]" in markdown._short_table({"bio": [cell]}, {0.45: 0.97}, with_interval=True)[2]
+    assert "[" not in markdown._short_table({"bio": [cell]}, {0.45: 0.97})[2]
+
+
 def test_reproduce_records_the_command_it_was_given(monkeypatch, capsys):
     # main(argv) called from Python records its own argv, not the process's sys.argv
     monkeypatch.setattr(sys, "argv", ["pytest", "-q", "tests"])

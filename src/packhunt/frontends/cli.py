@@ -219,8 +219,13 @@ def _eval_arguments(ev) -> None:
 
 
 def _reproduce_arguments(rp) -> None:
-    rp.add_argument("--out", default="results", help="folder of REPORT.md and its images (default results)")
-    rp.add_argument("--episodes", type=int, default=1000, help="episodes per cell of Tables 3-5 (default 1000)")
+    rp.add_argument("--out", default=None,
+                    help="folder of REPORT.md and its images (default results; with --quick, results-quick)")
+    rp.add_argument("--episodes", type=int, default=None,
+                    help="episodes per cell of Tables 3-5 (default 1000; with --quick, 100)")
+    rp.add_argument("--quick", action="store_true",
+                    help="a preview: the whole report (GIFs and scale study included) with 100 episodes a cell, into "
+                         "results-quick/ unless --out says otherwise; its header says it is a preview")
     rp.add_argument("--scale-episodes", type=int, default=100, help="episodes per cell of the scale study (default 100)")
     rp.add_argument("--seed", type=int, default=0, help="PRNG seed of the evaluation episodes (default 0)")
     rp.add_argument("--train", action="store_true",
@@ -389,12 +394,19 @@ def cmd_sweep(args) -> int:
     return 0
 
 
+QUICK_EPISODES = 100
+"""episodes a cell of ``reproduce --quick``'s preview."""
+
 RETRAIN_FLAGS = {"train": "scratch", "train_flagship": "flagship"}
 """reproduce's flags that retrain, and the preset each retrains (:data:`packhunt.app.retrain.RETRAINED`)."""
 
 
 def cmd_reproduce(args) -> int:
     """``packhunt reproduce``: retrain what the flags ask (:func:`~packhunt.app.retrain.retrain`), then the report."""
+    if args.out is None:
+        args.out = "results-quick" if args.quick else "results"
+    if args.episodes is None:
+        args.episodes = QUICK_EPISODES if args.quick else 1000
     for name in ("episodes", "scale_episodes", "train_steps"):
         check_flag(AT_LEAST_ONE, f"--{name.replace('_', '-')}", getattr(args, name))
     if args.seed_index is not None and not args.checkpoints:
@@ -407,7 +419,7 @@ def cmd_reproduce(args) -> int:
     presets = [preset for flag, preset in RETRAIN_FLAGS.items() if getattr(args, flag)]
     folders = retrain(args.out, presets, args.train_steps, echo=_echo)
     cfg = ReportConfig(out=args.out, episodes=args.episodes, scale_episodes=args.scale_episodes, seed=args.seed,
-                       **folders, **yours)
+                       preview=args.quick, **folders, **yours)
     build_report(cfg, echo=_echo, command=shlex.join(["packhunt", *args.argv]))
     return 0
 

@@ -60,8 +60,9 @@ def build_report(cfg: ReportConfig, echo=print, command: str = "packhunt reprodu
     out.mkdir(parents=True, exist_ok=True)
     stages = _Stages(echo)
     data = {"runs": user_runs(cfg)}
-    data["table3"] = stages.run("Table 3 (both spaces, every seed)", table3, cfg, data["runs"])
     data["table4"] = stages.run("Table 4 (group sweep)", success_vs_accel, cfg, "group", 1, data["runs"])
+    # Table 3's cells at 0.45 that Table 4 holds are taken from it (the same policies, modes and episodes).
+    data["table3"] = stages.run("Table 3 (both spaces, every seed)", table3, cfg, data["runs"], data["table4"])
     data["table5"] = stages.run("Table 5 (swarm sweep)", success_vs_accel, cfg, "swarm", 3, data["runs"])
     for run in data["runs"]:
         run["margin_points"] = run_margins(run, data)

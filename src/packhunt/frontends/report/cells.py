@@ -43,16 +43,18 @@ def scale_t_max(groups: int, base_t_max: float = 500.0) -> float:
     return base_t_max * max(1.0, groups / 3.0)
 
 
-def table3(cfg: ReportConfig, yours: list[dict] = ()):
+def table3(cfg: ReportConfig, yours: list[dict] = (), table4: dict | None = None):
     """Final training success of the runs from scratch, the flagship runs and the eq. (40) runs (their logs), and a
     fresh greedy and sampled evaluation of every seed at 0.45, then each of ``yours`` (:func:`user_runs`) in its
-    action space. Where both spaces from scratch are at >= 99% sampled (seed means), their seeds also play
-    :data:`HARDER_TABLE3` sampled (``harder``: per seed, the cells)."""
+    action space. A seed's cell that ``table4`` (:func:`success_vs_accel` of the group) holds is taken from it: the
+    same policy, mode and episodes. Where both spaces from scratch are at >= 99% sampled (seed means), their seeds
+    also play :data:`HARDER_TABLE3` sampled (``harder``: per seed, the cells)."""
     runs = (("bio", SCRATCH, cfg.bio_scratch), ("original", SCRATCH, cfg.original_scratch),
             ("bio", "flagship", cfg.bio), ("original", "flagship", cfg.original),
             ("bio", "eq. (40), a_max 0.45", cfg.bio_eq40), ("original", "eq. (40), a_max 0.45", cfg.original_eq40))
-    rows = [_table3_row(space, recipe, folder, cfg) for space, recipe, folder in runs]
-    rows += [_table3_row(r["action_space"], YOURS, r["path"], cfg, r["seed_indices"], r["world"]) for r in yours]
+    known = _cells_by_policy(table4 or {}, 0.45)
+    rows = [_table3_row(space, recipe, folder, cfg, known) for space, recipe, folder in runs]
+    rows += [_table3_row(r["action_space"], YOURS, r["path"], cfg, known, r["seed_indices"], r["world"]) for r in yours]
     scratch = [r for r in rows if r["recipe"] == SCRATCH]
     if all(np.mean([c["success_rate"] for c in r["sampled"]]) >= 0.99 for r in scratch):
         for r in scratch:
@@ -63,18 +65,30 @@ def table3(cfg: ReportConfig, yours: list[dict] = ()):
     return rows
 
 
-def _table3_row(space: str, recipe: str, folder: str, cfg: ReportConfig, seed_indices=None, world=None) -> dict:
+def _cells_by_policy(table: dict, accel: float) -> dict:
+    """``{(policy, mode, seed_index): cell}`` of a table's learned cells at ``accel``."""
+    return {(c["policy"], c["mode"], c["seed_index"]): c for cells in table.values() for c in cells
+            if c["seed_index"] is not None and round(c["enemy_max_accel"], 4) == round(accel, 4)}
+
+
+def _table3_row(space: str, recipe: str, folder: str, cfg: ReportConfig, known: dict, seed_indices=None,
+                world=None) -> dict:
     """A row of Table 3: the run's training log and its seeds (``seed_indices``, default every one) at 0.45 in the
-    paper's world; ``paper`` is None for a run trained in another ``world`` (the fields that differ)."""
+    paper's world, each cell from ``known`` (:func:`_cells_by_policy`) where it is there; ``paper`` is None for a run
+    trained in another ``world`` (the fields that differ)."""
     first = trained.load(folder)
     config = first.config
     env, params = first.plain_env("group", world=REPORT_WORLD)
+
+    def cell(learned, mode):
+        return known.get((str(folder), mode, learned.seed_index)) or _tag(
+            learned.grid(env, params, mode, cfg.seed, cfg.episodes, [0.45]), folder, mode, learned.seed_index)[0]
+
     fresh, sampled = [], []
     for i in range(config.run.num_seeds) if seed_indices is None else seed_indices:
         learned = trained.load(folder, i)
-        cell = _greedy_grid(learned, env, params, cfg, [0.45], folder)[0]
-        fresh.append(dict(cell, seed_index=i, train_seed=config.run.seed + i))
-        sampled += _tag(learned.grid(env, params, "sampled", cfg.seed, cfg.episodes, [0.45]), folder, "sampled", i)
+        fresh.append(dict(cell(learned, "greedy"), seed_index=i, train_seed=config.run.seed + i))
+        sampled.append(cell(learned, "sampled"))
     return dict(space=space, recipe=recipe, folder=str(folder), seeds=len(fresh), **_training_log(folder), fresh=fresh,
                 sampled=sampled, paper=None if world else PAPER_TABLE3[space], world=dict(world or {}))
 

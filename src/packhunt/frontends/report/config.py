@@ -68,6 +68,8 @@ class ReportConfig:
     shipped ones, on the same episodes and in the paper's world (``packhunt reproduce --checkpoint PATH``)."""
     run_seed_index: int | None = None
     """the seed index of each of ``runs`` to show (None: every seed)."""
+    preview: bool = False
+    """a preview (``packhunt reproduce --quick``): its header says so, and Tables 4 and 5 show every cell's interval."""
     tables_only: bool = False
     """Tables 3-5 and Figures 17-19 only: no demonstrations, stages, off-table cells, scale study or backup ablation."""
 

@@ -26,6 +26,7 @@ def _header(cfg: ReportConfig, data: dict, command: str) -> list[str]:
     return [
         "# packhunt: reproduction of Wang et al. (2023), Tables 3-5 and Figures 17-23",
         "",
+        *([_preview_note(cfg), ""] if cfg.preview else []),
         f"Written by `{command}`. Every number below was computed by that run from the shipped checkpoints "
         f"({folders}){' and yours (' + ', '.join(yours) + ')' if yours else ''}; the paper's numbers are copied from "
         "its tables. "
@@ -44,6 +45,15 @@ def _header(cfg: ReportConfig, data: dict, command: str) -> list[str]:
            "labelled with the fields that differ and gets no margin to the paper." if yours else ""),
         "",
     ]
+
+
+def _preview_note(cfg: ReportConfig) -> str:
+    """The preview's warning (``packhunt reproduce --quick``): its episodes and how wide its intervals are."""
+    half = lambda n: 100 * 1.959964 * 0.5 / n ** 0.5  # noqa: E731 (a Wilson interval's half-width at 50%, about)
+    return (f"**A preview** (`--quick`): {cfg.episodes} episodes a cell, so a cell's 95% interval is up to about "
+            f"±{half(cfg.episodes):.0f} points wide (±{half(1000):.1f} at the full report's 1000), shown beside every "
+            "cell of Tables 4 and 5. Its verdicts against the paper are a preview's too: `make reproduce` writes the "
+            "report itself.")
 
 
 def _per_seed(cells) -> str:
@@ -164,9 +174,10 @@ def _table_section(data: dict, cfg: ReportConfig, cells: list, targets: list, ti
                for m in REPORT_MODES}
     lines = [f"## {title}", "", "Success at each enemy a_max [m/s²] (its ratio to our a_max), with sampled actions for "
              "the learned policies (the mode compared with the paper) and the scripted ones as they are:", ""]
-    lines += _short_table(by_mode[COMPARED_MODE], paper)
+    lines += _short_table(by_mode[COMPARED_MODE], paper, cfg.preview)
     if by_mode["greedy"]:
-        lines += ["", "The same learned policies with greedy (argmax) actions:", ""] + _short_table(by_mode["greedy"], paper)
+        lines += ["", "The same learned policies with greedy (argmax) actions:", ""] + _short_table(
+            by_mode["greedy"], paper, cfg.preview)
     lines += ["", "Policies:", ""] + _legend(curves, keys) + [""]
     seeds = data.get("seeds", {}).get(key, {})
     if seeds:
@@ -230,13 +241,15 @@ def _table_targets(data: dict, keys: dict, targets: list, key: str, paper: dict,
     return lines
 
 
-def _short_table(columns: dict, paper: dict) -> list[str]:
-    """Rows: each enemy a_max (its ratio to ours); columns: the paper's, then ``{key: cells}``; a cell: success."""
+def _short_table(columns: dict, paper: dict, with_interval: bool = False) -> list[str]:
+    """Rows: each enemy a_max (its ratio to ours); columns: the paper's, then ``{key: cells}``; a cell: success (and
+    its interval, ``with_interval``)."""
+    show = format_cell if with_interval else (lambda c: pct(c["success_rate"]))  # noqa: E731
     accels = [c["enemy_max_accel"] for c in next(iter(columns.values()))]
     lines = ["| a_max (ratio) | paper | " + " | ".join(columns) + " |", "|---|" + "---:|" * (len(columns) + 1)]
     for i, a in enumerate(accels):
         lines.append(f"| {a:.2f} ({a / 0.3:.2f}) | {pct(paper.get(round(a, 4)))} | "
-                     + " | ".join(pct(cells[i]["success_rate"]) for cells in columns.values()) + " |")
+                     + " | ".join(show(cells[i]) for cells in columns.values()) + " |")
     return lines
 
 
