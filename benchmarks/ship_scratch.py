@@ -24,7 +24,8 @@ from packhunt.train.runner import EPISODE_FIELDS, EPISODES, METRIC_FIELDS, METRI
 
 def train_command(preset: str, space: str, seed: int, folder: Path, params: list[str]) -> list[str]:
     return ([str(Path(sys.executable).parent / "packhunt"), "train", "--preset", preset, "--action-space", space,
-             "--seed", str(seed), "--out", str(folder), "--resume", "--no-progress"]
+             "--seed", str(seed), "--out", str(folder), "--no-progress"]
+            + (["--resume"] if checkpoint.list_checkpoints(folder) else [])
             + [f"--param={p}" for p in params])
 
 

@@ -10,6 +10,7 @@ import time
 import optax
 import pytest
 
+from packhunt.app import training
 from packhunt.params import ConfigError
 from packhunt.train import checkpoint
 from packhunt.train.config import make_config
@@ -61,9 +62,20 @@ def test_refused_resumes_name_each_field_and_anneal_restart_extends(tmp_path):
     # minibatches a chunk)
     train(make_config("fast", **annealed, total_steps=2 * CHUNK), tmp_path / "run", progress=False, max_chunks=1)
     newest = checkpoint.list_checkpoints(tmp_path / "run")[0]
-    with pytest.raises(ConfigError, match=r"ppo.lr = 0.0003 there, 0.001 here; ppo.hidden = 16 there, 32 here"):
+    # one line per field that differs (the CLI prints the message as it is)
+    with pytest.raises(ConfigError, match=r"ppo.lr = 0.0003 there, 0.001 here\n  ppo.hidden = 16 there, 32 here$"):
         train(make_config("fast", **dict(annealed, lr=1e-3, hidden=32), total_steps=2 * CHUNK), tmp_path / "run",
               resume=True, progress=False)
+    # a resume's config is the run's own, with the options given on top: none given, the stored one
+    stored = checkpoint.read_config(newest)
+    assert training.run_config(tmp_path / "run", None, {}, resume=True) == stored
+    assert training.run_config(tmp_path / "run", None, {"total_steps": 3 * CHUNK}, resume=True) == make_config(
+        "fast", **annealed, total_steps=3 * CHUNK)
+    with pytest.raises(ConfigError, match=r"--resume: .*nowhere holds no checkpoint to resume.*leave out --resume"):
+        training.run_config(tmp_path / "nowhere", None, {}, resume=True)
+    with pytest.raises(ConfigError, match=r"--resume: .*nowhere holds no checkpoint to resume"):
+        train(stored, tmp_path / "nowhere", resume=True, progress=False)
+    assert not (tmp_path / "nowhere").exists()
     with pytest.raises(ConfigError, match=rf"total_steps = {3 * CHUNK} differs .* with anneal_lr = True.*anneal_restart"):
         train(make_config("fast", **annealed, total_steps=3 * CHUNK), tmp_path / "run", resume=True, progress=False)
     with pytest.raises(ConfigError, match=rf"total_steps = {CHUNK} is below checkpoint {newest}'s {2 * CHUNK}"):

@@ -274,7 +274,7 @@ def test_a_done_run_of_another_config_is_refused_and_a_larger_total_extends_it(l
     cache = tiny.parent / "jaxcache"
     one_seed = lambda **train: parse_config(tiny_toml(cache, **train).replace("seeds = [0, 1]", "seeds = [0]"))  # noqa: E731
     summary = run_sweep(one_seed(lr=1e-4), out, echo=lambda m: None)
-    assert not summary["runs"] and "(ppo.lr = 0.0003 there, 0.0001 here)" in summary["failed"][NAMES[0]]
+    assert not summary["runs"] and "\n  ppo.lr = 0.0003 there, 0.0001 here" in summary["failed"][NAMES[0]]
     summary = run_sweep(one_seed(total_steps=1024, anneal_restart=True), out, echo=lambda m: None)
     result = summary["runs"][NAMES[0]]
     assert not summary["info"][NAMES[0]]["skipped"] and result["chunks"] == 4 and result["env_steps"] == 1024

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from packhunt.train import checkpoint
 from packhunt.train.config import make_config
 from packhunt.train.runner import train
 
@@ -28,6 +29,6 @@ def retrain(out, presets, total_steps: int | None = None, echo=print) -> dict[st
             steps = {} if total_steps is None else dict(total_steps=total_steps)
             config = make_config(preset, action_space=space, num_seeds=1, seed=0, **steps)
             echo(f"training {space} (the {preset} preset, seed 0, {config.run.total_steps} env-steps) into {folder}")
-            train(config, folder, resume=True, progress=False)
+            train(config, folder, resume=bool(checkpoint.list_checkpoints(folder)), progress=False)
             folders[field] = str(folder)
     return folders

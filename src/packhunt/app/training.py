@@ -1,5 +1,6 @@
-"""What ``packhunt train`` says when a run ends: its interruption and how to resume it, that it had finished already,
-or each seed's last chunk and the best policies kept.
+"""What ``packhunt train`` trains (:func:`run_config`: a new run's config, or a resumed run's own) and what it says
+when a run ends: its interruption and how to resume it, that it had finished already, or each seed's last chunk and
+the best policies kept.
 
     result = train(config, "runs/bio")
     for line in end_lines(result, config, "runs/bio", resume_command="packhunt train ... --resume"):
@@ -8,7 +9,31 @@ or each seed's last chunk and the best policies kept.
 
 from __future__ import annotations
 
-from packhunt.train.config import TrainConfig
+from typing import Any
+
+from packhunt.params import ConfigError
+from packhunt.train import checkpoint
+from packhunt.train.config import TrainConfig, current_name, flat_table, make_config
+
+NEW_RUN_PRESET = "fast"
+"""the preset of a new run that names none."""
+
+
+def run_config(out, preset: str | None, overrides: dict[str, Any], resume: bool, warn=None) -> TrainConfig:
+    """The config ``packhunt train`` trains in run folder ``out``: a new run's, ``preset`` (default
+    :data:`NEW_RUN_PRESET`) with ``overrides`` (the options given); a resume's, the config stored in the folder's
+    newest valid checkpoint with the options given on top (the runner refuses one that differs, but a larger
+    ``total_steps``). A resume of a folder without a checkpoint is refused."""
+    if not resume:
+        return make_config(preset or NEW_RUN_PRESET, **overrides)
+    if not checkpoint.list_checkpoints(out):
+        raise ConfigError(checkpoint.nothing_to_resume(out))
+    stored = checkpoint.read_config(checkpoint.latest_valid(out, warn), warn)
+    values = {name: value for name, value in flat_table(stored).items() if name != "preset"}
+    given = {current_name(name): value for name, value in overrides.items()}
+    if "env" in given:  # the world's fields given are set over the stored world's
+        given["env"] = {**dict(stored.env), **dict(given["env"])}
+    return make_config(preset or stored.preset, **{**values, **given})
 
 
 def end_lines(result: dict, config: TrainConfig, out, resume_command: str) -> list[str]:

@@ -167,15 +167,19 @@ def _train_epilog() -> str:
 def _train_arguments(tr) -> None:
     from packhunt.train.presets import PRESETS  # the presets' names, plain data
 
-    tr.add_argument("--preset", choices=list(PRESETS), default="fast", help="fast (2-core CPU), flagship (the stacked policy of Tables 4-5), scratch (no teacher: a curriculum on the enemy) or paper (Table 2)")
-    tr.add_argument("--action-space", choices=ACTION_SPACES, default="bio", help="bio-inspired (9) or original (5)")
+    tr.add_argument("--preset", choices=list(PRESETS), default=None,
+                    help="fast (2-core CPU; the default of a new run), flagship (the stacked policy of Tables 4-5), "
+                         "scratch (no teacher: a curriculum on the enemy) or paper (Table 2)")
+    tr.add_argument("--action-space", choices=ACTION_SPACES, default=None,
+                    help="bio-inspired (9) or original (5) (default of a new run: bio)")
     tr.add_argument("--enemy-accel", type=float, default=None,
                     help="enemy's maximum acceleration [m/s^2] (default: the preset's, 0.45; the curriculum's end with one)")
-    tr.add_argument("--seed", type=int, default=0, help="PRNG seed (default 0)")
+    tr.add_argument("--seed", type=int, default=None, help="PRNG seed (default of a new run: 0)")
     tr.add_argument("--out", required=True, metavar="runs/NAME", help="run folder: metrics.csv, tb/, checkpoints")
     tr.add_argument("--resume", action="store_true",
                     help="continue the run in --out from its latest valid checkpoint, with the options it was started "
-                         "with; a larger --total-steps extends it (see run.total_steps below)")
+                         "with (an option left out is the run's own; one given must be the same); a larger "
+                         "--total-steps extends it (see run.total_steps below)")
     tr.add_argument("--total-steps", type=int, default=None,
                     help="PPO env-steps to train for, rounded up to whole chunks; the warm start's (warm_start.rounds) come "
                          "on top; the run says its total before it starts")
@@ -290,16 +294,14 @@ def cmd_export(args) -> int:
 def cmd_train(args) -> int:
     """``packhunt train``: a run of the preset, the flags and ``--param`` on top (:func:`~packhunt.train.runner.train`)."""
     from packhunt.app import training
-    from packhunt.train.config import make_config, training_overrides
+    from packhunt.train.config import training_overrides
     from packhunt.train.runner import train
 
     overrides = training_overrides(parse_assignments(args.param))
-    overrides.update(action_space=args.action_space, seed=args.seed)
-    if args.enemy_accel is not None:  # else the preset's (or --param enemy_max_accel=...)
-        overrides["enemy_max_accel"] = args.enemy_accel
-    if args.total_steps is not None:
-        overrides["total_steps"] = args.total_steps
-    config = make_config(args.preset, **overrides)
+    given = dict(action_space=args.action_space, seed=args.seed, enemy_max_accel=args.enemy_accel,
+                 total_steps=args.total_steps)  # enemy_max_accel left out: the preset's (the curriculum's end)
+    overrides.update({name: value for name, value in given.items() if value is not None})
+    config = training.run_config(args.out, args.preset, overrides, args.resume, _warner("train"))
     result = train(config, args.out, resume=args.resume, progress="lines" if args.no_progress else True,
                    warn=_warner("train"))
     for line in training.end_lines(result, config, args.out, _resume_command(args)):
@@ -308,9 +310,8 @@ def cmd_train(args) -> int:
 
 
 def _resume_command(args) -> str:
-    """The command line of this run with ``--resume`` (added if it was not given)."""
-    argv = ["packhunt", *args.argv]
-    return shlex.join(argv if "--resume" in argv else [*argv, "--resume"])
+    """How to go on with this run: ``--resume`` reads every option it was started with from its checkpoint."""
+    return shlex.join(["packhunt", "train", "--out", args.out, "--resume"])
 
 
 def _check_group_scenario(scenario: str | None, groups, given) -> None:

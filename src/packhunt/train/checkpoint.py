@@ -86,6 +86,12 @@ def restore(path, template):
         raise CheckpointError(f"checkpoint {path}: does not match this configuration ({err})") from None
 
 
+def nothing_to_resume(folder) -> str:
+    """What a resume of a run folder that holds no checkpoint is told."""
+    return (f"--resume: {folder} holds no checkpoint to resume (no such run, or it never finished a chunk); to start "
+            "a new run there, leave out --resume")
+
+
 def list_checkpoints(folder) -> list[Path]:
     """Checkpoint files of a run folder, newest first."""
     folder = Path(folder)

@@ -346,7 +346,9 @@ def _trainer_and_start(config: TrainConfig, out: Path, resume: bool, warn) -> tu
     existing = checkpoint.list_checkpoints(out)
     if existing and not resume:
         raise ConfigError(f"--out {out} already holds checkpoints; pass --resume to continue it, or pick a new folder")
-    path = checkpoint.latest_valid(out, warn) if resume and existing else None
+    if resume and not existing:
+        raise ConfigError(checkpoint.nothing_to_resume(out))
+    path = checkpoint.latest_valid(out, warn) if resume else None
     meta = checkpoint.read_header(path)[0] if path else {}
     if path:
         check_resume(path, meta, config)
@@ -406,8 +408,9 @@ def check_resume(path: Path, meta: dict, config: TrainConfig) -> None:
     differ = {k: (saved.get(k), v) for k, v in given.items() if k not in RESUME_OPTIONS and saved.get(k) != v}
     total = differ.pop("run.total_steps", None)
     if differ:
-        fields = "; ".join(f"{k} = {old!r} there, {new!r} here" for k, (old, new) in differ.items())
-        raise ConfigError(f"checkpoint {path}: was made with another configuration ({fields}); resume with its values")
+        fields = "".join(f"\n  {k} = {old!r} there, {new!r} here" for k, (old, new) in differ.items())
+        raise ConfigError(f"checkpoint {path}: was made with another configuration; resume with its values (or leave "
+                          f"the option out):{fields}")
     if total is None:
         return
     old, new = total
