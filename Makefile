@@ -95,13 +95,13 @@ train-curves: $(STAMP)
 train-check: $(STAMP)
 	$(BIN)/python benchmarks/train_check.py --out runs/train-check
 
-# Acceptance (issues 14, 22): one bio seed of the scratch preset, no teacher and no demonstrations anywhere, then 1000
-# fresh episodes at a_max 0.45, greedy and sampled; fails below the paper's 97% in either mode.
+# Acceptance of learning from scratch: one bio seed of the scratch preset, no teacher and no demonstrations anywhere,
+# then 1000 fresh episodes at a_max 0.45, greedy and sampled; fails below the paper's 97% in either mode.
 train-scratch-check: $(STAMP)
 	$(BIN)/python benchmarks/train_check.py --preset scratch --out runs/train-scratch-check
 
-# The shipped runs from scratch (issue 22): seeds 0, 1, 2 of SPACE (bio or original), each its own resumable run of the
-# scratch preset (runs/SPACE-scratch-sN), then stacked into checkpoints/SPACE-scratch with its COMMAND.md.
+# The shipped runs from scratch: seeds 0, 1, 2 of SPACE (bio or original), each its own resumable run of the scratch
+# preset (runs/SPACE-scratch-sN), then stacked into checkpoints/SPACE-scratch with its COMMAND.md.
 SPACE ?= bio
 scratch-runs: $(STAMP)
 	$(BIN)/python benchmarks/ship_scratch.py --space $(SPACE) --seeds 0,1,2
