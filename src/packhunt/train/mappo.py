@@ -110,7 +110,7 @@ class Trainer:
 
     def __init__(self, config: TrainConfig, lr_segments: tuple | None = None):
         """``lr_segments``: the annealed learning rate's segments when a resume extended the run
-        (:func:`packhunt.train.runner.lr_segments`); None: one linear decay over the whole run."""
+        (:func:`packhunt.train.resume.lr_segments`); None: one linear decay over the whole run."""
         self.config = config.validate()
         envs = trainer_envs(config)  # every env the trainer plays in, from the config, in one place
         self.env, self.env_params = envs.env, envs.params

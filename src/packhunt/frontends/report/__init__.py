@@ -32,7 +32,7 @@ from packhunt.frontends.report.figures import (figure17_facts, figure17_heldout_
 from packhunt.frontends.report.markdown import write_report
 from packhunt.frontends.report.seeds import seed_aggregates
 from packhunt.frontends.report.targets import verdict
-from packhunt.train.runner import EPISODES, METRICS
+from packhunt.train.metrics import EPISODES, METRICS
 from packhunt.viz.training import plot_figure17_heldout
 
 __all__ = ["JOIN_KEYS", "PAPER_TABLE4", "PAPER_TABLE5", "ReportConfig", "build_report", "mode_label", "report_cells",

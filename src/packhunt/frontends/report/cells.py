@@ -21,7 +21,7 @@ from packhunt.frontends.report.config import (COMPARED_MODE, FLAGSHIP, HARDER_TA
                                               ours_label, run_header, world_text)
 from packhunt.io import read_csv_rows
 from packhunt.train import checkpoint
-from packhunt.train.runner import METRICS
+from packhunt.train.metrics import METRICS
 
 
 def _tag(cells, policy, mode, seed_index) -> list[dict]:

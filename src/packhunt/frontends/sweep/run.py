@@ -23,7 +23,8 @@ from packhunt.frontends.sweep.config import RunSpec
 from packhunt.io import atomic_write_text
 from packhunt.train import checkpoint
 from packhunt.train.config import TrainConfig, config_table, from_dict
-from packhunt.train.runner import check_resume, train
+from packhunt.train.resume import check_resume
+from packhunt.train.runner import train
 
 DONE = "DONE"
 RESULT = "result.json"
