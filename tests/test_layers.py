@@ -1,6 +1,6 @@
 """The house: every module of src/packhunt imports only from its own layer or the ones below it, nothing imports
-the CLI but ``__main__``, no module reads another's private names, there is no import cycle, and no function is
-over 60 lines (its docstring aside). Imports inside functions count too."""
+the CLI but ``__main__``, no module reads another's private names, there is no import cycle, no module is over
+500 lines and no function over 60 (its docstring aside). Imports inside functions count too."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 SRC = ROOT / "src" / "packhunt"
 MAX_FUNCTION_LINES = 60
+MAX_MODULE_LINES = 500
 
 # The layers, bottom up, written once: each is the folders of src/packhunt it holds ("" is the top-level modules). A
 # module may import from its own layer and the ones below; the README's house table lists the same folders.
@@ -181,6 +182,26 @@ def _function_lengths(tree):
 def test_functions_are_short(module, path, tree):
     long = [f"{name} (line {line}: {n} lines)" for name, line, n in _function_lengths(tree) if n > MAX_FUNCTION_LINES]
     assert not long, f"{path.name}: over {MAX_FUNCTION_LINES} lines: {', '.join(long)}"
+
+
+def _module_lines(path: Path) -> int:
+    return len(path.read_text().splitlines())
+
+
+@pytest.mark.parametrize("module,path,tree", MODULES, ids=[m for m, _, _ in MODULES])
+def test_modules_are_short(module, path, tree):
+    lines = _module_lines(path)
+    assert lines <= MAX_MODULE_LINES, f"{module} ({path.name}): {lines} lines, over {MAX_MODULE_LINES}: split it by " \
+                                      "responsibility"
+
+
+def test_the_module_bound_sees_a_long_module(tmp_path):
+    long, ok = tmp_path / "long.py", tmp_path / "ok.py"
+    long.write_text("x = 1\n" * (MAX_MODULE_LINES + 1))
+    ok.write_text("x = 1\n" * MAX_MODULE_LINES)
+    with pytest.raises(AssertionError, match="over 500"):
+        test_modules_are_short("long", long, None)
+    assert _module_lines(ok) == MAX_MODULE_LINES
 
 
 def test_the_checker_sees_what_it_must():
