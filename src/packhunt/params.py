@@ -22,7 +22,8 @@ from typing import Any
 import numpy as np
 from flax import struct
 
-from packhunt.choices import ACTION_SPACES, MODES, SCENARIOS, SWARM_GROUPS, ConfigError  # noqa: F401 (re-exported)
+from packhunt.choices import (ACTION_SPACES, MODES, SCENARIOS, SWARM_GROUPS, ConfigError,  # noqa: F401 (re-exported)
+                              default_groups, scenario_of)
 from packhunt.fields import Rule, check, check_all
 from packhunt.param_fields import (PRINTED_LJ_CONSTANT, SENSING_FIELDS, SQRT2_MINUS_1, STATIC_FIELDS,  # noqa: F401
                                    UAVS_PER_GROUP, ZONE_LENGTH, EnvConfig, EnvParamFields, check_positive_int,

@@ -32,7 +32,7 @@ from packhunt.app import results, trained
 from packhunt.core.env import make
 from packhunt.core.evaluate import evaluate_grid, replay_episode
 from packhunt.core.scripted import get_policy
-from packhunt.params import MODES
+from packhunt.params import MODES, scenario_of
 from packhunt.sim.outcome import OUTCOME_NAMES
 from packhunt.train import checkpoint
 from packhunt.viz.html import write_episode_html
@@ -162,7 +162,7 @@ def plan(checkpoint_path=None, policy: str | None = None, *, action_space: str =
         label, space, modes = policy, action_space, ("scripted",)
     grids = []
     for g in groups:
-        where = scenario or ("group" if g == 1 else "swarm")
+        where = scenario or scenario_of(g)
         env, params = eval_world(learned, where, g, space, {"enemy_max_accel": accels[0], **overrides}, warn)
         if learned is None:
             policies = {m: get_policy(policy, env) for m in modes}

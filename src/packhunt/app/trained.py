@@ -34,7 +34,7 @@ from packhunt.sim.actions import ACTION_NAMES
 from packhunt.core.env import actor_env
 from packhunt.core.evaluate import EpisodeResults, actor_policy, grid_cells, run_episodes_grid
 from packhunt.sim.observe import OBS_SIZE
-from packhunt.params import ConfigError
+from packhunt.params import ConfigError, scenario_of
 from packhunt.train import checkpoint, play
 from packhunt.train.config import TrainConfig, from_dict
 from packhunt.train.networks import Actor
@@ -141,7 +141,7 @@ class TrainedPolicy:
         """:meth:`grid`'s cells labelled as ``packhunt eval`` labels a checkpoint's (:func:`packhunt.app.results.labelled`):
         ``policy`` (default: the checkpoint file read), the mode, the scenario (default: 'group' for one group, else
         'swarm'), the action space and the checkpoint file, and also the seed index and :attr:`train_seed`."""
-        scenario = scenario or ("group" if env.n_groups == 1 else "swarm")
+        scenario = scenario or scenario_of(env.n_groups)
         return labelled(self.grid(env, params, mode, seed, n_episodes, enemy_max_accels, lanes),
                         policy=str(self.source) if policy is None else policy, mode=mode, scenario=scenario,
                         action_space=self.config.action_space, checkpoint=str(self.source), seed_index=self.seed_index,

@@ -26,8 +26,8 @@ from flax import struct
 
 from packhunt.sim import actions as actions_lib
 from packhunt.sim import observe, reward, sensing, swarm
-from packhunt.params import (SENSING_FIELDS, SWARM_GROUPS, UAVS_PER_GROUP, ConfigError, EnvConfig, EnvParams,
-                             apply_overrides, check_positive_int, check_sensing, default_params, validate_params)
+from packhunt.params import (SENSING_FIELDS, UAVS_PER_GROUP, ConfigError, EnvConfig, EnvParams, apply_overrides,
+                             check_positive_int, check_sensing, default_groups, default_params, validate_params)
 from packhunt.sim import dynamics, enemy, outcome
 from packhunt.sim.layout import check_layout, reset_layout
 from packhunt.sim.outcome import Outcome
@@ -434,7 +434,7 @@ def make(
     ``velocity_noise``, ``message_loss`` or ``max_sensing_delay`` is given non-zero; True to sweep them from 0).
     """
     if groups is None:
-        groups = SWARM_GROUPS if scenario == "swarm" else 1
+        groups = default_groups(scenario)
     config = EnvConfig(scenario=scenario, groups=groups, action_space=action_space, grouping=grouping).validate()
     params, config = apply_overrides(default_params(scenario, groups), config, {"dt": dt, "t_max": t_max, **overrides})
     if scenario == "swarm" and float(params.pursuit_prob) != 0.0:

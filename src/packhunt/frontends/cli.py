@@ -16,7 +16,7 @@ import shlex
 import sys
 
 from packhunt.assignments import parse_assignments
-from packhunt.choices import ACTION_SPACES, MODES, SCENARIOS, SWARM_GROUPS, ConfigError
+from packhunt.choices import ACTION_SPACES, MODES, SCENARIOS, SWARM_GROUPS, ConfigError, default_groups
 from packhunt.fields import Rule, check_flag
 from packhunt.train.interrupt import EXIT_CODE
 
@@ -336,8 +336,7 @@ def _eval_axes(args) -> tuple[list, list]:
     from packhunt.app.results import parse_values
 
     accels = parse_values(args.enemy_accel, "--enemy-accel")
-    default_groups = str(SWARM_GROUPS) if args.scenario == "swarm" else "1"
-    groups = parse_values(args.groups or default_groups, "--groups", int, low=1)
+    groups = parse_values(args.groups or str(default_groups(args.scenario)), "--groups", int, low=1)
     _check_group_scenario(args.scenario, groups, args.groups)
     return accels, groups
 

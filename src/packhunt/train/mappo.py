@@ -16,7 +16,7 @@ import optax
 from packhunt.sim import reward as reward_fn
 from packhunt.sim import swarm as swarm_lib
 from packhunt.core.evaluate import actor_policy, run_episodes
-from packhunt.params import UAVS_PER_GROUP, batch_axes
+from packhunt.params import UAVS_PER_GROUP, batch_axes, scenario_of
 from packhunt.sim.reward import TERMS
 from packhunt.sim.outcome import Outcome
 from packhunt.train.config import TrainConfig
@@ -117,7 +117,7 @@ class Trainer:
         self.rollout_params, self.params_axes = envs.rollout_params, envs.rollout_axes
         self.eval_sets = envs.eval_sets
         self.eval_env, self.eval_params = self.eval_sets[0]
-        self.eval_names = tuple("group" if env.n_groups == 1 else "swarm" for env, _ in self.eval_sets)
+        self.eval_names = tuple(scenario_of(env.n_groups) for env, _ in self.eval_sets)
         self.teacher, self.swarm, self.ppo_swarm = envs.teacher, envs.clone_swarm, envs.ppo_swarm
         self.curriculum_envs = envs.curriculum_envs
         if self.ppo_swarm is not None:

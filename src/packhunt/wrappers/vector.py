@@ -192,7 +192,7 @@ class PackHuntVectorEnv(gymnasium.vector.VectorEnv):
         action_space, self.obs_stack, self.decision_period = actor_settings(action_space, obs_stack, decision_period,
                                                                             checkpoint)
         if scenario not in SCENARIOS:
-            raise ConfigError(f"scenario = {scenario!r} is not known; allowed: 'group' or 'swarm'")
+            raise ConfigError(f"scenario = {scenario!r} is not known; allowed: {' or '.join(map(repr, SCENARIOS))}")
         if render_mode not in (None, "rgb_array"):
             raise ConfigError(f"render_mode = {render_mode!r} is not known; allowed: None or 'rgb_array'")
         core, env_params = core_env(scenario, groups, action_space, checkpoint, params)

@@ -21,6 +21,7 @@ from packhunt.core.env import make
 from packhunt.fields import to_table
 from packhunt.frontends.sweep.config import RunSpec
 from packhunt.io import atomic_write_text
+from packhunt.params import scenario_of
 from packhunt.train import checkpoint
 from packhunt.train.config import TrainConfig, config_table, from_dict
 from packhunt.train.resume import check_resume
@@ -164,7 +165,7 @@ def _evaluate(spec: RunSpec, config: TrainConfig, folder: Path, warn) -> dict:
     ev = spec.eval
     cells = []
     for g in ev.groups:
-        scenario = "group" if g == 1 else "swarm"
+        scenario = scenario_of(g)
         env, params = make(scenario, groups=g, action_space=config.action_space, enemy_max_accel=ev.enemy_max_accels[0],
                            **learned.world_for(scenario))
         for mode in ev.modes:
