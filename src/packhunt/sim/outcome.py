@@ -51,7 +51,7 @@ def outcome_name(code) -> str:
 
 
 OUTCOME_NAMES = {o.value: outcome_name(o) for o in Outcome}
-# One letter per ended episode, as a run's episodes.csv stores them (train/runner.py).
+# One letter per ended episode, as a run's episodes.csv stores them (train/metrics.py).
 OUTCOME_CODES = {Outcome.SUCCESS.value: "S", Outcome.EXPOSED.value: "E", Outcome.TIMEOUT.value: "T"}
 
 
