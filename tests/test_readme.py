@@ -112,6 +112,8 @@ EXPORT = RUN + " (and tests/test_export.py::test_readme_example runs the ONNX sn
 # How each command the README shows is tested: run here, run elsewhere, or only parsed (and why).
 PLAN = {
     "make reproduce": "parsed: 14.2 min",
+    "make reproduce-quick": "parsed: the whole report at 100 episodes a cell, minutes",
+    ".venv/bin/packhunt reproduce --quick": "parsed: the whole report at 100 episodes a cell, minutes",
     "make test": "parsed: the test suite itself",
     "make test-all": "parsed: the test suite itself",
     "make demo": SLOW,
