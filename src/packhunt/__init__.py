@@ -18,7 +18,7 @@ _HOMES = {"AutoResetWrapper": "packhunt.core.env", "PackHuntEnv": "packhunt.core
           "actor_env": "packhunt.core.env", "hold": "packhunt.core.env", "make": "packhunt.core.env",
           "stack": "packhunt.core.env", "evaluate_grid": "packhunt.core.evaluate", "ConfigError": "packhunt.params",
           "EnvConfig": "packhunt.params", "EnvParams": "packhunt.params", "batch_axes": "packhunt.params",
-          "Outcome": "packhunt.sim.outcome", "EnvState": "packhunt.sim.state"}
+          "Outcome": "packhunt.sim.outcome", "EnvState": "packhunt.sim.state", "load": "packhunt.app.trained"}
 
 from packhunt.version import __version__
 

@@ -5,8 +5,8 @@ load a learned policy with :func:`load` (every seed: :func:`load_seeds`; or :fun
 :meth:`TrainedPolicy.grid` (:meth:`TrainedPolicy.cells`: the cells labelled as ``packhunt eval`` labels them, for
 :func:`packhunt.app.results.write_cells`); none of them builds an actor on its own.
 
-    from packhunt.app import trained
-    learned = trained.load("checkpoints/bio", seed_index=0)
+    learned = packhunt.load("checkpoints/bio", seed_index=0)   # this module's load: packhunt.app.trained.load
+    actions = learned.act(obs)                                   # obs [k, 12 obs_stack] -> int32 [k], greedy
     cells = learned.grid(env, params, "greedy", seed=0, n_episodes=1000, enemy_max_accels=[0.45, 0.6])
 
 A policy trained on ``obs_stack`` stacked observations, deciding every ``decision_period`` steps, plays in
@@ -32,7 +32,8 @@ from flax import serialization
 from packhunt.app.results import labelled
 from packhunt.sim.actions import ACTION_NAMES
 from packhunt.core.env import actor_env
-from packhunt.core.evaluate import EpisodeResults, actor_policy, grid_cells, run_episodes_grid
+from packhunt.core.evaluate import (EpisodeResults, actor_policy, check_mode, choose_actions, grid_cells,
+                                    run_episodes_grid)
 from packhunt.sim.observe import OBS_SIZE
 from packhunt.params import ConfigError
 from packhunt.train import checkpoint, play
@@ -94,6 +95,24 @@ class TrainedPolicy:
         """``logits_fn(actor_params, obs [k, 12 obs_stack]) -> [k, n_actions]``."""
         return self.spec.network().apply
 
+    @property
+    def action_space(self) -> str:
+        """the action space it was trained in: ``'bio'`` (the 9 bio-inspired actions) or ``'original'`` (the 5)."""
+        return self.config.action_space
+
+    @property
+    def action_names(self) -> tuple[str, ...]:
+        """the names of its actions, by id (:data:`packhunt.sim.actions.ACTION_NAMES` of :attr:`action_space`)."""
+        return ACTION_NAMES[self.config.action_space]
+
+    def act(self, obs, mode: str = "greedy", key=None):
+        """Its actions for ``obs [k, 12 obs_stack]`` (each row one UAV's observation in :meth:`wrap`'s env, e.g. the
+        attack group's): int32 ``[k]``, the argmax of its logits (``"greedy"``) or a draw from them (``"sampled"``,
+        with ``key``); jitted, one compilation per ``k``."""
+        if check_mode(mode) == "sampled" and key is None:
+            raise ConfigError("mode = 'sampled' needs a key: act(obs, 'sampled', key)")
+        return _act(self.actor_params, jnp.asarray(obs, jnp.float32), key, spec=self.spec, mode=mode)
+
     def wrap(self, env):
         """The env this policy plays in: :func:`packhunt.core.env.actor_env` of its ``obs_stack`` and ``decision_period``
         (``env``'s core itself for 1 and 1)."""
@@ -148,8 +167,15 @@ class TrainedPolicy:
                         train_seed=self.train_seed)
 
 
+@functools.partial(jax.jit, static_argnames=("spec", "mode"))
+def _act(actor_params, obs, key, *, spec: ActorSpec, mode: str):
+    return choose_actions(spec.network().apply(actor_params, obs), mode, key)
+
+
 def load(path, seed_index: int | None = 0, warn=None) -> TrainedPolicy:
-    """Seed ``seed_index`` of a checkpoint file or run folder (``None``: :func:`best_seed_index`).
+    """Seed ``seed_index`` of a checkpoint file or run folder (``None``: :func:`best_seed_index`), as a
+    :class:`TrainedPolicy`: its actions (:meth:`~TrainedPolicy.act`), its action space and the env it plays in
+    (:meth:`~TrainedPolicy.play_env`). ``packhunt.load`` is this function.
 
     A checkpoint written before a field of :class:`TrainConfig` was added or renamed loads with that
     field at its default or under its new name. An out-of-range index raises :class:`ConfigError`.

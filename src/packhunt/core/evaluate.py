@@ -269,6 +269,21 @@ def _queue(env, policy, starts, policy_keys, lane_params, lanes: int, refill_eve
     return result[3], result[4]
 
 
+def check_mode(mode: str) -> str:
+    """``mode`` if it is one of :data:`packhunt.params.MODES`, else :class:`ConfigError`."""
+    if mode not in MODES:
+        raise ConfigError(f"mode = {mode!r} is not known; allowed: 'greedy' or 'sampled'")
+    return mode
+
+
+def choose_actions(logits, mode: str = "greedy", key=None):
+    """An actor's actions from its logits ``[..., n_actions]``: int32 ``[...]``, the argmax (``"greedy"``) or a draw
+    from their softmax (``"sampled"``, with ``key``)."""
+    if mode == "greedy":
+        return jnp.argmax(logits, axis=-1).astype(jnp.int32)
+    return jax.random.categorical(key, logits).astype(jnp.int32)
+
+
 def actor_policy(logits_fn, actor_params, env, mode: str = "greedy"):
     """A policy from an actor: ``logits_fn(actor_params, obs [k, env.obs_size]) -> [k, n_actions]``.
 
@@ -279,15 +294,11 @@ def actor_policy(logits_fn, actor_params, env, mode: str = "greedy"):
     every UAV runs it. For a :class:`~packhunt.core.env.StackedEnv` the observations are its stacked
     frames, so the policy takes that env's states: run its episodes in ``env``.
     """
-    if mode not in MODES:
-        raise ConfigError(f"mode = {mode!r} is not known; allowed: 'greedy' or 'sampled'")
+    check_mode(mode)
     n_groups = env.n_groups
 
     def choose(key, obs):
-        logits = logits_fn(actor_params, obs)
-        if mode == "greedy":
-            return jnp.argmax(logits, axis=-1).astype(jnp.int32)
-        return jax.random.categorical(key, logits).astype(jnp.int32)
+        return choose_actions(logits_fn(actor_params, obs), mode, key)
 
     def policy(key, state, params):
         if n_groups == 1 or not env.config.grouping:
