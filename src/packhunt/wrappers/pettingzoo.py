@@ -32,14 +32,14 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from pettingzoo import ParallelEnv
 
-from packhunt.sim import swarm
 from packhunt.sim.actions import ACTION_NAMES
 from packhunt.core.env import PackHuntEnv, StackedState, actor_env, stack
 from packhunt.params import ConfigError, EnvConfig, EnvParams
 from packhunt.sim.outcome import Outcome, outcome_name
 from packhunt.sim.state import EnvState
 from packhunt.viz import plots
-from packhunt.wrappers.spaces import actor_settings, core_env, observation_bounds, state_bounds
+from packhunt.wrappers.spaces import (actor_settings, core_env, next_roles, observation_bounds, state_bounds,
+                                      world_state)
 
 RENDER_DPI = 80
 # The head of _pack's int array: terminated, truncated, the outcome, the attack group, the steps of dt so far.
@@ -59,7 +59,7 @@ def _pack(core, state, params: EnvParams, obs, reward, terminated, truncated):
     are those the next step gives, from the enemy's x in ``state``.
     """
     world = core.core_state(state)
-    attacker, _, is_backup = swarm.roles(world.enemy_pos[0], params.field_length, core.n_groups, core.config.grouping)
+    attacker, is_backup = next_roles(core, state, params)
     floats = jnp.concatenate([obs, jnp.reshape(reward, (-1, 1))], axis=1).astype(jnp.float32)
     flags = jnp.stack([terminated, truncated, world.outcome, attacker, world.step]).astype(jnp.int32)
     return floats, jnp.concatenate([flags, is_backup.astype(jnp.int32)])
@@ -110,7 +110,7 @@ def _compiled_step(core):
         return key, state, _pack(core, state, params, obs, reward, terminated, truncated)
 
     def global_state(state):
-        return core.global_state(state).reshape(-1)
+        return world_state(core, state)
 
     return jax.jit(step), jax.jit(global_state)
 

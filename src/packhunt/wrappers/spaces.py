@@ -1,6 +1,6 @@
 """What the wrappers share: the observation and state spaces' bounds, the actor's settings and the plain env a
-checkpoint's policy plays in, in its world (PettingZoo, the Gymnasium vector env and its SB3 adapter all build on
-these)."""
+checkpoint's policy plays in, in its world, the world state a centralised critic sees and the roles an agent acts
+in (PettingZoo, JaxMARL, the Gymnasium vector env and its SB3 adapter all build on these)."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ import numpy as np
 from packhunt.core.env import make
 from packhunt.params import check_positive_int
 from packhunt.params import UAVS_PER_GROUP, EnvParams
+from packhunt.sim import swarm
 from packhunt.train.checkpoint import play_settings, read_config
 from packhunt.train.play import plain_env
 
@@ -127,3 +128,17 @@ def core_env(scenario: str, groups: int | None, action_space: str, checkpoint, p
         return make(scenario, groups=groups, action_space=action_space, **params)
     return plain_env(read_config(checkpoint), scenario, groups, "own",
                      lambda message: warnings.warn(f"checkpoint {checkpoint}: {message}"), **params)
+
+
+def world_state(env, state):
+    """The centralised critic's input, every group's flattened: ``[G * global_state_size]`` (``env.global_state``, the
+    trainer's critic input; PettingZoo's ``state()``, JaxMARL's ``obs["world_state"]``), within :func:`state_bounds`."""
+    return env.global_state(state).reshape(-1)
+
+
+def next_roles(env, state, params: EnvParams):
+    """``(attack_group [], uav_is_backup [k])``: the roles the next step of ``env`` from ``state`` gives (from the
+    enemy's x, :func:`packhunt.sim.swarm.roles`), i.e. whose actions that step ignores (decision E2)."""
+    attacker, _, is_backup = swarm.roles(env.core_state(state).enemy_pos[0], params.field_length, env.n_groups,
+                                         env.config.grouping)
+    return attacker, is_backup
