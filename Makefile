@@ -20,8 +20,10 @@ venv: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) --dist loadgroup -m "not slow" tests
 
-# Every test, the slow ones included (what CI runs).
+# Every test, the slow ones included (what CI runs), with the optional jaxmarl that tests/test_jaxmarl.py needs (make
+# test skips those tests where it is not installed).
 test-all: $(STAMP)
+	$(PIP) install -q -c constraints.txt -e '.[dev,jaxmarl]'
 	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) --dist loadgroup tests
 
 # The main job: Tables 3-5 and Figures 17-23 from the shipped checkpoints, ours beside the paper's -> results/REPORT.md.

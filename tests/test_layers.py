@@ -20,7 +20,7 @@ LAYERS = (
     ("",),  # facts and helpers: params, param_fields, choices, geometry, io, fields, assignments, version
     ("sim",),  # every equation family
     ("core", "viz"),  # the world: the functional env and its wrappers of the core, scripted policies, episodes; pictures
-    ("wrappers", "train"),  # other libraries' interfaces over the core (PettingZoo, Gymnasium vector, SB3); the learner
+    ("wrappers", "train"),  # other libraries' interfaces over the core (PettingZoo, JaxMARL, Gymnasium vector, SB3); the learner
     ("app",),  # the application layer: trained policies, result cells
     ("frontends",),  # report, sweep, export: they never import one another; then cli over them
 )

@@ -1,8 +1,9 @@
 """The wrappers for other libraries, over one shared module of spaces (:mod:`packhunt.wrappers.spaces`): PettingZoo
-(:func:`parallel_env`), the Gymnasium vector env (:func:`make_vector_env`) and its Stable-Baselines3 adapter
+(:func:`parallel_env`), JaxMARL (:func:`jaxmarl_env`, a ``MultiAgentEnv``; jaxmarl is optional, imported only when
+asked for), the Gymnasium vector env (:func:`make_vector_env`) and its Stable-Baselines3 adapter
 (:class:`PackHuntSB3VecEnv`, :func:`sb3_policy`; they import torch and SB3, so only when asked for).
 
-    from packhunt.wrappers import make_vector_env, parallel_env
+    from packhunt.wrappers import jaxmarl_env, make_vector_env, parallel_env
 
 Each name is imported on first use, so ``import packhunt.wrappers`` loads none of those libraries.
 """
@@ -10,7 +11,8 @@ Each name is imported on first use, so ``import packhunt.wrappers`` loads none o
 import importlib
 
 _HOMES = {"parallel_env": "pettingzoo", "PackHuntParallelEnv": "pettingzoo", "make_vector_env": "vector",
-          "PackHuntVectorEnv": "vector", "PackHuntSB3VecEnv": "sb3", "sb3_policy": "sb3", "sb3_actor": "sb3"}
+          "PackHuntVectorEnv": "vector", "PackHuntSB3VecEnv": "sb3", "sb3_policy": "sb3", "sb3_actor": "sb3",
+          "jaxmarl_env": "jaxmarl", "PackHuntJaxMARLEnv": "jaxmarl"}
 
 
 def __getattr__(name):
