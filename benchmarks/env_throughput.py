@@ -1,4 +1,4 @@
-"""Environment throughput: packhunt's group env against JaxMARL's MPE simple_tag, same harness.
+"""Environment throughput: packhunt's group env against JaxMARL's MPE simple_tag, and against itself as a JaxMARL env.
 
 Both environments run under one harness: ``jax.jit`` of a ``jax.lax.scan`` over steps of a
 ``jax.vmap`` over the batch; every step draws uniformly random actions inside the scan, steps
@@ -10,6 +10,10 @@ per-env checksum so XLA cannot drop any of the step's work.
 * JaxMARL: ``jaxmarl.make("MPE_simple_tag_v3", num_adversaries=4, num_good_agents=1)`` with
   its other defaults (its ``step`` auto-resets); actions a dict of one ``Discrete`` sample per
   agent (5 agents).
+* packhunt-jaxmarl: the same group env as a JaxMARL ``MultiAgentEnv``
+  (:func:`packhunt.wrappers.jaxmarl.jaxmarl_env`) inside JaxMARL's ``LogWrapper``, as JaxMARL's baselines run an env
+  (its ``step`` auto-resets); the same actions as packhunt's, one dict entry per agent. Its agent-steps/s over
+  packhunt's is the wrapper's cost (issue 36's target: at least 80% at batch 4096).
 
 Agent-steps = batch x steps x agents (4 for packhunt, 5 for simple_tag). For every (env, batch)
 the rollout is traced and compiled once (reported separately, not in the throughput): a
@@ -19,7 +23,7 @@ warmed up, a few runs estimate the time per step, then a fixed number of steps c
 about ``--seconds`` is timed ``--repeats`` times with ``block_until_ready``; the best is kept.
 
     python benchmarks/env_throughput.py [--batches 1,64,1024,4096,16384] [--repeats 3]
-                                        [--seconds 1.5] [--json OUT]
+                                        [--seconds 1.5] [--envs packhunt,jaxmarl,packhunt-jaxmarl] [--json OUT]
 """
 
 from __future__ import annotations
@@ -203,6 +207,30 @@ def jaxmarl_fns():
     return (reset_fn, step_fn, sample_fn, len(agents)), None
 
 
+def packhunt_jaxmarl_fns():
+    """packhunt's group as a JaxMARL env in JaxMARL's ``LogWrapper``; ``None`` (with the reason) without jaxmarl."""
+    try:
+        with _quiet_stdout():  # jaxmarl prints on import
+            from jaxmarl.wrappers.baselines import LogWrapper
+
+            from packhunt.wrappers.jaxmarl import jaxmarl_env
+
+            env = LogWrapper(jaxmarl_env("group", action_space="bio"))
+    except Exception as err:  # ImportError: no jaxmarl
+        return None, f"{type(err).__name__}: {err}"
+    agents, n_actions = list(env.agents), env.action_space(env.agents[0]).n
+
+    def sample_fn(key):  # packhunt's draw, one entry per agent
+        ids = jax.random.randint(key, (len(agents),), 0, n_actions)
+        return {agent: ids[i] for i, agent in enumerate(agents)}
+
+    return (env.reset, env.step, sample_fn, len(agents)), None
+
+
+ENVS = {"packhunt": lambda: (packhunt_fns(), None), "jaxmarl": jaxmarl_fns, "packhunt-jaxmarl": packhunt_jaxmarl_fns}
+WRAPPER_TARGET = 0.8  # the JaxMARL wrapper's agent-steps/s over packhunt's own at batch 4096 (issue 36)
+
+
 # -- reporting --------------------------------------------------------------------------------
 def _fmt(x):
     if x is None:
@@ -216,9 +244,28 @@ def _fmt(x):
     return f"{x:.0f}"
 
 
+def wrapper_report(rows) -> list[str]:
+    """The JaxMARL wrapper's agent-steps/s beside packhunt's own, batch by batch, and its ratio at 4096."""
+    by = {(r["env"], r["batch"]): r["agent_steps_per_s"] for r in rows}
+    batches = sorted(b for env, b in by if env == "packhunt-jaxmarl" and ("packhunt", b) in by)
+    if not batches:
+        return []
+    lines = ["", "| batch | packhunt agent-steps/s | as a JaxMARL env in LogWrapper | ratio (wrapper/packhunt) |",
+             "|---:|---:|---:|---:|"]
+    for b in batches:
+        own, wrapped = by[("packhunt", b)], by[("packhunt-jaxmarl", b)]
+        lines.append(f"| {b} | {_fmt(own)} | {_fmt(wrapped)} | {wrapped / own:.0%} |")
+    if 4096 in batches:
+        ratio = by[("packhunt-jaxmarl", 4096)] / by[("packhunt", 4096)]
+        verdict = "meets" if ratio >= WRAPPER_TARGET else "misses"
+        lines += ["", f"At batch 4096 the JaxMARL wrapper ran at {ratio:.0%} of packhunt's agent-steps/s ({verdict} "
+                      f"the target of {WRAPPER_TARGET:.0%})."]
+    return lines
+
+
 def report(rows, jaxmarl_note):
     by = {(r["env"], r["batch"]): r for r in rows}
-    batches = sorted({r["batch"] for r in rows})
+    batches = sorted({r["batch"] for r in rows if r["env"] != "packhunt-jaxmarl"})
     lines = [
         "| batch | packhunt agent-steps/s | JaxMARL agent-steps/s | ratio (packhunt/JaxMARL) "
         "| packhunt env-steps/s | JaxMARL env-steps/s |",
@@ -238,12 +285,13 @@ def report(rows, jaxmarl_note):
         "| env | batch | scan length | timed steps | trace+compile s | best s | all repeats s |",
         "|---|---:|---:|---:|---:|---:|---|",
     ]
-    for r in sorted(rows, key=lambda r: (r["env"] != "packhunt", r["batch"])):
+    for r in sorted(rows, key=lambda r: (list(ENVS).index(r["env"]), r["batch"])):
         reps = ", ".join(f"{t:.3f}" for t in r["times_s"])
         lines.append(
             f"| {r['env']} | {r['batch']} | {r['scan_length']} | {r['steps']} "
             f"| {r['compile_s']:.2f} | {r['best_s']:.3f} | {reps} |"
         )
+    lines += wrapper_report(rows)
     if jaxmarl_note:
         lines += ["", f"JaxMARL not measured: {jaxmarl_note}"]
     return "\n".join(lines)
@@ -261,6 +309,7 @@ def main(argv=None):
     parser.add_argument("--batches", default="1,64,1024,4096,16384", help="comma-separated batch sizes")
     parser.add_argument("--repeats", type=int, default=3, help="timed repeats per measurement (best kept)")
     parser.add_argument("--seconds", type=float, default=1.5, help="target seconds per timed measurement")
+    parser.add_argument("--envs", default=",".join(ENVS), help=f"comma-separated, of {', '.join(ENVS)}")
     parser.add_argument("--json", metavar="OUT", help="also write the results as JSON to OUT")
     args = parser.parse_args(argv)
     try:
@@ -274,13 +323,18 @@ def main(argv=None):
     if args.seconds <= 0:
         parser.error("--seconds must be > 0")
 
-    envs = {"packhunt": packhunt_fns()}
-    jm, jaxmarl_note = jaxmarl_fns()
-    if jm is None:
-        print(f"jaxmarl is not importable ({jaxmarl_note}); reporting packhunt only.", file=sys.stderr)
-        print("Install it with: pip install jaxmarl==0.2.0", file=sys.stderr)
-    else:
-        envs["jaxmarl"] = jm
+    names = [name.strip() for name in args.envs.split(",") if name.strip()]
+    if not names or set(names) - set(ENVS):
+        parser.error(f"--envs {args.envs!r}: expected some of {', '.join(ENVS)}")
+    envs, jaxmarl_note = {}, None
+    for name in [n for n in ENVS if n in names]:
+        fns, note = ENVS[name]()
+        if fns is None:
+            jaxmarl_note = note
+            print(f"{name}: jaxmarl is not importable ({note}); not measured.", file=sys.stderr)
+            print("Install it with: pip install 'packhunt[jaxmarl]' (jaxmarl==0.2.0)", file=sys.stderr)
+        else:
+            envs[name] = fns
 
     cpu_count = os.cpu_count()
     affinity = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else cpu_count
@@ -303,7 +357,7 @@ def main(argv=None):
             r = finish(prep)
             rows.append(r)
             print(
-                f"  {r['env']:8s} batch {b:6d}: {r['steps']:7d} steps in {r['best_s']:.3f} s -> "
+                f"  {r['env']:16s} batch {b:6d}: {r['steps']:7d} steps in {r['best_s']:.3f} s -> "
                 f"{_fmt(r['agent_steps_per_s'])} agent-steps/s (compile {r['compile_s']:.2f} s)",
                 file=sys.stderr,
                 flush=True,
@@ -326,7 +380,8 @@ def main(argv=None):
             "cpus_usable": affinity,
             "python": platform.python_version(),
             "machine": platform.machine(),
-            "jaxmarl": None if jm is None else "MPE_simple_tag_v3(num_adversaries=4, num_good_agents=1)",
+            "jaxmarl": "MPE_simple_tag_v3(num_adversaries=4, num_good_agents=1)" if "jaxmarl" in envs else None,
+            "packhunt-jaxmarl": "LogWrapper(jaxmarl_env('group'))" if "packhunt-jaxmarl" in envs else None,
             "jaxmarl_note": jaxmarl_note,
             "args": vars(args),
             "results": rows,
