@@ -5,6 +5,7 @@ over it, jitted and vmapped over 1024 envs. Skipped where jaxmarl is not install
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -27,7 +28,8 @@ from packhunt.wrappers import jaxmarl_env  # noqa: E402
 from packhunt.wrappers.jaxmarl import PackHuntJaxMARLEnv  # noqa: E402
 from packhunt.wrappers.spaces import world_state  # noqa: E402
 
-SCRATCH = Path(__file__).resolve().parents[1] / "checkpoints" / "bio-scratch"  # decides every 5 steps of dt
+ROOT = Path(__file__).resolve().parents[1]
+SCRATCH = ROOT / "checkpoints" / "bio-scratch"  # decides every 5 steps of dt
 BATCH = 1024
 T_MAX = 2.0  # 10 steps of dt: episodes end (time out at the latest) inside the tests' short rollouts
 
@@ -163,3 +165,18 @@ def test_packhunt_works_without_jaxmarl():
             "try:\n    packhunt.wrappers.jaxmarl_env\nexcept ImportError as err:\n    print(err)\n")
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
     assert "pip install 'packhunt[jaxmarl]'" in result.stdout
+
+
+@pytest.mark.slow
+def test_the_readmes_training_loop_runs():
+    """The README's JaxMARL loop (the block tagged ``# readme: jaxmarl-loop``, which tests/test_readme.py leaves out) as
+    written, its minute cut to a few seconds."""
+    blocks = [b for b in re.findall(r"```python\n(.*?)```", (ROOT / "README.md").read_text(), flags=re.S)
+              if b.startswith("# readme: jaxmarl-loop\n")]
+    assert len(blocks) == 1
+    budget = "SECONDS, NUM_ENVS, NUM_STEPS, GAMMA, LAMBDA = 60,"
+    assert blocks[0].count(budget) == 1
+    namespace: dict = {}
+    exec(compile(blocks[0].replace(budget, budget.replace("60", "5")), "README.md: JaxMARL", "exec"), namespace)
+    ended, won, returns = sum(namespace["counts"])
+    assert len(namespace["counts"]) >= 1 and 0 <= won <= ended and np.isfinite(returns)

@@ -2,7 +2,8 @@
 
 - Every Python block runs here, each in its own test, found by the section it sits in (not by its index): the ONNX
   one in tests/test_export.py::test_readme_example (beside a model exported by the README's command, without JAX),
-  the blocks tagged ``# readme: ...`` (SB3, RLlib) in tests/test_clients.py (``make test-clients``).
+  the blocks tagged ``# readme: ...``: SB3's and RLlib's in tests/test_clients.py (``make test-clients``), the JaxMARL
+  training loop in tests/test_jaxmarl.py (slow, with jaxmarl: ``make test-all``).
 - Every shell command it shows (the lines of its ```sh blocks, and its inline `packhunt ...`, `make ...` and script
   commands) is in :data:`PLAN`, parses with the CLI's parser (a make target: ``make -n`` and the commands of its
   recipe), and names paths that exist (or that a command before it makes). Those that take a minute or less run
@@ -33,6 +34,7 @@ from packhunt.train import runner
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 CLIENT_TAGS = {"sb3-recipe", "rllib-recipe"}  # tests/test_clients.py runs these (in .venv-clients) and checks their text
+JAXMARL_TAGS = {"jaxmarl-loop"}  # tests/test_jaxmarl.py runs it (slow: a minute of training, cut short; needs jaxmarl)
 FENCE = re.compile(r"^```(\w*)\n(.*?)^```\n", re.M | re.S)
 HEADING = re.compile(r"^(##+) (.+)$", re.M)
 ENDED = ("success", "exposed", "timeout")
@@ -92,7 +94,7 @@ def test_every_python_block_is_tested():
     tagged = {re.match(r"# readme: (\S+)", code).group(1) for code in blocks.values() if code.startswith("# readme: ")}
     onnx = [key for key, code in blocks.items() if "onnxruntime" in code]
     rest = {key for key, code in blocks.items() if not code.startswith("# readme: ") and key not in onnx}
-    assert tagged == CLIENT_TAGS and onnx == ["ONNX export #0"] and rest == set(BLOCK_CHECKS)
+    assert tagged == CLIENT_TAGS | JAXMARL_TAGS and onnx == ["ONNX export #0"] and rest == set(BLOCK_CHECKS)
 
 
 @pytest.mark.parametrize("key", list(BLOCK_CHECKS))
