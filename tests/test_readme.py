@@ -17,6 +17,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -29,7 +30,7 @@ from unittest import mock
 import pytest
 
 from packhunt.frontends.cli import build_parser, main
-from packhunt.train import runner
+from packhunt.train import checkpoint, runner
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -231,12 +232,33 @@ class _Built(Exception):
 
 def _check_train_config(argv: list[str]) -> None:
     """``packhunt train ARGV`` builds its config (every ``--param`` a training parameter or an EnvParams field, each
-    value allowed) as the CLI builds it; the trainer is stubbed out, so nothing trains."""
+    value allowed) as the CLI builds it; the trainer is stubbed out, so nothing trains. A ``--resume`` reads the
+    config of the run that a train command before it in the README or the docs started in its ``--out``."""
     def trainer(config, *args, **kwargs):
         raise _Built(config)
 
-    with mock.patch.object(runner, "train", trainer), pytest.raises(_Built):
-        main(argv)
+    with mock.patch.object(runner, "train", trainer), contextlib.ExitStack() as stack:
+        if "--resume" in argv:
+            stored = _started_config(vars(build_parser().parse_args(argv))["out"])
+            stack.enter_context(mock.patch.object(checkpoint, "list_checkpoints", lambda folder: [Path("ckpt")]))
+            stack.enter_context(mock.patch.object(checkpoint, "latest_valid", lambda folder, warn=None: "ckpt"))
+            stack.enter_context(mock.patch.object(checkpoint, "read_config", lambda path, warn=None: stored))
+        with pytest.raises(_Built):
+            main(argv)
+
+
+def _started_config(out: str):
+    """The config of the first train command (without --resume) of the README or the docs into ``out``."""
+    for command in [*readme_commands(), *docs_commands()]:
+        words = _packhunt_words(command)
+        if words and words[1:2] == ["train"] and "--resume" not in words and "--help" not in words \
+                and vars(build_parser().parse_args(words[1:]))["out"] == out:
+            try:
+                with mock.patch.object(runner, "train", lambda config, *a, **k: (_ for _ in ()).throw(_Built(config))):
+                    main(words[1:])
+            except _Built as built:
+                return built.args[0]
+    raise AssertionError(f"train --resume --out {out}: no train command before it starts that run")
 
 
 def _check_script(words: list[str]) -> None:
