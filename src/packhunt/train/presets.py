@@ -17,18 +17,23 @@ PRESETS: dict[str, dict[str, Any]] = {
         "warm_start.warmup_chunks": 0, "evaluation.scenario": "both", "evaluation.enemy_max_accels": (0.45, 0.75, 0.9),
         "evaluation.every": 1, "run.total_steps": 81_920,
     },
-    # Learning from scratch (decisions T18, T19, T22-T25): no teacher; a decision every 5 steps (1 s); a curriculum
-    # on the enemy's a_max from 0.15 (our UAVs then twice as fast) up to 1.0, raised by 0.05 each time the sampled
-    # policy wins 80% of fresh episodes at its level in the group and in the swarm of 12, from 0.6 on played over
-    # [level - 0.15, level]; 128 swarms of 3 groups beside the 512 groups in PPO's rollout; eq. (48)'s potential
-    # form (decision T24); a stronger PPO update than fast's (4 epochs x 8 minibatches, no value clipping, constant
-    # learning rate); 16M decisions; best.ckpt chosen on the sampled held-out episodes of the group and the swarm.
+    # Learning from scratch (decisions T18, T19, T22-T25, T28-T32): no teacher; a decision every 5 steps (1 s); two
+    # stacked frames read as motion (T28); a curriculum on the enemy's a_max from 0.15 (our UAVs then twice as fast)
+    # up to 1.0, raised by 0.05 each time the sampled policy wins 80% of fresh episodes at its level in the group and
+    # 70% in the swarm of 12 (T30), from 0.6 on played over [level - 0.15, level], and half the envs over [0.45,
+    # level] so the slow enemies stay played (T31); 128 swarms of 3 groups beside the 512 groups in PPO's rollout;
+    # eq. (48)'s potential form (T24); a stronger PPO update than fast's (4 epochs x 8 minibatches, no value
+    # clipping, constant learning rate); entropy 0.01 -> 0.001 over the run (T29); 24M decisions; best.ckpt chosen on
+    # the sampled held-out episodes of the group and the swarm at 0.45 / 0.75 / 0.9, every 2 chunks (T32).
     "scratch": {
-        "warm_start.teacher": "none", "reward": "potential", "actor.decision_period": 5, "curriculum.start": 0.15,
-        "enemy_max_accel": 1.0, "enemy_max_accel_spread": (0.15, 0.0), "curriculum.spread_from": 0.6,
-        "curriculum.scenario": "both", "ppo.swarm_envs": 128, "evaluation.mode": "sampled",
-        "evaluation.scenario": "both", "evaluation.enemy_max_accels": (0.45, 0.75), "ppo.num_epochs": 4,
-        "ppo.num_minibatches": 8, "ppo.clip_value": False, "ppo.anneal_lr": False, "run.total_steps": 16_000_000,
+        "warm_start.teacher": "none", "reward": "potential", "actor.decision_period": 5, "actor.obs_stack": 2,
+        "actor.input": "motion", "curriculum.start": 0.15, "enemy_max_accel": 1.0,
+        "enemy_max_accel_spread": (0.15, 0.0), "curriculum.spread_from": 0.6, "curriculum.scenario": "both",
+        "curriculum.swarm_threshold": 0.7, "curriculum.floor_share": 0.5, "ppo.swarm_envs": 128,
+        "evaluation.mode": "sampled", "evaluation.greedy": False, "evaluation.every": 2,
+        "evaluation.scenario": "both", "evaluation.enemy_max_accels": (0.45, 0.75, 0.9), "ppo.num_epochs": 4,
+        "ppo.num_minibatches": 8, "ppo.clip_value": False, "ppo.anneal_lr": False, "ppo.ent_coef_end": 0.001,
+        "ppo.ent_decay_steps": 24_000_000, "run.total_steps": 24_000_000,
     },
     # Table 2 read in Unity ML-Agents' terms: buffer 10240 agent samples = 40 envs x 64 steps x 4 UAVs, minibatch
     # 1024 -> 10 minibatches; ML-Agents' PPO defaults for the rest.
