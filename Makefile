@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 PIP := $(BIN)/python -m pip
 PYTEST_WORKERS ?= 2
 
-.PHONY: venv test test-all reproduce reproduce-quick report-invariant demo bench-env bench-eval bench-train baselines train-curves train-check train-scratch-check scratch-runs stability-check ablation-reward ablation-grouping bench-vector test-clients test-viewer clean
+.PHONY: venv test test-all reproduce reproduce-quick report-invariant demo bench-env bench-eval bench-train baselines train-curves train-check scratch-check scratch-runs stability-check ablation-reward ablation-grouping bench-vector test-clients test-viewer clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -101,16 +101,21 @@ train-curves: $(STAMP)
 train-check: $(STAMP)
 	$(BIN)/python benchmarks/train_check.py --out runs/train-check
 
-# Acceptance of learning from scratch: one bio seed of the scratch preset, no teacher and no demonstrations anywhere,
-# then 1000 fresh episodes at a_max 0.45, greedy and sampled; fails below the paper's 97% in either mode.
-train-scratch-check: $(STAMP)
-	$(BIN)/python benchmarks/train_check.py --preset scratch --out runs/train-scratch-check
-
-# The shipped runs from scratch: seeds 0, 1, 2 of SPACE (bio or original), each its own resumable run of the scratch
-# preset (runs/SPACE-scratch-sN), then stacked into checkpoints/SPACE-scratch with its COMMAND.md.
+# Acceptance of learning from scratch: one seed (SEED) of SPACE with the scratch preset, no teacher and no
+# demonstrations anywhere, then 1000 fresh episodes a cell, sampled, the group and the swarm of 12 at every a_max of
+# Tables 4 and 5: PASS or FAIL against the per-seed targets, with every cell's margin. FMA=off trains under another
+# rounding (XLA's fused multiply-add off, as tests/conftest.py's rerun_without_fma).
 SPACE ?= bio
+SEED ?= 0
+FMA ?= on
+scratch-check: $(STAMP)
+	$(BIN)/python benchmarks/scratch_check.py --space $(SPACE) --seed $(SEED) --fma $(FMA) \
+		--json runs/scratch-check-$(SPACE)-s$(SEED)-fma$(FMA).json
+
+# The shipped runs from scratch: seeds 0-4 of SPACE (bio or original), each its own resumable run of the scratch
+# preset (runs/SPACE-scratch-sN), then stacked into checkpoints/SPACE-scratch with its COMMAND.md.
 scratch-runs: $(STAMP)
-	$(BIN)/python benchmarks/ship_scratch.py --space $(SPACE) --seeds 0,1,2
+	$(BIN)/python benchmarks/ship_scratch.py --space $(SPACE) --seeds 0,1,2,3,4
 
 # Plain PPO with the scratch recipe's update, started from the shipped scratch policy and its critic at a fixed enemy
 # a_max 0.45: the sampled policy must stay >= 95% on 1000 fresh group episodes after every chunk of 5M decisions.

@@ -4,7 +4,6 @@ sampled.
 
     .venv/bin/python benchmarks/train_check.py --out runs/train-check                  # make train-check
     .venv/bin/python benchmarks/train_check.py --preset scratch --out runs/train-scratch-check
-                                                                                       # make train-scratch-check
     .venv/bin/python benchmarks/train_check.py --preset scratch --seeds 3 --param seed_axis=map --out runs/scratch-3
                                                                                        # every seed of one program
 
