@@ -26,7 +26,10 @@ import dataclasses
 import inspect
 import math
 import numbers
+import os
+import tempfile
 import textwrap
+from pathlib import Path
 from typing import Any, Callable
 
 from packhunt.choices import ConfigError
@@ -254,6 +257,32 @@ def check_flag(rule: Rule, flag: str, value):
     if value is not None and not rule.accepts(value):
         raise FieldError(f"{flag} {value} is out of range; allowed: {rule.describe()}")
     return value
+
+
+def check_output(flag: str, path, folder: bool = False):
+    """An output path checked before any work, and returned (None, a flag not given, passes): a file's path must not
+    be a folder, and its folder (``folder``: the path itself) must be one that exists or can be made, by this user;
+    :class:`FieldError` naming ``flag`` otherwise. Nothing is left: the test writes a probe file and removes it."""
+    if path is None:
+        return path
+    target = Path(path)
+    if not folder and target.is_dir():
+        raise FieldError(f"{flag} {path}: is a folder; allowed: a file's path")
+    if folder and target.exists() and not target.is_dir():
+        raise FieldError(f"{flag} {path}: is a file; allowed: a folder, or a path where one can be made")
+    existing = target if folder else target.parent
+    existing = existing if str(existing) else Path(".")
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise FieldError(f"{flag} {path}: {existing} is a file, so no folder can be made there")
+    try:  # a probe file, removed at once: os.access says yes to root, also where nothing can be written
+        handle, probe = tempfile.mkstemp(prefix=".packhunt-probe-", dir=existing)
+        os.close(handle)
+        os.unlink(probe)
+    except OSError as err:
+        raise FieldError(f"{flag} {path}: nothing can be written in {existing} ({err.strerror or err})") from None
+    return path
 
 
 def coerce_rule(rule: Rule, value, name: str, *, text: bool = False):

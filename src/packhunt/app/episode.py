@@ -66,9 +66,10 @@ def run_scripted(scenario: str = "group", groups: int | None = None, action_spac
     return Episode(simulate(env, params, scripted, key_run, state, n_steps), state, env, params, policy, seed)
 
 
-def write_files(episode: Episode, trajectory=None, plot=None, curves=None, animate=None, html=None) -> None:
+def write_files(episode: Episode, trajectory=None, plot=None, curves=None, animate=None, html=None) -> list[str]:
     """The files of ``episode`` asked for: the arrays (:func:`save_trajectory`), the trajectory plot (like Figures
-    20/22), the curves of speeds and distances (21/23), the GIF (Videos S1/S2), the page that plays it offline."""
+    20/22), the curves of speeds and distances (21/23), the GIF (Videos S1/S2), the page that plays it offline.
+    Returns the paths written, in that order."""
     traj, env, params, dt, base = episode.traj, episode.env, episode.params, episode.env.config.dt, episode.base
     if trajectory:
         save_trajectory(trajectory, traj, base, dt)
@@ -85,6 +86,7 @@ def write_files(episode: Episode, trajectory=None, plot=None, curves=None, anima
                            title=f"packhunt simulate: {env.config.scenario} of {env.n_uavs} UAVs, policy "
                                  f"{episode.policy}, a_max^enemy {float(params.enemy_max_accel):g} m/s\u00b2, seed "
                                  f"{episode.seed}")
+    return [str(path) for path in (trajectory, plot, curves, animate, html) if path]
 
 
 def summary(episode: Episode) -> dict:

@@ -168,6 +168,8 @@ def parse_values(text: str, name: str, kind=float, low=None) -> list:
     text = str(text).strip()
     try:
         values = _range_values(text, name) if ":" in text and kind is float else [kind(x) for x in text.split(",") if x.strip()]
+    except ConfigError:  # a range whose numbers read but do not make one (ConfigError is a ValueError)
+        raise
     except ValueError:
         what = "integers, e.g. 1,3,6" if kind is int else "numbers: A, A,B,... or START:STOP:STEP"
         raise ConfigError(f"{name} {text!r} is malformed; expected {what}") from None

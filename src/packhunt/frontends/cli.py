@@ -17,7 +17,7 @@ import sys
 
 from packhunt.assignments import parse_assignments
 from packhunt.choices import ACTION_SPACES, MODES, SCENARIOS, SWARM_GROUPS, ConfigError, default_groups
-from packhunt.fields import Rule, check_flag
+from packhunt.fields import Rule, check_flag, check_output
 from packhunt.train.interrupt import EXIT_CODE
 
 AT_LEAST_ONE = Rule(int, ge=1, terse=True)
@@ -209,7 +209,7 @@ def _eval_arguments(ev) -> None:
     ev.add_argument("--out", metavar="DIR", help="write eval.csv, eval.json and eval.md of every cell to DIR")
     ev.add_argument("--episodes", type=int, default=1000, help="fresh episodes a cell (default 1000)")
     ev.add_argument("--seed", type=int, default=0, help="PRNG seed of the episodes (default 0)")
-    ev.add_argument("--mode", choices=[*MODES, "both"], default="both", help="action selection of a checkpoint")
+    ev.add_argument("--mode", choices=[*MODES, "both"], default="both", help="action selection of a checkpoint: greedy (argmax), sampled, or both (the default: a cell each)")
     ev.add_argument("--seed-index", type=int, default=0, help="which of a multi-seed run's policies (default 0)")
     ev.add_argument("--param", action="append", metavar="NAME=VALUE", help="override an environment parameter")
     ev.add_argument("--json", action="store_true", help="print one JSON object (the progress goes to stderr)")
@@ -282,6 +282,7 @@ def _warner(command: str):
 
 def cmd_export(args) -> int:
     """``packhunt export``: a checkpoint's actor as an ONNX model (:func:`~packhunt.frontends.export.export_checkpoint`)."""
+    check_output("--out", args.out)
     from packhunt.frontends.export import export_checkpoint
 
     info = export_checkpoint(args.checkpoint, args.out, args.seed_index, _warner("export"))
@@ -293,6 +294,7 @@ def cmd_export(args) -> int:
 
 def cmd_train(args) -> int:
     """``packhunt train``: a run of the preset, the flags and ``--param`` on top (:func:`~packhunt.train.runner.train`)."""
+    check_output("--out", args.out, folder=True)
     from packhunt.app import training
     from packhunt.train.config import training_overrides
     from packhunt.train.runner import train
@@ -351,6 +353,8 @@ def cmd_eval(args) -> int:
     """``packhunt eval``: the grid of a checkpoint or a scripted policy (:func:`~packhunt.app.evaluation.plan`)."""
     accels, groups = _eval_axes(args)
     _check_html_flags(args, accels, groups)
+    check_output("--out", args.out, folder=True)
+    check_output("--html", args.html)
     from packhunt.app import evaluation, results
 
     grid = evaluation.plan(args.checkpoint, args.policy, action_space=args.action_space, scenario=args.scenario,
@@ -380,6 +384,7 @@ def cmd_sweep(args) -> int:
     """``packhunt sweep``: a sweep.toml grid of runs (:func:`packhunt.frontends.sweep.run_sweep`)."""
     if args.address is not None and args.backend != "ray":
         raise ConfigError("--address is for --backend ray")
+    check_output("--out", args.out, folder=True)
     from packhunt.frontends.sweep import load_config, print_table, run_sweep
 
     config = load_config(args.config)
@@ -411,6 +416,7 @@ def cmd_reproduce(args) -> int:
         check_flag(AT_LEAST_ONE, f"--{name.replace('_', '-')}", getattr(args, name))
     if args.seed_index is not None and not args.checkpoints:
         raise ConfigError("--seed-index picks a seed of each --checkpoint; give --checkpoint PATH too")
+    check_output("--out", args.out, folder=True)
     from packhunt.app.retrain import retrain
     from packhunt.frontends.report import ReportConfig, build_report
 
@@ -429,6 +435,10 @@ def cmd_simulate(args) -> int:
     if args.groups is not None:
         _check_group_scenario(args.scenario, [args.groups], args.groups)
     check_flag(AT_LEAST_ONE, "--steps", args.steps)
+    outputs = {"--trajectory": args.trajectory, "--plot": args.plot, "--curves": args.curves,
+               "--animate": args.animate, "--html": args.html}
+    for flag, path in outputs.items():
+        check_output(flag, path)
     import json
 
     from packhunt.app import episode, results
@@ -436,8 +446,8 @@ def cmd_simulate(args) -> int:
     overrides = {"enemy_max_accel": args.enemy_accel, **parse_assignments(args.param)}
     played = episode.run_scripted(args.scenario, args.groups, args.action_space, args.policy, args.seed, args.steps,
                                   args.init, **overrides)
-    episode.write_files(played, args.trajectory, args.plot, args.curves, args.animate, args.html)
-    summary = episode.summary(played)
+    written = episode.write_files(played, args.trajectory, args.plot, args.curves, args.animate, args.html)
+    summary = dict(episode.summary(played), files=written)
     if args.json:
         print(json.dumps(summary))
     else:
@@ -446,13 +456,31 @@ def cmd_simulate(args) -> int:
             f"{args.scenario} of {played.env.n_uavs} UAVs, policy {args.policy}, enemy a_max "
             f"{summary['enemy_max_accel']:g} m/s², seed {args.seed}"
         )
+        for path in written:
+            print(f"wrote {path}")
     return 0
+
+
+def _unrecognized(parser, args, unknown: list[str]) -> None:
+    """Exit 2 under the command's own usage, naming the arguments it does not know and the closest flag of each."""
+    import difflib
+
+    command = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction)).choices[args.command]
+    flags = [s for action in command._actions for s in action.option_strings]
+    hints = []
+    for word in (w.split("=", 1)[0] for w in unknown if w.startswith("-")):
+        close = difflib.get_close_matches(word, flags, n=1)
+        if close:
+            hints.append(f"{word}: did you mean {close[0]}?")
+    command.error(f"unrecognized arguments: {' '.join(unknown)}" + ("; " + "; ".join(hints) if hints else ""))
 
 
 def main(argv: list[str] | None = None) -> int:
     """The ``packhunt`` command: parse ``argv`` (default ``sys.argv[1:]``), run its command; the exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:
+        _unrecognized(parser, args, unknown)
     args.argv = list(sys.argv[1:] if argv is None else argv)
     try:
         return args.func(args)
