@@ -204,3 +204,16 @@ def test_plan_line_counts_the_warm_start_on_top():
                            "envs x 128 steps)")
     assert "PPO 196,608 (12 chunks x 1 updates x 16,384 steps; total_steps 200,000 rounded up to whole chunks)" in line
     assert plan_line(config, 3, False).endswith("resuming at chunk 3 of 12")
+
+
+def test_a_progress_line_shows_the_curriculums_level():
+    from packhunt.train.progress import RunProgress
+
+    lines = []
+    progress = RunProgress("lines", say=lines.append)
+    progress.start_ppo(4, 0)
+    row = dict(success_rate=1.0, episodes=10, eval_success=float("nan"), curriculum_level=0.2)
+    progress.ppo_chunk(0, 1000, 50.0, [row])
+    progress.ppo_chunk(1, 2000, 50.0, [dict(row, curriculum_level=float("nan"))])  # no curriculum: no level
+    assert "success 100% at the curriculum's a_max 0.20, ETA" in lines[0]
+    assert "success 100%, ETA" in lines[1]

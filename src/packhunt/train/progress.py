@@ -45,8 +45,19 @@ def plan_line(config, start_chunk: int, warm_start: bool) -> str:
 
 
 def _success_text(rows: list[dict]) -> str:
+    """The chunk's training success, and the curriculum's level where there is one (the success is at that level,
+    so a scratch run's "success 100%" at a level of 0.2 says what it is)."""
     rates = [r["success_rate"] for r in rows if r["episodes"]]
-    return f"success {np.mean(rates):.0%}" if rates else "success -"
+    levels = [float(r["curriculum_level"]) for r in rows if _finite(r.get("curriculum_level"))]
+    level = f" at the curriculum's a_max {max(levels):.2f}" if levels else ""
+    return (f"success {np.mean(rates):.0%}" if rates else "success -") + level
+
+
+def _finite(value) -> bool:
+    try:
+        return np.isfinite(float(value))
+    except (TypeError, ValueError):
+        return False
 
 
 class RunProgress:
