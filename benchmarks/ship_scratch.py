@@ -48,7 +48,7 @@ def main(argv=None) -> int:
     commands = []
     for seed, folder in zip(seeds, folders):
         command = train_command(args.preset, args.space, seed, folder, args.param)
-        commands.append(" ".join([".venv/bin/packhunt"] + command[1:]))
+        commands.append(" ".join(["packhunt"] + command[1:]))
         print("$ " + commands[-1], flush=True)
         subprocess.run(command, check=True)
     out.mkdir(parents=True, exist_ok=True)

@@ -116,7 +116,7 @@ EXPORT = RUN + " (and tests/test_export.py::test_readme_example runs the ONNX sn
 PLAN = {
     "make reproduce": "parsed: 14.2 min",
     "make reproduce-quick": "parsed: the whole report at 100 episodes a cell, minutes",
-    ".venv/bin/packhunt reproduce --quick": "parsed: the whole report at 100 episodes a cell, minutes",
+    "packhunt reproduce --quick": "parsed: the whole report at 100 episodes a cell, minutes",
     "make test": "parsed: the test suite itself",
     "make test-all": "parsed: the test suite itself",
     "make demo": SLOW,
@@ -124,10 +124,10 @@ PLAN = {
     "nice -n 5 .venv-clients/bin/python examples/sb3_ppo.py --minutes 15 --seed 0": "parsed: trains for 15 min",
     "make bench-vector": "parsed: a throughput benchmark (timed repeats; meaningless beside the tests)",
     "packhunt export --checkpoint checkpoints/bio --out policy.onnx": EXPORT,
-    ".venv/bin/packhunt sweep --config examples/sweep.toml --out runs/sweep": "parsed: trains 8 runs of 100k env-steps",
-    ".venv/bin/packhunt sweep --config examples/sweep.toml --out runs/sweep --backend ray":
+    "packhunt sweep --config examples/sweep.toml --out runs/sweep": "parsed: trains 8 runs of 100k env-steps",
+    "packhunt sweep --config examples/sweep.toml --out runs/sweep --backend ray":
         "parsed: trains 8 runs of 100k env-steps on Ray",
-    ".venv/bin/packhunt simulate --scenario swarm --groups 3 --policy formation --enemy-accel 0.45 --seed 0 --plot "
+    "packhunt simulate --scenario swarm --groups 3 --policy formation --enemy-accel 0.45 --seed 0 --plot "
     "results/swarm.png --curves results/swarm-curves.png --json": SLOW,
     "packhunt simulate --help": RUN,
     "make test-viewer": "parsed: a test suite (headless Chromium)",
@@ -136,9 +136,9 @@ PLAN = {
 
 # The commands of docs/ that run as written here too (the others there train or evaluate for minutes).
 DOCS_RUNS = {
-    ".venv/bin/packhunt eval --checkpoint runs/bio --scenario swarm --groups 3 --enemy-accel 0.45 --episodes 1000 --json":
+    "packhunt eval --checkpoint runs/bio --scenario swarm --groups 3 --enemy-accel 0.45 --episodes 1000 --json":
         SLOW + " (checkpoints/bio-eq40, a run of the fast preset, stands in for the train command's 5.2 min run)",
-    ".venv/bin/packhunt eval --policy heuristic --scenario group --episodes 1000": SLOW,
+    "packhunt eval --policy heuristic --scenario group --episodes 1000": SLOW,
     "packhunt train --help": RUN,
 }
 
@@ -389,3 +389,14 @@ def test_links_resolve(page):
         if not path.exists() or (anchor and path.suffix == ".md" and anchor not in _anchors(path)):
             broken.append(link)
     assert broken == []
+
+
+def test_one_command_form():
+    """The README and docs/ write ``packhunt ...`` (the venv on PATH, which the quick start says how to do), and
+    so does every message of the package that prints a command."""
+    readme = (ROOT / "README.md").read_text()
+    assert ".venv/bin/packhunt" not in readme and "source .venv/bin/activate" in readme
+    for page in (ROOT / "docs").glob("*.md"):
+        assert ".venv/bin/packhunt" not in page.read_text(), page
+    for module in (ROOT / "src" / "packhunt").rglob("*.py"):
+        assert ".venv/bin/packhunt" not in module.read_text(), module
