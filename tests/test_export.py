@@ -209,7 +209,7 @@ FRAME = np.array([40.0, 5.0, -1.0, 0.0, -60.0, 0.0, 0.0, 5.0, 0.0, 10.0, 0.0, 15
 
 
 def run_readme_example(folder):
-    """Run the README's snippet as a user would: a fresh interpreter in the folder holding policy.onnx. Returns
+    """Run the README's snippet as a user would: a fresh interpreter in the folder holding results/policy.onnx. Returns
     its stdout; fails if the snippet imported jax."""
     code = README_SNIPPET + "import sys; assert 'jax' not in sys.modules, 'the snippet imported jax'\n"
     proc = subprocess.run([sys.executable, "-c", code], cwd=folder, capture_output=True, text=True, timeout=120)
@@ -228,7 +228,7 @@ def _readme_greedy(name: str, stack: int) -> str:
 def test_readme_example(capsys, tmp_path, monkeypatch):
     # The README's command exports checkpoints/bio (the flagship, 2 stacked frames): input [batch, 24], read by the
     # snippet from the model.
-    assert README_EXPORT == "packhunt export --checkpoint checkpoints/bio --out policy.onnx"
+    assert README_EXPORT == "packhunt export --checkpoint checkpoints/bio --out results/policy.onnx"
     assert len(README_SNIPPET.strip().splitlines()) <= 12
     (tmp_path / "checkpoints").symlink_to(CKPT)
     monkeypatch.chdir(tmp_path)
@@ -239,5 +239,6 @@ def test_readme_example(capsys, tmp_path, monkeypatch):
 
 def test_readme_example_on_an_eq40_actor(capsys, tmp_path):
     # The same snippet on an actor of eq. (40) alone: input [batch, 12].
-    assert run(capsys, "export", "--checkpoint", str(CKPT / "bio-eq40"), "--out", str(tmp_path / "policy.onnx"))[0] == 0
+    out = tmp_path / "results" / "policy.onnx"
+    assert run(capsys, "export", "--checkpoint", str(CKPT / "bio-eq40"), "--out", str(out))[0] == 0
     assert run_readme_example(tmp_path).strip() == f"(1, 9) {_readme_greedy('bio-eq40', 1)}"

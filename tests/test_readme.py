@@ -123,7 +123,7 @@ PLAN = {
     "make test-clients": "parsed: a test suite (and builds .venv-clients)",
     "nice -n 5 .venv-clients/bin/python examples/sb3_ppo.py --minutes 15 --seed 0": "parsed: trains for 15 min",
     "make bench-vector": "parsed: a throughput benchmark (timed repeats; meaningless beside the tests)",
-    "packhunt export --checkpoint checkpoints/bio --out policy.onnx": EXPORT,
+    "packhunt export --checkpoint checkpoints/bio --out results/policy.onnx": EXPORT,
     "packhunt sweep --config examples/sweep.toml --out runs/sweep": "parsed: trains 8 runs of 100k env-steps",
     "packhunt sweep --config examples/sweep.toml --out runs/sweep --backend ray":
         "parsed: trains 8 runs of 100k env-steps on Ray",
