@@ -30,7 +30,7 @@ from unittest import mock
 import pytest
 
 from packhunt.frontends.cli import build_parser, main
-from packhunt.train import checkpoint, runner
+from packhunt.train import checkpoint, run_folder, runner
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -240,7 +240,8 @@ def _check_train_config(argv: list[str]) -> None:
     with mock.patch.object(runner, "train", trainer), contextlib.ExitStack() as stack:
         if "--resume" in argv:
             stored = _started_config(vars(build_parser().parse_args(argv))["out"])
-            stack.enter_context(mock.patch.object(checkpoint, "list_checkpoints", lambda folder: [Path("ckpt")]))
+            for module in (checkpoint, run_folder):
+                stack.enter_context(mock.patch.object(module, "list_checkpoints", lambda folder: [Path("ckpt")]))
             stack.enter_context(mock.patch.object(checkpoint, "latest_valid", lambda folder, warn=None: "ckpt"))
             stack.enter_context(mock.patch.object(checkpoint, "read_config", lambda path, warn=None: stored))
         with pytest.raises(_Built):

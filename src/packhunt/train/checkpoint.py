@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
-import re
 import struct
 from pathlib import Path
 from typing import Any
@@ -22,20 +21,17 @@ from flax import serialization
 from packhunt.io import atomic_write_bytes
 from packhunt.params import ConfigError
 from packhunt.train.config import TrainConfig, config_table, from_dict
+from packhunt.train.run_folder import (checkpoint_name, list_checkpoints,  # noqa: F401 (re-exported)
+                                       nothing_to_resume)
 from packhunt.version import __version__
 
 MAGIC = b"PACKHUNT-CKPT\n"
 FORMAT = 1
 KEEP = 2
-_NAME = re.compile(r"^ckpt-(\d{8})\.ckpt$")
 
 
 class CheckpointError(ConfigError):
     """A checkpoint file that cannot be read: missing, truncated, corrupted or not ours."""
-
-
-def checkpoint_name(update: int) -> str:
-    return f"ckpt-{update:08d}.ckpt"
 
 
 def save(path, runner, header: dict[str, Any]) -> Path:
@@ -84,21 +80,6 @@ def restore(path, template):
         return serialization.from_state_dict(template, state), meta
     except (ValueError, KeyError, TypeError) as err:
         raise CheckpointError(f"checkpoint {path}: does not match this configuration ({err})") from None
-
-
-def nothing_to_resume(folder) -> str:
-    """What a resume of a run folder that holds no checkpoint is told."""
-    return (f"--resume: {folder} holds no checkpoint to resume (no such run, or it never finished a chunk); to start "
-            "a new run there, leave out --resume")
-
-
-def list_checkpoints(folder) -> list[Path]:
-    """Checkpoint files of a run folder, newest first."""
-    folder = Path(folder)
-    if not folder.is_dir():
-        return []
-    found = [p for p in folder.iterdir() if _NAME.match(p.name)]
-    return sorted(found, key=lambda p: int(_NAME.match(p.name).group(1)), reverse=True)
 
 
 def latest_valid(folder, warn=None) -> Path:
