@@ -137,3 +137,18 @@ def test_eval_table_is_not_cut_when_stdout_is_not_a_terminal(capsys):
     header = next(line for line in out.splitlines() if "mode" in line)
     assert "success" in header and "median t [s]" in header and "…" not in out
     assert len(header) > 80
+
+
+def test_eval_help_gives_the_default_mode(capsys):
+    with pytest.raises(SystemExit):
+        main(["eval", "--help"])
+    assert "or both (the default: a cell each)" in " ".join(capsys.readouterr().out.split())
+
+
+def test_simulate_says_which_files_it_wrote(capsys, tmp_path):
+    plot, page = tmp_path / "run.png", tmp_path / "run.html"
+    rc, out, _ = run(capsys, "simulate", "--steps", "20", "--plot", str(plot), "--html", str(page))
+    assert rc == 0 and plot.is_file() and page.is_file()
+    assert out.splitlines()[-2:] == [f"wrote {plot}", f"wrote {page}"]
+    rc, out, _ = run(capsys, "simulate", "--steps", "20", "--plot", str(plot), "--json")
+    assert rc == 0 and json.loads(out)["files"] == [str(plot)]

@@ -7,6 +7,7 @@ persistent JAX compilation cache, so each program compiles once for the module a
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -86,6 +87,9 @@ def test_example_parses_and_expands_in_a_fixed_order():
     train = spec.train_config()
     assert (train.action_space, train.enemy_max_accel, train.enemy_max_accel_spread, train.run.seed) == ("bio", 0.45, (0.0, 0.45), 0)
     assert train.run.total_steps == 100000 and config.eval.groups == (1, 3) and config.retries == 2
+    # its header says how long its runs take, as measured (a run cold and compiled, times the runs)
+    header = (ROOT / "examples" / "sweep.toml").read_text().split("[sweep]")[0]
+    assert re.search(r"# Time: 6 to 11 min .* 84 s .* 45 s .*8 x 45 s .* 8 x 84 s", " ".join(header.split()))
     tiny = expand(load_config(ROOT / "examples" / "sweep-tiny.toml"))  # the timings' sweep of docs/cluster.md
     assert [s.name for s in tiny] == [f"bio-fast-a0.45-s{i}" for i in range(4)]
     assert tiny[3].train_config().run.total_steps == 768 and tiny[3].train_config().warm_start.teacher == "none"
