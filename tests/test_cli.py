@@ -152,3 +152,19 @@ def test_simulate_says_which_files_it_wrote(capsys, tmp_path):
     assert out.splitlines()[-2:] == [f"wrote {plot}", f"wrote {page}"]
     rc, out, _ = run(capsys, "simulate", "--steps", "20", "--plot", str(plot), "--json")
     assert rc == 0 and json.loads(out)["files"] == [str(plot)]
+
+
+@pytest.mark.parametrize("argv", [["--help"], ["simulate", "--enemy-acel", "3"], ["train", "--resume", "--out", "nope"]],
+                         ids=["help", "typo", "refusal"])
+def test_the_cli_answers_within_a_second(argv, tmp_path):
+    # the median of 5 fresh processes (measured: 0.07 s on the 2-core CPU); jax, matplotlib and the report load only
+    # in the commands that use them, after the flags' checks
+    import statistics
+    import time
+
+    def once() -> float:
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "packhunt", *argv], cwd=tmp_path, capture_output=True, timeout=60)
+        return time.perf_counter() - t0
+
+    assert statistics.median(once() for _ in range(5)) <= 1.0
