@@ -92,9 +92,10 @@ def test_handover_cuts_the_advantage_trace():
     swarm = SwarmRunner(state, jnp.zeros(2), jnp.zeros(2, jnp.int32))
     fixed = trainer.swarm_params_at(runner.level)
     steps, key = [], jax.random.PRNGKey(0)
+    swarm_step = jax.jit(trainer._swarm_step)  # one compile for the 3 steps: op by op they took minutes
     for _ in range(3):
         key, sub = jax.random.split(key)
-        swarm, tr = trainer._swarm_step(runner.params, swarm, sub, fixed, runner.level)
+        swarm, tr = swarm_step(runner.params, swarm, sub, fixed, runner.level)
         steps.append(tr)
     traj = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *steps)
     batch = trainer._flat(traj)  # rows: step t, swarm e -> t * 2 + e
