@@ -102,6 +102,9 @@ class EnvParamFields:
 
 SENSING_FIELDS = ("sensing_delay", "position_noise", "velocity_noise", "message_loss")
 """the EnvParams fields of what our UAVs sense (:mod:`packhunt.sim.sensing`); all 0: the paper's world."""
+RANGED_FIELDS = SENSING_FIELDS
+"""the EnvParams fields ``--param NAME=LOW:HIGH`` may give as a range, drawn anew each episode
+(``EnvConfig.sensing_ranges``; the enemy's a_max has its own spread in training)."""
 POSITIVE_INT = Rule(int, ge=1)
 """an integer >= 1 (a bool is not one): a count such as ``groups``, ``obs_stack``, ``decision_period``."""
 
@@ -146,6 +149,11 @@ class EnvConfig:
     must then be 0). make() turns it on when any of them is given non-zero."""
     max_sensing_delay: int = field(0, int, ge=0, le=1000, allowed="an integer from 0 to 1000 [steps]")
     """the steps of past worlds the state keeps for sensing_delay (0: none, and no ring in the state)."""
+    sensing_ranges: tuple = field((), None, check=lambda v: isinstance(v, tuple),
+                                  allowed="a tuple of (name, low, high), one a ranged sensing field")
+    """the sensing fields each episode draws anew at its reset, uniformly from [low, high] (sensing_delay as a whole
+    number of steps of dt in the range): ((name, low, high), ...) sorted by name, from ``--param NAME=LOW:HIGH``;
+    () = none, every episode at the params' values."""
 
     @property
     def n_uavs(self) -> int:
@@ -178,6 +186,9 @@ class EnvConfig:
             raise ConfigError(f"t_max / dt = {self.max_steps} steps is out of range; allowed: <= 1e7")
         if self.max_sensing_delay and not self.sensing:
             raise ConfigError(f"max_sensing_delay = {self.max_sensing_delay} needs sensing = True")
+        if self.sensing_ranges and not self.sensing:
+            raise ConfigError(f"{self.sensing_ranges[0][0]} = {self.sensing_ranges[0][1]:g}:"
+                              f"{self.sensing_ranges[0][2]:g} (a range) needs sensing = True")
 
 
 STATIC_FIELDS = ("dt", "t_max", "max_sensing_delay")

@@ -24,8 +24,10 @@ from flax import struct
 
 from packhunt.choices import (ACTION_SPACES, MODES, SCENARIOS, SWARM_GROUPS, ConfigError,  # noqa: F401 (re-exported)
                               default_groups, scenario_of)
-from packhunt.fields import Rule, check, check_all
-from packhunt.param_fields import (PRINTED_LJ_CONSTANT, SENSING_FIELDS, SQRT2_MINUS_1, STATIC_FIELDS,  # noqa: F401
+from packhunt.assignments import parse_range
+from packhunt.fields import Rule, check, check_all, rules
+from packhunt.param_fields import (PRINTED_LJ_CONSTANT, RANGED_FIELDS, SENSING_FIELDS, SQRT2_MINUS_1,  # noqa: F401
+                                   STATIC_FIELDS,
                                    UAVS_PER_GROUP, ZONE_LENGTH, EnvConfig, EnvParamFields, check_positive_int,
                                    param_names, scenario_defaults)
 
@@ -95,7 +97,39 @@ def check_sensing(params: EnvParams, config: EnvConfig) -> EnvParams:
         raise ConfigError(f"sensing_delay = {_shown(params.sensing_delay)} is out of range; allowed: <= "
                           f"max_sensing_delay x dt = {config.max_sensing_delay} x {config.dt:g} s (the ring the state "
                           "keeps; give max_sensing_delay to make it longer)")
+    check_ranges(config, config.max_sensing_delay)
     return params
+
+
+def check_ranges(config: EnvConfig, ring: int | None = None) -> EnvConfig:
+    """The per-episode ranges of ``config.sensing_ranges``: each bound within its field's rule, a delay range holding
+    a whole step of dt and, with ``ring`` (steps), none past it (None: the ring is to be made to fit). A
+    :class:`ConfigError` naming the field otherwise, before anything is compiled."""
+    own = rules(EnvParamFields)
+    for name, low, high in config.sensing_ranges:
+        if name not in RANGED_FIELDS:
+            raise ConfigError(f"{name} = {low:g}:{high:g} is a range; allowed: a number (a range LOW:HIGH only for "
+                              f"{', '.join(RANGED_FIELDS)})")
+        if low > high:
+            raise ConfigError(f"{name} = {low:g}:{high:g} is out of range; allowed: LOW:HIGH with LOW <= HIGH")
+        rule = own[name][1]
+        for bound in (low, high):
+            if not rule.accepts(bound):
+                raise ConfigError(f"{name} = {low:g}:{high:g} is out of range; allowed: LOW and HIGH {rule.describe()}")
+        if name == "sensing_delay":
+            first, last = delay_range_steps(low, high, config.dt)
+            if first > last:
+                raise ConfigError(f"sensing_delay = {low:g}:{high:g} is out of range; allowed: a range holding a "
+                                  f"whole number of steps of dt = {config.dt:g} s")
+            if ring is not None and last > ring:
+                raise ConfigError(f"sensing_delay = {low:g}:{high:g} is out of range; allowed: HIGH <= "
+                                  f"max_sensing_delay x dt = {ring} x {config.dt:g} s (the ring the state keeps)")
+    return config
+
+
+def delay_range_steps(low: float, high: float, dt: float) -> tuple[int, int]:
+    """``(first, last)``: the whole steps of ``dt`` inside the delay range [low, high] s (first > last: none)."""
+    return int(np.ceil(low / dt - 1e-6)), int(np.floor(high / dt + 1e-6))
 
 
 def _shown(value):
@@ -124,19 +158,51 @@ def world_for_scenario(overrides: dict[str, Any], scenario: str, warn=None) -> d
 
 
 def apply_overrides(params: EnvParams, config: EnvConfig, overrides: dict[str, Any]) -> tuple[EnvParams, EnvConfig]:
-    """Set fields of ``params`` or the static ``dt``/``t_max`` of ``config`` by name."""
+    """Set fields of ``params`` or the static ``dt``/``t_max``/``max_sensing_delay`` of ``config`` by name; a sensing
+    field given as a range ``LOW:HIGH`` (:func:`world_value`) goes to ``config.sensing_ranges`` instead."""
     traced, static = {}, {}
+    ranges = {name: (low, high) for name, low, high in config.sensing_ranges}
     known = param_names()
     for name, value in overrides.items():
         if name in STATIC_FIELDS:
             static[name] = _as_steps(name, value) if name == "max_sensing_delay" else _as_float(name, value)
         elif name in known:
-            traced[name] = _as_float(name, value)
+            value = world_value(name, value)
+            ranges.pop(name, None)
+            if isinstance(value, tuple):
+                ranges[name] = value
+            else:
+                traced[name] = value
         else:
             raise ConfigError(
                 f"parameter {name!r} is not known; allowed: {', '.join(sorted(known + list(STATIC_FIELDS)))}"
             )
+    static["sensing_ranges"] = tuple((name, *ranges[name]) for name in sorted(ranges))
     return params.replace(**traced), dataclasses.replace(config, **static)
+
+
+def value_text(value) -> str:
+    """A world's value as ``--param`` writes it: ``0.45``, or a range ``0:0.6``."""
+    return f"{value[0]:g}:{value[1]:g}" if isinstance(value, (tuple, list)) else f"{float(value):g}"
+
+
+def is_range(value: Any) -> bool:
+    """Whether ``value`` is written as a range: ``LOW:HIGH`` text, or a pair (a list or tuple)."""
+    return (isinstance(value, str) and ":" in value) or isinstance(value, (tuple, list))
+
+
+def world_value(name: str, value: Any, label: str | None = None):
+    """A value of the world's field ``name`` as given: a float, or for a field of :data:`RANGED_FIELDS` a range
+    (``'LOW:HIGH'`` text, or a pair) as ``(low, high)``; ``LOW == HIGH`` is that plain value. Errors name it
+    ``label`` (default ``name``, e.g. ``env.sensing_delay``)."""
+    label = label or name
+    if not is_range(value):
+        return _as_float(label, value)
+    if name not in RANGED_FIELDS:
+        raise ConfigError(f"{label} = {value!r} is a range; allowed: a number (a range LOW:HIGH only for "
+                          f"{', '.join(RANGED_FIELDS)})")
+    low, high = parse_range(label, value if isinstance(value, str) else ":".join(str(v) for v in value))
+    return low if low == high else (low, high)
 
 
 def _as_steps(name: str, value: Any) -> int:

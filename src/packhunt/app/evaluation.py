@@ -32,7 +32,7 @@ from packhunt.app import results, trained
 from packhunt.core.env import make
 from packhunt.core.evaluate import evaluate_grid, replay_episode
 from packhunt.core.scripted import get_policy
-from packhunt.params import MODES, scenario_of
+from packhunt.params import MODES, scenario_of, value_text
 from packhunt.sim.outcome import OUTCOME_NAMES
 from packhunt.train import checkpoint
 from packhunt.viz.html import write_episode_html
@@ -106,8 +106,8 @@ class EvalPlan:
         if self.learned is None or not self.learned.world:
             return None
         world, given = self.learned.world, self.overrides
-        stored = ", ".join(f"{name} = {value:g}" for name, value in world.items())
-        replaced = [f"{name} = {given[name]} (trained with {value:g})" for name, value in world.items()
+        stored = ", ".join(f"{name} = {value_text(value)}" for name, value in world.items())
+        replaced = [f"{name} = {given[name]} (trained with {value_text(value)})" for name, value in world.items()
                     if name in given]
         note = f"eval: the checkpoint's world: {stored}"
         return note + (f"; --param overrides it: {', '.join(replaced)}" if replaced else "")

@@ -27,7 +27,8 @@ from flax import struct
 from packhunt.sim import actions as actions_lib
 from packhunt.sim import observe, reward, sensing, swarm
 from packhunt.params import (SENSING_FIELDS, UAVS_PER_GROUP, ConfigError, EnvConfig, EnvParams, apply_overrides,
-                             check_positive_int, check_sensing, default_groups, default_params, validate_params)
+                             check_positive_int, check_sensing, default_groups, default_params, delay_range_steps,
+                             validate_params)
 from packhunt.sim import dynamics, enemy, outcome
 from packhunt.sim.layout import check_layout, reset_layout
 from packhunt.sim.outcome import Outcome
@@ -93,10 +94,14 @@ class PackHuntEnv:
 
     def _sensing_start(self, state: EnvState, key, params) -> EnvState:
         """``state`` with what its UAVs sense at the start (an env that senses), its own key folded off ``key``."""
-        if not self.config.sensing:
+        cfg = self.config
+        if not cfg.sensing:
             return state
+        drawn = None  # an episode's draw of its ranged fields (their own fold of the key; none without ranges)
+        if cfg.sensing_ranges:
+            drawn = sensing.draw(jax.random.fold_in(key, sensing.RANGE_STREAM), cfg.sensing_ranges, cfg.dt)
         return state.replace(sensing=sensing.start(state.uav_pos, state.uav_vel, state.enemy_pos, state.enemy_vel,
-                                                   sensing.step_key(key, 0), params, self.config.max_sensing_delay))
+                                                   sensing.step_key(key, 0), params, cfg.max_sensing_delay, drawn))
 
     def step(self, key, state: EnvState, actions, params: EnvParams):
         """One decision step of ``dt``; the world is deterministic, ``key`` draws only what an env that senses
@@ -446,10 +451,14 @@ def make(
 
 
 def sensing_config(config: EnvConfig, params: EnvParams, sensing: bool | None = None) -> EnvConfig:
-    """``config`` with ``sensing`` on where asked, or (None) where any sensing field of ``params`` is non-zero or a
-    ring is asked for; its ``max_sensing_delay`` at least the delay of ``params`` (in steps) unless given."""
+    """``config`` with ``sensing`` on where asked, or (None) where any sensing field of ``params`` is non-zero, a
+    range is given or a ring is asked for; its ``max_sensing_delay`` at least the delay of ``params`` and of a delay
+    range's top (in steps) unless given."""
     delay = int(np.round(np.max(np.asarray(params.sensing_delay, np.float64)) / config.dt)) if config.dt > 0 else 0
-    given = any(np.any(np.asarray(getattr(params, name)) != 0) for name in SENSING_FIELDS)
+    for name, low, high in config.sensing_ranges:
+        if name == "sensing_delay":
+            delay = max(delay, delay_range_steps(low, high, config.dt)[1])
+    given = bool(config.sensing_ranges) or any(np.any(np.asarray(getattr(params, n)) != 0) for n in SENSING_FIELDS)
     on = (given or config.max_sensing_delay > 0) if sensing is None else bool(sensing)
     return dataclasses.replace(config, sensing=on, max_sensing_delay=config.max_sensing_delay or (delay if on else 0))
 

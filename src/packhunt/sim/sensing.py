@@ -21,11 +21,12 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from packhunt.params import UAVS_PER_GROUP
+from packhunt.params import UAVS_PER_GROUP, delay_range_steps
 from packhunt.sim.observe import mates_of
 
 MATES = UAVS_PER_GROUP - 1
 NOISE_STREAM = 0x5E45  # folded into the step's key: the sensing draws never touch the keys the world already uses
+RANGE_STREAM = 0x5E46  # folded into the reset's key: an episode's draw of its ranged sensing fields
 
 
 @struct.dataclass
@@ -54,12 +55,14 @@ class Past:
 class SensingState:
     """``past``: the ring of :class:`Past` worlds (None without one, ``max_sensing_delay = 0``); ``received``: the last
     message each UAV received from each mate, ``(pos, vel)`` ``[k, 3, 2]`` each (delayed, noise-free); ``sensed``:
-    what each UAV senses now (:class:`Sensed`), which its observation and its action's control read."""
+    what each UAV senses now (:class:`Sensed`), which its observation and its action's control read; ``drawn``: the
+    episode's own values of the ranged sensing fields, ``{name: []}`` (None without ranges, :func:`draw`)."""
 
     past: Past | None
     received_pos: jnp.ndarray
     received_vel: jnp.ndarray
     sensed: Sensed
+    drawn: dict | None = None
 
 
 def delay_steps(params, dt: float):
@@ -67,22 +70,45 @@ def delay_steps(params, dt: float):
     return jnp.round(jnp.asarray(params.sensing_delay, jnp.float32) / dt).astype(jnp.int32)
 
 
-def start(uav_pos, uav_vel, enemy_pos, enemy_vel, key, params, max_delay: int) -> SensingState:
+def draw(key, ranges, dt: float) -> dict:
+    """An episode's values of the ranged sensing fields (``EnvConfig.sensing_ranges``, ``((name, low, high), ...)``),
+    each uniform on [low, high] from its own fold of ``key``; ``sensing_delay`` a whole number of steps of ``dt``, each
+    of those inside the range equally likely (the host checked that one is and that none passes the ring)."""
+    out = {}
+    for i, (name, low, high) in enumerate(ranges):
+        k = jax.random.fold_in(key, i)
+        if name == "sensing_delay":
+            first, last = delay_range_steps(low, high, dt)
+            out[name] = jax.random.randint(k, (), first, last + 1).astype(jnp.float32) * jnp.float32(dt)
+        else:
+            out[name] = jax.random.uniform(k, (), jnp.float32, low, high)
+    return out
+
+
+def episode_params(params, drawn: dict | None):
+    """``params`` with the episode's drawn sensing fields (``params`` itself without ranges)."""
+    return params if not drawn else params.replace(**drawn)
+
+
+def start(uav_pos, uav_vel, enemy_pos, enemy_vel, key, params, max_delay: int, drawn: dict | None = None
+          ) -> SensingState:
     """The sensing at a reset: every past world is the first one (all at rest before it), every message received,
-    the first noise drawn from ``key``."""
+    the first noise drawn from ``key`` (at the episode's ``drawn`` values, where it has ranges)."""
+    params = episode_params(params, drawn)
     past = None
     if max_delay:
         repeat = lambda x: jnp.broadcast_to(x, (max_delay,) + x.shape)  # noqa: E731
         past = Past(repeat(uav_pos), repeat(uav_vel), repeat(enemy_pos), repeat(enemy_vel))
     received_pos, received_vel = mates_of(uav_pos), mates_of(uav_vel)
     return SensingState(past, received_pos, received_vel,
-                        _noisy(key, enemy_pos, enemy_vel, received_pos, received_vel, params))
+                        _noisy(key, enemy_pos, enemy_vel, received_pos, received_vel, params), drawn)
 
 
 def advance(state: SensingState, before, after, key, params, dt: float) -> SensingState:
     """The sensing after a step of the world from ``before`` to ``after`` (each ``(uav_pos, uav_vel, enemy_pos,
     enemy_vel)``): the ring takes ``before``, the delayed world is read from it, lost messages keep the last ones
-    received, and fresh noise is drawn from ``key``."""
+    received, and fresh noise is drawn from ``key`` (at the episode's drawn values, where it has ranges)."""
+    params = episode_params(params, state.drawn)
     past = state.past
     if past is not None:
         past = jax.tree_util.tree_map(lambda ring, x: jnp.concatenate([x[None], ring[:-1]]), past, Past(*before))
@@ -92,7 +118,7 @@ def advance(state: SensingState, before, after, key, params, dt: float) -> Sensi
     received_pos = jnp.where(lost[..., None], state.received_pos, mates_of(uav_pos))
     received_vel = jnp.where(lost[..., None], state.received_vel, mates_of(uav_vel))
     return SensingState(past, received_pos, received_vel,
-                        _noisy(k_noise, enemy_pos, enemy_vel, received_pos, received_vel, params))
+                        _noisy(k_noise, enemy_pos, enemy_vel, received_pos, received_vel, params), state.drawn)
 
 
 def _delayed(now, past: Past | None, steps):

@@ -18,8 +18,9 @@ import dataclasses
 from typing import Any
 
 from packhunt.fields import RULE, Rule, coerce_rule, field, field_docs, store_checked_fields
-from packhunt.params import (ACTION_SPACES, UAVS_PER_GROUP, ZONE_LENGTH, ConfigError, EnvConfig, apply_overrides,
-                             default_params, param_names, validate_params, world_for_scenario)
+from packhunt.params import (ACTION_SPACES, UAVS_PER_GROUP, ZONE_LENGTH, ConfigError, EnvConfig,
+                             apply_overrides, check_ranges, default_params, param_names, validate_params, world_value,
+                             world_for_scenario)
 from packhunt.train.groups import (ACTOR_INPUTS, COUNT, CURRICULUM_SCENARIOS, EVAL_SCENARIOS, GROUPS,  # noqa: F401
                                    LAYOUTS, POSITIVE, REWARDS, TEACHERS, ActorConfig, CurriculumConfig, EvalConfig,
                                    Group, PPOConfig, RunConfig, WarmStartConfig)
@@ -27,13 +28,14 @@ from packhunt.train.presets import PRESETS
 
 
 def world_tuple(env) -> tuple:
-    """EnvParams overrides (a dict, or pairs) as the config stores them: a sorted tuple of ``(name, float)``."""
+    """EnvParams overrides (a dict, or pairs) as the config stores them: a sorted tuple of ``(name, float)``, a
+    sensing field's per-episode range ``(name, (low, high))`` (``--param NAME=LOW:HIGH``, a checkpoint's list)."""
     pairs = env.items() if isinstance(env, dict) else env
     try:
-        out = {str(name): float(value) for name, value in pairs}
+        pairs = [(str(name), value) for name, value in pairs]
     except (TypeError, ValueError):
         raise ConfigError(f"env = {env!r} is malformed; allowed: a table of EnvParams field names to numbers") from None
-    return tuple(sorted(out.items()))
+    return tuple(sorted((name, world_value(name, value, f"env.{name}")) for name, value in pairs))
 
 
 def _group(cls):
@@ -207,8 +209,9 @@ def _check_world(c: TrainConfig) -> None:
         groups = 1 if scenario == "group" else max(c.evaluation.groups, c.ppo.swarm_groups, c.warm_start.swarm_groups)
         world = world_for_scenario(c.env_overrides, scenario)
         try:
-            params, _ = apply_overrides(default_params(scenario, groups), EnvConfig(scenario, groups), world)
+            params, env_config = apply_overrides(default_params(scenario, groups), EnvConfig(scenario, groups), world)
             validate_params(params)
+            check_ranges(env_config)  # the ring is made to fit the delay's range
         except ConfigError as err:
             raise ConfigError(f"env.{err}") from None
 
@@ -415,10 +418,7 @@ def training_overrides(values: dict[str, Any], text: bool = True) -> dict[str, A
         else:
             out[name] = coerce_rule(parameter_rule(name), value, name, text=text)
     for name, value in world.items():
-        try:
-            world[name] = float(value)
-        except (TypeError, ValueError):
-            raise ConfigError(f"env.{name} = {value!r} is not a number") from None
+        world[name] = world_value(name, value, f"env.{name}")
     if world:
         out["env"] = world
     return out
