@@ -212,3 +212,31 @@ def test_eval_html_plays_the_cells_episode(capsys, tmp_path):
     results = run_episodes(env, params, get_policy("random", env), jax.random.PRNGKey(3), 3)
     assert data["steps"] == int(results.steps[2]) and "episode 2 of seed 3" in data["title"]
     assert f"wrote {tmp_path / 'e.html'}" in err
+
+
+def test_the_ghost_of_the_sensed_enemy_is_in_the_page_only_when_sensing_is_on(tmp_path):
+    """With any of the four sensing fields on, the page holds where each UAV senses the enemy (ghost.pos, one track
+    a UAV, the same length as the enemy's) and the script draws it; with them off, nothing new."""
+    from packhunt.app.episode import run_scripted, write_files
+    from packhunt.core.sensed_view import SensedView
+
+    on = run_scripted("group", policy="heuristic", seed=2, steps=60, sensing_delay=0.6, position_noise=2.0)
+    off = run_scripted("group", policy="heuristic", seed=2, steps=60)
+    assert off.ghost is None and on.ghost.shape == (on.traj.steps + 1, 4, 2)
+    # the replay through SensedView is the same episode: its bodies are the trajectory's
+    replay = simulate(SensedView(on.env), on.params, get_policy("heuristic", on.env),
+                      jax.random.split(jax.random.PRNGKey(2))[1], on.start, 60)
+    np.testing.assert_array_equal(replay.uav_pos, on.traj.uav_pos)
+    gap = np.linalg.norm(on.ghost - on.traj.enemy_pos[:, None], axis=-1)
+    assert gap[0].max() > 0 and gap.mean() > 0.5  # noisy and 3 steps late: not where the enemy is
+    pages = {}
+    for name, episode in (("on", on), ("off", off)):
+        write_files(episode, html=tmp_path / f"{name}.html")
+        pages[name] = (tmp_path / f"{name}.html").read_text()
+    data_on, data_off = read_episode_data(pages["on"]), read_episode_data(pages["off"])
+    assert "ghost" not in data_off and "ghost" in data_on and len(data_on["ghost"]["pos"]) == 4
+    ghost = np.asarray(data_on["ghost"]["pos"], np.float64).reshape(4, -1, 2) / data_on["scale"]["pos"]
+    np.testing.assert_allclose(np.moveaxis(ghost, 0, 1), on.ghost, atol=HALF_CM, rtol=0)
+    assert "drawGhosts" in pages["on"]  # the script (inline in every page) draws the ghosts where the data has them
+    with pytest.raises(packhunt.params.ConfigError, match="the sensed enemy"):
+        episode_data(on.traj, on.env, on.params, ghost=on.ghost[:-1])

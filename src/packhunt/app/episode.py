@@ -21,6 +21,7 @@ import numpy as np
 from packhunt.core.env import make
 from packhunt.core.evaluate import Trajectory, simulate
 from packhunt.core.scripted import get_policy
+from packhunt.core.sensed_view import sensed_enemy
 from packhunt.io import atomic_write_bytes
 from packhunt.sim.layout import load_layout
 from packhunt.sim.outcome import OUTCOME_NAMES
@@ -42,6 +43,7 @@ class Episode(NamedTuple):
     params: Any
     policy: str
     seed: int
+    ghost: Any = None  # where each UAV senses the enemy, [T+1, k, 2], in an env that senses (the viewer's ghosts)
 
     @property
     def base(self) -> np.ndarray:
@@ -63,7 +65,8 @@ def run_scripted(scenario: str = "group", groups: int | None = None, action_spac
     else:
         _, state = env.reset(key_layout, params)
     n_steps = env.max_steps if steps is None else min(steps, env.max_steps)
-    return Episode(simulate(env, params, scripted, key_run, state, n_steps), state, env, params, policy, seed)
+    return Episode(simulate(env, params, scripted, key_run, state, n_steps), state, env, params, policy, seed,
+                   sensed_enemy(env, params, scripted, key_run, state, n_steps))
 
 
 def write_files(episode: Episode, trajectory=None, plot=None, curves=None, animate=None, html=None) -> list[str]:
@@ -82,7 +85,7 @@ def write_files(episode: Episode, trajectory=None, plot=None, curves=None, anima
     if animate:
         animate_trajectory(traj, params, env.n_groups, animate, dt=dt, base=base, **run)
     if html:
-        write_episode_html(traj, env, params, html, base=base,
+        write_episode_html(traj, env, params, html, base=base, ghost=episode.ghost,
                            title=f"packhunt simulate: {env.config.scenario} of {env.n_uavs} UAVs, policy "
                                  f"{episode.policy}, a_max^enemy {float(params.enemy_max_accel):g} m/s\u00b2, seed "
                                  f"{episode.seed}")

@@ -30,7 +30,8 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from packhunt.app import results, trained
 from packhunt.core.env import make
-from packhunt.core.evaluate import evaluate_grid, replay_episode
+from packhunt.core.evaluate import episode_start, evaluate_grid, replay_episode
+from packhunt.core.sensed_view import sensed_enemy
 from packhunt.core.scripted import get_policy
 from packhunt.params import MODES, scenario_of, value_text
 from packhunt.sim.outcome import OUTCOME_NAMES
@@ -137,13 +138,16 @@ class EvalPlan:
         evaluation's): ``(bytes written, its outcome)``."""
         grid, mode = self.grids[0], self.modes[0]
         env, params = grid.env, grid.params
-        traj, state = replay_episode(env, params, grid.policies[mode], jax.random.PRNGKey(self.seed), episode)
+        key, policy = jax.random.PRNGKey(self.seed), grid.policies[mode]
+        traj, state = replay_episode(env, params, policy, key, episode)
+        start, policy_key = episode_start(env, params, key, episode)
+        ghost = sensed_enemy(env, params, policy, policy_key, start, by_step=True)  # None unless it senses
         outcome = OUTCOME_NAMES[traj.outcome]
         title = (f"packhunt eval: {self.label} [{mode}], {grid.scenario} of {env.n_uavs} UAVs, a_max^enemy "
                  f"{float(params.enemy_max_accel):g} m/s\u00b2, episode {episode} of seed {self.seed}: "
                  f"{outcome} after {int(traj.step[-1]) * env.config.dt:.1f} s")
         base = np.asarray(env.core_state(state).base)
-        return write_episode_html(traj, env, params, path, base=base, title=title), outcome
+        return write_episode_html(traj, env, params, path, base=base, title=title, ghost=ghost), outcome
 
 
 def plan(checkpoint_path=None, policy: str | None = None, *, action_space: str = "bio", scenario: str | None = None,

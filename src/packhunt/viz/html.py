@@ -119,14 +119,27 @@ def _in_range(traj, attack_range: float) -> tuple[list[int], list[list[int]]]:
     return [int(c) for c in count], [np.flatnonzero(row).tolist() for row in inside]
 
 
-def episode_data(traj, env, params, *, base=None, title: str = "") -> dict:
+def _ghost(ghost, steps: int) -> dict | None:
+    """The sensed enemy of every UAV, ``[T+1, k, 2]`` m, as the page holds it: ``{"pos": [k][2(T+1)]}`` (0.01 m)."""
+    if ghost is None:
+        return None
+    ghost = np.asarray(ghost, np.float32)
+    if ghost.ndim != 3 or ghost.shape[0] != steps + 1 or ghost.shape[2] != 2:
+        raise ConfigError(f"episode data: the sensed enemy {ghost.shape} is not one trajectory's; allowed: "
+                          f"[{steps + 1}, k, 2]")
+    return {"pos": [_interleave(ghost[:, i]) for i in range(ghost.shape[1])]}
+
+
+def episode_data(traj, env, params, *, base=None, title: str = "", ghost=None) -> dict:
     """The viewer's data of ``traj`` (a :class:`~packhunt.core.evaluate.Trajectory` of ``T`` steps of ``env``, any
     wrapper of it) as a JSON-ready dict: geometry, colours, the env's step of each position ``env_step [T+1]`` (time
     is ``env_step * dt``; a multiple of k where ``env`` decides every k steps), ``uav_pos [k][2(T+1)]`` and
     ``enemy_pos [2(T+1)]`` (interleaved x, y in 0.01 m), the enemy's potential-field acceleration ``enemy_field [2(T+1)]`` (0.001 m/s^2),
     the attack group ``[T+1]``, handovers, actions ``[k][T]`` (:data:`BACKUP` for a backup's step), the UAVs in
     range ``[T+1]``, the reward terms of eq. (48) ``[T+1]`` per UAV, and the outcome. The base is
-    ``(params.base_x, params.base_y)`` unless ``base`` (e.g. ``state.base``) is given.
+    ``(params.base_x, params.base_y)`` unless ``base`` (e.g. ``state.base``) is given. ``ghost``: where each UAV
+    senses the enemy, ``[T+1, k, 2]`` (:func:`packhunt.core.sensed_view.sensed_enemy`, an env that senses), stored
+    as ``ghost.pos [k][2(T+1)]`` and drawn as the attack group's ghost markers; without it the data has no ghost.
     """
     geo = field_geometry(params, base)
     uav, enemy = np.asarray(traj.uav_pos, np.float32), np.asarray(traj.enemy_pos, np.float32)
@@ -138,7 +151,8 @@ def episode_data(traj, env, params, *, base=None, title: str = "") -> dict:
     field = jax.vmap(enemy_control, in_axes=(None, 0, 0, None, None))(
         jnp.asarray(geo["base"], jnp.float32), enemy, uav, params.enemy_max_accel, params.detect_range)
     count, inside = _in_range(traj, geo["attack_range"])
-    return {
+    extra = {} if ghost is None else {"ghost": _ghost(ghost, int(uav.shape[0] - 1))}
+    return extra | {
         "format": FORMAT, "title": title, "dt": float(env.config.dt), "t_max": float(env.config.t_max),
         "steps": int(uav.shape[0] - 1), "env_step": env_steps(traj).tolist(), "n_uavs": int(n_uavs),
         "n_groups": int(n_groups),
@@ -170,10 +184,10 @@ def episode_html(data: dict) -> str:
     return re.sub(r"@@(TITLE|SCRIPT|DATA)@@", lambda m: fill[m.group(1)], _template("viewer.html"))
 
 
-def write_episode_html(traj, env, params, path, *, base=None, title: str = "") -> int:
-    """Write the page of ``traj`` (:func:`episode_data`, :func:`episode_html`) at ``path`` atomically; returns its
-    size in bytes."""
-    page = episode_html(episode_data(traj, env, params, base=base, title=title))
+def write_episode_html(traj, env, params, path, *, base=None, title: str = "", ghost=None) -> int:
+    """Write the page of ``traj`` (:func:`episode_data`, :func:`episode_html`; ``ghost``: each UAV's sensed enemy) at
+    ``path`` atomically; returns its size in bytes."""
+    page = episode_html(episode_data(traj, env, params, base=base, title=title, ghost=ghost))
     atomic_write_text(path, page)
     return len(page.encode())
 

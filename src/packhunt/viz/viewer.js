@@ -22,6 +22,8 @@
   }
   const uav = D.uav_pos.map((flat) => decode(flat, D.scale.pos));
   const enemy = decode(D.enemy_pos, D.scale.pos);
+  // where each UAV senses the enemy (delayed, noisy, lost messages): only in an episode whose UAVs sense
+  const ghost = D.ghost ? D.ghost.pos.map((flat) => decode(flat, D.scale.pos)) : null;
   const pull = decode(D.enemy_field, D.scale.accel);
   const dist = uav.map((u) => u.x.map((x, t) => Math.hypot(x - enemy.x[t], u.y[t] - enemy.y[t])));
   const groupOf = (i) => Math.floor(i / D.uavs_per_group);
@@ -191,9 +193,29 @@
                     color: colorOf(i) });
     }
     const x = px(enemy.x[t]), y = py(enemy.y[t]);
+    const ghosts = drawGhosts(ctx, t, x, y);
     ctx.beginPath(); ctx.arc(x, y, 7, 0, 2 * Math.PI); ctx.fillStyle = D.colors.enemy; ctx.fill();
     ctx.lineWidth = 1; ctx.strokeStyle = "#000"; ctx.stroke();
-    return { uavs: bodies, enemy: { x: enemy.x[t], y: enemy.y[t], cx: x, cy: y, half: 7, color: D.colors.enemy } };
+    return { uavs: bodies, ghosts: ghosts,
+             enemy: { x: enemy.x[t], y: enemy.y[t], cx: x, cy: y, half: 7, color: D.colors.enemy } };
+  }
+
+  // The attack group's ghost markers: a dashed ring in each UAV's colour where it senses the enemy, a thin line
+  // from there to the true enemy (ex, ey in px). None without sensing.
+  function drawGhosts(ctx, t, ex, ey) {
+    const out = [];
+    if (!ghost) return out;
+    ctx.save(); ctx.lineWidth = 1.6; ctx.setLineDash([3, 2]);
+    for (let i = 0; i < K; i++) {
+      if (groupOf(i) !== D.attack_group[t]) continue;
+      const gx = px(ghost[i].x[t]), gy = py(ghost[i].y[t]);
+      ctx.strokeStyle = colorOf(i); ctx.globalAlpha = 0.9;
+      ctx.beginPath(); ctx.arc(gx, gy, 6, 0, 2 * Math.PI); ctx.stroke();
+      ctx.globalAlpha = 0.4; ctx.beginPath(); ctx.moveTo(gx, gy); ctx.lineTo(ex, ey); ctx.stroke();
+      out.push({ i: i, x: ghost[i].x[t], y: ghost[i].y[t], cx: gx, cy: gy, half: 6, color: colorOf(i) });
+    }
+    ctx.restore();
+    return out;
   }
 
   function drawField(t) {
@@ -202,7 +224,7 @@
     drawAxes(ctx); drawZones(ctx, t); drawBase(ctx); drawTrails(ctx, t); drawRanges(ctx, t); drawPull(ctx, t);
     drawLabels(ctx, t);
     const bodies = drawBodies(ctx, t);
-    drawn = { step: t, uavs: bodies.uavs, enemy: bodies.enemy,
+    drawn = { step: t, uavs: bodies.uavs, enemy: bodies.enemy, ghosts: bodies.ghosts,
               base: { x: D.base[0], y: D.base[1], cx: px(D.base[0]), cy: py(D.base[1]) } };
   }
 
@@ -306,6 +328,7 @@
     for (let g = 0; g < G; g++) legend.push('<div><span class="sw" style="background:' + D.colors.groups[g] + '"></span>' + groupLabel(g) + "</div>");
     legend.push('<div><span class="sw round" style="background:' + D.colors.enemy + '"></span>enemy, its trail</div>');
     legend.push('<div><span style="color:#8b0000;font-weight:700">\u2192</span> enemy\u2019s pull (eqs. 10\u201311)</div>');
+    if (ghost) legend.push('<div><span class="sw round" style="background:#fff;border-style:dashed"></span>where each UAV of the attack group senses the enemy</div>');
     legend.push('<div><span class="sw round" style="background:#fff;border:2px solid #000"></span>base</div>');
     legend.push('<div><span class="sw round" style="background:rgba(150,150,150,.3);border-style:dashed"></span>detection range ' + fmt(D.detect_range) + " m</div>");
     legend.push('<div><span class="sw round" style="background:#fff;border-style:dashed"></span>attack range ' + fmt(RANGE) + " m</div>");
@@ -396,6 +419,7 @@
     const r = $("field").getBoundingClientRect(), ox = r.left + window.scrollX, oy = r.top + window.scrollY;
     const at = (b) => Object.assign({}, b, { px: ox + b.cx, py: oy + b.cy });
     return { step: drawn.step, uavs: drawn.uavs.map(at), enemy: at(drawn.enemy), base: at(drawn.base),
+             ghosts: drawn.ghosts.map(at),
              scale_px_per_m: fieldGeo.s };
   }
 
