@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 PIP := $(BIN)/python -m pip
 PYTEST_WORKERS ?= 2
 
-.PHONY: venv test test-all reproduce reproduce-quick report-invariant demo bench-env bench-eval bench-train baselines train-curves train-check scratch-check scratch-runs stability-check ablation-reward ablation-grouping bench-vector test-clients test-viewer clean
+.PHONY: venv test test-all reproduce reproduce-quick robustness report-invariant demo bench-env bench-eval bench-train baselines train-curves train-check scratch-check scratch-runs stability-check ablation-reward ablation-grouping bench-vector test-clients test-viewer clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -33,6 +33,11 @@ reproduce: $(STAMP)
 # A preview of the report in minutes: the whole report with 100 episodes a cell -> results-quick/REPORT.md.
 reproduce-quick: $(STAMP)
 	$(BIN)/packhunt reproduce --quick
+
+# The shipped policies against sensing delay, noise and lost messages (issue 35), 1000 episodes a cell
+# -> results/ROBUSTNESS.md, robustness.json and a figure per factor; REPORT.md links it when it is there.
+robustness: $(STAMP)
+	$(BIN)/packhunt robustness --out results
 
 # The report's invariant across two commits: every success_rate and ci95 of two report.json files (e.g. two clean clones' make reproduce)
 # equal, keyed by table, policy, mode, seed index, groups and a_max: make report-invariant OLD=a/report.json NEW=b/report.json

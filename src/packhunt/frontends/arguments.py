@@ -109,6 +109,12 @@ def build_parser() -> argparse.ArgumentParser:
         description="Evaluate the shipped checkpoints (or retrain them with --train) and write the reproduction report; "
                     "--checkpoint adds your own runs to Tables 3-5.")
     sub.add_parser(
+        "robustness", arguments=_robustness_arguments,
+        help="write results/ROBUSTNESS.md: the shipped policies against sensing delay, noise and lost messages",
+        description="Evaluate the flagship, seed 0 of each space from scratch and the scripted formation in the group "
+                    "and the swarm of 12 at a_max 0.45 and 0.75, one sensing factor at a time and combined, and write "
+                    "ROBUSTNESS.md, robustness.json and a figure per factor (no training).")
+    sub.add_parser(
         "sweep", arguments=_sweep_arguments,
         help="train and evaluate a grid of runs (seeds x action spaces x enemy accelerations x presets)",
         description="Run a sweep.toml grid of training runs, then each run's evaluation grid: in-process (local) or as "
@@ -241,6 +247,15 @@ def _reproduce_arguments(rp) -> None:
     rp.add_argument("--tables-only", action="store_true",
                     help="Tables 3-5 and Figures 17-19 only: no demonstrations, run stages, off-table cells, scale "
                          "study or backup ablation")
+
+
+def _robustness_arguments(rb) -> None:
+    rb.add_argument("--out", default=None,
+                    help="folder of ROBUSTNESS.md, robustness.json and its figures (default results; with --quick, "
+                         "results-quick)")
+    rb.add_argument("--episodes", type=int, default=None, help="episodes per cell (default 1000; with --quick, 100)")
+    rb.add_argument("--quick", action="store_true", help="a preview with 100 episodes a cell, into results-quick/")
+    rb.add_argument("--seed", type=int, default=0, help="PRNG seed of the episodes (default 0)")
 
 
 def _sweep_arguments(sw) -> None:

@@ -213,8 +213,24 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+def cmd_robustness(args) -> int:
+    """``packhunt robustness``: the shipped policies against sensing delay, noise and lost messages
+    (:func:`~packhunt.frontends.robustness.build_robustness`)."""
+    if args.out is None:
+        args.out = "results-quick" if args.quick else "results"
+    if args.episodes is None:
+        args.episodes = QUICK_EPISODES if args.quick else 1000
+    check_flag(AT_LEAST_ONE, "--episodes", args.episodes)
+    check_output("--out", args.out, folder=True)
+    from packhunt.frontends.robustness import RobustnessConfig, build_robustness
+
+    cfg = RobustnessConfig(out=args.out, episodes=args.episodes, seed=args.seed, preview=args.quick)
+    build_robustness(cfg, echo=_echo, command=shlex.join(["packhunt", *args.argv]))
+    return 0
+
+
 COMMANDS = {"simulate": cmd_simulate, "train": cmd_train, "eval": cmd_eval, "reproduce": cmd_reproduce,
-            "sweep": cmd_sweep, "export": cmd_export}
+            "sweep": cmd_sweep, "export": cmd_export, "robustness": cmd_robustness}
 """each command's ``cmd_*``."""
 
 

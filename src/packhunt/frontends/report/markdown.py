@@ -425,6 +425,9 @@ def write_report(out: Path, cfg: ReportConfig, data: dict, times: dict, command:
     if "demos" in data:
         lines += _demo_section(data["demos"]) + _scale_section(data["scale"], cfg)
     lines += _ablation_section(data, cfg)
+    if (out / "ROBUSTNESS.md").exists():  # make robustness: the world the paper assumed away
+        lines += ["## Beyond the paper's world: sensing delay, noise, lost messages", "",
+                  "The shipped policies against what the paper's §5 assumed away: [ROBUSTNESS.md](ROBUSTNESS.md).", ""]
     lines += ["## Stage times (this run)", "", "| stage | seconds |", "|---|---:|"]
     lines += [f"| {k} | {v:.1f} |" for k, v in times.items()]
     lines += [f"| total | {sum(times.values()):.1f} |", ""]
