@@ -30,9 +30,10 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from packhunt.app import results, trained
 from packhunt.core.env import make
-from packhunt.core.evaluate import evaluate_grid, replay_episode
+from packhunt.core.evaluate import episode_start, evaluate_grid, replay_episode
+from packhunt.core.sensed_view import sensed_enemy
 from packhunt.core.scripted import get_policy
-from packhunt.params import MODES, scenario_of
+from packhunt.params import MODES, scenario_of, value_text
 from packhunt.sim.outcome import OUTCOME_NAMES
 from packhunt.train import checkpoint
 from packhunt.viz.html import write_episode_html
@@ -106,8 +107,8 @@ class EvalPlan:
         if self.learned is None or not self.learned.world:
             return None
         world, given = self.learned.world, self.overrides
-        stored = ", ".join(f"{name} = {value:g}" for name, value in world.items())
-        replaced = [f"{name} = {given[name]} (trained with {value:g})" for name, value in world.items()
+        stored = ", ".join(f"{name} = {value_text(value)}" for name, value in world.items())
+        replaced = [f"{name} = {given[name]} (trained with {value_text(value)})" for name, value in world.items()
                     if name in given]
         note = f"eval: the checkpoint's world: {stored}"
         return note + (f"; --param overrides it: {', '.join(replaced)}" if replaced else "")
@@ -137,13 +138,16 @@ class EvalPlan:
         evaluation's): ``(bytes written, its outcome)``."""
         grid, mode = self.grids[0], self.modes[0]
         env, params = grid.env, grid.params
-        traj, state = replay_episode(env, params, grid.policies[mode], jax.random.PRNGKey(self.seed), episode)
+        key, policy = jax.random.PRNGKey(self.seed), grid.policies[mode]
+        traj, state = replay_episode(env, params, policy, key, episode)
+        start, policy_key = episode_start(env, params, key, episode)
+        ghost = sensed_enemy(env, params, policy, policy_key, start, by_step=True)  # None unless it senses
         outcome = OUTCOME_NAMES[traj.outcome]
         title = (f"packhunt eval: {self.label} [{mode}], {grid.scenario} of {env.n_uavs} UAVs, a_max^enemy "
                  f"{float(params.enemy_max_accel):g} m/s\u00b2, episode {episode} of seed {self.seed}: "
                  f"{outcome} after {int(traj.step[-1]) * env.config.dt:.1f} s")
         base = np.asarray(env.core_state(state).base)
-        return write_episode_html(traj, env, params, path, base=base, title=title), outcome
+        return write_episode_html(traj, env, params, path, base=base, title=title, ghost=ghost), outcome
 
 
 def plan(checkpoint_path=None, policy: str | None = None, *, action_space: str = "bio", scenario: str | None = None,
