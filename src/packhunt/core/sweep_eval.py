@@ -12,6 +12,7 @@ the same episodes (common random numbers), each as :func:`~packhunt.core.evaluat
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 
 from packhunt.core.env import Wrapper
 from packhunt.core.evaluate import EpisodeResults, run_episodes_grid
@@ -50,7 +51,7 @@ def check_cells(cells: dict) -> int:
     for name, values in cells.items():
         if name not in param_names():
             raise ConfigError(f"cells: {name!r} is not an EnvParams field; allowed: {', '.join(param_names())}")
-        sizes[name] = int(jnp.shape(values)[0]) if jnp.ndim(values) == 1 else -1
+        sizes[name] = int(np.shape(values)[0]) if np.ndim(values) == 1 else -1
     if len(set(sizes.values())) != 1 or min(sizes.values()) < 1:
         raise ConfigError(f"cells: the fields' values are not one length each ({sizes}); allowed: [C] each, C >= 1")
     return next(iter(sizes.values()))
