@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from packhunt.app import trained
+from packhunt.app import targets, trained
 from packhunt.core.env import make
 from packhunt.params import ConfigError, EnvParams
 from packhunt.frontends.report import (PAPER_TABLE4, PAPER_TABLE5, ReportConfig, build_report, mode_label, scale_t_max,
@@ -236,6 +236,42 @@ def test_report_targets_say_met_or_missed_with_the_margin():
         "missed by 12.9 points (below at 0.45, 0.5)"
     assert verdict(dict(met, worst=None, margin_points=1.7)) == "met (worst margin +1.7 points)"
 
+
+
+def _rliable_iqm(values, reps):
+    """The seeds' IQM and interval as rliable 1.2 computes them (the report's code until the vectorised
+    ``targets.iqm``): numpy's global generator seeded with 0, ``reps`` resamples, the percentile interval."""
+    import warnings
+
+    from rliable import library as rly
+    from rliable import metrics
+
+    saved = np.random.get_state()
+    np.random.seed(0)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)
+            point, interval = rly.get_interval_estimates(
+                {"row": np.asarray(values, np.float64).reshape(-1, 1)}, lambda x: np.array([metrics.aggregate_iqm(x)]),
+                reps=reps, random_state=np.random.RandomState(0))
+    finally:
+        np.random.set_state(saved)
+    return float(point["row"][0]), [float(v) for v in interval["row"][:, 0]]
+
+
+@pytest.mark.parametrize("seeds", [2, 3, 5, 8])
+def test_seeds_iqm_is_rliables_bit_for_bit(seeds):
+    # targets.iqm draws rliable's resamples once and takes their trimmed means at once: the same IQM and interval,
+    # ==, for success rates of 1000 episodes (ties included) and for any floats, and numpy's global generator kept.
+    rng = np.random.default_rng(seeds)
+    rows = [np.round(rng.uniform(0.3, 1.0, seeds), 3), np.full(seeds, 0.999), rng.uniform(0, 1, seeds)]
+    before = np.random.get_state()[1].copy()
+    for values in rows:
+        got = targets.iqm(values, reps=300)
+        assert (got["iqm"], got["ci95"]) == _rliable_iqm(values, 300)
+        assert got["seeds"] == seeds and got["worst"] == values.min()
+    assert np.array_equal(np.random.get_state()[1], before)
+    assert targets.iqm([0.7]) == dict(seeds=1, worst=0.7, iqm=0.7, ci95=None)
 
 # -- your runs beside the paper (packhunt reproduce --checkpoint PATH) -------------------------------------------
 def _reproduce(monkeypatch, capsys, *argv):

@@ -4,12 +4,12 @@ A cell **meets** the paper when the upper end of its Wilson 95% interval is at o
 value of 100% counting as 99% (:func:`bar`): 1000 episodes cannot tell 98.6% from the paper's rounded 100%.
 :func:`seed_targets` judges one seed (what ``make scratch-check`` prints); :func:`iqm` aggregates seeds as the
 field's evaluation guides do (Agarwal et al. 2021): the interquartile mean with a stratified bootstrap 95% interval
-across seeds, computed by the ``rliable`` package.
+across seeds, the numbers of the ``rliable`` package's, computed at once (see :func:`iqm`).
 """
 
 from __future__ import annotations
 
-import warnings
+import functools
 
 import numpy as np
 
@@ -63,26 +63,39 @@ def seed_targets(space: str, group: list[dict], swarm: list[dict]) -> list[dict]
 
 def iqm(values, reps: int = BOOTSTRAP_REPS) -> dict:
     """The interquartile mean of one row's per-seed ``values`` (success rates) and its stratified bootstrap 95%
-    interval across the seeds, by ``rliable`` (imported here: it pulls in pandas and seaborn): ``{"iqm", "ci95",
-    "worst", "seeds"}``. One seed gives its own value and no interval."""
+    interval across the seeds: ``{"iqm", "ci95", "worst", "seeds"}``. One seed gives its own value and no interval.
+
+    The numbers are ``rliable``'s (1.2: ``library.get_interval_estimates`` of ``metrics.aggregate_iqm``, ``reps``
+    resamples, the percentile interval, numpy's global generator seeded with :data:`BOOTSTRAP_SEED` before each call),
+    bit for bit (``tests/test_report.py``), computed at once: its resamples of ``S`` seeds are the same index draws
+    for every row (:func:`bootstrap_indices`, drawn once a process), and their ``reps`` trimmed means are one sort of
+    a ``[reps, S]`` array instead of ``reps`` calls of scipy's ``trim_mean``.
+    """
     values = np.asarray(values, np.float64).reshape(-1)
     out = dict(seeds=int(values.size), worst=float(values.min()))
     if values.size < 2:
         return dict(out, iqm=float(values[0]), ci95=None)
-    from rliable import library as rly
-    from rliable import metrics
+    boot = _trimmed_means(values[bootstrap_indices(values.size, reps)])  # [reps]
+    alpha = (1.0 - 0.95) / 2  # as arch's conf_int computes its percentiles, for rliable's 95% interval
+    low, high = np.percentile(boot, [100 * alpha, 100 * (1.0 - alpha)])
+    return dict(out, iqm=float(_trimmed_means(values[None])[0]), ci95=[float(low), float(high)])
 
-    scores = values.reshape(-1, 1)  # [runs, tasks]: the seeds of one cell
-    # rliable 1.2's StratifiedBootstrap draws its resamples from numpy's global generator (np.random.choice), not
-    # from the random_state it is given: the global state is seeded here and put back after.
-    saved = np.random.get_state()
-    np.random.seed(BOOTSTRAP_SEED)
-    try:
-        with warnings.catch_warnings():  # arch's note that RandomState is deprecated: it is what rliable passes on
-            warnings.simplefilter("ignore", FutureWarning)
-            point, interval = rly.get_interval_estimates({"row": scores}, lambda x: np.array([metrics.aggregate_iqm(x)]),
-                                                         reps=reps, random_state=np.random.RandomState(BOOTSTRAP_SEED))
-    finally:
-        np.random.set_state(saved)
-    low, high = interval["row"][:, 0]
-    return dict(out, iqm=float(point["row"][0]), ci95=[float(low), float(high)])
+
+@functools.lru_cache(maxsize=None)
+def bootstrap_indices(seeds: int, reps: int = BOOTSTRAP_REPS) -> np.ndarray:
+    """The stratified bootstrap's resamples of ``seeds`` runs of one task, ``[reps, seeds]`` indices: rliable's
+    ``StratifiedBootstrap.update_indices`` draws (``np.random.choice(seeds, (seeds, 1))``, one a resample) from a
+    generator seeded with :data:`BOOTSTRAP_SEED` (read-only; the global generator is not touched)."""
+    state = np.random.RandomState(BOOTSTRAP_SEED)
+    drawn = np.stack([state.choice(seeds, (seeds, 1), replace=True)[:, 0] for _ in range(reps)])
+    drawn.setflags(write=False)
+    return drawn
+
+
+def _trimmed_means(samples) -> np.ndarray:
+    """``scipy.stats.trim_mean(row, 0.25)`` (rliable's ``aggregate_iqm``) of each row of ``samples [R, S]``: ``[R]``,
+    the same sums in the same order (the middle of each row as scipy's ``np.partition`` leaves it, added in order)."""
+    n = samples.shape[1]
+    cut = int(0.25 * n)
+    parted = np.partition(np.ascontiguousarray(samples), (cut, n - cut - 1), axis=1)
+    return np.mean(np.ascontiguousarray(parted[:, cut:n - cut]), axis=1)

@@ -66,7 +66,7 @@ def build_report(cfg: ReportConfig, echo=print, command: str = "packhunt reprodu
     data["table5"] = stages.run("Table 5 (swarm sweep)", success_vs_accel, cfg, "swarm", 3, data["runs"])
     for run in data["runs"]:
         run["margin_points"] = run_margins(run, data)
-    data["seeds"] = seed_aggregates(data, REPORT_MODES)
+    data["seeds"] = stages.run("the seeds' IQM (bootstrap)", seed_aggregates, data, REPORT_MODES)
 
     def figures():
         plot_table_figure(compared(data["table4"]), PAPER_TABLE4, out / "fig18_group_success.png",
