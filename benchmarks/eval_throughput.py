@@ -3,6 +3,7 @@ a bare vmapped env-plus-actor step at the same lane count.
 
     .venv/bin/python benchmarks/eval_throughput.py                        # make bench-eval
     .venv/bin/python benchmarks/eval_throughput.py --checkpoint checkpoints/bio-scratch --modes sampled
+    .venv/bin/python benchmarks/eval_throughput.py --seeds-only --modes sampled   # the seeds: one program or one by one
 
 For each scenario (the group of 4: a row of Table 4; the swarm of 12: a row of Table 5) and each mode, the report's
 program (:meth:`packhunt.app.trained.TrainedPolicy.grid`: ``--episodes`` episodes at each a_max of the paper's
@@ -16,6 +17,12 @@ It prints and writes (``--json``):
 - ``bare_steps_per_s``: a ``lax.scan`` of the same vmapped actor and held env step, every lane live, at the same
   lane count;
 - ``ratio``: ``live_steps_per_s / bare_steps_per_s``, the evaluation's share of the machine's limit.
+
+With ``--seeds`` it also times every seed of the checkpoint's folder as the report plays them: one program of all
+the seeds (:func:`packhunt.app.trained.actor_seeds_grid`, each seed's queue of lanes beside the others') against the
+seeds one after another (:func:`packhunt.app.trained.actor_episode_grid` run once a seed, one compile), alternated:
+``compile_s`` and ``run_s`` (best of ``--repeats``) of each, and how many episodes differ (0: the same outcomes
+and steps).
 
 The lane-decisions run are counted on the host by replaying the queue's rule (a lane whose episode ends takes the
 next one, in lane order, at the end of the decision) on the episode lengths the program returned.
@@ -124,6 +131,46 @@ def measure(learned, scenario: str, groups: int, mode: str, episodes: int, repea
                 live_steps_per_s=round(live_rate), bare_steps_per_s=round(bare), ratio=round(live_rate / bare, 4))
 
 
+def seeds_program(folder: str, scenario: str, groups: int, mode: str, episodes: int, repeats: int) -> dict:
+    """The seeds of ``folder`` one by one against one program of them all, alternated (see the module's text)."""
+    seeds = trained.load_seeds(folder)
+    env, params = seeds[0].plain_env(scenario, groups=groups, world="paper")
+    stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[s.actor_params for s in seeds])
+    key, accels = jax.random.PRNGKey(0), jnp.asarray(PAPER_ACCELS, jnp.float32)
+    static = dict(env=env, actor_spec=seeds[0].spec, mode=mode, n_episodes=episodes, lanes=None)
+    start = time.perf_counter()
+    alone = trained.actor_episode_grid.lower(params, key, stacked_row(stacked, 0), accels, **static).compile()
+    compiled = time.perf_counter()
+    together = trained.actor_seeds_grid.lower(params, key, stacked, accels, **static).compile()
+    compile_s = {"one_by_one": compiled - start, "one_program": time.perf_counter() - compiled}
+    runs = {"one_by_one": [], "one_program": []}
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        each = [jax.block_until_ready(alone(params, key, stacked_row(stacked, i), accels)) for i in range(len(seeds))]
+        runs["one_by_one"].append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        both = jax.block_until_ready(together(params, key, stacked, accels))
+        runs["one_program"].append(time.perf_counter() - t0)
+    differ = sum(int(np.sum((np.asarray(r.outcome) != np.asarray(both.outcome[i]))
+                            | (np.asarray(r.steps) != np.asarray(both.steps[i])))) for i, r in enumerate(each))
+    return dict(folder=folder, seeds=len(seeds), scenario=scenario, mode=mode, episodes=episodes,
+                **{f"compile_{k}_s": round(v, 2) for k, v in compile_s.items()},
+                **{f"run_{k}_s": round(min(v), 3) for k, v in runs.items()}, episodes_differing=differ)
+
+
+def seeds_row(args, scenario: str, groups: int, mode: str) -> dict:
+    """:func:`seeds_program` of one row, printed as it ends."""
+    r = seeds_program(args.checkpoint, scenario, groups, mode, args.episodes, args.repeats)
+    print(f"{scenario} {mode}, {r['seeds']} seeds: one by one {r['run_one_by_one_s']} s (compile "
+          f"{r['compile_one_by_one_s']} s), one program {r['run_one_program_s']} s (compile {r['compile_one_program_s']} s); "
+          f"{r['episodes_differing']} episodes differ", flush=True)
+    return r
+
+
+def stacked_row(stacked, i: int):
+    return jax.tree_util.tree_map(lambda x: x[i], stacked)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--checkpoint", default="checkpoints/bio-scratch")
@@ -133,10 +180,12 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--iterations", type=int, default=200, help="decisions of the bare scan")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--seeds", action="store_true", help="also time the folder's seeds in one program against one by one")
+    ap.add_argument("--seeds-only", action="store_true", help="--seeds, without the rows against the bare step")
     args = ap.parse_args(argv)
     learned = trained.load(args.checkpoint, args.seed_index)
     rows = []
-    for scenario, groups in (("group", 1), ("swarm", 3)):
+    for scenario, groups in () if args.seeds_only else (("group", 1), ("swarm", 3)):
         for mode in args.modes.split(","):
             rows.append(measure(learned, scenario, groups, mode, args.episodes, args.repeats, args.iterations))
             r = rows[-1]
@@ -144,8 +193,10 @@ def main(argv=None) -> int:
                   f"{r['run_s']} s), idle {r['idle_share']:.0%} of {r['ran_steps']:,} run, compile {r['compile_s']} s; "
                   f"bare {r['bare_steps_per_s']:,} env-steps/s at {r['lanes']} lanes: ratio {r['ratio']:.0%}",
                   flush=True)
+    seeds = [seeds_row(args, scenario, groups, mode) for scenario, groups in (("group", 1), ("swarm", 3))
+             for mode in args.modes.split(",")] if args.seeds or args.seeds_only else []
     if args.json:
-        atomic_write_text(args.json, json.dumps(dict(checkpoint=args.checkpoint, rows=rows), indent=1))
+        atomic_write_text(args.json, json.dumps(dict(checkpoint=args.checkpoint, rows=rows, seeds=seeds), indent=1))
     return 0
 
 

@@ -5,6 +5,7 @@ import json
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -171,3 +172,32 @@ def test_grid_queue_is_shared_across_cells():
     assert got.outcome.shape == (2, 6)
     with pytest.raises(packhunt.ConfigError, match="lanes = 13"):
         run_episodes_grid(env, params, policy, key, 6, "enemy_max_accel", accels, lanes=13)
+
+
+@pytest.mark.slow
+def test_seeds_in_one_program_equal_each_seed_alone():
+    """Three actors of one spec in one program (each seed's queue of lanes beside the others', its products batched
+    over the seeds): every seed's episodes are those of its own grid, bit for bit, and seeds_grid's cells its grid's."""
+    from packhunt.train.config import make_config
+
+    config = make_config("scratch", hidden=16)  # decision_period 5: the held env of the runs from scratch
+    spec = trained.actor_spec(config)
+    obs = jnp.zeros((1, 12 * spec.obs_stack))
+    seeds = [trained.TrainedPolicy(ROOT, i, config, spec.network().init(jax.random.PRNGKey(i), obs)) for i in range(3)]
+    env, params = packhunt.make("group", action_space=config.action_space)
+    accels = [0.45, 0.8]
+    stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[s.actor_params for s in seeds])
+    static = dict(env=env, actor_spec=spec, mode="sampled", n_episodes=6)
+    key, values = jax.random.PRNGKey(3), jnp.asarray(accels, jnp.float32)
+    together = trained.actor_seeds_grid(params, key, stacked, values, lanes=None, **static)
+    assert together.outcome.shape == (3, 2, 6)
+    for i, learned in enumerate(seeds):
+        alone = trained.actor_episode_grid(params, key, learned.actor_params, values, lanes=None, **static)
+        assert np.array_equal(np.asarray(together.outcome[i]), np.asarray(alone.outcome))
+        assert np.array_equal(np.asarray(together.steps[i]), np.asarray(alone.steps))
+    assert trained.seeds_grid(seeds, env, params, "sampled", 3, 6, accels) == [
+        s.grid(env, params, "sampled", 3, 6, accels) for s in seeds]
+    assert len({int(np.sum(np.asarray(together.steps[i]))) for i in range(3)}) > 1  # the seeds play differently
+    with pytest.raises(ConfigError, match="one actor spec"):
+        other = trained.TrainedPolicy(ROOT, 0, make_config("scratch", hidden=8), seeds[0].actor_params)
+        trained.seeds_grid([seeds[0], other], env, params, "sampled", 3, 6, accels)

@@ -33,7 +33,7 @@ from packhunt.app.results import labelled
 from packhunt.sim.actions import ACTION_NAMES
 from packhunt.core.env import actor_env
 from packhunt.core.evaluate import (EpisodeResults, actor_policy, check_mode, choose_actions, grid_cells,
-                                    run_episodes_grid)
+                                    run_episodes_grid, run_seeds_grid)
 from packhunt.sim.observe import OBS_SIZE
 from packhunt.params import ConfigError, scenario_of
 from packhunt.train import checkpoint, play
@@ -227,3 +227,30 @@ def evaluate_actor_grid(env, params, spec, actor_params, mode: str, seed: int, n
     result = actor_episode_grid(params, jax.random.PRNGKey(seed), actor_params, jnp.asarray(accels, jnp.float32),
                                 env=env, actor_spec=ActorSpec(*spec), mode=mode, n_episodes=n_episodes, lanes=lanes)
     return grid_cells(env, params, result, accels, seed)
+
+
+@functools.partial(jax.jit, static_argnames=("env", "actor_spec", "mode", "n_episodes", "lanes"))
+def actor_seeds_grid(params, key, seed_params, enemy_max_accels, *, env, actor_spec, mode, n_episodes,
+                     lanes) -> EpisodeResults:
+    """:func:`actor_episode_grid` of ``S`` actors of one spec in one compiled program (``seed_params``' leaves
+    ``[S, ...]``): results ``[S, len(enemy_max_accels), n_episodes]``, each seed's those of
+    :func:`actor_episode_grid` of its parameters (:func:`packhunt.core.evaluate.run_seeds_grid`; ``lanes`` a seed)."""
+    env = actor_env(env, actor_spec.obs_stack, actor_spec.decision_period)
+    apply = actor_spec.network().apply
+    return run_seeds_grid(env, params, lambda p: actor_policy(apply, p, env, mode), seed_params, key, n_episodes,
+                          "enemy_max_accel", enemy_max_accels, lanes)
+
+
+def seeds_grid(policies, env, params, mode: str, seed: int, n_episodes: int, enemy_max_accels,
+               lanes: int | None = None) -> list[list[dict]]:
+    """:meth:`TrainedPolicy.grid` of every policy of ``policies`` (one actor spec, e.g. the seeds of a run folder)
+    as one program (:func:`actor_seeds_grid`): ``[policy][a_max]`` cells, each policy's those of its own grid."""
+    specs = {p.spec for p in policies}
+    if len(specs) != 1:
+        raise ConfigError(f"seeds_grid plays policies of one actor spec in one program; these have {len(specs)}")
+    accels = [float(a) for a in enemy_max_accels]
+    stacked = jax.tree_util.tree_map(lambda *leaves: jnp.stack(leaves), *[p.actor_params for p in policies])
+    result = actor_seeds_grid(params, jax.random.PRNGKey(seed), stacked, jnp.asarray(accels, jnp.float32), env=env,
+                              actor_spec=specs.pop(), mode=mode, n_episodes=n_episodes, lanes=lanes)
+    outcome, steps = np.asarray(result.outcome), np.asarray(result.steps)
+    return [grid_cells(env, params, EpisodeResults(outcome[i], steps[i]), accels, seed) for i in range(len(policies))]

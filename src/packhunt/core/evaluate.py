@@ -207,6 +207,43 @@ def run_episodes_grid(env, params, policy, key, n_episodes: int, field: str, val
     loop vmapped over the cells would run every cell to the longest one's end). Lanes whose episode ended wait for
     the refill, every ``refill_every`` decisions (1: at once), which costs far more than a decision in a small env.
     """
+    grid = _grid_queue(env, params, key, n_episodes, field, values, lanes, refill_every)
+    init, body = grid.loop(policy)
+    result = jax.lax.while_loop(lambda c: jnp.any(c[2]), body, init)
+    return EpisodeResults(grid.unorder(result[3]), grid.unorder(result[4]))
+
+
+def run_seeds_grid(env, params, policy_of, seed_params, key, n_episodes: int, field: str, values,
+                   lanes: int | None = None, refill_every: int = 1) -> EpisodeResults:
+    """:func:`run_episodes_grid` of ``S`` policies of one architecture in one program: results ``[S, len(values),
+    n]``; jit this. ``policy_of(p)`` is the policy of one seed's parameters ``p`` (``seed_params``' leaves
+    ``[S, ...]``, one row each). Every seed plays the same episodes (the same keys) through its own queue of
+    ``lanes`` lanes (default: :func:`run_episodes_grid`'s, shared out among the seeds), its lanes beside the other
+    seeds' in each decision, and the loop stops when every seed's queue is done. Each seed's outcomes and steps are
+    those of :func:`run_episodes_grid` of its policy alone (bit for bit under FMA off, ``tests/test_evaluate.py``).
+    """
+    seeds = jax.tree_util.tree_leaves(seed_params)[0].shape[0]
+    cells = jnp.asarray(values).shape[0]
+    lanes = -(-cells * default_lanes(n_episodes) // seeds) if lanes is None else lanes
+    grid = _grid_queue(env, params, key, n_episodes, field, values, min(lanes, cells * n_episodes), refill_every)
+    init, body = grid.loop(None)
+    inits = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (seeds,) + x.shape), init)
+    step = jax.vmap(lambda carry, p: body(carry, policy_of(p)))
+    result = jax.lax.while_loop(lambda c: jnp.any(c[2]), lambda c: step(c, seed_params), inits)
+    unorder = jax.vmap(grid.unorder)
+    return EpisodeResults(unorder(result[3]), unorder(result[4]))
+
+
+class _GridQueue(NamedTuple):
+    """A grid's episodes in queue order (:func:`_grid_queue`): ``loop(policy) -> (init, body)`` of their
+    ``while_loop`` (``policy`` None: ``body(carry, policy)``), ``unorder(per_episode [n * C]) -> [C, n]``."""
+
+    loop: object
+    unorder: object
+
+
+def _grid_queue(env, params, key, n_episodes: int, field: str, values, lanes, refill_every: int) -> _GridQueue:
+    """The cells' episodes of :func:`run_episodes_grid` in one queue of ``lanes`` lanes, checked."""
     values = jnp.asarray(values, jnp.float32)
     cells = values.shape[0]
     lanes = cells * default_lanes(n_episodes) if lanes is None else int(lanes)
@@ -223,25 +260,30 @@ def run_episodes_grid(env, params, policy, key, n_episodes: int, field: str, val
     starts, policy_keys = jax.tree_util.tree_map(order, starts), order(policy_keys)
     lane_params = lambda e: jax.tree_util.tree_map(  # noqa: E731
         lambda v, a: v if a is None else v[e % cells], per_cell, axes)
-    outcomes, steps = _queue(env, policy, starts, policy_keys, lane_params, lanes, refill_every)
-    unorder = lambda x: x.reshape(n_episodes, cells).T  # noqa: E731
-    return EpisodeResults(unorder(outcomes), unorder(steps))
+
+    def loop(policy):
+        return _queue(env, policy, starts, policy_keys, lane_params, lanes, refill_every)
+
+    return _GridQueue(loop, lambda x: x.reshape(n_episodes, cells).T)
 
 
 def _queue(env, policy, starts, policy_keys, lane_params, lanes: int, refill_every: int):
     """The episodes of ``starts`` (``[E]`` states, their ``policy_keys [E]``, their params ``lane_params(e)``) through
-    ``lanes`` lanes: ``(outcomes [E], steps [E])``. Each loop iteration takes ``refill_every`` decisions of every
-    lane whose episode runs (an ended one stays as it ended), then gives each lane whose episode ended the next one."""
+    ``lanes`` lanes, as ``(init, body)`` of a ``while_loop`` that runs while any of the carry's ``running [lanes]``
+    (its third part); its fourth and fifth are ``outcomes [E]`` and ``steps [E]``. Each iteration takes
+    ``refill_every`` decisions of every lane whose episode runs (an ended one stays as it ended), then gives each lane
+    whose episode ended the next one. With ``policy`` None the body is ``body(carry, policy)``."""
     total = policy_keys.shape[0]
     take = lambda e: jax.tree_util.tree_map(lambda x: x[e], starts)  # noqa: E731
 
-    def lane_step(state, e):
-        params = lane_params(e)
-        policy_key = jax.random.fold_in(policy_keys[e], env.core_state(state).step)
-        return env.step(policy_key, state, policy(policy_key, state, params), params)[1]
-
-    def decide(carry, _):
+    def decide(policy, carry):
         state, episode, running, outcomes, steps = carry
+
+        def lane_step(state, e):
+            params = lane_params(e)
+            policy_key = jax.random.fold_in(policy_keys[e], env.core_state(state).step)
+            return env.step(policy_key, state, policy(policy_key, state, params), params)[1]
+
         nxt = jax.vmap(lane_step)(state, jnp.minimum(episode, total - 1))
         world = env.core_state(nxt)
         ended = running & (world.outcome != Outcome.RUNNING)
@@ -249,10 +291,11 @@ def _queue(env, policy, starts, policy_keys, lane_params, lanes: int, refill_eve
         outcomes = outcomes.at[slot].set(world.outcome.astype(jnp.int32), mode="drop")
         steps = steps.at[slot].set(world.step.astype(jnp.int32), mode="drop")
         state = jax.tree_util.tree_map(lambda n, s: jnp.where(_lanes(running, n), n, s), nxt, state)
-        return (state, episode, running & ~ended, outcomes, steps), None
+        return state, episode, running & ~ended, outcomes, steps
 
-    def body(carry):
-        (state, episode, running, outcomes, steps), _ = jax.lax.scan(decide, carry[:5], None, length=refill_every)
+    def body(carry, policy):
+        (state, episode, running, outcomes, steps), _ = jax.lax.scan(
+            lambda c, _: (decide(policy, c), None), carry[:5], None, length=refill_every)
         queue = carry[5]
         free = (~running) & (episode < total)  # ended since the last refill
         taken = queue + jnp.cumsum(free.astype(jnp.int32)) - 1
@@ -265,8 +308,7 @@ def _queue(env, policy, starts, policy_keys, lane_params, lanes: int, refill_eve
     first = jnp.arange(lanes, dtype=jnp.int32)
     init = (take(first), first, jnp.ones(lanes, bool), jnp.zeros(total, jnp.int32), jnp.zeros(total, jnp.int32),
             jnp.asarray(lanes, jnp.int32))
-    result = jax.lax.while_loop(lambda c: jnp.any(c[2]), body, init)
-    return result[3], result[4]
+    return init, (body if policy is None else (lambda carry: body(carry, policy)))
 
 
 def check_mode(mode: str) -> str:

@@ -4,6 +4,7 @@ your runs beside the paper; and every cell in one flat list (report.json's ``cel
 
 from __future__ import annotations
 
+import itertools
 import time
 from pathlib import Path
 
@@ -38,6 +39,18 @@ def _greedy_grid(learned: trained.TrainedPolicy, env, params, cfg: ReportConfig,
     return _tag(cells, policy, "greedy", learned.seed_index)
 
 
+def _seeds_cells(seeds: list[trained.TrainedPolicy], env, params, cfg: ReportConfig, mode: str, accels,
+                 policy) -> list[list[dict]]:
+    """The report's cells of ``seeds`` (the seeds of one run folder, ``policy``: its path as given) in ``mode`` at
+    ``accels``, tagged: ``[seed][a_max]``. Several seeds play in one program (:func:`trained.seeds_grid`: each seed's
+    cells are those of its own grid), a lone one in its own grid."""
+    if len(seeds) == 1:
+        grids = [seeds[0].grid(env, params, mode, cfg.seed, cfg.episodes, accels)]
+    else:
+        grids = trained.seeds_grid(seeds, env, params, mode, cfg.seed, cfg.episodes, accels)
+    return [_tag(cells, policy, mode, learned.seed_index) for learned, cells in zip(seeds, grids)]
+
+
 def scale_t_max(groups: int, base_t_max: float = 500.0) -> float:
     """t_max of a swarm of ``groups``: the paper's 500 s up to its 175 m field (3 groups), then in proportion."""
     return base_t_max * max(1.0, groups / 3.0)
@@ -60,8 +73,7 @@ def table3(cfg: ReportConfig, yours: list[dict] = (), table4: dict | None = None
         for r in scratch:
             seeds = [trained.load(r["folder"], i) for i in range(r["seeds"])]
             env, params = seeds[0].plain_env("group", world=REPORT_WORLD)
-            r["harder"] = [_tag(learned.grid(env, params, "sampled", cfg.seed, cfg.episodes, HARDER_TABLE3), r["folder"],
-                                "sampled", learned.seed_index) for learned in seeds]
+            r["harder"] = _seeds_cells(seeds, env, params, cfg, "sampled", HARDER_TABLE3, r["folder"])
     return rows
 
 
@@ -76,19 +88,19 @@ def _table3_row(space: str, recipe: str, folder: str, cfg: ReportConfig, known: 
     """A row of Table 3: the run's training log and its seeds (``seed_indices``, default every one) at 0.45 in the
     paper's world, each cell from ``known`` (:func:`_cells_by_policy`) where it is there; ``paper`` is None for a run
     trained in another ``world`` (the fields that differ)."""
-    first = trained.load(folder)
-    config = first.config
-    env, params = first.plain_env("group", world=REPORT_WORLD)
-
-    def cell(learned, mode):
-        return known.get((str(folder), mode, learned.seed_index)) or _tag(
-            learned.grid(env, params, mode, cfg.seed, cfg.episodes, [0.45]), folder, mode, learned.seed_index)[0]
-
-    fresh, sampled = [], []
-    for i in range(config.run.num_seeds) if seed_indices is None else seed_indices:
-        learned = trained.load(folder, i)
-        fresh.append(dict(cell(learned, "greedy"), seed_index=i, train_seed=config.run.seed + i))
-        sampled.append(cell(learned, "sampled"))
+    config = trained.load(folder).config
+    indices = range(config.run.num_seeds) if seed_indices is None else seed_indices
+    seeds = [trained.load(folder, i) for i in indices]
+    env, params = seeds[0].plain_env("group", world=REPORT_WORLD)
+    cells = {}
+    for mode in REPORT_MODES:  # the seeds' cells that known lacks, in one program
+        missing = [s for s in seeds if (str(folder), mode, s.seed_index) not in known]
+        ran = _seeds_cells(missing, env, params, cfg, mode, [0.45], folder) if missing else []
+        ran = {s.seed_index: c for s, (c,) in zip(missing, ran)}
+        cells[mode] = [known.get((str(folder), mode, s.seed_index)) or ran[s.seed_index] for s in seeds]
+    fresh = [dict(c, seed_index=s.seed_index, train_seed=config.run.seed + s.seed_index)
+             for s, c in zip(seeds, cells["greedy"])]
+    sampled = cells["sampled"]
     return dict(space=space, recipe=recipe, folder=str(folder), seeds=len(fresh), **_training_log(folder), fresh=fresh,
                 sampled=sampled, paper=None if world else PAPER_TABLE3[space], world=dict(world or {}))
 
@@ -186,10 +198,13 @@ def success_vs_accel(cfg: ReportConfig, scenario: str, groups: int, yours: list[
     out = {}
     env, params = make(scenario, groups=groups, action_space="bio")
     rows = learned_rows(cfg) + [(label, r["path"], i) for r in yours for i, label in r["labels"].items()]
-    for label, folder, index in rows:
-        learned = trained.load(folder, index)
-        space_env, space_params = learned.plain_env(scenario, groups, world=REPORT_WORLD)
-        out.update(_both_modes(learned, space_env, space_params, cfg, accels, label, folder))
+    for folder, group in itertools.groupby(rows, key=lambda row: row[1]):  # the seeds of one folder in one program
+        group = list(group)
+        seeds = [trained.load(folder, index) for _, _, index in group]
+        space_env, space_params = seeds[0].plain_env(scenario, groups, world=REPORT_WORLD)
+        by_mode = {mode: _seeds_cells(seeds, space_env, space_params, cfg, mode, accels, folder) for mode in REPORT_MODES}
+        for i, (label, _, _) in enumerate(group):
+            out.update({mode_label(label, mode): by_mode[mode][i] for mode in REPORT_MODES})
     for name in cfg.baselines:
         label = TEACHER_LABELS.get(name, f"scripted {name}")
         out[label] = _scripted(name, env, params, cfg, accels)
