@@ -3,7 +3,7 @@ a bare vmapped env-plus-actor step at the same lane count.
 
     .venv/bin/python benchmarks/eval_throughput.py                        # make bench-eval
     .venv/bin/python benchmarks/eval_throughput.py --checkpoint checkpoints/bio-scratch --modes sampled
-    .venv/bin/python benchmarks/eval_throughput.py --seeds-only --modes sampled   # the seeds: one program or one by one
+    .venv/bin/python benchmarks/eval_throughput.py --seeds-only   # the seeds and modes: one program or one by one
 
 For each scenario (the group of 4: a row of Table 4; the swarm of 12: a row of Table 5) and each mode, the report's
 program (:meth:`packhunt.app.trained.TrainedPolicy.grid`: ``--episodes`` episodes at each a_max of the paper's
@@ -18,11 +18,13 @@ It prints and writes (``--json``):
   lane count;
 - ``ratio``: ``live_steps_per_s / bare_steps_per_s``, the evaluation's share of the machine's limit.
 
-With ``--seeds`` it also times every seed of the checkpoint's folder as the report plays them: one program of all
-the seeds (:func:`packhunt.app.trained.actor_seeds_grid`, each seed's queue of lanes beside the others') against the
-seeds one after another (:func:`packhunt.app.trained.actor_episode_grid` run once a seed, one compile), alternated:
+With ``--seeds`` it also times every seed of the checkpoint's folder in every mode as the report plays them: one
+program of all the seeds and modes (:func:`packhunt.app.trained.actor_seeds_grid`, each one's queue of lanes beside
+the others', one compile) against them one after another (:func:`packhunt.app.trained.actor_episode_grid` run once
+a seed and mode, a compile a mode), alternated:
 ``compile_s`` and ``run_s`` (best of ``--repeats``) of each, and how many episodes differ (0: the same outcomes
-and steps).
+and steps). A third variant runs them one after another as the report does, the mode an argument of one compiled
+program (:func:`packhunt.app.trained.actor_either_grid`).
 
 The lane-decisions run are counted on the host by replaying the queue's rule (a lane whose episode ends takes the
 next one, in lane order, at the end of the decision) on the episode lengths the program returned.
@@ -131,44 +133,54 @@ def measure(learned, scenario: str, groups: int, mode: str, episodes: int, repea
                 live_steps_per_s=round(live_rate), bare_steps_per_s=round(bare), ratio=round(live_rate / bare, 4))
 
 
-def seeds_program(folder: str, scenario: str, groups: int, mode: str, episodes: int, repeats: int) -> dict:
-    """The seeds of ``folder`` one by one against one program of them all, alternated (see the module's text)."""
+def seeds_program(folder: str, scenario: str, groups: int, modes, episodes: int, repeats: int) -> dict:
+    """The seeds of ``folder`` in ``modes``, one by one against one program of them all, alternated (see the module's
+    text)."""
     seeds = trained.load_seeds(folder)
     env, params = seeds[0].plain_env(scenario, groups=groups, world="paper")
-    stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[s.actor_params for s in seeds])
+    pairs = [(mode, i) for mode in modes for i in range(len(seeds))]
+    stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[seeds[i].actor_params for _, i in pairs])
+    greedy = jnp.asarray([mode == "greedy" for mode, _ in pairs])
     key, accels = jax.random.PRNGKey(0), jnp.asarray(PAPER_ACCELS, jnp.float32)
-    static = dict(env=env, actor_spec=seeds[0].spec, mode=mode, n_episodes=episodes, lanes=None)
+    static = dict(env=env, actor_spec=seeds[0].spec, n_episodes=episodes, lanes=None)
     start = time.perf_counter()
-    alone = trained.actor_episode_grid.lower(params, key, stacked_row(stacked, 0), accels, **static).compile()
+    alone = {m: trained.actor_episode_grid.lower(params, key, seeds[0].actor_params, accels, mode=m, **static).compile()
+             for m in modes}
     compiled = time.perf_counter()
-    together = trained.actor_seeds_grid.lower(params, key, stacked, accels, **static).compile()
-    compile_s = {"one_by_one": compiled - start, "one_program": time.perf_counter() - compiled}
-    runs = {"one_by_one": [], "one_program": []}
+    together = trained.actor_seeds_grid.lower(params, key, stacked, greedy, accels, **static).compile()
+    either_at = time.perf_counter()
+    either = trained.actor_either_grid.lower(params, key, seeds[0].actor_params, greedy[0], accels, **static).compile()
+    compile_s = {"one_by_one": compiled - start, "one_program": either_at - compiled,
+                 "mode_argument": time.perf_counter() - either_at}
+    runs, got = {name: [] for name in compile_s}, {}
+    programs = {"one_by_one": lambda: [alone[m](params, key, seeds[i].actor_params, accels) for m, i in pairs],
+                "one_program": lambda: together(params, key, stacked, greedy, accels),
+                "mode_argument": lambda: [either(params, key, seeds[i].actor_params, greedy[j], accels)
+                                          for j, (_, i) in enumerate(pairs)]}
     for _ in range(repeats):
-        t0 = time.perf_counter()
-        each = [jax.block_until_ready(alone(params, key, stacked_row(stacked, i), accels)) for i in range(len(seeds))]
-        runs["one_by_one"].append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        both = jax.block_until_ready(together(params, key, stacked, accels))
-        runs["one_program"].append(time.perf_counter() - t0)
-    differ = sum(int(np.sum((np.asarray(r.outcome) != np.asarray(both.outcome[i]))
-                            | (np.asarray(r.steps) != np.asarray(both.steps[i])))) for i, r in enumerate(each))
-    return dict(folder=folder, seeds=len(seeds), scenario=scenario, mode=mode, episodes=episodes,
+        for name, program in programs.items():
+            t0 = time.perf_counter()
+            got[name] = jax.block_until_ready(program())
+            runs[name].append(time.perf_counter() - t0)
+    both, each = got["one_program"], got["one_by_one"]
+    differ = {name: sum(int(np.sum((np.asarray(r.outcome) != np.asarray(other[i].outcome))
+                                   | (np.asarray(r.steps) != np.asarray(other[i].steps)))) for i, r in enumerate(each))
+              for name, other in (("one_program", [jax.tree_util.tree_map(lambda x: x[i], both) for i in
+                                                   range(len(pairs))]), ("mode_argument", got["mode_argument"]))}
+    return dict(folder=folder, seeds=len(seeds), scenario=scenario, modes=list(modes), episodes=episodes,
+                compiles=dict(one_by_one=len(modes), one_program=1, mode_argument=1),
                 **{f"compile_{k}_s": round(v, 2) for k, v in compile_s.items()},
                 **{f"run_{k}_s": round(min(v), 3) for k, v in runs.items()}, episodes_differing=differ)
 
 
-def seeds_row(args, scenario: str, groups: int, mode: str) -> dict:
+def seeds_row(args, scenario: str, groups: int) -> dict:
     """:func:`seeds_program` of one row, printed as it ends."""
-    r = seeds_program(args.checkpoint, scenario, groups, mode, args.episodes, args.repeats)
-    print(f"{scenario} {mode}, {r['seeds']} seeds: one by one {r['run_one_by_one_s']} s (compile "
-          f"{r['compile_one_by_one_s']} s), one program {r['run_one_program_s']} s (compile {r['compile_one_program_s']} s); "
-          f"{r['episodes_differing']} episodes differ", flush=True)
+    r = seeds_program(args.checkpoint, scenario, groups, args.modes.split(","), args.episodes, args.repeats)
+    print(f"{scenario} {'+'.join(r['modes'])}, {r['seeds']} seeds, run (compile) s: one by one "
+          f"{r['run_one_by_one_s']} ({r['compiles']['one_by_one']} compiles, {r['compile_one_by_one_s']}); one program "
+          f"{r['run_one_program_s']} (1, {r['compile_one_program_s']}); the mode an argument {r['run_mode_argument_s']} "
+          f"(1, {r['compile_mode_argument_s']}); episodes differing from one by one: {r['episodes_differing']}", flush=True)
     return r
-
-
-def stacked_row(stacked, i: int):
-    return jax.tree_util.tree_map(lambda x: x[i], stacked)
 
 
 def main(argv=None) -> int:
@@ -182,10 +194,12 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None)
     ap.add_argument("--seeds", action="store_true", help="also time the folder's seeds in one program against one by one")
     ap.add_argument("--seeds-only", action="store_true", help="--seeds, without the rows against the bare step")
+    ap.add_argument("--scenarios", default="group,swarm", help="the rows: group (Table 4), swarm (Table 5)")
     args = ap.parse_args(argv)
     learned = trained.load(args.checkpoint, args.seed_index)
     rows = []
-    for scenario, groups in () if args.seeds_only else (("group", 1), ("swarm", 3)):
+    scenarios = [(name, {"group": 1, "swarm": 3}[name]) for name in args.scenarios.split(",")]
+    for scenario, groups in () if args.seeds_only else scenarios:
         for mode in args.modes.split(","):
             rows.append(measure(learned, scenario, groups, mode, args.episodes, args.repeats, args.iterations))
             r = rows[-1]
@@ -193,8 +207,7 @@ def main(argv=None) -> int:
                   f"{r['run_s']} s), idle {r['idle_share']:.0%} of {r['ran_steps']:,} run, compile {r['compile_s']} s; "
                   f"bare {r['bare_steps_per_s']:,} env-steps/s at {r['lanes']} lanes: ratio {r['ratio']:.0%}",
                   flush=True)
-    seeds = [seeds_row(args, scenario, groups, mode) for scenario, groups in (("group", 1), ("swarm", 3))
-             for mode in args.modes.split(",")] if args.seeds or args.seeds_only else []
+    seeds = [seeds_row(args, scenario, groups) for scenario, groups in scenarios] if args.seeds or args.seeds_only else []
     if args.json:
         atomic_write_text(args.json, json.dumps(dict(checkpoint=args.checkpoint, rows=rows, seeds=seeds), indent=1))
     return 0

@@ -175,9 +175,10 @@ def test_grid_queue_is_shared_across_cells():
 
 
 @pytest.mark.slow
-def test_seeds_in_one_program_equal_each_seed_alone():
-    """Three actors of one spec in one program (each seed's queue of lanes beside the others', its products batched
-    over the seeds): every seed's episodes are those of its own grid, bit for bit, and seeds_grid's cells its grid's."""
+def test_seeds_and_modes_in_one_program_equal_each_alone():
+    """Three actors of one spec in both modes: with the mode an argument of the program (actor_either_grid, what the
+    report runs), and all six in one program (actor_seeds_grid: each policy's queue of lanes beside the others', its
+    products batched over the policies), every policy's episodes are those of its own grid in its mode, bit for bit."""
     from packhunt.train.config import make_config
 
     config = make_config("scratch", hidden=16)  # decision_period 5: the held env of the runs from scratch
@@ -185,19 +186,20 @@ def test_seeds_in_one_program_equal_each_seed_alone():
     obs = jnp.zeros((1, 12 * spec.obs_stack))
     seeds = [trained.TrainedPolicy(ROOT, i, config, spec.network().init(jax.random.PRNGKey(i), obs)) for i in range(3)]
     env, params = packhunt.make("group", action_space=config.action_space)
-    accels = [0.45, 0.8]
-    stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[s.actor_params for s in seeds])
-    static = dict(env=env, actor_spec=spec, mode="sampled", n_episodes=6)
+    accels, modes = [0.45, 0.8], ("sampled", "greedy")
+    pairs = [(mode, s) for mode in modes for s in seeds]
+    stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[s.actor_params for _, s in pairs])
+    greedy = jnp.asarray([mode == "greedy" for mode, _ in pairs])
     key, values = jax.random.PRNGKey(3), jnp.asarray(accels, jnp.float32)
-    together = trained.actor_seeds_grid(params, key, stacked, values, lanes=None, **static)
-    assert together.outcome.shape == (3, 2, 6)
-    for i, learned in enumerate(seeds):
-        alone = trained.actor_episode_grid(params, key, learned.actor_params, values, lanes=None, **static)
+    together = trained.actor_seeds_grid(params, key, stacked, greedy, values, env=env, actor_spec=spec, n_episodes=6,
+                                        lanes=None)
+    assert together.outcome.shape == (6, 2, 6)
+    for i, (mode, learned) in enumerate(pairs):
+        alone = trained.actor_episode_grid(params, key, learned.actor_params, values, env=env, actor_spec=spec,
+                                           mode=mode, n_episodes=6, lanes=None)
         assert np.array_equal(np.asarray(together.outcome[i]), np.asarray(alone.outcome))
         assert np.array_equal(np.asarray(together.steps[i]), np.asarray(alone.steps))
-    assert trained.seeds_grid(seeds, env, params, "sampled", 3, 6, accels) == [
-        s.grid(env, params, "sampled", 3, 6, accels) for s in seeds]
-    assert len({int(np.sum(np.asarray(together.steps[i]))) for i in range(3)}) > 1  # the seeds play differently
-    with pytest.raises(ConfigError, match="one actor spec"):
-        other = trained.TrainedPolicy(ROOT, 0, make_config("scratch", hidden=8), seeds[0].actor_params)
-        trained.seeds_grid([seeds[0], other], env, params, "sampled", 3, 6, accels)
+    for learned in seeds:
+        assert trained.modes_grid(learned, env, params, modes, 3, 6, accels) == {
+            mode: learned.grid(env, params, mode, 3, 6, accels) for mode in modes}
+    assert len({int(np.sum(np.asarray(together.steps[i]))) for i in range(6)}) > 1  # the policies play differently

@@ -229,28 +229,43 @@ def evaluate_actor_grid(env, params, spec, actor_params, mode: str, seed: int, n
     return grid_cells(env, params, result, accels, seed)
 
 
-@functools.partial(jax.jit, static_argnames=("env", "actor_spec", "mode", "n_episodes", "lanes"))
-def actor_seeds_grid(params, key, seed_params, enemy_max_accels, *, env, actor_spec, mode, n_episodes,
+@functools.partial(jax.jit, static_argnames=("env", "actor_spec", "n_episodes", "lanes"))
+def actor_seeds_grid(params, key, seed_params, greedy, enemy_max_accels, *, env, actor_spec, n_episodes,
                      lanes) -> EpisodeResults:
-    """:func:`actor_episode_grid` of ``S`` actors of one spec in one compiled program (``seed_params``' leaves
-    ``[S, ...]``): results ``[S, len(enemy_max_accels), n_episodes]``, each seed's those of
-    :func:`actor_episode_grid` of its parameters (:func:`packhunt.core.evaluate.run_seeds_grid`; ``lanes`` a seed)."""
+    """:func:`actor_episode_grid` of ``P`` actors of one spec in one compiled program (``seed_params``' leaves
+    ``[P, ...]``), each in its own mode (``greedy [P]`` bool: True greedy, False sampled): results ``[P,
+    len(enemy_max_accels), n_episodes]``, each policy's those of :func:`actor_episode_grid` of its parameters and
+    mode (:func:`packhunt.core.evaluate.run_seeds_grid`; ``lanes`` a policy). One compile serves both modes. Measured
+    against the policies one by one (``benchmarks/eval_throughput.py --seeds``), not used by the report: on the
+    2-core CPU it ran no faster in the group and about 2x slower in the swarm (docs/performance.md)."""
     env = actor_env(env, actor_spec.obs_stack, actor_spec.decision_period)
     apply = actor_spec.network().apply
-    return run_seeds_grid(env, params, lambda p: actor_policy(apply, p, env, mode), seed_params, key, n_episodes,
-                          "enemy_max_accel", enemy_max_accels, lanes)
+    return run_seeds_grid(env, params, lambda p: actor_policy(apply, p[0], env, p[1]), (seed_params, greedy), key,
+                          n_episodes, "enemy_max_accel", enemy_max_accels, lanes)
 
 
-def seeds_grid(policies, env, params, mode: str, seed: int, n_episodes: int, enemy_max_accels,
-               lanes: int | None = None) -> list[list[dict]]:
-    """:meth:`TrainedPolicy.grid` of every policy of ``policies`` (one actor spec, e.g. the seeds of a run folder)
-    as one program (:func:`actor_seeds_grid`): ``[policy][a_max]`` cells, each policy's those of its own grid."""
-    specs = {p.spec for p in policies}
-    if len(specs) != 1:
-        raise ConfigError(f"seeds_grid plays policies of one actor spec in one program; these have {len(specs)}")
+@functools.partial(jax.jit, static_argnames=("env", "actor_spec", "n_episodes", "lanes"))
+def actor_either_grid(params, key, actor_params, greedy, enemy_max_accels, *, env, actor_spec, n_episodes,
+                      lanes) -> EpisodeResults:
+    """:func:`actor_episode_grid` with its mode an argument (``greedy``: a bool, True greedy, False sampled), so one
+    compiled program plays either mode of every actor of the spec: each step's ``lax.cond`` takes its mode's branch
+    (:func:`packhunt.core.evaluate.choose_actions`), and each mode's outcomes and steps are those of
+    :func:`actor_episode_grid` in that mode (bit for bit under FMA off, ``tests/test_evaluate.py``)."""
+    env = actor_env(env, actor_spec.obs_stack, actor_spec.decision_period)
+    policy = actor_policy(actor_spec.network().apply, actor_params, env, greedy)
+    return run_episodes_grid(env, params, policy, key, n_episodes, "enemy_max_accel", enemy_max_accels, lanes)
+
+
+def modes_grid(learned: TrainedPolicy, env, params, modes, seed: int, n_episodes: int, enemy_max_accels,
+               lanes: int | None = None) -> dict[str, list[dict]]:
+    """``{mode: learned.grid(env, params, mode, ...)}`` for each of ``modes``, one compiled program for every mode and
+    every policy of the spec (:func:`actor_either_grid`)."""
     accels = [float(a) for a in enemy_max_accels]
-    stacked = jax.tree_util.tree_map(lambda *leaves: jnp.stack(leaves), *[p.actor_params for p in policies])
-    result = actor_seeds_grid(params, jax.random.PRNGKey(seed), stacked, jnp.asarray(accels, jnp.float32), env=env,
-                              actor_spec=specs.pop(), mode=mode, n_episodes=n_episodes, lanes=lanes)
-    outcome, steps = np.asarray(result.outcome), np.asarray(result.steps)
-    return [grid_cells(env, params, EpisodeResults(outcome[i], steps[i]), accels, seed) for i in range(len(policies))]
+    out = {}
+    for mode in modes:
+        greedy = jnp.asarray(check_mode(mode) == "greedy")
+        result = actor_either_grid(params, jax.random.PRNGKey(seed), learned.actor_params, greedy,
+                                   jnp.asarray(accels, jnp.float32), env=env, actor_spec=learned.spec,
+                                   n_episodes=n_episodes, lanes=lanes)
+        out[mode] = grid_cells(env, params, result, accels, seed)
+    return out

@@ -318,12 +318,16 @@ def check_mode(mode: str) -> str:
     return mode
 
 
-def choose_actions(logits, mode: str = "greedy", key=None):
+def choose_actions(logits, mode="greedy", key=None):
     """An actor's actions from its logits ``[..., n_actions]``: int32 ``[...]``, the argmax (``"greedy"``) or a draw
-    from their softmax (``"sampled"``, with ``key``)."""
-    if mode == "greedy":
-        return jnp.argmax(logits, axis=-1).astype(jnp.int32)
-    return jax.random.categorical(key, logits).astype(jnp.int32)
+    from their softmax (``"sampled"``, with ``key``); ``mode`` may also be a (traced) bool, True for greedy, so one
+    program plays either mode: a ``lax.cond`` takes its mode's branch (under a ``vmap`` that batches the flag, both are
+    taken and one kept), each action the one its mode alone would choose."""
+    greedy = lambda x: jnp.argmax(x, axis=-1).astype(jnp.int32)  # noqa: E731
+    sampled = lambda x: jax.random.categorical(key, x).astype(jnp.int32)  # noqa: E731
+    if isinstance(mode, str):
+        return greedy(logits) if mode == "greedy" else sampled(logits)
+    return jax.lax.cond(mode, greedy, sampled, logits)
 
 
 def actor_policy(logits_fn, actor_params, env, mode: str = "greedy"):
@@ -336,7 +340,8 @@ def actor_policy(logits_fn, actor_params, env, mode: str = "greedy"):
     every UAV runs it. For a :class:`~packhunt.core.env.StackedEnv` the observations are its stacked
     frames, so the policy takes that env's states: run its episodes in ``env``.
     """
-    check_mode(mode)
+    if isinstance(mode, str):  # else a traced greedy flag (choose_actions)
+        check_mode(mode)
     n_groups = env.n_groups
 
     def choose(key, obs):

@@ -39,16 +39,14 @@ def _greedy_grid(learned: trained.TrainedPolicy, env, params, cfg: ReportConfig,
     return _tag(cells, policy, "greedy", learned.seed_index)
 
 
-def _seeds_cells(seeds: list[trained.TrainedPolicy], env, params, cfg: ReportConfig, mode: str, accels,
-                 policy) -> list[list[dict]]:
-    """The report's cells of ``seeds`` (the seeds of one run folder, ``policy``: its path as given) in ``mode`` at
-    ``accels``, tagged: ``[seed][a_max]``. Several seeds play in one program (:func:`trained.seeds_grid`: each seed's
-    cells are those of its own grid), a lone one in its own grid."""
-    if len(seeds) == 1:
-        grids = [seeds[0].grid(env, params, mode, cfg.seed, cfg.episodes, accels)]
-    else:
-        grids = trained.seeds_grid(seeds, env, params, mode, cfg.seed, cfg.episodes, accels)
-    return [_tag(cells, policy, mode, learned.seed_index) for learned, cells in zip(seeds, grids)]
+def _seeds_cells(seeds: list[trained.TrainedPolicy], env, params, cfg: ReportConfig, modes, accels,
+                 policy) -> dict[str, list[list[dict]]]:
+    """The report's cells of ``seeds`` (the seeds of one run folder, ``policy``: its path as given) in each of
+    ``modes`` at ``accels``, tagged: ``{mode: [seed][a_max]}``; one compiled program plays every seed and mode
+    (:func:`trained.modes_grid`: each seed's cells in a mode are those of its own grid in that mode)."""
+    grids = [trained.modes_grid(learned, env, params, modes, cfg.seed, cfg.episodes, accels) for learned in seeds]
+    return {mode: [_tag(g[mode], policy, mode, learned.seed_index) for learned, g in zip(seeds, grids)]
+            for mode in modes}
 
 
 def scale_t_max(groups: int, base_t_max: float = 500.0) -> float:
@@ -73,7 +71,7 @@ def table3(cfg: ReportConfig, yours: list[dict] = (), table4: dict | None = None
         for r in scratch:
             seeds = [trained.load(r["folder"], i) for i in range(r["seeds"])]
             env, params = seeds[0].plain_env("group", world=REPORT_WORLD)
-            r["harder"] = _seeds_cells(seeds, env, params, cfg, "sampled", HARDER_TABLE3, r["folder"])
+            r["harder"] = _seeds_cells(seeds, env, params, cfg, ("sampled",), HARDER_TABLE3, r["folder"])["sampled"]
     return rows
 
 
@@ -92,12 +90,11 @@ def _table3_row(space: str, recipe: str, folder: str, cfg: ReportConfig, known: 
     indices = range(config.run.num_seeds) if seed_indices is None else seed_indices
     seeds = [trained.load(folder, i) for i in indices]
     env, params = seeds[0].plain_env("group", world=REPORT_WORLD)
-    cells = {}
-    for mode in REPORT_MODES:  # the seeds' cells that known lacks, in one program
-        missing = [s for s in seeds if (str(folder), mode, s.seed_index) not in known]
-        ran = _seeds_cells(missing, env, params, cfg, mode, [0.45], folder) if missing else []
-        ran = {s.seed_index: c for s, (c,) in zip(missing, ran)}
-        cells[mode] = [known.get((str(folder), mode, s.seed_index)) or ran[s.seed_index] for s in seeds]
+    # the seeds whose cells known lacks, in both modes
+    missing = [s for s in seeds if any((str(folder), m, s.seed_index) not in known for m in REPORT_MODES)]
+    ran = _seeds_cells(missing, env, params, cfg, REPORT_MODES, [0.45], folder) if missing else {}
+    at = {(m, s.seed_index): c for m, cells in ran.items() for s, (c,) in zip(missing, cells)}
+    cells = {m: [known.get((str(folder), m, s.seed_index)) or at[m, s.seed_index] for s in seeds] for m in REPORT_MODES}
     fresh = [dict(c, seed_index=s.seed_index, train_seed=config.run.seed + s.seed_index)
              for s, c in zip(seeds, cells["greedy"])]
     sampled = cells["sampled"]
@@ -135,9 +132,9 @@ def learned_rows(cfg: ReportConfig) -> list[tuple[str, str, int]]:
 
 def _both_modes(learned: trained.TrainedPolicy, env, params, cfg: ReportConfig, accels, label: str, policy) -> dict:
     """``{mode_label(label, mode): cells}`` for the report's modes, :data:`REPORT_MODES`, the compared one (sampled)
-    first (``policy``: the checkpoint path as given)."""
-    return {mode_label(label, mode): _tag(learned.grid(env, params, mode, cfg.seed, cfg.episodes, accels), policy, mode,
-                                          learned.seed_index) for mode in REPORT_MODES}
+    first (``policy``: the checkpoint path as given), both modes in one program."""
+    cells = _seeds_cells([learned], env, params, cfg, REPORT_MODES, accels, policy)
+    return {mode_label(label, mode): cells[mode][0] for mode in REPORT_MODES}
 
 
 def user_runs(cfg: ReportConfig) -> list[dict]:
@@ -198,11 +195,11 @@ def success_vs_accel(cfg: ReportConfig, scenario: str, groups: int, yours: list[
     out = {}
     env, params = make(scenario, groups=groups, action_space="bio")
     rows = learned_rows(cfg) + [(label, r["path"], i) for r in yours for i, label in r["labels"].items()]
-    for folder, group in itertools.groupby(rows, key=lambda row: row[1]):  # the seeds of one folder in one program
+    for folder, group in itertools.groupby(rows, key=lambda row: row[1]):  # one folder's seeds
         group = list(group)
         seeds = [trained.load(folder, index) for _, _, index in group]
         space_env, space_params = seeds[0].plain_env(scenario, groups, world=REPORT_WORLD)
-        by_mode = {mode: _seeds_cells(seeds, space_env, space_params, cfg, mode, accels, folder) for mode in REPORT_MODES}
+        by_mode = _seeds_cells(seeds, space_env, space_params, cfg, REPORT_MODES, accels, folder)
         for i, (label, _, _) in enumerate(group):
             out.update({mode_label(label, mode): by_mode[mode][i] for mode in REPORT_MODES})
     for name in cfg.baselines:
