@@ -5,6 +5,7 @@ import json
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -171,3 +172,34 @@ def test_grid_queue_is_shared_across_cells():
     assert got.outcome.shape == (2, 6)
     with pytest.raises(packhunt.ConfigError, match="lanes = 13"):
         run_episodes_grid(env, params, policy, key, 6, "enemy_max_accel", accels, lanes=13)
+
+
+@pytest.mark.slow
+def test_seeds_and_modes_in_one_program_equal_each_alone():
+    """Three actors of one spec in both modes: with the mode an argument of the program (actor_either_grid, what the
+    report runs), and all six in one program (actor_seeds_grid: each policy's queue of lanes beside the others', its
+    products batched over the policies), every policy's episodes are those of its own grid in its mode, bit for bit."""
+    from packhunt.train.config import make_config
+
+    config = make_config("scratch", hidden=16)  # decision_period 5: the held env of the runs from scratch
+    spec = trained.actor_spec(config)
+    obs = jnp.zeros((1, 12 * spec.obs_stack))
+    seeds = [trained.TrainedPolicy(ROOT, i, config, spec.network().init(jax.random.PRNGKey(i), obs)) for i in range(3)]
+    env, params = packhunt.make("group", action_space=config.action_space)
+    accels, modes = [0.45, 0.8], ("sampled", "greedy")
+    pairs = [(mode, s) for mode in modes for s in seeds]
+    stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *[s.actor_params for _, s in pairs])
+    greedy = jnp.asarray([mode == "greedy" for mode, _ in pairs])
+    key, values = jax.random.PRNGKey(3), jnp.asarray(accels, jnp.float32)
+    together = trained.actor_seeds_grid(params, key, stacked, greedy, values, env=env, actor_spec=spec, n_episodes=6,
+                                        lanes=None)
+    assert together.outcome.shape == (6, 2, 6)
+    for i, (mode, learned) in enumerate(pairs):
+        alone = trained.actor_episode_grid(params, key, learned.actor_params, values, env=env, actor_spec=spec,
+                                           mode=mode, n_episodes=6, lanes=None)
+        assert np.array_equal(np.asarray(together.outcome[i]), np.asarray(alone.outcome))
+        assert np.array_equal(np.asarray(together.steps[i]), np.asarray(alone.steps))
+    for learned in seeds:
+        assert trained.modes_grid(learned, env, params, modes, 3, 6, accels) == {
+            mode: learned.grid(env, params, mode, 3, 6, accels) for mode in modes}
+    assert len({int(np.sum(np.asarray(together.steps[i]))) for i in range(6)}) > 1  # the policies play differently
