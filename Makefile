@@ -34,7 +34,7 @@ reproduce: $(STAMP)
 reproduce-quick: $(STAMP)
 	$(BIN)/packhunt reproduce --quick
 
-# The shipped policies against sensing delay, noise and lost messages (issue 35), 1000 episodes a cell
+# The shipped policies against sensing delay, noise and lost messages, 1000 episodes a cell
 # -> results/ROBUSTNESS.md, robustness.json and a figure per factor; REPORT.md links it when it is there.
 robustness: $(STAMP)
 	$(BIN)/packhunt robustness --out results
