@@ -5,12 +5,15 @@ leaf-by-leaf comparison of trees, and hand-built layouts."""
 from __future__ import annotations
 
 import functools
+import json
+import struct
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 import packhunt
+from packhunt.train import checkpoint
 
 RTOL = ATOL = 1e-5
 
@@ -94,3 +97,12 @@ def swarm_layout(enemy, in_range_ids, n_groups=3, zone=58.0):
     for slot, i in enumerate(in_range_ids):
         uav[i] = ring[slot]
     return {"base": [10.0, 50.0], "uav_pos": uav.tolist(), "enemy_pos": list(enemy)}
+
+
+def with_world(source, out, world: dict):
+    """A copy of checkpoint ``source`` whose header says it trained in ``world`` (EnvParams overrides)."""
+    meta, payload = checkpoint.read_header(source)
+    meta["config"]["env"] = world
+    head = json.dumps(meta, sort_keys=True).encode()
+    out.write_bytes(checkpoint.MAGIC + struct.pack(">Q", len(head)) + head + payload)
+    return out

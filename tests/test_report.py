@@ -5,13 +5,14 @@ and is not blank. And benchmarks/report_invariant.py, which compares two report.
 import importlib.util
 import json
 import re
-import struct
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from PIL import Image
+
+from env_helpers import with_world
 
 from packhunt.app import trained
 from packhunt.core.env import make
@@ -302,18 +303,9 @@ def test_reproduce_refuses_bad_runs_before_anything_runs(monkeypatch, capsys, ar
     assert rc == 2 and needle in err and given == {}
 
 
-def _with_world(source, out, world: dict):
-    """A copy of checkpoint ``source`` whose header says it trained in ``world`` (EnvParams overrides)."""
-    meta, payload = checkpoint.read_header(source)
-    meta["config"]["env"] = world
-    head = json.dumps(meta, sort_keys=True).encode()
-    out.write_bytes(checkpoint.MAGIC + struct.pack(">Q", len(head)) + head + payload)
-    return out
-
-
 def test_your_runs_are_labelled_with_their_world(tmp_path):
     # attack_range differs from the paper's; weight_dis is set to the paper's own value, so it is no difference
-    other = _with_world(ROOT / "checkpoints" / "bio-eq40" / "best.ckpt", tmp_path / "other.ckpt",
+    other = with_world(ROOT / "checkpoints" / "bio-eq40" / "best.ckpt", tmp_path / "other.ckpt",
                         {"attack_range": 8.0, "weight_dis": float(EnvParams().weight_dis)})
     runs = user_runs(ReportConfig(runs=(str(other), "checkpoints/bio-eq40"), run_seed_index=1))
     assert [r["world"] for r in runs] == [{"attack_range": 8.0}, {}]

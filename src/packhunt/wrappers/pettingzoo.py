@@ -20,6 +20,7 @@ compiled once per configuration and shared by every wrapper of that configuratio
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from typing import Any
 
@@ -72,17 +73,28 @@ def _unpack(packed) -> dict:
             "steps": int(ints[4]), "is_backup": ints[_N_FLAGS:].astype(bool)}
 
 
+def _reset_config(config: EnvConfig) -> EnvConfig:
+    """The config a compiled reset is made for: the layouts' own (scenario, groups, grouping), and for an env that
+    senses what its start reads (the ring, the ranges and dt); the action space and t_max are not in it."""
+    plain = EnvConfig(scenario=config.scenario, groups=config.groups, grouping=config.grouping)
+    if not config.sensing:
+        return plain
+    return dataclasses.replace(plain, dt=config.dt, sensing=True, max_sensing_delay=config.max_sensing_delay,
+                               sensing_ranges=config.sensing_ranges)
+
+
 # Layouts depend only on the scenario and the number of groups, so the action spaces, dt and t_max
-# of one scenario share a compiled reset (compiling the group's reset is the slowest part).
+# of one scenario share a compiled reset (compiling the group's reset is the slowest part); an env that senses
+# shares it with those of the same sensing config (:func:`_reset_config`).
 @functools.lru_cache(maxsize=None)
-def _compiled_reset(scenario: str, groups: int, grouping: bool = True, obs_stack: int = 1):
-    """``(reset, describe)`` jitted for the layouts of ``scenario`` with ``groups`` groups (and ``obs_stack``
-    stacked observations).
+def _compiled_reset(config: EnvConfig, obs_stack: int = 1):
+    """``(reset, describe)`` jitted for the layouts of ``config`` (a :func:`_reset_config`) and ``obs_stack``
+    stacked observations.
 
     * ``reset(key, params) -> (state, step_key)``;
     * ``describe(state, params) ->`` :func:`_pack` of the state's observation (zero rewards).
     """
-    core = stack(PackHuntEnv(EnvConfig(scenario=scenario, groups=groups, grouping=grouping)), obs_stack)
+    core = stack(PackHuntEnv(config), obs_stack)
 
     def reset(key, params):
         state = core.reset(key, params)[1]
@@ -135,7 +147,9 @@ class PackHuntParallelEnv(ParallelEnv):
     actions its agents were given (a backup's action is ignored only while it is a backup), by default id 0, as
     ``packhunt eval`` and the trainer fly it. ``checkpoint=path`` takes the action space, the stack and the
     period from a checkpoint, so that its policy plays here as the report measured it, and the world it was
-    trained in (its EnvParams overrides; ``params`` given here go on top).
+    trained in (its EnvParams overrides; ``params`` given here go on top). ``params`` are EnvParams fields by name as
+    ``packhunt.make`` takes them, the four sensing fields too, each a value or a range drawn per episode
+    (``position_noise="0:2"``; decision W11).
 
     Backup groups (swarm): every UAV is an agent and gets its observation, but while its group is a
     backup group (the enemy is outside its zone) the PD controller of §3.2 drives it and its action
@@ -198,8 +212,7 @@ class PackHuntParallelEnv(ParallelEnv):
 
     def _compile(self) -> None:
         config = self.core.config
-        self._reset_fn, self._describe_fn = _compiled_reset(config.scenario, config.groups, config.grouping,
-                                                            self.obs_stack)
+        self._reset_fn, self._describe_fn = _compiled_reset(_reset_config(config), self.obs_stack)
         self._step_fn, self._global_state_fn = _compiled_step(self._env)
 
     def observation_space(self, agent: str) -> spaces.Box:

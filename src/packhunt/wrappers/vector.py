@@ -61,7 +61,9 @@ Seeding: ``reset(seed=s)`` gives world ``e`` the key ``fold_in(PRNGKey(s), e)``;
 at reset, then one more at each autoreset) starts from ``core.reset(fold_in(that key, j), params)``, so
 world e's episodes depend on ``s``, ``e`` and ``j`` alone, not on N. ``reset()`` without a seed draws
 the base key from :attr:`np_random` (fresh entropy for an env never seeded; after ``reset(seed=s)`` the
-unseeded resets follow from ``s``, as in Gymnasium).
+unseeded resets follow from ``s``, as in Gymnasium). In an env that senses (a sensing field of ``params`` given, or
+a range ``position_noise="0:2"`` drawn per episode, as ``packhunt.make`` takes them), the steps of that episode take
+the key ``fold_in(fold_in(that key, j), 1)`` (decision W11); off, the step takes none.
 
 The enemy's a_max can differ per world: :meth:`set_enemy_max_accel` (a curriculum) takes effect at the
 next step, without recompiling, up to ``enemy_accel_limit``.
@@ -250,7 +252,8 @@ class PackHuntVectorEnv(gymnasium.vector.VectorEnv):
             raise ValueError(f"actions must lie in [0, {self.core.n_actions}); got {actions.min()}..{actions.max()}")
         grid = actions.astype(np.int32).reshape(self.num_worlds, self.agents_per_world)
         w = self._worlds
-        states, used, packed = self._step_fn(w.state, w.starts, w.used, grid, self._shared, self._accels)
+        states, used, packed = self._step_fn(w.state, w.starts, w.used, w.key, w.first, grid, self._shared,
+                                             self._accels)
         self._worlds = w._replace(state=states, used=used)
         host = unpack(packed)
         self._used += host["outcome"][::self.agents_per_world] != Outcome.RUNNING  # the worlds that reset

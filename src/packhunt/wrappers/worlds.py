@@ -123,8 +123,17 @@ def _starts(core: PackHuntEnv, key, first, params: EnvParams) -> EnvState:
     return jax.vmap(lambda j: core.reset(jax.random.fold_in(key, j), params)[1])(episodes)
 
 
+def episode_step_key(core: PackHuntEnv, key, episode):
+    """The key of the steps of a world's episode ``episode`` (the world's ``key``): None for an env that does not
+    sense (its step draws nothing), else ``fold_in(fold_in(key, episode), 1)``, the reset's key folded as PettingZoo's
+    wrapper folds it; the sensing folds in the step count itself (decision W11)."""
+    if not core.config.sensing:
+        return None
+    return jax.random.fold_in(jax.random.fold_in(key, episode), 1)
+
+
 def _world_step(core: PackHuntEnv, decision_period: int, potential_gamma: float | None, state: EnvState,
-                starts: EnvState, used, actions, params: EnvParams):
+                starts: EnvState, used, key, first_episode, actions, params: EnvParams):
     """One world's step with autoreset: ``(state, used, packed [A, packed_width(12 k)])``.
 
     ``actions [A]`` go to the acting UAVs of ``state``; the others take 0 (ignored by the core). With a
@@ -138,7 +147,8 @@ def _world_step(core: PackHuntEnv, decision_period: int, potential_gamma: float 
     actions = actions.astype(jnp.int32)
     full = actions if all_act(core) else jax.lax.dynamic_update_slice_in_dim(
         jnp.zeros(core.n_uavs, jnp.int32), actions, first, 0)
-    obs, after, rew, terminated, truncated, _ = hold(core, decision_period).step(None, state, full, params)
+    step_key = episode_step_key(core, key, first_episode + used - 1)  # the episode now played: its queue's used-th
+    obs, after, rew, terminated, truncated, _ = hold(core, decision_period).step(step_key, state, full, params)
     ended = terminated | truncated
     fresh = jax.tree_util.tree_map(lambda x: x[jnp.minimum(used, QUEUED_STARTS - 1)], starts)
     nxt = jax.tree_util.tree_map(lambda f, a: jnp.where(ended, f, a), fresh, after)
@@ -176,7 +186,8 @@ def compiled_programs(core: PackHuntEnv, decision_period: int = 1, potential_gam
 
     * ``begin(worlds, shared, accels) -> (worlds, packed [N A, packed_width(12 k)])``: after a refill from episode 0 (a
       reset), each world starts its first queued episode (the layouts compile once, in ``refill``);
-    * ``step(states, starts, used, actions [N, A], shared, accels) -> (states, used, packed)``;
+    * ``step(states, starts, used, keys, first, actions [N, A], shared, accels) -> (states, used, packed)`` (``keys``
+      and ``first`` the worlds', for the step keys of an env that senses);
     * ``refill(worlds, shared, accels) -> worlds``: each world's queue from its next unused episode on;
     * ``describe(states, shared, accels) -> packed``: the view of given states.
     """
@@ -197,9 +208,9 @@ def compiled_programs(core: PackHuntEnv, decision_period: int = 1, potential_gam
         states = jax.tree_util.tree_map(lambda x: x[:, 0], worlds.starts)
         return worlds._replace(state=states, used=jnp.ones_like(worlds.used)), describe(states, shared, accels)
 
-    def step(states, starts, used, actions, shared, accels):
+    def step(states, starts, used, keys, first, actions, shared, accels):
         states, used, packed = batched(functools.partial(_world_step, core, decision_period, potential_gamma))(
-            states, starts, used, actions, shared, accels)
+            states, starts, used, keys, first, actions, shared, accels)
         return states, used, packed.reshape(-1, width)
 
     def describe(states, shared, accels):
