@@ -269,6 +269,20 @@ def test_env_table_sets_the_world_of_every_run_and_its_name():
         parse_config(tiny_toml("/tmp/unused") + "[env]\nattack_range = -1\n")
 
 
+def test_env_table_takes_a_sensing_range_as_the_param_parser_reads_it():
+    config = parse_config(tiny_toml("/tmp/unused") + '[env]\nsensing_delay = "0:0.6"\nposition_noise = [1, 1]\n')
+    specs = expand(config)
+    assert [s.name for s in specs] == [n + "-position_noise1-sensing_delay0:0.6" for n in NAMES]
+    assert specs[0].train_config().env_overrides == {"position_noise": 1.0, "sensing_delay": (0.0, 0.6)}
+    assert parse_config(config.to_dict()).env == config.env  # sweep.json's config reads back
+    for table, needle in [('attack_range = "1:2"', "env.attack_range = '1:2' is a range; allowed: a number"),
+                          ('message_loss = "0:1"', "env.message_loss = 0:1 is out of range"),
+                          ('position_noise = "2:x"', "env.position_noise = '2:x'"),
+                          ("position_noise = true", "env.position_noise = True is not a number")]:
+        with pytest.raises(ConfigError, match=needle):
+            parse_config(tiny_toml("/tmp/unused") + f"[env]\n{table}\n")
+
+
 @pytest.mark.slow
 def test_a_done_run_of_another_config_is_refused_and_a_larger_total_extends_it(local, tiny, tmp_path):
     import shutil

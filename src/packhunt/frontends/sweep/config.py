@@ -33,7 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from packhunt.fields import FieldError, coerce_rule, field, read_tables, to_table
-from packhunt.params import ACTION_SPACES, MODES, ConfigError, param_names
+from packhunt.params import ACTION_SPACES, MODES, ConfigError, is_range, param_names, value_text, world_value
 from packhunt.train.config import (GROUPS, PRESETS, TrainConfig, current_name, dotted_names, make_config,
                                    parameter_rule)
 
@@ -99,8 +99,8 @@ class RunSpec:
     train: tuple[tuple[str, Any], ...] = ()
     eval: EvalSpec = EvalSpec()
     compile_cache: str | None = None
-    env: tuple[tuple[str, float], ...] = ()
-    """the world's EnvParams overrides ([env])."""
+    env: tuple[tuple[str, Any], ...] = ()
+    """the world's EnvParams overrides ([env]; a sensing range as ``(low, high)``)."""
 
     def train_config(self) -> TrainConfig:
         return make_config(self.preset, **dict(self.train), action_space=self.action_space, seed=self.seed,
@@ -128,8 +128,8 @@ class SweepConfig:
     eval: EvalSpec = EvalSpec()
     ray: RayOptions = RayOptions()
     source: str = "sweep.toml"
-    env: tuple[tuple[str, float], ...] = ()
-    """the world's EnvParams overrides shared by every run ([env]; sorted)."""
+    env: tuple[tuple[str, Any], ...] = ()
+    """the world's EnvParams overrides shared by every run ([env]; sorted; a sensing range as ``(low, high)``)."""
 
     def to_dict(self) -> dict:
         """The file's tables under their TOML keys (what ``sweep.json`` holds; :func:`parse_config` reads it)."""
@@ -210,18 +210,19 @@ def _train_items(table: dict):
             yield key, value
 
 
-def _env_table(table: dict) -> tuple[tuple[str, float], ...]:
-    """An [env] table as the world's overrides ``((name, value), ...)``, sorted: EnvParams fields and numbers (the
-    ranges are checked with each run's TrainConfig)."""
+def _env_table(table: dict) -> tuple[tuple[str, Any], ...]:
+    """An [env] table as the world's overrides ``((name, value), ...)``, sorted: EnvParams fields and numbers, or for
+    a sensing field a per-episode range ``"LOW:HIGH"`` (or ``[LOW, HIGH]``) as ``(low, high)``
+    (:func:`packhunt.params.world_value`; the bounds are checked with each run's TrainConfig, ``check_ranges``)."""
     out = {}
     for key, value in sorted(table.items()):
         if key not in param_names() or key == "enemy_max_accel":
             allowed = ", ".join(n for n in param_names() if n != "enemy_max_accel")
             raise FieldError(f"env.{key} is not a field of the world; allowed: {allowed} (the enemy's a_max is "
                              "sweep.enemy_accel)")
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+        if isinstance(value, bool) or not (isinstance(value, (int, float)) or is_range(value)):
             raise FieldError(f"env.{key} = {value!r} is not a number")
-        out[key] = float(value)
+        out[key] = world_value(key, value, f"env.{key}")
     return tuple(out.items())
 
 
@@ -241,9 +242,10 @@ def _check_runs(config: SweepConfig, pair_key: str) -> None:
 
 def run_name(preset: str, action_space: str, accel: float, accel_max: float, seed: int, env=()) -> str:
     """E.g. ``bio-fast-a0.45-s0``, ``bio-fast-a0.45-0.9-s0`` with domain randomisation up to 0.9, or
-    ``bio-fast-a0.45-s0-attack_range8`` in a world with ``[env] attack_range = 8``."""
+    ``bio-fast-a0.45-s0-attack_range8`` in a world with ``[env] attack_range = 8`` (a range as ``--param`` writes it:
+    ``-sensing_delay0:0.6``)."""
     span = f"a{accel:g}" + (f"-{accel_max:g}" if accel_max else "")
-    world = "".join(f"-{name}{value:g}" for name, value in env)
+    world = "".join(f"-{name}{value_text(value)}" for name, value in env)
     return f"{action_space}-{preset}-{span}-s{seed}{world}"
 
 
