@@ -19,6 +19,7 @@ from packhunt.core.env import make
 from packhunt.params import ConfigError, EnvParams
 from packhunt.frontends.report import (PAPER_TABLE4, PAPER_TABLE5, ReportConfig, build_report, mode_label, scale_t_max,
                                       user_runs, verdict)
+from packhunt.frontends.report.config import other_world, world_text
 from packhunt.train import checkpoint
 from packhunt.train.config import make_config
 from packhunt.train.runner import train
@@ -370,3 +371,12 @@ def test_your_runs_beside_the_paper(tmp_path):
     inv = _invariant()
     count, problems, _ = inv.compare({k: v for k, v in data.items() if k not in ("cells", "targets")}, data)
     assert problems == [] and count == len({inv.key_of(c) for c in data["cells"]}) < len(data["cells"])
+
+
+def test_a_world_with_a_sensing_range_is_other_and_written_as_the_param_parser_reads_it():
+    # a checkpoint's header holds a range as a list, a TrainConfig as a pair; both a range, never the paper's world
+    world = other_world({"sensing_delay": [0.0, 0.6], "position_noise": (1.0, 2.0), "message_loss": 0.0,
+                         "attack_range": 8})
+    assert world == {"attack_range": 8.0, "position_noise": (1.0, 2.0), "sensing_delay": (0.0, 0.6)}
+    assert world_text(world) == "attack_range=8, position_noise=1:2, sensing_delay=0:0.6"
+    assert other_world({"weight_dis": float(EnvParams().weight_dis)}) == {} and world_text({}) == ""

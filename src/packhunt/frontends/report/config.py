@@ -10,7 +10,7 @@ import numpy as np
 
 from packhunt.app.paper import PAPER_ACCELS
 from packhunt.fields import FieldError, check_all, field
-from packhunt.params import ConfigError, EnvParams
+from packhunt.params import ConfigError, EnvParams, value_text, world_value
 from packhunt.train import checkpoint
 from packhunt.train.config import from_dict
 
@@ -129,15 +129,17 @@ def run_header(path) -> tuple[Path, dict, object]:
 
 def other_world(overrides: dict) -> dict:
     """The fields of a run's EnvParams overrides whose value is not the paper's (Table 1, :class:`EnvParams`'
-    defaults): {} for a run trained in the paper's world."""
+    defaults): {} for a run trained in the paper's world. A sensing field's per-episode range stays ``(low, high)``
+    (:func:`packhunt.params.world_value`), never the paper's world."""
     paper = EnvParams()
-    return {name: float(value) for name, value in sorted(overrides.items())
-            if not hasattr(paper, name) or not np.isclose(float(value), float(getattr(paper, name)))}
+    values = {name: world_value(name, value) for name, value in sorted(overrides.items())}
+    return {name: value for name, value in values.items() if isinstance(value, tuple) or not hasattr(paper, name)
+            or not np.isclose(value, float(getattr(paper, name)))}
 
 
 def world_text(world: dict) -> str:
-    """``attack_range=8, weight_encircle=5``."""
-    return ", ".join(f"{name}={value:g}" for name, value in world.items())
+    """``attack_range=8, weight_encircle=5``; a range as ``--param`` writes it, ``sensing_delay=0:0.6``."""
+    return ", ".join(f"{name}={value_text(value)}" for name, value in world.items())
 
 
 def ours_label(space: str, index: int) -> str:
