@@ -29,6 +29,20 @@ def test_simulate_steps_and_params(capsys):
     assert np.asarray(res["final"]["uav_pos"]).shape == (12, 2)
 
 
+def test_simulate_json_prints_the_episodes_drawn_sensing_values(capsys):
+    argv = ("simulate", "--scenario", "group", "--policy", "constant:approach", "--steps", "3", "--json", "--param",
+            "sensing_delay=0:0.6", "--param", "position_noise=1:2", "--param", "message_loss=0.1")
+    rc, out, _ = run(capsys, *argv)
+    res = json.loads(out)
+    assert rc == 0 and res["sensing_ranges"] == {"position_noise": "1:2", "sensing_delay": "0:0.6"}
+    drawn = res["sensing_drawn"]
+    assert sorted(drawn) == ["position_noise", "sensing_delay"] and 1 <= drawn["position_noise"] <= 2
+    assert round(drawn["sensing_delay"] / 0.2, 4) in (0, 1, 2, 3)  # a whole number of steps of dt in the range
+    assert json.loads(run(capsys, *argv)[1])["sensing_drawn"] == drawn  # the seed's draw
+    rc, out, _ = run(capsys, "simulate", "--policy", "constant:approach", "--steps", "3", "--json")
+    assert rc == 0 and "sensing_drawn" not in json.loads(out)  # no ranges: nothing new
+
+
 @pytest.mark.slow
 def test_simulate_trajectory_and_init(capsys, tmp_path):
     init = {"base": [10, 50], "uav_pos": [[30, 40], [30, 45], [30, 55], [30, 60]], "uav_vel": [[0.5, 0]] * 4,

@@ -23,6 +23,7 @@ from packhunt.core.evaluate import Trajectory, simulate
 from packhunt.core.scripted import get_policy
 from packhunt.core.sensed_view import sensed_enemy
 from packhunt.io import atomic_write_bytes
+from packhunt.params import value_text
 from packhunt.sim.layout import load_layout
 from packhunt.sim.outcome import OUTCOME_NAMES
 from packhunt.viz.animate import animate_trajectory
@@ -93,8 +94,31 @@ def write_files(episode: Episode, trajectory=None, plot=None, curves=None, anima
 
 
 def summary(episode: Episode) -> dict:
-    """What ``packhunt simulate --json`` prints: the outcome, its steps and time, who played in which world, and the
-    bodies at the end."""
+    """What ``packhunt simulate --json`` prints: the outcome, its steps and time, who played in which world (where it
+    has sensing ranges, ``sensing_ranges`` as ``--param`` writes them and the values this episode drew,
+    ``sensing_drawn``), and the bodies at the end."""
+    traj, env = episode.traj, episode.env
+    return {**_core_summary(episode), **drawn_sensing(env, episode.start), "final": {
+        "uav_pos": traj.uav_pos[-1].tolist(),
+        "uav_vel": traj.uav_vel[-1].tolist(),
+        "enemy_pos": traj.enemy_pos[-1].tolist(),
+        "enemy_vel": traj.enemy_vel[-1].tolist(),
+    }}
+
+
+def drawn_sensing(env, start) -> dict:
+    """``{"sensing_ranges": {name: "LOW:HIGH"}, "sensing_drawn": {name: value}}`` of an episode that started at
+    ``start`` in ``env`` with sensing ranges (the values its reset drew, :func:`packhunt.sim.sensing.draw`; the delay
+    in s); ``{}`` without ranges."""
+    ranges = env.config.sensing_ranges
+    if not ranges:
+        return {}
+    drawn = env.core_state(start).sensing.drawn
+    return {"sensing_ranges": {name: value_text((low, high)) for name, low, high in ranges},
+            "sensing_drawn": {name: round(float(value), 6) for name, value in sorted(drawn.items())}}
+
+
+def _core_summary(episode: Episode) -> dict:
     traj, env = episode.traj, episode.env
     return {
         "outcome": OUTCOME_NAMES[traj.outcome],
@@ -106,12 +130,6 @@ def summary(episode: Episode) -> dict:
         "policy": episode.policy,
         "seed": episode.seed,
         "enemy_max_accel": float(episode.params.enemy_max_accel),
-        "final": {
-            "uav_pos": traj.uav_pos[-1].tolist(),
-            "uav_vel": traj.uav_vel[-1].tolist(),
-            "enemy_pos": traj.enemy_pos[-1].tolist(),
-            "enemy_vel": traj.enemy_vel[-1].tolist(),
-        },
     }
 
 
