@@ -5,7 +5,6 @@ and is not blank. And benchmarks/report_invariant.py, which compares two report.
 import importlib.util
 import json
 import re
-import struct
 import sys
 from pathlib import Path
 
@@ -13,11 +12,14 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from env_helpers import with_world
+
 from packhunt.app import targets, trained
 from packhunt.core.env import make
 from packhunt.params import ConfigError, EnvParams
 from packhunt.frontends.report import (PAPER_TABLE4, PAPER_TABLE5, ReportConfig, build_report, mode_label, scale_t_max,
                                       user_runs, verdict)
+from packhunt.frontends.report.config import other_world, world_text
 from packhunt.train import checkpoint
 from packhunt.train.config import make_config
 from packhunt.train.runner import train
@@ -338,18 +340,9 @@ def test_reproduce_refuses_bad_runs_before_anything_runs(monkeypatch, capsys, ar
     assert rc == 2 and needle in err and given == {}
 
 
-def _with_world(source, out, world: dict):
-    """A copy of checkpoint ``source`` whose header says it trained in ``world`` (EnvParams overrides)."""
-    meta, payload = checkpoint.read_header(source)
-    meta["config"]["env"] = world
-    head = json.dumps(meta, sort_keys=True).encode()
-    out.write_bytes(checkpoint.MAGIC + struct.pack(">Q", len(head)) + head + payload)
-    return out
-
-
 def test_your_runs_are_labelled_with_their_world(tmp_path):
     # attack_range differs from the paper's; weight_dis is set to the paper's own value, so it is no difference
-    other = _with_world(ROOT / "checkpoints" / "bio-eq40" / "best.ckpt", tmp_path / "other.ckpt",
+    other = with_world(ROOT / "checkpoints" / "bio-eq40" / "best.ckpt", tmp_path / "other.ckpt",
                         {"attack_range": 8.0, "weight_dis": float(EnvParams().weight_dis)})
     runs = user_runs(ReportConfig(runs=(str(other), "checkpoints/bio-eq40"), run_seed_index=1))
     assert [r["world"] for r in runs] == [{"attack_range": 8.0}, {}]
@@ -414,3 +407,12 @@ def test_your_runs_beside_the_paper(tmp_path):
     inv = _invariant()
     count, problems, _ = inv.compare({k: v for k, v in data.items() if k not in ("cells", "targets")}, data)
     assert problems == [] and count == len({inv.key_of(c) for c in data["cells"]}) < len(data["cells"])
+
+
+def test_a_world_with_a_sensing_range_is_other_and_written_as_the_param_parser_reads_it():
+    # a checkpoint's header holds a range as a list, a TrainConfig as a pair; both a range, never the paper's world
+    world = other_world({"sensing_delay": [0.0, 0.6], "position_noise": (1.0, 2.0), "message_loss": 0.0,
+                         "attack_range": 8})
+    assert world == {"attack_range": 8.0, "position_noise": (1.0, 2.0), "sensing_delay": (0.0, 0.6)}
+    assert world_text(world) == "attack_range=8, position_noise=1:2, sensing_delay=0:0.6"
+    assert other_world({"weight_dis": float(EnvParams().weight_dis)}) == {} and world_text({}) == ""
