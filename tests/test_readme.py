@@ -120,6 +120,7 @@ PLAN = {
     "make test": "parsed: the test suite itself",
     "make test-all": "parsed: the test suite itself",
     "make demo": SLOW,
+    "make robustness": "parsed: 4 policies x 2 scenarios x 2 a_max x 11 sensing rows of 1000 episodes each",
     "make test-clients": "parsed: a test suite (and builds .venv-clients)",
     "nice -n 5 .venv-clients/bin/python examples/sb3_ppo.py --minutes 15 --seed 0": "parsed: trains for 15 min",
     "make bench-vector": "parsed: a throughput benchmark (timed repeats; meaningless beside the tests)",
