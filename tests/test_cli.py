@@ -29,6 +29,7 @@ def test_simulate_steps_and_params(capsys):
     assert np.asarray(res["final"]["uav_pos"]).shape == (12, 2)
 
 
+@pytest.mark.slow
 def test_simulate_json_prints_the_episodes_drawn_sensing_values(capsys):
     argv = ("simulate", "--scenario", "group", "--policy", "constant:approach", "--steps", "3", "--json", "--param",
             "sensing_delay=0:0.6", "--param", "position_noise=1:2", "--param", "message_loss=0.1")
@@ -159,6 +160,7 @@ def test_eval_help_gives_the_default_mode(capsys):
     assert "or both (the default: a cell each)" in " ".join(capsys.readouterr().out.split())
 
 
+@pytest.mark.slow
 def test_simulate_says_which_files_it_wrote(capsys, tmp_path):
     plot, page = tmp_path / "run.png", tmp_path / "run.html"
     rc, out, _ = run(capsys, "simulate", "--steps", "20", "--plot", str(plot), "--html", str(page))

@@ -49,6 +49,7 @@ def _cell_lines(text: str) -> list[str]:
     return [line for line in text.splitlines() if re.match(r"cell \d+/\d+: ", line)]
 
 
+@pytest.mark.slow
 def test_progress_is_one_plain_line_per_cell_when_stdout_is_not_a_terminal(capsys):
     # capsys is not a terminal (a log, a pipe): no bar, one line per cell as it ends, in the grid's order
     argv = ["eval", "--policy", "constant:approach", "--enemy-accel", "0.45,0.6", "--groups", "1,2", "--episodes", "2"]

@@ -159,6 +159,7 @@ def test_cli_grid_bad_input_exits_2(argv, needle, capsys):
     assert needle in err and "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_grid_queue_is_shared_across_cells():
     """A lane freed by a cell's short episode takes the next episode of any cell: with 3 lanes for 2 cells x 6
     episodes, refilled every 2 decisions, every episode is still the one the default lanes run, bit for bit."""

@@ -29,6 +29,7 @@ def _steps(env, state, actions, params, n):
     return obs, state, total, terminated, truncated
 
 
+@pytest.mark.slow
 def test_one_held_step_is_decision_period_steps_with_the_same_actions():
     env, params = packhunt.make("group")
     held = hold(env, 4)

@@ -109,6 +109,7 @@ def test_it_steps_as_the_core_env_under_the_same_keys(obs_stack, decision_period
     assert 0 < int(mine[2].sum()) < mine[2].size  # episodes ended and restarted inside the rollout
 
 
+@pytest.mark.slow
 def test_jaxmarls_log_wrapper_and_ct_rollout_manager_jitted_over_1024_envs():
     """``CTRolloutManager(LogWrapper(env), 1024)``, as JaxMARL's baselines build it, stepped in a jitted ``lax.scan``.
     The manager's default global state is the agents' observations concatenated, its per-agent observations get one-hot

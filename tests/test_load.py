@@ -30,6 +30,7 @@ def test_import_packhunt_does_not_load_the_application_layer():
     assert result.stdout.split() == ["False", "False"]
 
 
+@pytest.mark.slow
 def test_the_policy_acts_as_its_logits_say():
     learned = packhunt.load(SCRATCH, seed_index=1)
     assert learned.seed_index == 1 and learned.action_space == "bio" and len(learned.action_names) == 9

@@ -50,6 +50,7 @@ def test_pettingzoo_api_and_seed_tests(scenario, action_space):
     parallel_seed_test(lambda: parallel_env(scenario, action_space=action_space))
 
 
+@pytest.mark.slow
 @pytest.mark.filterwarnings("error")
 @pytest.mark.parametrize("scenario", ["group", "swarm"])
 def test_pettingzoo_api_and_seed_tests_with_a_decision_period(scenario):

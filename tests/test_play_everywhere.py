@@ -194,6 +194,7 @@ def plain_steps(env, params, layout, acting, n=5):
     return groups, np.asarray(obs), total
 
 
+@pytest.mark.slow
 def test_a_handover_inside_a_held_step():
     """The enemy crosses into zone 1 at a step inside one held step of 5. PettingZoo: the 12 observations are those
     after 5 plain steps (group 1, a backup when the step began and given no action, flies id 0 once it attacks), group

@@ -34,6 +34,7 @@ def sensing_group():
     return env, params, get_policy("formation", env)
 
 
+@pytest.mark.slow
 def test_rows_of_one_field_are_the_a_max_grids_machinery(sensing_group):
     env, params, policy = sensing_group
     key = jax.random.PRNGKey(0)
@@ -44,6 +45,7 @@ def test_rows_of_one_field_are_the_a_max_grids_machinery(sensing_group):
     np.testing.assert_array_equal(a.steps, b.steps)
 
 
+@pytest.mark.slow
 def test_a_row_of_two_fields_plays_as_the_env_at_those_values(sensing_group):
     env, params, policy = sensing_group
     key = jax.random.PRNGKey(1)
@@ -59,6 +61,7 @@ def test_a_row_of_two_fields_plays_as_the_env_at_those_values(sensing_group):
         run_episodes_cells(env, params, policy, key, N, {"noise": [0.0]})
 
 
+@pytest.mark.slow
 def test_a_players_cells_are_labelled_with_their_row():
     rows = sensing_rows([{}, {"position_noise": 5.0, "velocity_noise": 0.5}])
     cells = player_cells(scripted_player("formation"), "group", (0.45,), rows, seed=0, episodes=N)

@@ -99,6 +99,7 @@ class FakeTrainer:
         return Trainer.curriculum_key(self)
 
 
+@pytest.mark.slow
 def test_curriculum_advances_on_the_check():
     # threshold 0.8, step 0.05, end 0.45: seed 0 passes (0.8) and rises 0.30 -> 0.35, seed 1 fails (0.79) and stays,
     # seed 2 passes at 0.43 and stops at 0.45, not 0.48
@@ -124,6 +125,7 @@ def test_curriculum_both_needs_the_swarm_to_pass_too():
     assert [r["curriculum_swarm_success"] for r in rows] == pytest.approx([0.8, 0.6, 0.85])
 
 
+@pytest.mark.slow
 def test_the_swarm_has_its_own_threshold():
     # group threshold 0.8, the swarm's 0.7: seed 0 (0.9, 0.72) rises; seed 1 (0.9, 0.69) stays; seed 2 (0.79, 0.95)
     # stays on the group's own 0.8

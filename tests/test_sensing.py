@@ -105,6 +105,7 @@ def test_a_lost_message_keeps_the_last_one_received():
     assert abs(kept.mean() - 0.5) < 4 * np.sqrt(0.25 / kept.size)
 
 
+@pytest.mark.slow
 def test_zero_sensing_senses_the_world():
     # sensing on with all four 0: every UAV senses the world itself, so a scripted policy's perceived world is the
     # world and the formation acts as without sensing, step after step
@@ -149,6 +150,7 @@ def _paper_world_digest() -> str:
     return out.hexdigest()[:16]
 
 
+@pytest.mark.slow
 def test_the_paper_world_is_unchanged_bit_for_bit(rerun_without_fma):
     """With the four fields 0 the env is the one before them, bit for bit under FMA off (the inner run)."""
     if os.environ.get("PACKHUNT_SENSING_INNER"):

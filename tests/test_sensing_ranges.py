@@ -64,6 +64,7 @@ def _episode(env, params, key, steps=40):
     return np.stack(out)
 
 
+@pytest.mark.slow
 def test_an_episode_plays_as_the_plain_env_at_its_drawn_values():
     env, params = packhunt.make("group", **RANGES)
     key = jax.random.PRNGKey(11)
@@ -98,6 +99,7 @@ def _plain_sensing_digest() -> str:
     return out.hexdigest()[:16]
 
 
+@pytest.mark.slow
 def test_without_a_range_the_env_is_unchanged_bit_for_bit(rerun_without_fma):
     """The four fields on as plain values: the state holds no draw and every output is the one before ranges."""
     if os.environ.get("PACKHUNT_RANGES_INNER"):
@@ -145,6 +147,7 @@ def test_a_training_config_stores_the_range_and_the_policy_plays_in_it():
         training_overrides({"attack_range": "4:6"})
 
 
+@pytest.mark.slow
 def test_the_ranged_fields_draw_inside_a_vmapped_autoreset_rollout():
     env, params = packhunt.make("group", position_noise="0:2", sensing_delay="0.2:0.4")
     auto = packhunt.core.env.AutoResetWrapper(env)

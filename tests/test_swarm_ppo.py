@@ -84,6 +84,7 @@ def test_handover_truncates_the_old_groups_transitions():
     np.testing.assert_allclose(tr2.state[0], world[0, 0], rtol=1e-6)
 
 
+@pytest.mark.slow
 def test_handover_cuts_the_advantage_trace():
     """GAE over a handover: the old group's last advantage is its own TD error, r + gamma V(own s') - V(s)."""
     trainer = Trainer(make_config("fast", **dict(MIXED, swarm_envs=2, decision_period=5)))

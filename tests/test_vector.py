@@ -94,6 +94,7 @@ def assert_floats(got, want, atol=1e-5):
         np.testing.assert_allclose(got, want, rtol=1e-6, atol=atol)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["group", "swarm"])
 def test_step_equals_the_cores_step(scenario):
     """Over 60 random steps (timeouts and autoresets included) every world's next state, the acting UAVs'
@@ -137,6 +138,7 @@ def test_step_equals_the_cores_step_bit_for_bit(rerun_without_fma):
     assert returncode == 0 and "2 passed" in output, output
 
 
+@pytest.mark.slow
 def test_backup_actions_are_ignored():
     """In the swarm only the attack group's UAVs are sub-envs; whatever the backups would do, the step is the same."""
     env, step = shared_env("swarm"), core_step("swarm")
@@ -165,6 +167,7 @@ def group_layouts(env):
     return stack([env.core.reset_to(layout, params)[1] for layout in (success, exposed, normal, normal)])
 
 
+@pytest.mark.slow
 def test_autoreset_keeps_the_final_observation_and_outcome():
     env = shared_env("group")
     env.reset(seed=5)
@@ -407,6 +410,7 @@ def stacked_env(scenario: str) -> PackHuntVectorEnv:
     return env
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["group", "swarm"])
 def test_stacked_observations_shift_and_restart(scenario):
     # obs [num_envs, 24]: eq. (40) now, then one step ago. Where nothing ended and no handover happened, the second
@@ -439,6 +443,7 @@ def test_stacked_observations_shift_and_restart(scenario):
     assert ended_seen > 0
 
 
+@pytest.mark.slow
 def test_a_new_attack_group_sees_its_own_past():
     # A handover in world 0: the new attack group's (UAVs 4-7) second frame is their own eq. (40) one step ago,
     # kept in the worlds' frames while they were backups, not the old group's.
@@ -453,6 +458,7 @@ def test_a_new_attack_group_sees_its_own_past():
     assert not np.array_equal(obs[:4, 12:], before[8:12])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario,period", [("group", 1), ("swarm", 5)])
 def test_the_potential_reward_form(scenario, period):
     """reward_form='potential' pays each acting UAV omega_s suc(s') + gamma Phi(s') - Phi(s) over its (held) step,

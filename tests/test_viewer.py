@@ -65,6 +65,7 @@ def test_the_embedded_data_decodes_to_the_trajectory(swarm_episode, tmp_path):
     assert [(h["from"], h["to"]) for h in data["handovers"]] == [(2, 1), (1, 0)]
 
 
+@pytest.mark.slow
 def test_actions_roles_and_the_count_in_range(swarm_episode):
     env, params, state, traj = swarm_episode
     data = episode_data(traj, env, params, base=state.base)
@@ -94,6 +95,7 @@ def test_the_reward_terms_are_eq_48s(swarm_episode):
     assert terms["suc"][-1] == pytest.approx(-np.ones(12)) and not terms["suc"][:-1].any()  # exposed at the end
 
 
+@pytest.mark.slow
 def test_an_env_deciding_every_k_steps_keeps_its_clock():
     # one recorded step of a held env is a decision of 5 steps of dt: the page's times and eq. (48)'s time term follow
     core, params = packhunt.make("group", enemy_max_accel=0.6)
@@ -121,6 +123,7 @@ def _long_trajectory(env, params, steps: int = 2500) -> Trajectory:
                       steps=steps)
 
 
+@pytest.mark.slow
 def test_a_12_uav_episode_of_2500_steps_is_at_most_2_mb(tmp_path):
     env, params = packhunt.make("swarm")
     traj = _long_trajectory(env, params)
@@ -162,6 +165,7 @@ def test_replay_episode_is_the_evaluations_episode():
         assert np.array_equal(traj.uav_pos[0], np.asarray(state.uav_pos))
 
 
+@pytest.mark.slow
 def test_simulate_html_writes_the_episode(capsys, tmp_path):
     page, npz = tmp_path / "ep.html", tmp_path / "ep.npz"
     rc, out, err = run(capsys, "simulate", "--scenario", "swarm", "--steps", "30", "--html", str(page),
@@ -214,6 +218,7 @@ def test_eval_html_plays_the_cells_episode(capsys, tmp_path):
     assert f"wrote {tmp_path / 'e.html'}" in err
 
 
+@pytest.mark.slow
 def test_the_ghost_of_the_sensed_enemy_is_in_the_page_only_when_sensing_is_on(tmp_path):
     """With any of the four sensing fields on, the page holds where each UAV senses the enemy (ghost.pos, one track
     a UAV, the same length as the enemy's) and the script draws it; with them off, nothing new."""

@@ -36,6 +36,7 @@ def _vector_obs(**params):
     return np.stack([first, second]), env
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("play", [_pettingzoo_obs, _vector_obs], ids=["pettingzoo", "vector"])
 def test_a_wrapper_senses_with_noise_and_is_unchanged_off(play):
     paper, env = play()
