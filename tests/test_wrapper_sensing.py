@@ -12,7 +12,6 @@ import pytest
 from env_helpers import with_world
 
 from packhunt import ConfigError
-from packhunt.wrappers.jaxmarl import jaxmarl_env
 from packhunt.wrappers.pettingzoo import parallel_env
 from packhunt.wrappers.vector import PackHuntVectorEnv
 
@@ -53,6 +52,9 @@ def test_a_wrapper_senses_with_noise_and_is_unchanged_off(play):
 
 
 def test_jaxmarl_takes_the_sensing_fields():
+    pytest.importorskip("jaxmarl")  # an optional extra: make test runs without it
+    from packhunt.wrappers.jaxmarl import jaxmarl_env  # pylint: disable=import-outside-toplevel
+
     paper, _ = jaxmarl_env("group").reset(jax.random.PRNGKey(3))
     noisy, _ = jaxmarl_env("group", **NOISE).reset(jax.random.PRNGKey(3))
     assert not np.array_equal(np.asarray(noisy["uav_0"]), np.asarray(paper["uav_0"]))
