@@ -43,3 +43,10 @@ PRESETS: dict[str, dict[str, Any]] = {
         "ppo.hidden": 512, "ppo.layers": 2, "ppo.reward_scale": 1.0,
     },
 }
+
+# The robust policies (checkpoints/*-robust, decision W12): the scratch preset, each training episode drawing the
+# four sensing fields anew from a range that covers the robustness report's combined setting (delay 0.6 s, 2 m,
+# 0.2 m/s, loss 0.3) with room past it; the paper's world (all four at 0) is the corner of that box.
+PRESETS["robust"] = {**PRESETS["scratch"], "env": {
+    "sensing_delay": (0.0, 0.8), "position_noise": (0.0, 3.0), "velocity_noise": (0.0, 0.3), "message_loss": (0.0, 0.4)}}
+
