@@ -194,7 +194,7 @@ def _seeds_table(seeds: dict, paper: dict) -> list[str]:
     for mode in REPORT_MODES:
         heads = [f"{SPACE_KEYS[s]}: IQM [95% CI], worst (seed)" for s in seeds]
         lines += [f"Ours from scratch over its seeds, {mode} (the interquartile mean across the seeds, its stratified "
-                  "bootstrap 95% interval by rliable, and the worst seed):", "",
+                  "bootstrap 95% interval as rliable computes it, and the worst seed):", "",
                   "| a_max (ratio) | paper | " + " | ".join(heads) + " |", "|---|---:|" + "---|" * len(heads)]
         for i, row in enumerate(next(iter(seeds.values()))[mode]):
             a = row["enemy_max_accel"]
