@@ -277,12 +277,15 @@ def test_seeds_iqm_is_rliables_bit_for_bit(seeds):
 
 # -- your runs beside the paper (packhunt reproduce --checkpoint PATH) -------------------------------------------
 def _reproduce(monkeypatch, capsys, *argv):
-    """``packhunt reproduce ARGV`` with build_report replaced: ``(exit code, stderr, {cfg, command} it was given)``."""
+    """``packhunt reproduce ARGV`` with build_report and build_robustness replaced: ``(exit code, stderr, {cfg,
+    command, robustness} they were given)``, ``robustness`` the RobustnessConfig where the robustness report ran."""
     import packhunt.frontends.cli as cli
     import packhunt.frontends.report as report
+    import packhunt.frontends.robustness as robustness
 
     given = {}
     monkeypatch.setattr(report, "build_report", lambda cfg, echo, command: given.update(cfg=cfg, command=command))
+    monkeypatch.setattr(robustness, "build_robustness", lambda cfg, echo, command: given.update(robustness=cfg))
     rc = cli.main(["reproduce", *argv])
     return rc, capsys.readouterr().err, given
 
@@ -290,6 +293,7 @@ def _reproduce(monkeypatch, capsys, *argv):
 def test_reproduce_passes_your_runs_and_keeps_its_defaults(monkeypatch, capsys):
     rc, _, given = _reproduce(monkeypatch, capsys)
     assert rc == 0 and given["cfg"] == ReportConfig()  # make reproduce: the report's defaults, no run of yours
+    assert "robustness" not in given  # make robustness is its own job; REPORT.md links what it wrote
     rc, _, given = _reproduce(monkeypatch, capsys, "--checkpoint", "checkpoints/bio-eq40", "--checkpoint",
                               "checkpoints/bio-scratch/best.ckpt", "--seed-index", "2", "--tables-only")
     cfg = given["cfg"]
@@ -300,10 +304,17 @@ def test_reproduce_passes_your_runs_and_keeps_its_defaults(monkeypatch, capsys):
 
 
 def test_reproduce_quick_is_a_preview_beside_the_report(monkeypatch, capsys):
+    from packhunt.frontends.robustness import RobustnessConfig
+
     rc, _, given = _reproduce(monkeypatch, capsys, "--quick")
     assert rc == 0 and given["cfg"] == ReportConfig(out="results-quick", episodes=100, preview=True)
+    # the preview has ROBUSTNESS.md too, at its 100 episodes, written before REPORT.md (which links it)
+    assert given["robustness"] == RobustnessConfig(out="results-quick", episodes=100, preview=True)
     rc, _, given = _reproduce(monkeypatch, capsys, "--quick", "--out", "elsewhere", "--episodes", "50")
     assert rc == 0 and (given["cfg"].out, given["cfg"].episodes, given["cfg"].preview) == ("elsewhere", 50, True)
+    assert (given["robustness"].out, given["robustness"].episodes) == ("elsewhere", 50)
+    rc, _, given = _reproduce(monkeypatch, capsys, "--quick", "--tables-only")
+    assert rc == 0 and "robustness" not in given
     rc, err, given = _reproduce(monkeypatch, capsys, "--quick", "--episodes", "0")
     assert rc == 2 and "--episodes" in err and given == {}
 

@@ -224,7 +224,7 @@ def _reproduce_arguments(rp) -> None:
     rp.add_argument("--episodes", type=int, default=None,
                     help="episodes per cell of Tables 3-5 (default 1000; with --quick, 100)")
     rp.add_argument("--quick", action="store_true",
-                    help="a preview: the whole report (GIFs and scale study included) with 100 episodes a cell, into "
+                    help="a preview: the whole report (GIFs, the scale study and ROBUSTNESS.md included) with 100 episodes a cell, into "
                          "results-quick/ unless --out says otherwise; its header says it is a preview")
     rp.add_argument("--scale-episodes", type=int, default=100, help="episodes per cell of the scale study (default 100)")
     rp.add_argument("--seed", type=int, default=0, help="PRNG seed of the evaluation episodes (default 0)")

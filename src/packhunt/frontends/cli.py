@@ -176,6 +176,11 @@ def cmd_reproduce(args) -> int:
     ReportConfig(**yours).validate()  # your runs are checked before anything trains
     presets = [preset for flag, preset in RETRAIN_FLAGS.items() if getattr(args, flag)]
     folders = retrain(args.out, presets, args.train_steps, echo=_echo)
+    if args.quick and not args.tables_only:  # the preview has the robustness report too, before REPORT.md links it
+        from packhunt.frontends.robustness import RobustnessConfig, build_robustness
+
+        build_robustness(RobustnessConfig(out=args.out, episodes=args.episodes, seed=args.seed, preview=True),
+                         echo=_echo, command=shlex.join(["packhunt", *args.argv]))
     cfg = ReportConfig(out=args.out, episodes=args.episodes, scale_episodes=args.scale_episodes, seed=args.seed,
                        preview=args.quick, **folders, **yours)
     build_report(cfg, echo=_echo, command=shlex.join(["packhunt", *args.argv]))
