@@ -19,7 +19,8 @@ from packhunt.core.evaluate import run_episodes, run_episodes_grid
 from packhunt.core.scripted import get_policy
 from packhunt.core.sweep_eval import run_episodes_cells
 from packhunt.frontends.robustness import build_robustness, factor_series
-from packhunt.frontends.robustness.cells import combined_losses, difference_interval
+from packhunt.frontends.robustness.cells import combined_losses, difference_interval, robust_targets, row_policies,
+                                               seed_count
 from packhunt.frontends.robustness.config import COMBINED, FACTORS, RobustnessConfig, all_rows
 from packhunt.frontends.robustness.figures import plot_factor
 from packhunt.frontends.robustness.markdown import write_robustness
@@ -91,9 +92,10 @@ def test_the_markdown_json_and_figures_from_cells(tmp_path):
     for name, factor in FACTORS.items():
         plot_factor(factor, factor_series(cells, factor, cfg), [("group", 0.45), ("swarm", 0.75)],
                     tmp_path / f"robustness_{name}.png", name)
-    path = write_robustness(tmp_path, cfg, cells, losses, {"cells": 1.0}, "packhunt robustness")
+    path = write_robustness(tmp_path, cfg, cells, losses, [], {"cells": 1.0}, "packhunt robustness")
     text = path.read_text()
     assert "loss at the combined setting" in text and "<details>" in text and "100.0% [98.0, 100.0]" in text
+    assert "No robust policies here" in text
     data = json.loads((tmp_path / "robustness.json").read_text())
     assert data["combined"] == COMBINED and len(data["cells"]) == len(cells) and "loss_ci95" in data["combined_losses"][0]
     assert sorted(p.name for p in tmp_path.glob("*.png")) == ["robustness_delay.png", "robustness_loss.png",
@@ -118,5 +120,45 @@ def test_the_command_refuses_bad_flags_without_a_traceback():
 @pytest.mark.slow
 def test_make_robustness_end_to_end(tmp_path):
     """Every policy, both scenarios, both a_max, every row: 2 episodes a cell (minutes: 8 compilations)."""
-    path = build_robustness(RobustnessConfig(out=str(tmp_path), episodes=2), echo=lambda *_: None)
-    assert path.exists() and len(json.loads((tmp_path / "robustness.json").read_text())["cells"]) == 4 * 2 * 2 * 11
+    cfg = RobustnessConfig(out=str(tmp_path), episodes=2)
+    path = build_robustness(cfg, echo=lambda *_: None)
+    # 4 policies at every row (11), and the scratch runs' other seeds in the paper's world (1 row); both scenarios,
+    # both a_max; the robust runs where they are shipped, at every row
+    robust = sum(seed_count(f) for f in cfg.runs("robust").values())
+    later = sum(seed_count(f) - 1 for f in cfg.runs("scratch").values())
+    data = json.loads((tmp_path / "robustness.json").read_text())
+    assert path.exists() and len(data["cells"]) == ((4 + robust) * 11 + later) * 2 * 2
+    assert len(data["robust_targets"]) == 4 * sum(1 for f in cfg.runs("robust").values() if seed_count(f))
+
+
+def _seed_cell(policy, scenario, accel, rate, row=None):
+    return dict(policy=policy, scenario=scenario, enemy_max_accel=accel, success_rate=rate, episodes=1000,
+                ci95=[rate - 0.01, min(1.0, rate + 0.01)], **{n: float((row or {}).get(n, 0.0)) for n in SENSING_FIELDS})
+
+
+def test_the_robust_policies_iqm_against_their_targets(tmp_path):
+    cfg = RobustnessConfig(out=str(tmp_path), enemy_max_accels=(0.45,))
+    cells = []
+    for scenario, combined in (("group", (0.92, 0.93, 0.90)), ("swarm", (0.85, 0.86, 0.84))):
+        for i, (paper, comb) in enumerate(zip((0.95, 0.96, 0.97), combined)):
+            cells += [_seed_cell(f"bio robust, seed {i}", scenario, 0.45, paper),
+                      _seed_cell(f"bio robust, seed {i}", scenario, 0.45, comb, COMBINED)]
+        for i, paper in enumerate((0.97, 0.98, 0.96, 0.99, 0.97)):  # seed 0 every row, the others the paper's world
+            cells.append(_seed_cell(f"bio from scratch, seed {i}", scenario, 0.45, paper))
+        cells.append(_seed_cell("bio from scratch, seed 0", scenario, 0.45, 0.5, COMBINED))
+    group, swarm = robust_targets(cells, cfg)  # no original-robust cells: that space is left out
+    # The IQM of 3 seeds trims int(0.25 * 3) = 0 a side: the mean. Paper's world (0.95 + 0.96 + 0.97) / 3 = 0.96;
+    # combined, the group (0.92 + 0.93 + 0.90) / 3 = 0.91667, a loss of 4.33 points (met, <= 5); the swarm
+    # (0.85 + 0.86 + 0.84) / 3 = 0.85, a loss of 11 points (missed). From scratch, 5 seeds trim 1 a side: the mean
+    # of 0.97, 0.97, 0.98 = 0.97333, so the robust IQM is 1.33 points below it (met, <= 3).
+    assert (group["space"], group["scenario"], group["paper_world"]["seeds"]) == ("bio", "group", 3)
+    assert group["paper_world"]["iqm"] == pytest.approx(0.96) and group["loss"] == pytest.approx(0.13 / 3)
+    assert group["loss_met"] and not swarm["loss_met"] and swarm["loss"] == pytest.approx(0.11)
+    assert group["scratch_paper_world"]["seeds"] == 5 and group["scratch_paper_world"]["iqm"] == pytest.approx(2.92 / 3)
+    assert group["below_scratch"] == pytest.approx(0.04 / 3) and group["below_scratch_met"]
+    # the factor tables and the combined losses hold the policies that played every row
+    assert row_policies(cells) == ["bio robust, seed 0", "bio robust, seed 1", "bio robust, seed 2",
+                                   "bio from scratch, seed 0"]
+    path = write_robustness(tmp_path, cfg, [], [], [group, swarm], {}, "packhunt robustness")
+    text = path.read_text()
+    assert "| bio | group | 0.45 | 96.0% [" in text and "+4.3 (met)" in text and "+11.0 (missed)" in text

@@ -12,6 +12,7 @@ in the same program. A learned policy plays in the paper's world plus the non-se
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import jax
@@ -19,8 +20,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from packhunt.app import trained
-from packhunt.core.env import make
-from packhunt.core.evaluate import summarize_results
+from packhunt.core.env import actor_env, make
+from packhunt.core.evaluate import actor_policy, summarize_results
 from packhunt.core.scripted import get_policy
 from packhunt.core.sweep_eval import run_episodes_cells
 from packhunt.params import SENSING_FIELDS, default_groups
@@ -61,17 +62,35 @@ def sensing_rows(rows: list[dict]) -> dict:
 
 
 def player_env(player: Player, scenario: str, groups: int, dt: float = 0.2):
-    """``(env, params, policy)``: the env ``player`` plays in (sensing on, the ring at :data:`RING_S`), its params,
-    and its policy of that env's states."""
+    """``(env, params)``: the env ``player`` plays in (sensing on, the ring at :data:`RING_S`) and its params; a
+    learned player's is the plain env (its episodes run in the actor's env over it, :func:`learned_cells`)."""
     ring = ring_steps(dt)
     if player.learned is None:
-        env, params = make(scenario, groups=groups, action_space=player.action_space, dt=dt, sensing=True,
-                           max_sensing_delay=ring)
-        return env, params, get_policy(player.label, env)
+        return make(scenario, groups=groups, action_space=player.action_space, dt=dt, sensing=True,
+                    max_sensing_delay=ring)
     learned = player.learned
     own = {name: value for name, value in learned.world_for(scenario).items() if name not in SENSING_FIELDS}
-    plain, params = learned.plain_env(scenario, groups, world="paper", sensing=True, max_sensing_delay=ring, **own)
-    return learned.wrap(plain), params, learned.policy(plain, player.mode)
+    return learned.plain_env(scenario, groups, world="paper", sensing=True, max_sensing_delay=ring, **own)
+
+
+@functools.partial(jax.jit, static_argnames=("env", "actor_spec", "mode", "n_episodes"))
+def learned_cells(params, key, table, actor_params, *, env, actor_spec, mode, n_episodes):
+    """:func:`~packhunt.core.sweep_eval.run_episodes_cells` of an actor whose parameters are an argument, so every
+    seed and run of one architecture shares one compiled program a scenario and table shape: results ``[C, n]``.
+    ``env`` is the plain env; the episodes run in its actor env (the spec's obs_stack and decision_period)."""
+    env = actor_env(env, actor_spec.obs_stack, actor_spec.decision_period)
+    policy = actor_policy(actor_spec.network().apply, actor_params, env, mode)
+    return run_episodes_cells(env, params, policy, key, n_episodes, table)
+
+
+def _player_run(player: Player, env, episodes: int):
+    """``run(params, key, rows) -> results [C, n]`` of ``player`` in ``env``."""
+    if player.learned is None:
+        policy = get_policy(player.label, env)
+        return jax.jit(lambda p, k, table: run_episodes_cells(env, p, policy, k, episodes, table))
+    learned = player.learned
+    return functools.partial(learned_cells, actor_params=learned.actor_params, env=env, actor_spec=learned.spec,
+                             mode=player.mode, n_episodes=episodes)
 
 
 def player_cells(player: Player, scenario: str, enemy_max_accels, rows: dict, seed: int, episodes: int,
@@ -80,8 +99,8 @@ def player_cells(player: Player, scenario: str, enemy_max_accels, rows: dict, se
     one program run (:func:`~packhunt.core.sweep_eval.run_episodes_cells`, compiled once for every a_max), labelled
     with the player, the scenario, the a_max and the row's values; ``on_cell(cells)`` after each a_max."""
     groups = default_groups(scenario) if groups is None else groups
-    env, params, policy = player_env(player, scenario, groups)
-    run = jax.jit(lambda p, k, table: run_episodes_cells(env, p, policy, k, episodes, table))
+    env, params = player_env(player, scenario, groups)
+    run = _player_run(player, env, episodes)
     out = []
     for accel in enemy_max_accels:
         result = run(params.replace(enemy_max_accel=jnp.float32(accel)), jax.random.PRNGKey(seed), rows)

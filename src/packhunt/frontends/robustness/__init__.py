@@ -16,7 +16,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from packhunt.frontends.robustness.cells import combined_losses, find, robustness_cells
+from packhunt.frontends.robustness.cells import combined_losses, find, robust_targets, robustness_cells, row_policies
 from packhunt.frontends.robustness.config import FACTORS, RobustnessConfig
 from packhunt.frontends.robustness.figures import plot_factor
 from packhunt.frontends.robustness.markdown import write_robustness
@@ -25,8 +25,9 @@ __all__ = ["RobustnessConfig", "build_robustness"]
 
 
 def factor_series(cells, factor: dict, cfg: RobustnessConfig) -> dict:
-    """``{policy: {(scenario, a_max): [cells in the factor's row order]}}`` of one factor."""
-    policies = dict.fromkeys(c["policy"] for c in cells)
+    """``{policy: {(scenario, a_max): [cells in the factor's row order]}}`` of one factor, each run at its seed 0
+    (the figure's lines; the tables have every seed)."""
+    policies = [p for p in row_policies(cells) if ", seed " not in p or p.endswith(", seed 0")]
     return {p: {(s, a): [find(cells, p, s, a, row) for row in factor["rows"]]
                 for s in ("group", "swarm") for a in cfg.enemy_max_accels} for p in policies}
 
@@ -44,6 +45,6 @@ def build_robustness(cfg: RobustnessConfig, echo=print, command: str = "packhunt
         plot_factor(factor, factor_series(cells, factor, cfg), panels, out / f"robustness_{name}.png",
                     f"{factor['title']}: success of each policy ({cfg.episodes} episodes a point)")
     times["figures"] = time.perf_counter() - start - times["cells"]
-    path = write_robustness(out, cfg, cells, combined_losses(cells, cfg), times, command)
+    path = write_robustness(out, cfg, cells, combined_losses(cells, cfg), robust_targets(cells, cfg), times, command)
     echo(f"wrote {path} ({time.perf_counter() - start:.1f} s)")
     return path

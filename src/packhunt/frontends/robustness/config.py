@@ -52,6 +52,10 @@ class RobustnessConfig:
     """run folder of the bio-inspired policy from scratch (its seed 0)."""
     original_scratch: str = "checkpoints/original-scratch"
     """run folder of the original space's policy from scratch (its seed 0)."""
+    bio_robust: str = "checkpoints/bio-robust"
+    """run folder of the bio-inspired robust policies (``--preset robust``, every seed; left out if absent)."""
+    original_robust: str = "checkpoints/original-robust"
+    """run folder of the original space's robust policies (every seed; left out if absent)."""
     scripted: tuple = ("formation",)
     """the scripted policies."""
     enemy_max_accels: tuple = field((0.45, 0.75), float, many=True, gt=0)
@@ -64,6 +68,18 @@ class RobustnessConfig:
         return self
 
     def learned(self) -> dict[str, str]:
-        """``{label: run folder}`` of the learned policies, each at its seed 0."""
-        return {"flagship (bio)": self.flagship, "bio from scratch, seed 0": self.bio_scratch,
-                "original from scratch, seed 0": self.original_scratch}
+        """``{label: run folder}`` of the learned policies played at every row, each at its seed 0."""
+        return {"flagship (bio)": self.flagship, seed_label("bio", "scratch", 0): self.bio_scratch,
+                seed_label("original", "scratch", 0): self.original_scratch}
+
+    def runs(self, recipe: str) -> dict[str, str]:
+        """``{space: run folder}`` of ``recipe``: 'scratch' or 'robust'."""
+        return {"bio": getattr(self, f"bio_{recipe}"), "original": getattr(self, f"original_{recipe}")}
+
+
+RECIPE_NAMES = {"scratch": "from scratch", "robust": "robust"}
+
+
+def seed_label(space: str, recipe: str, seed_index: int) -> str:
+    """A learned run's seed as the robustness report labels it: ``bio from scratch, seed 0``, ``bio robust, seed 1``."""
+    return f"{space} {RECIPE_NAMES[recipe]}, seed {seed_index}"

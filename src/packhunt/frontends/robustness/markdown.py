@@ -7,7 +7,7 @@ import dataclasses
 import json
 from pathlib import Path
 
-from packhunt.frontends.robustness.cells import find
+from packhunt.frontends.robustness.cells import GAP_TARGET, LOSS_TARGET, find, row_policies
 from packhunt.frontends.robustness.config import COMBINED, FACTORS, RobustnessConfig
 from packhunt.io import atomic_write_text
 
@@ -59,18 +59,45 @@ def _combined_section(losses) -> list[str]:
     return lines + [""]
 
 
-def write_robustness(out: Path, cfg: RobustnessConfig, cells, losses, times: dict, command: str) -> Path:
-    """ROBUSTNESS.md and robustness.json (the config, the times, every cell, the combined losses) in ``out``."""
-    policies = list(dict.fromkeys(c["policy"] for c in cells))
+def _iqm_text(value: dict) -> str:
+    interval = value["ci95"]
+    shown = f" [{100 * interval[0]:.1f}, {100 * interval[1]:.1f}]" if interval else ""
+    return f"{pct(value['iqm'])}{shown} ({value['seeds']})"
+
+
+def _targets_section(rows) -> list[str]:
+    """The robust policies' IQM over their seeds against the two targets (issue 35)."""
+    if not rows:
+        return ["## The robust policies", "", "No robust policies here (`checkpoints/*-robust`, `--preset robust`).", ""]
+    lines = ["## The robust policies against their targets", "",
+             "The interquartile mean over each run's seeds, with its stratified bootstrap 95% interval (as the "
+             f"report's, rliable's) and the seeds counted. Targets: a loss at the combined setting of at most "
+             f"{100 * LOSS_TARGET:g} points, and in the paper's world at most {100 * GAP_TARGET:g} points below the "
+             "same space's seeds from scratch.", "",
+             "| space | scenario | a_max^enemy | robust, paper's world | robust, combined | loss | from scratch, "
+             "paper's world | robust below it |", "|---|---|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        lines.append(f"| {r['space']} | {r['scenario']} | {r['enemy_max_accel']:g} | {_iqm_text(r['paper_world'])} | "
+                     f"{_iqm_text(r['combined'])} | {100 * r['loss']:+.1f} ({'met' if r['loss_met'] else 'missed'}) | "
+                     f"{_iqm_text(r['scratch_paper_world'])} | {100 * r['below_scratch']:+.1f} "
+                     f"({'met' if r['below_scratch_met'] else 'missed'}) |")
+    return lines + [""]
+
+
+def write_robustness(out: Path, cfg: RobustnessConfig, cells, losses, robust, times: dict, command: str) -> Path:
+    """ROBUSTNESS.md and robustness.json (the config, the times, every cell, the combined losses, the robust
+    policies' targets) in ``out``."""
+    policies = row_policies(cells)
     lines = ["# packhunt: robustness to what the paper assumed away (sensing delay, noise, lost messages)", "",
              *([f"**A preview** (`--quick`): {cfg.episodes} episodes a cell.", ""] if cfg.preview else []),
              f"Written by `{command}`. {cfg.episodes} episodes a cell (episode seed {cfg.seed}; the same episodes "
              "for every policy and row). Learned policies play sampled actions (the report's compared mode, decision "
-             "T23), seed 0 of each run; `formation` is scripted. Every env senses, the ring held at 1.0 s; a policy's "
+             "T23): seed 0 of the flagship and of each run from scratch, every seed of the robust runs (the other seeds "
+             "from scratch in the paper's world only, for the robust policies' targets); `formation` is scripted. Every env senses, the ring held at 1.0 s; a policy's "
              "rows at one a_max are one program (docs/decisions.md, R13). The paper's world is the row of zeros. "
              "Our UAVs act on what they sense; the world, the enemy and the interception rule are the true ones "
              "(W8). See [REPORT.md](REPORT.md) for the paper's tables.", ""]
-    lines += _combined_section(losses)
+    lines += _targets_section(robust) + _combined_section(losses)
     for name, factor in FACTORS.items():
         lines += _factor_section(name, factor, cells, cfg, policies)
     lines += ["## Times (this run)", "", "| stage | seconds |", "|---|---:|"]
@@ -78,6 +105,6 @@ def write_robustness(out: Path, cfg: RobustnessConfig, cells, losses, times: dic
     path = out / "ROBUSTNESS.md"
     atomic_write_text(path, "\n".join(lines) + "\n")
     data = dict(config=dataclasses.asdict(cfg), command=command, times=times, combined=COMBINED,
-                factors={n: f["rows"] for n, f in FACTORS.items()}, combined_losses=losses, cells=cells)
+                factors={n: f["rows"] for n, f in FACTORS.items()}, combined_losses=losses, robust_targets=robust, cells=cells)
     atomic_write_text(out / "robustness.json", json.dumps(data, indent=1, default=float))
     return path
