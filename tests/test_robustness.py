@@ -19,8 +19,8 @@ from packhunt.core.evaluate import run_episodes, run_episodes_grid
 from packhunt.core.scripted import get_policy
 from packhunt.core.sweep_eval import run_episodes_cells
 from packhunt.frontends.robustness import build_robustness, factor_series
-from packhunt.frontends.robustness.cells import combined_losses, difference_interval, robust_targets, row_policies,
-                                               seed_count
+from packhunt.frontends.robustness.cells import (combined_losses, difference_interval, robust_targets, row_policies,
+                                               seed_count)
 from packhunt.frontends.robustness.config import COMBINED, FACTORS, RobustnessConfig, all_rows
 from packhunt.frontends.robustness.figures import plot_factor
 from packhunt.frontends.robustness.markdown import write_robustness
@@ -122,10 +122,10 @@ def test_make_robustness_end_to_end(tmp_path):
     """Every policy, both scenarios, both a_max, every row: 2 episodes a cell (minutes: 8 compilations)."""
     cfg = RobustnessConfig(out=str(tmp_path), episodes=2)
     path = build_robustness(cfg, echo=lambda *_: None)
-    # 4 policies at every row (11), and the scratch runs' other seeds in the paper's world (1 row); both scenarios,
-    # both a_max; the robust runs where they are shipped, at every row
+    # 4 policies at every row (11); the robust runs where they are shipped, at every row, and then the same space's
+    # runs from scratch at their other seeds in the paper's world (1 row); both scenarios, both a_max
     robust = sum(seed_count(f) for f in cfg.runs("robust").values())
-    later = sum(seed_count(f) - 1 for f in cfg.runs("scratch").values())
+    later = sum(seed_count(f) - 1 for space, f in cfg.runs("scratch").items() if seed_count(cfg.runs("robust")[space]))
     data = json.loads((tmp_path / "robustness.json").read_text())
     assert path.exists() and len(data["cells"]) == ((4 + robust) * 11 + later) * 2 * 2
     assert len(data["robust_targets"]) == 4 * sum(1 for f in cfg.runs("robust").values() if seed_count(f))

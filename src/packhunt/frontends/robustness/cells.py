@@ -27,15 +27,16 @@ def seed_count(folder) -> int:
 def players(cfg: RobustnessConfig) -> list[tuple]:
     """``[(player, rows)]``: at every row of :func:`all_rows`, the learned policies of ``cfg.learned()`` (seed 0) and
     every seed of the robust runs that are there, then the scripted ones; in the paper's world only, the other seeds
-    of the runs from scratch (what the robust policies' IQM is set against). Learned ones play :data:`COMPARED_MODE`."""
+    of the runs from scratch of a space with robust runs (what their IQM is set against). Learned ones play :data:`COMPARED_MODE`."""
     every, paper = all_rows(), [{}]
     out = [(learned_player(folder, COMPARED_MODE, 0, label), every) for label, folder in cfg.learned().items()]
+    robust = {space: seed_count(folder) for space, folder in cfg.runs("robust").items()}
     for space, folder in cfg.runs("robust").items():
         out += [(learned_player(folder, COMPARED_MODE, i, seed_label(space, "robust", i)), every)
-                for i in range(seed_count(folder))]
+                for i in range(robust[space])]
     for space, folder in cfg.runs("scratch").items():
         out += [(learned_player(folder, COMPARED_MODE, i, seed_label(space, "scratch", i)), paper)
-                for i in range(1, seed_count(folder))]
+                for i in range(1, seed_count(folder) if robust[space] else 1)]
     return out + [(scripted_player(name), every) for name in cfg.scripted]
 
 

@@ -92,9 +92,9 @@ def write_robustness(out: Path, cfg: RobustnessConfig, cells, losses, robust, ti
              *([f"**A preview** (`--quick`): {cfg.episodes} episodes a cell.", ""] if cfg.preview else []),
              f"Written by `{command}`. {cfg.episodes} episodes a cell (episode seed {cfg.seed}; the same episodes "
              "for every policy and row). Learned policies play sampled actions (the report's compared mode, decision "
-             "T23): seed 0 of the flagship and of each run from scratch, every seed of the robust runs (the other seeds "
-             "from scratch in the paper's world only, for the robust policies' targets); `formation` is scripted. Every env senses, the ring held at 1.0 s; a policy's "
-             "rows at one a_max are one program (docs/decisions.md, R13). The paper's world is the row of zeros. "
+             "T23): seed 0 of the flagship and of each run from scratch, every seed of the robust runs (and then the "
+             "same space's other seeds from scratch in the paper's world only, for their targets); `formation` is "
+             "scripted. Every env senses, the ring held at 1.0 s; a policy's rows at one a_max are one program (docs/decisions.md, R13). The paper's world is the row of zeros. "
              "Our UAVs act on what they sense; the world, the enemy and the interception rule are the true ones "
              "(W8). See [REPORT.md](REPORT.md) for the paper's tables.", ""]
     lines += _targets_section(robust) + _combined_section(losses)
