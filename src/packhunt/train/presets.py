@@ -46,7 +46,9 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 # The robust policies (checkpoints/*-robust, decision W12): the scratch preset, each training episode drawing the
 # four sensing fields anew from a range that covers the robustness report's combined setting (delay 0.6 s, 2 m,
-# 0.2 m/s, loss 0.3) with room past it; the paper's world (all four at 0) is the corner of that box.
-PRESETS["robust"] = {**PRESETS["scratch"], "env": {
+# 0.2 m/s, loss 0.3) with room past it; the paper's world (all four at 0) is the corner of that box. The curriculum's
+# checks play those drawn worlds too, where success is lower at every level: it advances at 60% in the group and 50%
+# in the swarm (screen R1, with scratch's 80% / 70%, sat at a_max 0.35 from 5.7M decisions on).
+PRESETS["robust"] = {**PRESETS["scratch"], "curriculum.threshold": 0.6, "curriculum.swarm_threshold": 0.5, "env": {
     "sensing_delay": (0.0, 0.8), "position_noise": (0.0, 3.0), "velocity_noise": (0.0, 0.3), "message_loss": (0.0, 0.4)}}
 
