@@ -10,6 +10,8 @@ per-env checksum so XLA cannot drop any of the step's work.
 * JaxMARL: ``jaxmarl.make("MPE_simple_tag_v3", num_adversaries=4, num_good_agents=1)`` with
   its other defaults (its ``step`` auto-resets); actions a dict of one ``Discrete`` sample per
   agent (5 agents).
+* packhunt-sensing: the same group env sensing the robustness report's combined setting (delay 0.6 s, noise 2 m and
+  0.2 m/s, message loss 0.3; ``EnvConfig.sensing`` on): what the world the paper assumed away costs a step.
 * packhunt-jaxmarl: the same group env as a JaxMARL ``MultiAgentEnv``
   (:func:`packhunt.wrappers.jaxmarl.jaxmarl_env`) inside JaxMARL's ``LogWrapper``, as JaxMARL's baselines run an env
   (its ``step`` auto-resets); the same actions as packhunt's, one dict entry per agent. Its agent-steps/s over
@@ -144,8 +146,12 @@ def finish(prep):
 
 
 # -- the two environments ---------------------------------------------------------------------
-def packhunt_fns():
-    env, params = packhunt.make("group", action_space="bio")
+COMBINED = dict(sensing_delay=0.6, position_noise=2.0, velocity_noise=0.2, message_loss=0.3)
+"""the robustness report's combined setting (``packhunt.frontends.robustness.config.COMBINED``)."""
+
+
+def packhunt_fns(**world):
+    env, params = packhunt.make("group", action_space="bio", **world)
     wrapped = packhunt.AutoResetWrapper(env)
     n_uavs, n_actions = env.n_uavs, env.n_actions
 
@@ -227,7 +233,8 @@ def packhunt_jaxmarl_fns():
     return (env.reset, env.step, sample_fn, len(agents)), None
 
 
-ENVS = {"packhunt": lambda: (packhunt_fns(), None), "jaxmarl": jaxmarl_fns, "packhunt-jaxmarl": packhunt_jaxmarl_fns}
+ENVS = {"packhunt": lambda: (packhunt_fns(), None), "jaxmarl": jaxmarl_fns, "packhunt-jaxmarl": packhunt_jaxmarl_fns,
+        "packhunt-sensing": lambda: (packhunt_fns(**COMBINED), None)}
 WRAPPER_TARGET = 0.8  # the JaxMARL wrapper's agent-steps/s over packhunt's own at batch 4096 (issue 36)
 
 
@@ -263,6 +270,17 @@ def wrapper_report(rows) -> list[str]:
     return lines
 
 
+def sensing_report(rows) -> list[str]:
+    """The step sensing the combined setting against the plain one, at each batch both ran."""
+    by = {(r["env"], r["batch"]): r["agent_steps_per_s"] for r in rows}
+    batches = sorted(b for env, b in by if env == "packhunt-sensing" and ("packhunt", b) in by)
+    if not batches:
+        return []
+    return ["", "Sensing the combined setting (packhunt-sensing) against the paper's world (packhunt), agent-steps/s:"] + [
+        f"- batch {b}: {_fmt(by[('packhunt-sensing', b)])} against {_fmt(by[('packhunt', b)])}, "
+        f"{by[('packhunt-sensing', b)] / by[('packhunt', b)]:.0%}" for b in batches]
+
+
 def report(rows, jaxmarl_note):
     by = {(r["env"], r["batch"]): r for r in rows}
     batches = sorted({r["batch"] for r in rows if r["env"] != "packhunt-jaxmarl"})
@@ -291,7 +309,7 @@ def report(rows, jaxmarl_note):
             f"| {r['env']} | {r['batch']} | {r['scan_length']} | {r['steps']} "
             f"| {r['compile_s']:.2f} | {r['best_s']:.3f} | {reps} |"
         )
-    lines += wrapper_report(rows)
+    lines += wrapper_report(rows) + sensing_report(rows)
     if jaxmarl_note:
         lines += ["", f"JaxMARL not measured: {jaxmarl_note}"]
     return "\n".join(lines)
