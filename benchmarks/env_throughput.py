@@ -276,7 +276,8 @@ def sensing_report(rows) -> list[str]:
     batches = sorted(b for env, b in by if env == "packhunt-sensing" and ("packhunt", b) in by)
     if not batches:
         return []
-    return ["", "Sensing the combined setting (packhunt-sensing) against the paper's world (packhunt), agent-steps/s:"] + [
+    head = "Sensing the combined setting (packhunt-sensing) against the paper's world (packhunt), agent-steps/s:"
+    return ["", head] + [
         f"- batch {b}: {_fmt(by[('packhunt-sensing', b)])} against {_fmt(by[('packhunt', b)])}, "
         f"{by[('packhunt-sensing', b)] / by[('packhunt', b)]:.0%}" for b in batches]
 

@@ -4,7 +4,6 @@ loses at the combined setting against the paper's world (:func:`combined_losses`
 from __future__ import annotations
 
 import math
-
 from pathlib import Path
 
 from packhunt.app import targets, trained
@@ -27,7 +26,8 @@ def seed_count(folder) -> int:
 def players(cfg: RobustnessConfig) -> list[tuple]:
     """``[(player, rows)]``: at every row of :func:`all_rows`, the learned policies of ``cfg.learned()`` (seed 0) and
     every seed of the robust runs that are there, then the scripted ones; in the paper's world only, the other seeds
-    of the runs from scratch of a space with robust runs (what their IQM is set against). Learned ones play :data:`COMPARED_MODE`."""
+    of the runs from scratch of a space with robust runs (what their IQM is set against). Learned ones play
+    :data:`COMPARED_MODE`."""
     every, paper = all_rows(), [{}]
     out = [(learned_player(folder, COMPARED_MODE, 0, label), every) for label, folder in cfg.learned().items()]
     robust = {space: seed_count(folder) for space, folder in cfg.runs("robust").items()}
