@@ -102,7 +102,7 @@ def test_example_parses_and_expands_in_a_fixed_order():
     ("[sweep]\nseeds = [0, -1]", "sweep.seeds[1] = -1 is out of range; allowed: integers >= 0"),
     ("[sweep]\nseeds = [0, 0]", "sweep.seeds holds 0 twice"),
     ("[sweep]\naction_spaces = ['bio', 'quantum']", "sweep.action_spaces[1] = 'quantum' is out of range; allowed: 'bio' or 'original'"),
-    ("[sweep]\npresets = ['slow']", "sweep.presets[0] = 'slow' is out of range; allowed: 'fast', 'flagship', 'scratch' or 'paper'"),
+    ("[sweep]\npresets = ['slow']", "sweep.presets[0] = 'slow' is out of range; allowed: 'fast', 'flagship', 'scratch', 'paper' or 'robust'"),
     ("[sweep]\nenemy_accel = [[0.45, 0.3]]", "sweep.enemy_accel[0] = [0.45, 0.3] is out of range; allowed: A (> 0) or a pair"),
     ("[sweep]\nenemy_accel = [[0.45]]", "sweep.enemy_accel[0] = [0.45] is out of range"),
     ("[sweep]\nretries = -1", "sweep.retries = -1 is out of range; allowed: an integer from 0 to 100"),

@@ -48,7 +48,7 @@ class TrainConfig:
     ``scratch`` (learned without a teacher) and ``paper`` (Table 2 in ML-Agents' terms)."""
 
     preset: str = field("fast", str, choices=tuple(PRESETS))
-    """the preset these values started from ('fast', 'flagship', 'scratch' or 'paper')."""
+    """the preset these values started from ('fast', 'flagship', 'scratch', 'paper' or 'robust')."""
     action_space: str = field("bio", str, choices=ACTION_SPACES)
     """'bio' (9 bio-inspired actions) or 'original' (up, down, left, right, void)."""
     enemy_max_accel: float = field(0.45, float, gt=0)
