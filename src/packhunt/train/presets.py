@@ -50,5 +50,5 @@ PRESETS: dict[str, dict[str, Any]] = {
 # checks play those drawn worlds too, where success is lower at every level: it advances at 60% in the group and 50%
 # in the swarm (screen R1, with scratch's 80% / 70%, sat at a_max 0.35 from 5.7M decisions on).
 PRESETS["robust"] = {**PRESETS["scratch"], "curriculum.threshold": 0.6, "curriculum.swarm_threshold": 0.5, "env": {
-    "sensing_delay": (0.0, 0.8), "position_noise": (0.0, 3.0), "velocity_noise": (0.0, 0.3), "message_loss": (0.0, 0.4)}}
-
+    "sensing_delay": (0.0, 0.8), "position_noise": (0.0, 3.0), "velocity_noise": (0.0, 0.3),
+    "message_loss": (0.0, 0.4)}}

@@ -68,10 +68,11 @@ def _iqm_text(value: dict) -> str:
 def _targets_section(rows) -> list[str]:
     """The robust policies' IQM over their seeds against the two targets (issue 35)."""
     if not rows:
-        return ["## The robust policies", "", "No robust policies here (`checkpoints/*-robust`, `--preset robust`).", ""]
+        return ["## The robust policies", "",
+                "No robust policies here (`checkpoints/*-robust`, `--preset robust`).", ""]
     lines = ["## The robust policies against their targets", "",
              "The interquartile mean over each run's seeds, with its stratified bootstrap 95% interval (as the "
-             f"report's, rliable's) and the seeds counted. Targets: a loss at the combined setting of at most "
+             "report's, rliable's) and the seeds counted. Targets: a loss at the combined setting of at most "
              f"{100 * LOSS_TARGET:g} points, and in the paper's world at most {100 * GAP_TARGET:g} points below the "
              "same space's seeds from scratch.", "",
              "| space | scenario | a_max^enemy | robust, paper's world | robust, combined | loss | from scratch, "
@@ -94,7 +95,8 @@ def write_robustness(out: Path, cfg: RobustnessConfig, cells, losses, robust, ti
              "for every policy and row). Learned policies play sampled actions (the report's compared mode, decision "
              "T23): seed 0 of the flagship and of each run from scratch, every seed of the robust runs (and then the "
              "same space's other seeds from scratch in the paper's world only, for their targets); `formation` is "
-             "scripted. Every env senses, the ring held at 1.0 s; a policy's rows at one a_max are one program (docs/decisions.md, R13). The paper's world is the row of zeros. "
+             "scripted. Every env senses, the ring held at 1.0 s; a policy's rows at one a_max are one program "
+             "(docs/decisions.md, R13). The paper's world is the row of zeros. "
              "Our UAVs act on what they sense; the world, the enemy and the interception rule are the true ones "
              "(W8). See [REPORT.md](REPORT.md) for the paper's tables.", ""]
     lines += _targets_section(robust) + _combined_section(losses)
@@ -105,6 +107,7 @@ def write_robustness(out: Path, cfg: RobustnessConfig, cells, losses, robust, ti
     path = out / "ROBUSTNESS.md"
     atomic_write_text(path, "\n".join(lines) + "\n")
     data = dict(config=dataclasses.asdict(cfg), command=command, times=times, combined=COMBINED,
-                factors={n: f["rows"] for n, f in FACTORS.items()}, combined_losses=losses, robust_targets=robust, cells=cells)
+                factors={n: f["rows"] for n, f in FACTORS.items()}, combined_losses=losses, robust_targets=robust,
+                cells=cells)
     atomic_write_text(out / "robustness.json", json.dumps(data, indent=1, default=float))
     return path
