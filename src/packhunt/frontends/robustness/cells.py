@@ -20,7 +20,7 @@ GAP_TARGET = 0.03
 
 def seed_count(folder) -> int:
     """How many seeds the run folder (or checkpoint) ``folder`` holds; 0 where it is not there."""
-    return len(trained.load_seeds(folder)) if Path(folder).exists() else 0
+    return trained.load(folder).config.run.num_seeds if Path(folder).exists() else 0
 
 
 def players(cfg: RobustnessConfig) -> list[tuple]:
@@ -35,8 +35,8 @@ def players(cfg: RobustnessConfig) -> list[tuple]:
         out += [(learned_player(folder, COMPARED_MODE, i, seed_label(space, "robust", i)), every)
                 for i in range(robust[space])]
     for space, folder in cfg.runs("scratch").items():
-        out += [(learned_player(folder, COMPARED_MODE, i, seed_label(space, "scratch", i)), paper)
-                for i in range(1, seed_count(folder) if robust[space] else 1)]
+        later = range(1, seed_count(folder)) if robust[space] else ()
+        out += [(learned_player(folder, COMPARED_MODE, i, seed_label(space, "scratch", i)), paper) for i in later]
     return out + [(scripted_player(name), every) for name in cfg.scripted]
 
 
