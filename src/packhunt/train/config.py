@@ -175,6 +175,8 @@ def _check_warm_start(c: TrainConfig) -> None:
         raise _out_of_range(c, "warm_start.teacher", "'formation', 'formation-tuned' or 'none' for the original action space")
     if c.groups != 1 and c.warm_start.swarm_envs != 0:
         raise _out_of_range(c, "warm_start.swarm_envs", "0 with groups > 1 (no zones, no attack group)")
+    if c.warm_start.checkpoint is not None and c.warm_start.teacher != "none":
+        raise _out_of_range(c, "warm_start.teacher", "'none' with warm_start.checkpoint (a run starts from one or the other)")
 
 
 def _check_evaluation(c: TrainConfig) -> None:

@@ -139,6 +139,11 @@ class WarmStartConfig(Group):
     while the cross-entropy to the teacher keeps training the actor on its own states."""
     pull_coef: float = field(0.05, float, ge=0)
     """weight of the cross-entropy to the teacher's action once PPO runs (0: no pull after the warm start)."""
+    checkpoint: str | None = field(None, str, off=True)
+    """a trained run's checkpoint (a file, or a run folder meaning its best.ckpt) that this run starts from instead
+    of fresh networks: seed s takes the actor, the critic and the curriculum level of the checkpoint's seed s, with a
+    fresh optimiser and fresh episodes (decision W13; teacher 'none'). Its networks, reward and decision period must
+    be this run's. none: fresh networks, the paper's start."""
 
 
 @dataclasses.dataclass(frozen=True)

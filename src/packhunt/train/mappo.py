@@ -153,14 +153,17 @@ class Trainer:
         self.warmup_trace_count = 0
 
     # -- initial state -----------------------------------------------------------------------
-    def _init_one(self, key) -> RunnerState:
+    def _init_one(self, key, level=None) -> RunnerState:
+        """A fresh seed at curriculum ``level`` ([] traced; None: the config's start)."""
         cfg = self.config
         k_actor, k_critic, k_env, key = jax.random.split(key, 4)
         params = {
             "actor": self.actor.init(k_actor, jnp.zeros((1, self.env.obs_size))),
             "critic": self.critic.init(k_critic, jnp.zeros((1, self.env.global_state_size * cfg.groups))),
         }
-        level = jnp.asarray(cfg.enemy_max_accel if cfg.curriculum.start is None else cfg.curriculum.start, jnp.float32)
+        if level is None:
+            level = cfg.enemy_max_accel if cfg.curriculum.start is None else cfg.curriculum.start
+        level = jnp.asarray(level, jnp.float32)
         env_params, axes = self.rollout_params_at(level)
         obs, env_state = jax.vmap(self.env.reset, in_axes=(0, axes))(jax.random.split(k_env, cfg.ppo.num_envs), env_params)
         swarm = None
@@ -170,23 +173,17 @@ class Trainer:
             _, swarm_state = jax.vmap(self.ppo_swarm.env.reset, in_axes=(0, swarm_axes))(
                 jax.random.split(k_swarm, cfg.ppo.swarm_envs), swarm_params)
             swarm = SwarmRunner(swarm_state, jnp.zeros(cfg.ppo.swarm_envs), jnp.zeros(cfg.ppo.swarm_envs, jnp.int32))
-        return RunnerState(
-            params=params,
-            opt_state=self.optimizer.init(params),
-            env_state=env_state,
-            obs=obs,
-            key=key,
-            update=jnp.zeros((), jnp.int32),
-            episode_return=jnp.zeros(cfg.ppo.num_envs),
-            episode_length=jnp.zeros(cfg.ppo.num_envs, jnp.int32),
-            level=level,
-            swarm=swarm,
-        )
+        return RunnerState(params=params, opt_state=self.optimizer.init(params), env_state=env_state, obs=obs, key=key,
+                           update=jnp.zeros((), jnp.int32), episode_return=jnp.zeros(cfg.ppo.num_envs),
+                           episode_length=jnp.zeros(cfg.ppo.num_envs, jnp.int32), level=level, swarm=swarm)
 
-    def _init_seeds(self, keys) -> RunnerState:
+    def _init_seeds(self, keys, levels=None) -> RunnerState:
+        """Fresh seeds ``[num_seeds]``, each at its curriculum level (``levels`` [num_seeds]; None: the start)."""
         # One seed after another: the vmapped init of the `paper` preset's 2 x 512 networks beside its env resets
         # deadlocked XLA's CPU runtime (every thread idle) with 2 or more seeds (docs/performance.md).
-        return jax.lax.map(self._init_one, keys)
+        if levels is None:
+            return jax.lax.map(self._init_one, keys)
+        return jax.lax.map(lambda kl: self._init_one(*kl), (keys, levels))
 
     def seed_keys(self):
         return jnp.stack([jax.random.PRNGKey(self.config.run.seed + i) for i in range(self.config.run.num_seeds)])

@@ -11,6 +11,7 @@ from packhunt.io import read_csv_rows
 from packhunt.params import ConfigError
 from packhunt.train import checkpoint
 from packhunt.train.config import TrainConfig, flat_table, from_dict
+from packhunt.train.from_checkpoint import check_start, started_from
 from packhunt.train.mappo import RunnerState, Trainer
 from packhunt.train.metrics import EPISODES, METRICS
 
@@ -39,8 +40,9 @@ def trainer_and_start(config: TrainConfig, out: Path, resume: bool, warn) -> tup
     meta = checkpoint.read_header(path)[0] if path else {}
     if path:
         check_resume(path, meta, config)
+    source = check_start(config) if config.warm_start.checkpoint is not None and not path else None
     trainer = Trainer(config, lr_segments=lr_segments(config, meta))
-    return trainer, _start(trainer, out, path)
+    return trainer, _start(trainer, out, path, source)
 
 
 def lr_segments(config: TrainConfig, meta: dict) -> tuple:
@@ -63,10 +65,11 @@ def lr_segments(config: TrainConfig, meta: dict) -> tuple:
     return saved + ((count, rate * max(0.0, 1.0 - (count - first) / (end - first)), total),)
 
 
-def _start(trainer: Trainer, out: Path, path: Path | None) -> RunStart:
-    """A fresh runner, or the runner of checkpoint ``path`` and the metrics rows of the chunks before it.
-    Temporary files of a write killed midway are removed."""
-    runner = trainer.init(trainer.seed_keys())
+def _start(trainer: Trainer, out: Path, path: Path | None, source: Path | None) -> RunStart:
+    """A fresh runner (from the policies of checkpoint ``source``, ``warm_start.checkpoint``, if given), or the
+    runner of checkpoint ``path`` and the metrics rows of the chunks before it. Temporary files of a write killed
+    midway are removed."""
+    runner = started_from(trainer, source) if source is not None else trainer.init(trainer.seed_keys())
     start = RunStart(runner, 0, 0.0, [], False, [], None)
     if path is not None:
         runner, meta = checkpoint.restore(path, runner)
