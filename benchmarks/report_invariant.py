@@ -128,7 +128,11 @@ def main(argv=None) -> int:
     parser.add_argument("--allow-new-keys", action="store_true",
                         help="list the cells found in one file only apart; fail only on a changed value")
     args = parser.parse_args(argv)
-    old, new = (json.loads(p.read_text()) for p in (args.old, args.new))
+    try:
+        old, new = (json.loads(p.read_text()) for p in (args.old, args.new))
+    except (OSError, json.JSONDecodeError) as e:  # a missing file, or one that is not JSON
+        print(f"report_invariant: cannot read a report.json: {e}", file=sys.stderr)
+        return 2
     try:
         count, problems, alone = compare(old, new, args.allow_new_keys)
     except (KeyError, ValueError) as e:

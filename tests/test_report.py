@@ -227,6 +227,12 @@ def test_the_invariant_compares_every_cell(tmp_path, capsys):
     assert inv.main(["--allow-new-keys", str(old), str(new)]) == 1
     out = capsys.readouterr().out
     assert "1 key(s) in one file only" in out and "ci95 [0.9, 0.99] -> [0.9, 0.98]" in out and "1 changed value(s)" in out
+    # a missing file, or one that is not JSON: exit 2 naming it, no traceback
+    assert inv.main([str(old), str(tmp_path / "nowhere.json")]) == 2
+    err = capsys.readouterr().err
+    assert "cannot read a report.json" in err and "nowhere.json" in err
+    new.write_text("{not json")
+    assert inv.main([str(old), str(new)]) == 2
 
 
 def test_report_targets_say_met_or_missed_with_the_margin():
