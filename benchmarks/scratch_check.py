@@ -109,7 +109,7 @@ def main(argv=None) -> int:
           + (f" (bound {TIME_LIMIT_MIN:g} min)" if train_s else ""))
     print(("PASS" if passed else f"FAIL: {len(missed)} of {len(verdicts)} cells missed ({', '.join(missed)})"))
     if args.json:
-        atomic_write_text(args.json, json.dumps(dict(space=args.space, seed=args.seed, fma=args.fma, checkpoint=str(path),
+        atomic_write_text(args.json, json.dumps(dict(space=args.space, seed=learned.train_seed, fma=args.fma, checkpoint=str(path),
                                                     passed=passed, verdicts=verdicts, train_s=train_s, eval_s=eval_s,
                                                     run_wall_s=run_wall, total_min=total_min), indent=1))
     return 0 if passed else 1
