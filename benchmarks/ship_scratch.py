@@ -48,8 +48,8 @@ def main(argv=None) -> int:
     commands = []
     for seed, folder in zip(seeds, folders):
         command = train_command(args.preset, args.space, seed, folder, args.param)
-        commands.append(" ".join(["packhunt"] + command[1:]))
-        print("$ " + commands[-1], flush=True)
+        print("$ " + " ".join(["packhunt"] + command[1:]), flush=True)
+        commands.append(" ".join(["packhunt"] + [w for w in command[1:] if w != "--resume"]))  # the run, not the resume
         subprocess.run(command, check=True)
     out.mkdir(parents=True, exist_ok=True)
     checkpoint.stack_seeds([folder / checkpoint.BEST for folder in folders], out / checkpoint.BEST)
@@ -60,6 +60,8 @@ def main(argv=None) -> int:
              "scripted policy anywhere in training. Each seed trained alone, one after another, then stacked, by", "",
              "```sh", f".venv/bin/python benchmarks/ship_scratch.py --space {args.space} --seeds {args.seeds} "
              f"--preset {args.preset}" + "".join(f" --param {p}" for p in args.param), "```", "", "which ran:", "", "```sh", *commands, "```", "",
+             "(each a resumable run: with `--resume` the same command goes on from its last checkpoint, as it did "
+             "after each stop)", "",
              "Each run's wall-clock (its `metrics.csv`, held-out evaluations and curriculum checks included): "
              + ", ".join(f"seed {s}: {w / 60:.1f} min" for s, w in zip(seeds, walls)) + ".", "",
              "- `best.ckpt`: the seeds' `best.ckpt`, seed index i = seed i (its header's `best_chunk`, `seed_wall_s`).",
