@@ -112,3 +112,14 @@ def test_trained_cells_are_the_grid_labelled(monkeypatch):
     assert calls == [(env, "params", "sampled", 7, 4, [0.45], None)]
     assert cell == dict(grid[0], policy="mine", mode="sampled", scenario="swarm", action_space="bio",
                         checkpoint=str(learned.source), seed_index=1, train_seed=learned.train_seed)
+
+
+def test_compile_log_tallies_the_compiles_over_the_bar():
+    # three compiles, two of one program: 2.5 + 1.5 s over 1 s (4.0 s, one program), 0.25 s under; lowering 0.5 s
+    log = "\n".join(["INFO Finished XLA compilation of jit(grid) in 2.5 s",
+                     "INFO Finished XLA compilation of jit(step) in 0.25 s",
+                     "INFO Finished jaxpr to MLIR module conversion jit(grid) in 0.5 s",
+                     "INFO Finished XLA compilation of jit(grid) in 1.5 s"])
+    t = _script("compile_log").tally(log)
+    assert (t["compiles"], t["over_count"], t["over_s"], t["compile_s"], t["lowering_s"]) == (3, 2, 4.0, 4.25, 0.5)
+    assert t["by_program"] == {"jit(grid)": [2, 4.0]}

@@ -43,7 +43,7 @@ def test_each_seed_starts_from_the_same_seed_of_the_checkpoint(trained, tmp_path
                              jax.tree_util.tree_leaves(saved["params"][part])):
             np.testing.assert_array_equal(got[0], want[1])
     np.testing.assert_array_equal(start.runner.level, saved["level"][1:2])
-    # a fresh Adam: its step count 0 and its moments 0, whatever the source had done
+    # a fresh Adam: its step counts 0, whatever the source had done
     counts = [x for x in jax.tree_util.tree_leaves(start.runner.opt_state) if np.asarray(x).dtype == np.int32]
     assert counts and all(int(np.asarray(c).max()) == 0 for c in counts)
     assert float(start.runner.level[0]) == pytest.approx(0.55)
