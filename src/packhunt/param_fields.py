@@ -98,10 +98,20 @@ class EnvParamFields:
     """sigma of the same on every velocity it senses [m/s]."""
     message_loss: float = number_field(0.0, ge=0, lt=1)
     """the probability, each step, that a mate's message does not arrive (the UAV keeps the last one received)."""
+    position_filter: float = number_field(0.0, ge=0)
+    """tau_p, the time constant of each UAV's estimate of the positions it senses [s]: every step the estimate moves
+    ahead at the estimated velocity, then a share dt / (tau_p + dt) of the way to the new reading (0: none, the
+    latest reading). Our side's estimator, not the world's: it turns sensing on, and plays in the paper's world too."""
+    velocity_filter: float = number_field(0.0, ge=0)
+    """tau_v, the same for the velocities it senses [s]: a share dt / (tau_v + dt) of the way to each new reading."""
 
 
 SENSING_FIELDS = ("sensing_delay", "position_noise", "velocity_noise", "message_loss")
 """the EnvParams fields of what our UAVs sense (:mod:`packhunt.sim.sensing`); all 0: the paper's world."""
+FILTER_FIELDS = ("position_filter", "velocity_filter")
+"""the EnvParams fields of our UAVs' estimator of what they sense (:func:`packhunt.sim.sensing.estimate`); 0: none."""
+SENSING_SWITCHES = SENSING_FIELDS + FILTER_FIELDS
+"""the EnvParams fields that need an env that senses (``EnvConfig.sensing``): the four and the estimator's."""
 RANGED_FIELDS = SENSING_FIELDS
 """the EnvParams fields ``--param NAME=LOW:HIGH`` may give as a range, drawn anew each episode
 (``EnvConfig.sensing_ranges``; the enemy's a_max has its own spread in training)."""

@@ -26,8 +26,8 @@ from packhunt.choices import (ACTION_SPACES, MODES, SCENARIOS, SWARM_GROUPS, Con
                               default_groups, scenario_of)
 from packhunt.assignments import parse_range
 from packhunt.fields import Rule, check, check_all, rules
-from packhunt.param_fields import (PRINTED_LJ_CONSTANT, RANGED_FIELDS, SENSING_FIELDS, SQRT2_MINUS_1,  # noqa: F401
-                                   STATIC_FIELDS,
+from packhunt.param_fields import (PRINTED_LJ_CONSTANT, RANGED_FIELDS, SENSING_FIELDS, SENSING_SWITCHES,  # noqa: F401
+                                   SQRT2_MINUS_1, STATIC_FIELDS,
                                    UAVS_PER_GROUP, ZONE_LENGTH, EnvConfig, EnvParamFields, check_positive_int,
                                    param_names, scenario_defaults)
 
@@ -82,9 +82,10 @@ def check_layout_fits(params: EnvParams) -> None:
 
 def check_sensing(params: EnvParams, config: EnvConfig) -> EnvParams:
     """The sensing fields against the env's static ones, a check across the two (each field's own range, >= 0 and a
-    loss < 1, is its rule): ``sensing_delay`` a whole number of steps of dt, at most ``max_sensing_delay`` of them; without ``sensing`` all
-    four 0. :class:`ConfigError` naming the field otherwise, before anything is compiled."""
-    for name in SENSING_FIELDS:
+    loss < 1, is its rule): ``sensing_delay`` a whole number of steps of dt, at most ``max_sensing_delay`` of them;
+    without ``sensing`` all four 0, and the estimator's ``position_filter`` and ``velocity_filter``. :class:`ConfigError` naming the field
+    otherwise, before anything is compiled."""
+    for name in SENSING_SWITCHES:
         value = np.asarray(getattr(params, name), np.float64)
         if not config.sensing and np.any(value != 0):
             raise ConfigError(f"{name} = {_shown(value)} needs an env that senses: make(..., {name}=...) with the "

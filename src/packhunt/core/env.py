@@ -26,7 +26,7 @@ from flax import struct
 
 from packhunt.sim import actions as actions_lib
 from packhunt.sim import observe, reward, sensing, swarm
-from packhunt.params import (SENSING_FIELDS, UAVS_PER_GROUP, ConfigError, EnvConfig, EnvParams, apply_overrides,
+from packhunt.params import (SENSING_SWITCHES, UAVS_PER_GROUP, ConfigError, EnvConfig, EnvParams, apply_overrides,
                              check_positive_int, check_sensing, default_groups, default_params, delay_range_steps,
                              validate_params)
 from packhunt.sim import dynamics, enemy, outcome
@@ -436,7 +436,8 @@ def make(
     ``overrides`` set :class:`EnvParams` fields by name (e.g. ``enemy_max_accel=0.6``), and the static
     ``max_sensing_delay``; ``grouping=False`` lets every UAV of a swarm act on its policy (no backups). ``sensing``:
     whether our UAVs act on what they sense (None: where any of ``sensing_delay``, ``position_noise``,
-    ``velocity_noise``, ``message_loss`` or ``max_sensing_delay`` is given non-zero; True to sweep them from 0).
+    ``velocity_noise``, ``message_loss``, the estimator's ``position_filter`` and ``velocity_filter`` or
+    ``max_sensing_delay`` is given non-zero; True to sweep them from 0).
     """
     if groups is None:
         groups = default_groups(scenario)
@@ -458,7 +459,7 @@ def sensing_config(config: EnvConfig, params: EnvParams, sensing: bool | None = 
     for name, low, high in config.sensing_ranges:
         if name == "sensing_delay":
             delay = max(delay, delay_range_steps(low, high, config.dt)[1])
-    given = bool(config.sensing_ranges) or any(np.any(np.asarray(getattr(params, n)) != 0) for n in SENSING_FIELDS)
+    given = bool(config.sensing_ranges) or any(np.any(np.asarray(getattr(params, n)) != 0) for n in SENSING_SWITCHES)
     on = (given or config.max_sensing_delay > 0) if sensing is None else bool(sensing)
     return dataclasses.replace(config, sensing=on, max_sensing_delay=config.max_sensing_delay or (delay if on else 0))
 

@@ -11,6 +11,10 @@ senses, in this order (decision W8):
 3. **noise** (``position_noise`` [m], ``velocity_noise`` [m/s]): zero-mean Gaussian noise, drawn each step from the
    step's key, on every position and velocity a UAV senses of the enemy and of its mates.
 
+4. **estimate** (``position_filter``, ``velocity_filter`` [s], tau_p and tau_v; decision W14): our side's, not the
+   world's. Each UAV's estimate of every body it senses moves ahead at its estimated velocity for dt, then a share
+   ``dt / (tau + dt)`` of the way to the new reading (:func:`estimate`); at tau = 0 the estimate is the reading.
+
 A UAV knows its own body and the base exactly. Everything here is per UAV: ``k`` UAVs, each with the three other
 members of its group, in ascending index order (eq. 40's order, :func:`packhunt.sim.observe.mates_of`).
 """
@@ -55,7 +59,8 @@ class Past:
 class SensingState:
     """``past``: the ring of :class:`Past` worlds (None without one, ``max_sensing_delay = 0``); ``received``: the last
     message each UAV received from each mate, ``(pos, vel)`` ``[k, 3, 2]`` each (delayed, noise-free); ``sensed``:
-    what each UAV senses now (:class:`Sensed`), which its observation and its action's control read; ``drawn``: the
+    what each UAV senses now (:class:`Sensed`: its estimate, with the filters), which its observation and its
+    action's control read; ``drawn``: the
     episode's own values of the ranged sensing fields, ``{name: []}`` (None without ranges, :func:`draw`)."""
 
     past: Past | None
@@ -117,8 +122,26 @@ def advance(state: SensingState, before, after, key, params, dt: float) -> Sensi
     lost = jax.random.uniform(k_loss, state.received_pos.shape[:2]) < params.message_loss  # [k, 3]
     received_pos = jnp.where(lost[..., None], state.received_pos, mates_of(uav_pos))
     received_vel = jnp.where(lost[..., None], state.received_vel, mates_of(uav_vel))
-    return SensingState(past, received_pos, received_vel,
-                        _noisy(k_noise, enemy_pos, enemy_vel, received_pos, received_vel, params), state.drawn)
+    reading = _noisy(k_noise, enemy_pos, enemy_vel, received_pos, received_vel, params)
+    return SensingState(past, received_pos, received_vel, estimate(state.sensed, reading, params, dt),
+                        state.drawn)
+
+
+def estimate(before: Sensed, reading: Sensed, params, dt: float) -> Sensed:
+    """Each UAV's estimate after a step of ``dt``: ``before``'s positions moved ahead at its velocities, then each
+    position a share ``alpha_p = dt / (tau_p + dt)`` of the way to ``reading``'s and each velocity ``alpha_v = dt /
+    (tau_v + dt)``, as ``(1 - alpha) prior + alpha reading`` (an exponential filter per body whose prediction is the
+    estimated velocity; tau_p = ``position_filter``, tau_v = ``velocity_filter``). A tau of 0 gives ``reading`` bit
+    for bit (alpha = 1: ``0 * prior + 1 * reading``)."""
+    def blend(tau, prior, new):
+        alpha = jnp.float32(dt) / (jnp.asarray(tau, jnp.float32) + jnp.float32(dt))
+        return (1 - alpha) * prior + alpha * new
+
+    tau_p, tau_v = params.position_filter, params.velocity_filter
+    return Sensed(enemy_pos=blend(tau_p, before.enemy_pos + before.enemy_vel * dt, reading.enemy_pos),
+                  enemy_vel=blend(tau_v, before.enemy_vel, reading.enemy_vel),
+                  mate_pos=blend(tau_p, before.mate_pos + before.mate_vel * dt, reading.mate_pos),
+                  mate_vel=blend(tau_v, before.mate_vel, reading.mate_vel))
 
 
 def _delayed(now, past: Past | None, steps):

@@ -44,11 +44,14 @@ PRESETS: dict[str, dict[str, Any]] = {
     },
 }
 
-# The robust policies (checkpoints/*-robust, decision W12): the scratch preset, each training episode drawing the
-# four sensing fields anew from a range that covers the robustness report's combined setting (delay 0.6 s, 2 m,
-# 0.2 m/s, loss 0.3) with room past it; the paper's world (all four at 0) is the corner of that box. The curriculum's
-# checks play those drawn worlds too, where success is lower at every level: it advances at 60% in the group and 50%
-# in the swarm (screen R1, with scratch's 80% / 70%, sat at a_max 0.35 from 5.7M decisions on).
-PRESETS["robust"] = {**PRESETS["scratch"], "curriculum.threshold": 0.6, "curriculum.swarm_threshold": 0.5, "env": {
-    "sensing_delay": (0.0, 0.8), "position_noise": (0.0, 3.0), "velocity_noise": (0.0, 0.3),
-    "message_loss": (0.0, 0.4)}}
+# The robust policies (checkpoints/*-robust, decisions W12, W14): a policy from scratch (warm_start.checkpoint =
+# checkpoints/SPACE-scratch, W13) trained on with each episode drawing the four sensing fields anew from a range that
+# covers the robustness report's combined setting (delay 0.6 s, 2 m, 0.2 m/s, loss 0.3) with room past it; the
+# paper's world (all four at 0) is the corner of that box. Each UAV decides on its estimate of what it senses
+# (position_filter 8 s, velocity_filter 0.6 s: screen R5): read raw, 0.2 m of position noise already breaks the
+# scratch policies, whose stacked frames enter as rates over one step of dt. The entropy bonus stays at scratch's end
+# value; the curriculum's checks play the drawn worlds and advance at 60% in the group and 50% in the swarm.
+PRESETS["robust"] = {**PRESETS["scratch"], "curriculum.threshold": 0.6, "curriculum.swarm_threshold": 0.5,
+                     "ppo.ent_coef": 0.001, "ppo.ent_coef_end": None, "run.total_steps": 4_000_000, "env": {
+                         "sensing_delay": (0.0, 0.8), "position_noise": (0.0, 3.0), "velocity_noise": (0.0, 0.3),
+                         "message_loss": (0.0, 0.4), "position_filter": 8.0, "velocity_filter": 0.6}}
