@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 PIP := $(BIN)/python -m pip
 PYTEST_WORKERS ?= 2
 
-.PHONY: venv test test-all reproduce reproduce-quick robustness report-invariant demo bench-env bench-eval bench-train baselines train-curves train-check scratch-check scratch-runs stability-check ablation-reward ablation-grouping bench-vector test-clients test-viewer clean
+.PHONY: venv test test-all reproduce reproduce-quick robustness report-invariant demo bench-env bench-eval bench-train baselines train-curves train-check scratch-check scratch-runs robust-runs stability-check ablation-reward ablation-grouping bench-vector test-clients test-viewer clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -121,6 +121,12 @@ scratch-check: $(STAMP)
 # preset (runs/SPACE-scratch-sN), then stacked into checkpoints/SPACE-scratch with its COMMAND.md.
 scratch-runs: $(STAMP)
 	$(BIN)/python benchmarks/ship_scratch.py --space $(SPACE) --seeds 0,1,2,3,4
+
+# The shipped robust policies (decision W12): seeds 0-2 of SPACE, each going on from the same seed of
+# checkpoints/SPACE-scratch in the drawn worlds, deciding on its estimate (W14); stacked into checkpoints/SPACE-robust.
+robust-runs: $(STAMP)
+	$(BIN)/python benchmarks/ship_scratch.py --space $(SPACE) --seeds 0,1,2 --preset robust \
+		--param warm_start.checkpoint=checkpoints/$(SPACE)-scratch
 
 # Plain PPO with the scratch recipe's update, started from the shipped scratch policy and its critic at a fixed enemy
 # a_max 0.45: the sampled policy must stay >= 95% on 1000 fresh group episodes after every chunk of 5M decisions.

@@ -42,6 +42,7 @@ import jax
 import jax.numpy as jnp
 
 import packhunt
+from packhunt.params import COMBINED
 
 
 # -- the harness ------------------------------------------------------------------------------
@@ -146,8 +147,6 @@ def finish(prep):
 
 
 # -- the two environments ---------------------------------------------------------------------
-COMBINED = dict(sensing_delay=0.6, position_noise=2.0, velocity_noise=0.2, message_loss=0.3)
-"""the robustness report's combined setting (``packhunt.frontends.robustness.config.COMBINED``)."""
 
 
 def packhunt_fns(**world):

@@ -108,6 +108,8 @@ class EnvParamFields:
 
 SENSING_FIELDS = ("sensing_delay", "position_noise", "velocity_noise", "message_loss")
 """the EnvParams fields of what our UAVs sense (:mod:`packhunt.sim.sensing`); all 0: the paper's world."""
+COMBINED = {"sensing_delay": 0.6, "position_noise": 2.0, "velocity_noise": 0.2, "message_loss": 0.3}
+"""issue 35's combined setting, the four at once: the robustness report's and its targets'."""
 FILTER_FIELDS = ("position_filter", "velocity_filter")
 """the EnvParams fields of our UAVs' estimator of what they sense (:func:`packhunt.sim.sensing.estimate`); 0: none."""
 SENSING_SWITCHES = SENSING_FIELDS + FILTER_FIELDS

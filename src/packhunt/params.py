@@ -26,8 +26,8 @@ from packhunt.choices import (ACTION_SPACES, MODES, SCENARIOS, SWARM_GROUPS, Con
                               default_groups, scenario_of)
 from packhunt.assignments import parse_range
 from packhunt.fields import Rule, check, check_all, rules
-from packhunt.param_fields import (PRINTED_LJ_CONSTANT, RANGED_FIELDS, SENSING_FIELDS, SENSING_SWITCHES,  # noqa: F401
-                                   SQRT2_MINUS_1, STATIC_FIELDS,
+from packhunt.param_fields import (COMBINED, PRINTED_LJ_CONSTANT, RANGED_FIELDS, SENSING_FIELDS,  # noqa: F401
+                                   SENSING_SWITCHES, SQRT2_MINUS_1, STATIC_FIELDS,
                                    UAVS_PER_GROUP, ZONE_LENGTH, EnvConfig, EnvParamFields, check_positive_int,
                                    param_names, scenario_defaults)
 

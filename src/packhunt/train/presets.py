@@ -48,7 +48,7 @@ PRESETS: dict[str, dict[str, Any]] = {
 # checkpoints/SPACE-scratch, W13) trained on with each episode drawing the four sensing fields anew from a range that
 # covers the robustness report's combined setting (delay 0.6 s, 2 m, 0.2 m/s, loss 0.3) with room past it; the
 # paper's world (all four at 0) is the corner of that box. Each UAV decides on its estimate of what it senses
-# (position_filter 8 s, velocity_filter 0.6 s: screen R5): read raw, 0.2 m of position noise already breaks the
+# (position_filter 8 s, velocity_filter 0.6 s: screen R4): read raw, 0.2 m of position noise already breaks the
 # scratch policies, whose stacked frames enter as rates over one step of dt. The entropy bonus stays at scratch's end
 # value; the curriculum's checks play the drawn worlds and advance at 60% in the group and 50% in the swarm.
 PRESETS["robust"] = {**PRESETS["scratch"], "curriculum.threshold": 0.6, "curriculum.swarm_threshold": 0.5,

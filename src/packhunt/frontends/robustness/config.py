@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 
 from packhunt.fields import check_all, field
+from packhunt.param_fields import COMBINED  # noqa: F401 (the combined setting, re-exported)
 
 COMPARED_MODE = "sampled"
 """a learned policy's mode here: the report's compared mode (decision T23)."""
@@ -22,8 +23,6 @@ FACTORS = {
 }
 """one factor at a time: its rows (the first the paper's world), the key its figure's x axis reads."""
 
-COMBINED = {"sensing_delay": 0.6, "position_noise": 2.0, "velocity_noise": 0.2, "message_loss": 0.3}
-"""the combined setting."""
 
 
 def all_rows() -> list[dict]:
