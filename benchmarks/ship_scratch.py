@@ -29,6 +29,15 @@ def train_command(preset: str, space: str, seed: int, folder: Path, params: list
             + [f"--param={p}" for p in params])
 
 
+def lead(preset: str, params: list[str]) -> str:
+    """COMMAND.md's first sentence: how the seeds learned (from fresh networks, or on from another run's, W13)."""
+    start = [p.split("=", 1)[1] for p in params if p.startswith("warm_start.checkpoint=")]
+    how = (f"each seed going on from the same seed of `{start[-1]}` (`warm_start.checkpoint`, decision W13)" if start
+           else "from fresh networks")
+    return (f"Learned from the reward alone (`--preset {preset}`, `teacher=none`), {how}: no demonstrations and no "
+            "scripted policy anywhere in training.")
+
+
 def joined_rows(folders: list[Path], name: str) -> list[dict]:
     return [row for folder in folders for row in read_csv_rows(folder / name)]
 
@@ -56,12 +65,12 @@ def main(argv=None) -> int:
     MetricsCsv(out / METRICS, [], METRIC_FIELDS).add(joined_rows(folders, METRICS))
     MetricsCsv(out / EPISODES, [], EPISODE_FIELDS).add(joined_rows(folders, EPISODES))
     walls = [float(read_csv_rows(folder / METRICS)[-1]["wall_s"]) for folder in folders]
-    lines = [f"# {out}", "", f"Learned from scratch (`--preset {args.preset}`, `teacher=none`): no demonstrations and no "
-             "scripted policy anywhere in training. Each seed trained alone, one after another, then stacked, by", "",
+    lines = [f"# {out}", "", lead(args.preset, args.param) + " Each seed trained alone, one after another, then "
+             "stacked, by", "",
              "```sh", f".venv/bin/python benchmarks/ship_scratch.py --space {args.space} --seeds {args.seeds} "
              f"--preset {args.preset}" + "".join(f" --param {p}" for p in args.param), "```", "", "which ran:", "", "```sh", *commands, "```", "",
-             "(each a resumable run: with `--resume` the same command goes on from its last checkpoint, as it did "
-             "after each stop)", "",
+             "(each a resumable run: with `--resume` the same command goes on from its last checkpoint, where it was "
+             "stopped)", "",
              "Each run's wall-clock (its `metrics.csv`, held-out evaluations and curriculum checks included): "
              + ", ".join(f"seed {s}: {w / 60:.1f} min" for s, w in zip(seeds, walls)) + ".", "",
              "- `best.ckpt`: the seeds' `best.ckpt`, seed index i = seed i (its header's `best_chunk`, `seed_wall_s`).",

@@ -159,7 +159,8 @@ def test_ship_scratch_trains_each_seed_and_stacks(tmp_path):
     jax.tree_util.tree_map(np.testing.assert_array_equal, stacked.actor_params, run1.actor_params)
     rows = read_csv_rows(out / "metrics.csv")
     assert [r["seed"] for r in rows] == ["0", "0", "1", "1"]
-    assert "--param swarm_envs=4" in (out / "COMMAND.md").read_text()
+    text = (out / "COMMAND.md").read_text()
+    assert "--param swarm_envs=4" in text and "from fresh networks" in text
     before = (out / "best.ckpt").read_bytes()
     subprocess.run(cmd, check=True, capture_output=True)  # the runs are finished: resumed, nothing trained
     assert (out / "best.ckpt").read_bytes() == before
