@@ -60,8 +60,8 @@ class SensingState:
     """``past``: the ring of :class:`Past` worlds (None without one, ``max_sensing_delay = 0``); ``received``: the last
     message each UAV received from each mate, ``(pos, vel)`` ``[k, 3, 2]`` each (delayed, noise-free); ``sensed``:
     what each UAV senses now (:class:`Sensed`: its estimate, with the filters), which its observation and its
-    action's control read; ``drawn``: the
-    episode's own values of the ranged sensing fields, ``{name: []}`` (None without ranges, :func:`draw`)."""
+    action's control read; ``drawn``: the episode's own values of the ranged sensing fields, ``{name: []}`` (None
+    without ranges, :func:`draw`)."""
 
     past: Past | None
     received_pos: jnp.ndarray
