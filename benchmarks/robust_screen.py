@@ -15,8 +15,9 @@ import argparse
 import json
 import time
 
-from packhunt.app.robustness import COMBINED, learned_player, player_cells, sensing_rows
+from packhunt.app.robustness import learned_player, player_cells, sensing_rows
 from packhunt.io import atomic_write_text
+from packhunt.params import COMBINED
 
 
 def with_filter(player, tau_p: float, tau_v: float):

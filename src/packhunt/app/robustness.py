@@ -24,7 +24,7 @@ from packhunt.core.env import actor_env, make
 from packhunt.core.evaluate import actor_policy, summarize_results
 from packhunt.core.scripted import get_policy
 from packhunt.core.sweep_eval import run_episodes_cells
-from packhunt.params import COMBINED, SENSING_FIELDS, default_groups  # noqa: F401 (COMBINED re-exported)
+from packhunt.params import SENSING_FIELDS, default_groups
 
 RING_S = 1.0
 """the sensing ring of every env here [s]: the longest delay the rows may ask for."""

@@ -24,7 +24,6 @@ FACTORS = {
 """one factor at a time: its rows (the first the paper's world), the key its figure's x axis reads."""
 
 
-
 def all_rows() -> list[dict]:
     """Every distinct row, in order: the paper's world ({}: all four 0), each factor's others, the combined one."""
     out = [{}]
