@@ -2,6 +2,8 @@
 equals ``decision_period`` steps of the env with the same actions, ends where the episode ends, sums the rewards; the
 trainer and the policy layer play in the same held env."""
 
+import os
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -105,3 +107,62 @@ def test_actor_env_rewraps_an_env_it_made():
     env, _ = packhunt.make("group")
     assert actor_env(actor_env(env, 2, 5), 2, 5) == actor_env(env, 2, 5)
     assert actor_env(actor_env(env, 2, 5), 1, 1) is env
+
+
+def _reference_held(stacked, period):
+    """A held step of ``stacked`` as the frames shift: ``period`` of its steps, frozen once the episode ends."""
+
+    def step(key, state, actions, params):
+        out = stacked.step(key, state, actions, params)
+        total, taken = out[2], jnp.ones((), jnp.int32)
+        for _ in range(period - 1):
+            done = out[3] | out[4]
+            nxt = stacked.step(key, out[1], actions, params)
+            out = jax.tree_util.tree_map(lambda old, new: jnp.where(done, old, new), out, nxt)
+            total, taken = total + jnp.where(done, 0.0, nxt[2]), taken + jnp.where(done, 0, 1)
+        return out[0], out[1], total, out[3], out[4], dict(out[5], substeps=taken)
+
+    return step
+
+
+SUCCESS_LAYOUT = dict(base=[10.0, 50.0], uav_pos=[[62.0, 50.0], [58.0, 50.0], [60.0, 52.0], [60.0, 48.0]],
+                      uav_vel=[[0.0, 0.0]] * 4, enemy_pos=[60.0, 50.0], enemy_vel=[0.0, 0.0])
+COMBINED_SENSING = dict(sensing_delay=0.6, position_noise=2.0, velocity_noise=0.2, message_loss=0.3,
+                        position_filter=8.0, velocity_filter=0.6)
+
+
+def test_a_held_stack_equals_its_frames_shifted_every_step():
+    """hold(stack(env, k), d) builds its frames once, from the last k worlds (decision T19's held step): the same
+    outputs as stepping the stack d times, for k below, at and above d, an episode that ends after one step (the old
+    frames shift in), the swarm, and (in the inner run) a swarm that senses. In the paper's world bit for bit under FMA
+    off (the inner run; here to 1e-5). The world that senses is held to 1e-5 under FMA off only: its backups' PD reads
+    the mean of four sensed enemies, a reduction XLA may order differently in another program (1 ulp of
+    ``pd_prev_error``), and with FMA the PD's derivative term, (e - e_prev) / T_s, makes such an ulp 3e-4 of an
+    acceleration."""
+    exact = bool(os.environ.get("PACKHUNT_HOLD_EXACT"))
+    cases = [("group", {}, GROUP_LAYOUT, 2, 5), ("group", {}, GROUP_LAYOUT, 3, 2), ("group", {}, GROUP_LAYOUT, 4, 3),
+             ("group", {}, SUCCESS_LAYOUT, 3, 5), ("swarm", {}, None, 2, 5), ("swarm", COMBINED_SENSING, None, 2, 5)]
+    for scenario, world, layout, depth, period in cases[:None if exact else -1]:
+        env, params = packhunt.make(scenario, **world)
+        stacked, held = stack(env, depth), hold(stack(env, depth), period)
+        _, state = held.reset(KEY, params) if layout is None else held.reset_to(layout, params)
+        actions = jnp.resize(ACTIONS, env.n_uavs)
+        step, want_step = jax.jit(held.step), jax.jit(_reference_held(stacked, period))
+        want_state = state
+        tolerance = 0.0 if exact and not world else 1e-5
+        for t in range(3):  # three held steps in a row: the frames the first built feed the second
+            key = jax.random.PRNGKey(t)
+            got, want = step(key, state, actions, params), want_step(key, want_state, actions, params)
+            leaves = zip(jax.tree_util.tree_leaves_with_path(got), jax.tree_util.tree_leaves(want), strict=True)
+            for (path, a), b in leaves:
+                np.testing.assert_allclose(a, b, rtol=tolerance, atol=tolerance,
+                                           err_msg=f"{scenario} {world} k={depth} d={period} t={t} {path}")
+            state, want_state = got[1], want[1]
+
+
+@pytest.mark.slow
+def test_a_held_stack_equals_its_frames_shifted_every_step_bit_for_bit(rerun_without_fma):
+    if os.environ.get("PACKHUNT_HOLD_EXACT"):
+        pytest.skip("the inner run runs the test above")
+    code, output = rerun_without_fma(__file__, "PACKHUNT_HOLD_EXACT", "frames_shifted_every_step and not bit_for_bit")
+    assert code == 0 and "1 passed" in output, output

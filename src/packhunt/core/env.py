@@ -108,7 +108,7 @@ class PackHuntEnv:
         senses (:mod:`packhunt.sim.sensing`)."""
         cfg = self.config
         attacker, is_backup, uav_is_backup = swarm.roles(state.enemy_pos[0], params.field_length, self.n_groups, cfg.grouping)
-        uav_accel, pd_error = self._our_controls(state, actions, uav_is_backup, params)
+        uav_accel, pd_error = self._our_controls(state, actions, attacker, uav_is_backup, params)
         enemy_accel = enemy.enemy_control(
             state.base, state.enemy_pos, state.uav_pos, params.enemy_max_accel, params.detect_range
         )
@@ -156,14 +156,12 @@ class PackHuntEnv:
         }
         return self.observe(new_state), new_state, rew, terminated, truncated, info
 
-    def _our_controls(self, state: EnvState, actions, uav_is_backup, params):
+    def _our_controls(self, state: EnvState, actions, attacker, uav_is_backup, params):
         """Our UAVs' controls from the state before the step, on what they sense (the world itself unless the env
         senses): the attack group's actions, the backups' PD of eqs. (17)-(20). ``(uav_accel [k, 2], pd_error [G])``."""
         cfg = self.config
         sensed = state.sensing.sensed if cfg.sensing else None
-        policy_accel = actions_lib.controls(
-            cfg.action_space, actions, state.uav_pos, state.uav_vel, state.enemy_pos, state.enemy_vel, params, sensed
-        )
+        policy_accel = self._policy_controls(state, actions, attacker, sensed, params)
         centers = swarm.group_centers(state.uav_pos)
         seen_enemy = state.enemy_pos if sensed is None else jnp.mean(
             sensed.enemy_pos.reshape(-1, UAVS_PER_GROUP, 2), axis=1)  # each backup group's mean of its members' view
@@ -172,6 +170,21 @@ class PackHuntEnv:
             centers, target, state.pd_prev_error, state.was_backup, params.pd_kp, params.pd_kd, params.max_accel, cfg.dt
         )
         return jnp.where(uav_is_backup[:, None], jnp.repeat(pd_accel, UAVS_PER_GROUP, axis=0), policy_accel), pd_error
+
+    def _policy_controls(self, state: EnvState, actions, attacker, sensed, params):
+        """The chosen actions' controls ``[k, 2]``; in a swarm with grouping only the attack group's rows are computed
+        (the others are zeros, and the backups' PD replaces them): the nine bio-inspired controls of all twelve UAVs
+        were half of the swarm's step (docs/performance.md). The rows computed are the same floats either way."""
+        space = self.config.action_space
+        if self.n_groups == 1 or not self.config.grouping:
+            return actions_lib.controls(space, actions, state.uav_pos, state.uav_vel, state.enemy_pos, state.enemy_vel,
+                                        params, sensed)
+        first = attacker * UAVS_PER_GROUP
+        group = lambda x: jax.lax.dynamic_slice_in_dim(x, first, UAVS_PER_GROUP)  # noqa: E731
+        rows = actions_lib.controls(space, group(jnp.asarray(actions)), group(state.uav_pos), group(state.uav_vel),
+                                    state.enemy_pos, state.enemy_vel, params,
+                                    None if sensed is None else jax.tree_util.tree_map(group, sensed))
+        return jax.lax.dynamic_update_slice_in_dim(jnp.zeros_like(state.uav_pos), rows, first, 0)
 
     def observe(self, state: EnvState):
         """Eq. (40) for every UAV: ``[k, 12]`` (of what each senses, in an env that senses)."""
@@ -355,20 +368,51 @@ class HeldEnv(Wrapper):
     def step(self, key, state, actions, params):
         """Up to ``decision_period`` steps of ``env`` with ``actions``: ``(obs, state, reward summed, terminated,
         truncated, info)`` after the last step taken."""
-        obs, state, rew, terminated, truncated, info = self.env.step(key, state, actions, params)
-
-        def one_more(carry, _):
-            last, total, taken = carry
-            done = last[3] | last[4]
-            nxt = self.env.step(key, last[1], actions, params)
-            last = jax.tree_util.tree_map(lambda old, new: jnp.where(done, old, new), last, nxt)
-            return (last, total + jnp.where(done, 0.0, nxt[2]), taken + jnp.where(done, 0, 1)), None
-
-        first = (obs, state, rew, terminated, truncated, info)
-        (last, total, taken), _ = jax.lax.scan(one_more, (first, rew, jnp.ones((), jnp.int32)), None,
-                                               length=self.decision_period - 1)
+        if isinstance(self.env, StackedEnv):
+            return self._step_stacked(key, state, actions, params)
+        first = self.env.step(key, state, actions, params)
+        last, total, taken = _held(lambda out: self.env.step(key, out[1], actions, params), first,
+                                   lambda out: out[2], lambda out: out[3] | out[4], self.decision_period)
         obs, state, _, terminated, truncated, info = last
         return obs, state, total, terminated, truncated, dict(info, substeps=taken)
+
+    def _step_stacked(self, key, state: StackedState, actions, params):
+        """:meth:`step` of a :class:`StackedEnv`, its outputs bit for bit, but its core stepped and the frames built
+        once at the end from the last ``obs_stack`` worlds kept on the way (frame ``i``: the observation ``i`` steps of
+        dt before the last, an old frame where fewer steps were taken). Observing every UAV at every step of dt only
+        to shift the frames cost as much as the world's step in the swarm (docs/performance.md)."""
+        core, depth = self.env.env, self.env.obs_stack
+        step = lambda world: core.step(key, world, actions, params)[1:]  # noqa: E731 (the observation is not needed)
+
+        def advance(carry):  # carry: (the core's step outputs, worlds), worlds[i] the world i steps of dt before
+            nxt = step(carry[0][0])
+            return nxt, (nxt[0],) + carry[1][:-1]
+
+        first = step(state.core)
+        # the entries of worlds past the steps taken are never read
+        (last, worlds), total, taken = _held(advance, (first, (first[0],) + (state.core,) * (depth - 1)),
+                                             lambda c: c[0][1], lambda c: c[0][2] | c[0][3], self.decision_period)
+        world, _, terminated, truncated, info = last
+        frames = jnp.stack([jnp.where(i < taken, core.observe(worlds[i]), state.frames[jnp.clip(i - taken, 0, depth - 1)])
+                            for i in range(depth)])
+        stacked = StackedState(core=world, frames=frames)
+        return self.env.observe(stacked), stacked, total, terminated, truncated, dict(info, substeps=taken)
+
+
+def _held(advance, first, reward, done, length: int):
+    """``first`` (a step's outputs) and up to ``length - 1`` more of ``advance(carry) -> carry``, the carry frozen once
+    ``done(carry)``: ``(last carry, reward(carry) summed over the steps taken, steps taken: int32 [], 1 to length)``."""
+
+    def one_more(carry, _):
+        last, total, taken = carry
+        stop = done(last)
+        nxt = advance(last)
+        last = jax.tree_util.tree_map(lambda old, new: jnp.where(stop, old, new), last, nxt)
+        return (last, total + jnp.where(stop, 0.0, reward(nxt)), taken + jnp.where(stop, 0, 1)), None
+
+    (last, total, taken), _ = jax.lax.scan(one_more, (first, reward(first), jnp.ones((), jnp.int32)), None,
+                                           length=length - 1)
+    return last, total, taken
 
 
 def hold(env, decision_period: int):
