@@ -15,7 +15,7 @@ from PIL import Image
 from env_helpers import with_world
 
 from packhunt.app import targets, trained
-from packhunt.core.env import make
+from packhunt.core.factory import make
 from packhunt.params import ConfigError, EnvParams
 from packhunt.frontends.report import (PAPER_TABLE4, PAPER_TABLE5, ReportConfig, build_report, mode_label, scale_t_max,
                                       user_runs, verdict)

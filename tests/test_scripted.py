@@ -5,7 +5,8 @@ import pytest
 
 from packhunt import ConfigError, make
 from packhunt.sim.actions import BIO_ACTIONS, ORIGINAL_ACTIONS
-from packhunt.core.scripted import get_policy, policy_names
+from packhunt.core.scripted import TUNED_GAINS, formation, get_policy, heuristic, policy_names
+from packhunt.sim import swarm
 from packhunt.sim.state import make_state
 
 
@@ -164,3 +165,32 @@ def test_formation_local_keeps_to_the_observable_actions():
     np.testing.assert_array_equal(local[observable], full[observable])
     with pytest.raises(ConfigError, match="formation-local"):
         get_policy("formation-local", make("group", action_space="original")[0])
+
+
+WHOLE_SWARM = {"formation": formation("bio"), "formation-tuned": formation("bio", gains=TUNED_GAINS),
+               "formation-local": formation("bio", local=True), "heuristic": heuristic}
+
+
+@pytest.mark.parametrize("name", sorted(WHOLE_SWARM))
+def test_a_swarm_decides_for_its_attack_group_alone(name):
+    """In a swarm that does not sense, a body-reading scripted policy runs on the attack group's four UAVs: their
+    actions are the ones the policy picks for them among all twelve, the backups' are 0 (the env ignores them), and
+    the env's step is the same (its backups fly the PD of eqs. 17-20 whatever their actions)."""
+    env, params = make("swarm", groups=3)
+    policy, whole = get_policy(name, env), WHOLE_SWARM[name]
+    key = jax.random.PRNGKey(0)
+    firsts = set()
+    for zone in range(3):
+        _, state = env.reset(jax.random.PRNGKey(zone), params)
+        x = (zone + 0.5) * float(params.field_length) / 3  # the enemy in the middle of zone 0, 1, 2
+        state = state.replace(enemy_pos=jnp.array([x, float(params.field_width) / 2]))
+        first = int(swarm.attack_first(state.enemy_pos[0], params.field_length, 3))
+        firsts.add(first)
+        got, every = np.asarray(policy(key, state, params)), np.asarray(whole(key, state, params))
+        np.testing.assert_array_equal(got[first:first + 4], every[first:first + 4])
+        assert np.all(np.delete(got, np.arange(first, first + 4)) == 0)
+        stepped = env.step(key, state, jnp.asarray(got), params)[1]
+        want = env.step(key, state, jnp.asarray(every), params)[1]
+        for a, b in zip(jax.tree_util.tree_leaves(stepped), jax.tree_util.tree_leaves(want)):
+            np.testing.assert_array_equal(a, b)
+    assert firsts == {0, 4, 8}

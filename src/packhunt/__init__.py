@@ -15,7 +15,7 @@ for _flag, _value in _DEFAULTS.items():
 # The one home of each name a user imports (the wrappers for other libraries: packhunt.wrappers), each loaded when it
 # is first read (PEP 562): importing a light module of the package (packhunt.assignments, the CLI's parsers) loads no jax.
 _HOMES = {"AutoResetWrapper": "packhunt.core.env", "PackHuntEnv": "packhunt.core.env", "StackedEnv": "packhunt.core.env",
-          "actor_env": "packhunt.core.env", "hold": "packhunt.core.env", "make": "packhunt.core.env",
+          "actor_env": "packhunt.core.env", "hold": "packhunt.core.env", "make": "packhunt.core.factory",
           "stack": "packhunt.core.env", "evaluate_grid": "packhunt.core.evaluate", "ConfigError": "packhunt.params",
           "EnvConfig": "packhunt.params", "EnvParams": "packhunt.params", "batch_axes": "packhunt.params",
           "Outcome": "packhunt.sim.outcome", "EnvState": "packhunt.sim.state", "load": "packhunt.app.trained"}

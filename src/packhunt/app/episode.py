@@ -18,7 +18,7 @@ from typing import Any, NamedTuple
 import jax
 import numpy as np
 
-from packhunt.core.env import make
+from packhunt.core.factory import make
 from packhunt.core.evaluate import Trajectory, simulate
 from packhunt.core.scripted import get_policy
 from packhunt.core.sensed_view import sensed_enemy

@@ -10,7 +10,7 @@ then enemy a_max), calling ``on_cell(cell)`` as each one ends:
 
 A checkpoint's policy plays in its own world (:meth:`packhunt.app.trained.TrainedPolicy.play_env`: the EnvParams
 overrides it was trained with, a swarm keeping its own field_length), a scripted one in the world of
-:func:`packhunt.core.env.make`; the ``overrides`` (``--param``) go on top of either (:func:`eval_world`).
+:func:`packhunt.core.factory.make`; the ``overrides`` (``--param``) go on top of either (:func:`eval_world`).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from packhunt.app import results, trained
-from packhunt.core.env import make
+from packhunt.core.factory import make
 from packhunt.core.evaluate import episode_start, evaluate_grid, replay_episode
 from packhunt.core.sensed_view import sensed_enemy
 from packhunt.core.scripted import get_policy

@@ -20,7 +20,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from packhunt.app import trained
-from packhunt.core.env import actor_env, make
+from packhunt.core.env import actor_env
+from packhunt.core.factory import make
 from packhunt.core.evaluate import actor_policy, summarize_results
 from packhunt.core.scripted import get_policy
 from packhunt.core.sweep_eval import run_episodes_cells

@@ -178,10 +178,38 @@ def policy_names(action_space: str) -> list[str]:
     return names + (["formation-local", "heuristic"] if action_space == "bio" else [])
 
 
+def on_attack_group(policy: Policy, env) -> Policy:
+    """``policy`` (one that reads the UAVs' bodies of the state it is given) run on the attack group's four UAVs
+    alone, in a swarm with grouping (else ``policy`` itself); the backups' actions, which the env ignores, are 0. The
+    group's actions are the ones ``policy`` chooses for them among all the swarm's UAVs (each group's choice reads
+    its own four only), at a third of the cost."""
+    config = env.config
+    if config.groups == 1 or not config.grouping:
+        return policy
+
+    def group_policy(key, state, params):
+        first = swarm.attack_first(state.enemy_pos[0], params.field_length, config.groups)
+        group = lambda x: jax.lax.dynamic_slice_in_dim(x, first, UAVS_PER_GROUP)  # noqa: E731
+        actions = policy(key, state.replace(uav_pos=group(state.uav_pos), uav_vel=group(state.uav_vel)), params)
+        return jax.lax.dynamic_update_slice_in_dim(jnp.zeros(config.n_uavs, jnp.int32), actions.astype(jnp.int32),
+                                                   first, 0)
+
+    return group_policy
+
+
 def get_policy(name: str, env) -> Policy:
     """The scripted policy called ``name`` for ``env``, deciding on what each UAV senses where ``env`` senses
-    (:func:`on_senses`); :class:`ConfigError` if there is none."""
-    return on_senses(_named_policy(name, env), env)
+    (:func:`on_senses`); in a swarm that does not sense, the policies that read the bodies (``formation``,
+    ``formation-tuned``, ``formation-local``, ``heuristic``) decide for the attack group alone
+    (:func:`on_attack_group`); :class:`ConfigError` if there is none."""
+    policy = _named_policy(name, env)
+    if env.config.sensing:
+        return on_senses(policy, env)
+    return on_attack_group(policy, env) if name in BODY_READERS else policy
+
+
+BODY_READERS = ("formation", "formation-tuned", "formation-local", "heuristic")
+"""The scripted policies whose actions are a function of each group's own bodies (a group's choice reads its four)."""
 
 
 def _named_policy(name: str, env) -> Policy:

@@ -9,7 +9,8 @@ from typing import NamedTuple
 
 import jax.numpy as jnp
 
-from packhunt.core.env import AutoResetWrapper, actor_env, hold, make, stack
+from packhunt.core.env import AutoResetWrapper, actor_env, hold, stack
+from packhunt.core.factory import make
 from packhunt.core.scripted import get_policy
 from packhunt.params import batch_axes, world_for_scenario
 from packhunt.train.config import MIXED_LAYOUT, SPARSE_REWARD, TrainConfig

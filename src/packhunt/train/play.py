@@ -15,7 +15,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from packhunt.core.env import actor_env, make
+from packhunt.core.env import actor_env
+from packhunt.core.factory import make
 from packhunt.params import ConfigError, world_for_scenario
 from packhunt.train.config import TrainConfig
 

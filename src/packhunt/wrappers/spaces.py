@@ -8,7 +8,7 @@ import warnings
 
 import numpy as np
 
-from packhunt.core.env import make
+from packhunt.core.factory import make
 from packhunt.params import check_positive_int
 from packhunt.params import UAVS_PER_GROUP, EnvParams
 from packhunt.sim import swarm

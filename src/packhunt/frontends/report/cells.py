@@ -14,7 +14,7 @@ import numpy as np
 
 from packhunt.app import trained
 from packhunt.app.paper import PAPER_TABLE3, PAPER_TABLE4, PAPER_TABLE5
-from packhunt.core.env import make
+from packhunt.core.factory import make
 from packhunt.core.evaluate import evaluate_grid, summarize_results
 from packhunt.core.scripted import get_policy
 from packhunt.frontends.report.config import (COMPARED_MODE, FLAGSHIP, HARDER_TABLE3, REPORT_MODES, REPORT_WORLD,

@@ -17,7 +17,7 @@ import jax
 from jax.experimental.compilation_cache import compilation_cache as cc
 
 from packhunt.app import results, trained
-from packhunt.core.env import make
+from packhunt.core.factory import make
 from packhunt.fields import to_table
 from packhunt.frontends.sweep.config import RunSpec
 from packhunt.io import atomic_write_text
