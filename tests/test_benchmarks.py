@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from packhunt.app import results, trained
 from packhunt.core.evaluate import summarize_results
@@ -123,3 +124,19 @@ def test_compile_log_tallies_the_compiles_over_the_bar():
     t = _script("compile_log").tally(log)
     assert (t["compiles"], t["over_count"], t["over_s"], t["compile_s"], t["lowering_s"]) == (3, 2, 4.0, 4.25, 0.5)
     assert t["by_program"] == {"jit(grid)": [2, 4.0]}
+
+
+def test_report_rows_refuses_a_bad_count(capsys):
+    assert _script("report_rows").main(["--episodes", "0"]) == 2
+    assert "--episodes, --lanes and --iterations are out of range" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_report_rows_times_a_row_and_a_bare_decision(tmp_path):
+    out = tmp_path / "rows.json"
+    argv = ["--scenario", "group", "--rows", "heuristic", "--episodes", "2", "--bare", "checkpoints/bio-scratch",
+            "--lanes", "4", "--iterations", "2", "--json", str(out)]
+    assert _script("report_rows").main(argv) == 0
+    row, bare = json.loads(out.read_text())
+    assert row["row"] == "heuristic" and row["run_s"] > 0 and row["first_s"] > 0
+    assert bare["decision_period"] == 5 and bare["actor_ms"] > 0 and bare["env_ms"] > 0
