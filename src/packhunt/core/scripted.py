@@ -155,19 +155,29 @@ def perceived(state, uav):
 MATE_INDEX = jnp.array([[j for j in range(UAVS_PER_GROUP) if j != i] for i in range(UAVS_PER_GROUP)])
 
 
-def on_senses(policy: Policy, env) -> Policy:
+def on_senses(policy: Policy, env, by_group: bool = False) -> Policy:
     """``policy`` deciding on what each UAV senses, in an env that senses (``env.config.sensing``; else ``policy``
     itself): each UAV of the attack group (of every group, without grouping) runs the policy on its own
-    :func:`perceived` world and takes its own action there; the backups' actions, which the env ignores, are 0."""
+    :func:`perceived` world and takes its own action there; the backups' actions, which the env ignores, are 0.
+    ``by_group``: ``policy`` reads each group's own bodies alone (:data:`BODY_READERS`), so each UAV runs it on its
+    own group's four, not the whole swarm."""
     config = env.config
     if not config.sensing:
         return policy
     n_groups, acting = config.groups, config.n_uavs if not config.grouping else UAVS_PER_GROUP
 
+    def own_action(key, seen, params, uav):
+        if not by_group:
+            return policy(key, seen, params)[uav]
+        group = lambda x: jax.lax.dynamic_slice_in_dim(x, (uav // UAVS_PER_GROUP) * UAVS_PER_GROUP,  # noqa: E731
+                                                       UAVS_PER_GROUP)
+        return policy(key, seen.replace(uav_pos=group(seen.uav_pos), uav_vel=group(seen.uav_vel)),
+                      params)[uav % UAVS_PER_GROUP]
+
     def sensed_policy(key, state, params):
         first = 0 if acting == config.n_uavs else swarm.attack_first(state.enemy_pos[0], params.field_length, n_groups)
         uavs = first + jnp.arange(acting)
-        actions = jax.vmap(lambda u: policy(key, perceived(state, u), params)[u])(uavs)
+        actions = jax.vmap(lambda u: own_action(key, perceived(state, u), params, u))(uavs)
         return jnp.zeros(config.n_uavs, jnp.int32).at[uavs].set(actions.astype(jnp.int32))
 
     return sensed_policy
@@ -199,13 +209,14 @@ def on_attack_group(policy: Policy, env) -> Policy:
 
 def get_policy(name: str, env) -> Policy:
     """The scripted policy called ``name`` for ``env``, deciding on what each UAV senses where ``env`` senses
-    (:func:`on_senses`); in a swarm that does not sense, the policies that read the bodies (``formation``,
-    ``formation-tuned``, ``formation-local``, ``heuristic``) decide for the attack group alone
-    (:func:`on_attack_group`); :class:`ConfigError` if there is none."""
-    policy = _named_policy(name, env)
+    (:func:`on_senses`, each UAV on its own group's four bodies as it senses them, for the policies that read
+    the bodies: ``formation``, ``formation-tuned``, ``formation-local``, ``heuristic``); in a swarm that does not
+    sense, those decide for the attack group alone (:func:`on_attack_group`); :class:`ConfigError` if there is
+    none."""
+    policy, by_group = _named_policy(name, env), name in BODY_READERS
     if env.config.sensing:
-        return on_senses(policy, env)
-    return on_attack_group(policy, env) if name in BODY_READERS else policy
+        return on_senses(policy, env, by_group)
+    return on_attack_group(policy, env) if by_group else policy
 
 
 BODY_READERS = ("formation", "formation-tuned", "formation-local", "heuristic")

@@ -4,6 +4,7 @@ loses at the combined setting against the paper's world (:func:`combined_losses`
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 
 from packhunt.app import targets, trained
@@ -42,16 +43,21 @@ def players(cfg: RobustnessConfig) -> list[tuple]:
 
 def robustness_cells(cfg: RobustnessConfig, echo=print) -> list[dict]:
     """Every player's cells in the group and the swarm at every a_max and row it plays (each player's rows at one
-    a_max one program run; the learned ones of one architecture share its compile)."""
-    out = []
+    a_max one program run; the learned ones of one architecture share its compile). Each a_max's line says the
+    seconds since the last one (the first of a program with its compile)."""
+    out, clock = [], [time.perf_counter()]
+
+    def progress(cells, label, scenario):
+        now = time.perf_counter()
+        spent, clock[0] = now - clock[0], now
+        echo(f"robustness: {label}, {scenario}, a_max {cells[0]['enemy_max_accel']:g}: {len(cells)} rows, paper's "
+             f"world {100 * cells[0]['success_rate']:.1f}% ({spent:.1f} s)")
+
     for player, rows in players(cfg):
         rows = sensing_rows(rows)
         for scenario, groups in (("group", 1), ("swarm", cfg.swarm_groups)):
-            cells = player_cells(player, scenario, cfg.enemy_max_accels, rows, cfg.seed, cfg.episodes, groups,
-                                 on_cell=lambda c, p=player, s=scenario: echo(
-                                     f"robustness: {p.label}, {s}, a_max {c[0]['enemy_max_accel']:g}: "
-                                     f"{len(c)} rows, paper's world {100 * c[0]['success_rate']:.1f}%"))
-            out += cells
+            out += player_cells(player, scenario, cfg.enemy_max_accels, rows, cfg.seed, cfg.episodes, groups,
+                                on_cell=lambda c, p=player, s=scenario: progress(c, p.label, s))
     return out
 
 
