@@ -140,3 +140,8 @@ def test_report_rows_times_a_row_and_a_bare_decision(tmp_path):
     row, bare = json.loads(out.read_text())
     assert row["row"] == "heuristic" and row["run_s"] > 0 and row["first_s"] > 0
     assert bare["decision_period"] == 5 and bare["actor_ms"] > 0 and bare["env_ms"] > 0
+
+
+def test_scripted_digest_refuses_a_bad_count(capsys):
+    assert _script("scripted_digest").main(["--episodes", "0"]) == 2
+    assert "--episodes = 0 is out of range" in capsys.readouterr().err
