@@ -175,7 +175,7 @@ class PackHuntEnv:
             return actions_lib.controls(space, actions, state.uav_pos, state.uav_vel, state.enemy_pos, state.enemy_vel,
                                         params, sensed)
         first = attacker * UAVS_PER_GROUP
-        group = lambda x: jax.lax.dynamic_slice_in_dim(x, first, UAVS_PER_GROUP)  # noqa: E731
+        group = lambda x: swarm.group_rows(x, first)  # noqa: E731
         rows = actions_lib.controls(space, group(jnp.asarray(actions)), group(state.uav_pos), group(state.uav_vel),
                                     state.enemy_pos, state.enemy_vel, params,
                                     None if sensed is None else jax.tree_util.tree_map(group, sensed))
@@ -189,7 +189,7 @@ class PackHuntEnv:
 
     def observe_group(self, state: EnvState, first):
         """Eq. (40) for the four UAVs ``first .. first + 3`` (one group; ``first`` may be traced): ``[4, 12]``."""
-        group = lambda x: jax.lax.dynamic_slice_in_dim(x, first, UAVS_PER_GROUP)  # noqa: E731
+        group = lambda x: swarm.group_rows(x, first)  # noqa: E731
         pos, vel = group(state.uav_pos), group(state.uav_vel)
         if self.config.sensing:
             return observe.sensed_observation(pos, vel, state.base, jax.tree_util.tree_map(group, state.sensing.sensed))

@@ -155,6 +155,12 @@ def perceived(state, uav):
 MATE_INDEX = jnp.array([[j for j in range(UAVS_PER_GROUP) if j != i] for i in range(UAVS_PER_GROUP)])
 
 
+def own_group(state, first):
+    """``state`` with the bodies of our UAVs ``first .. first + 3`` alone (one group): what a policy that reads each
+    group's own bodies (:data:`BODY_READERS`) needs to choose that group's actions."""
+    return state.replace(uav_pos=swarm.group_rows(state.uav_pos, first), uav_vel=swarm.group_rows(state.uav_vel, first))
+
+
 def on_senses(policy: Policy, env, by_group: bool = False) -> Policy:
     """``policy`` deciding on what each UAV senses, in an env that senses (``env.config.sensing``; else ``policy``
     itself): each UAV of the attack group (of every group, without grouping) runs the policy on its own
@@ -169,10 +175,7 @@ def on_senses(policy: Policy, env, by_group: bool = False) -> Policy:
     def own_action(key, seen, params, uav):
         if not by_group:
             return policy(key, seen, params)[uav]
-        group = lambda x: jax.lax.dynamic_slice_in_dim(x, (uav // UAVS_PER_GROUP) * UAVS_PER_GROUP,  # noqa: E731
-                                                       UAVS_PER_GROUP)
-        return policy(key, seen.replace(uav_pos=group(seen.uav_pos), uav_vel=group(seen.uav_vel)),
-                      params)[uav % UAVS_PER_GROUP]
+        return policy(key, own_group(seen, (uav // UAVS_PER_GROUP) * UAVS_PER_GROUP), params)[uav % UAVS_PER_GROUP]
 
     def sensed_policy(key, state, params):
         first = 0 if acting == config.n_uavs else swarm.attack_first(state.enemy_pos[0], params.field_length, n_groups)
@@ -192,15 +195,14 @@ def on_attack_group(policy: Policy, env) -> Policy:
     """``policy`` (one that reads the UAVs' bodies of the state it is given) run on the attack group's four UAVs
     alone, in a swarm with grouping (else ``policy`` itself); the backups' actions, which the env ignores, are 0. The
     group's actions are the ones ``policy`` chooses for them among all the swarm's UAVs (each group's choice reads
-    its own four only), at a third of the cost."""
+    its own four only)."""
     config = env.config
     if config.groups == 1 or not config.grouping:
         return policy
 
     def group_policy(key, state, params):
         first = swarm.attack_first(state.enemy_pos[0], params.field_length, config.groups)
-        group = lambda x: jax.lax.dynamic_slice_in_dim(x, first, UAVS_PER_GROUP)  # noqa: E731
-        actions = policy(key, state.replace(uav_pos=group(state.uav_pos), uav_vel=group(state.uav_vel)), params)
+        actions = policy(key, own_group(state, first), params)
         return jax.lax.dynamic_update_slice_in_dim(jnp.zeros(config.n_uavs, jnp.int32), actions.astype(jnp.int32),
                                                    first, 0)
 

@@ -6,6 +6,7 @@ a backup group that slides along x = const toward the base-enemy line (eqs 17-20
 confine UAVs.
 """
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -45,6 +46,11 @@ def roles(enemy_x, field_length, n_groups: int, grouping=True):
     attacker = attack_group(enemy_x, field_length, n_groups)
     group_is_backup = (jnp.arange(n_groups) != attacker[..., None]) & grouping
     return attacker, group_is_backup, jnp.repeat(group_is_backup, UAVS_PER_GROUP, axis=-1)
+
+
+def group_rows(x, first):
+    """The four rows ``first .. first + 3`` of ``x [k, ...]`` (one group; ``first`` may be traced): ``[4, ...]``."""
+    return jax.lax.dynamic_slice_in_dim(x, first, UAVS_PER_GROUP)
 
 
 def group_centers(uav_pos):
