@@ -20,15 +20,6 @@ from packhunt.io import atomic_write_text
 from packhunt.params import COMBINED
 
 
-def with_filter(player, tau_p: float, tau_v: float):
-    """``player`` whose learned policy's own world adds the estimator's two fields."""
-    world_for = player.learned.world_for
-    object.__setattr__(player.learned, "world_for",
-                       lambda scenario, warn=None: dict(world_for(scenario, warn), position_filter=tau_p,
-                                                        velocity_filter=tau_v))
-    return player
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("policies", nargs="+", metavar="LABEL=FOLDER[@N]")
@@ -41,9 +32,9 @@ def main(argv=None) -> int:
     for spec in args.policies:
         label, folder = spec.split("=", 1)
         folder, _, index = folder.partition("@")
-        player = learned_player(folder, "sampled", int(index or 0), label)
-        if args.filter:
-            player = with_filter(player, *(float(x) for x in args.filter.split(",")))
+        world = dict(zip(("position_filter", "velocity_filter"), map(float, args.filter.split(",")))) \
+            if args.filter else {}
+        player = learned_player(folder, "sampled", int(index or 0), label, world)
         for scenario, groups in (("group", 1), ("swarm", 3)):
             start = time.time()
             got = player_cells(player, scenario, (0.45, 0.75), rows, 0, args.episodes, groups)

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import packhunt
-from packhunt.app.robustness import player_cells, scripted_player, sensing_rows
+from packhunt.app.robustness import learned_player, player_cells, player_env, scripted_player, sensing_rows
 from packhunt.core.evaluate import run_episodes, run_episodes_grid
 from packhunt.core.scripted import get_policy
 from packhunt.core.sweep_eval import run_episodes_cells
@@ -68,6 +68,18 @@ def test_a_players_cells_are_labelled_with_their_row():
     cells = player_cells(scripted_player("formation"), "group", (0.45,), rows, seed=0, episodes=N)
     assert [(c["position_noise"], c["velocity_noise"], c["sensing_delay"]) for c in cells] == [(0, 0, 0), (5, 0.5, 0)]
     assert all(c["episodes"] == N and c["policy"] == "formation" and len(c["ci95"]) == 2 for c in cells)
+
+
+def test_a_learned_players_world_adds_to_its_own_but_not_the_sensing_fields():
+    # checkpoints/bio-scratch decides on what it senses, unfiltered (position_filter 0): `world` adds the estimator's
+    # field to its own world, and a sensing field it names is left to the rows (0 here, the paper's world).
+    plain = learned_player("checkpoints/bio-scratch", "sampled")
+    filtered = learned_player("checkpoints/bio-scratch", "sampled", world={"position_filter": 8.0, "sensing_delay": 0.6})
+    (_, before), (env, after) = player_env(plain, "group", 1), player_env(filtered, "group", 1)
+    assert env.config.sensing and env.config.max_sensing_delay == 5
+    assert float(before.position_filter) == 0.0 and float(after.position_filter) == 8.0
+    assert float(before.sensing_delay) == float(after.sensing_delay) == 0.0
+    assert float(after.enemy_max_accel) == float(before.enemy_max_accel)
 
 
 def _fake_cells(cfg):

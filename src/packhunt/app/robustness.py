@@ -39,12 +39,15 @@ class Player(NamedTuple):
     mode: str | None
     action_space: str
     learned: object = None
+    world: dict | None = None
+    """EnvParams fields a learned player adds to its own stored world (e.g. an estimator's time constants)."""
 
 
-def learned_player(folder, mode: str, seed_index: int = 0, label: str | None = None) -> Player:
-    """Seed ``seed_index`` of the run folder (or checkpoint) ``folder`` playing in ``mode``."""
+def learned_player(folder, mode: str, seed_index: int = 0, label: str | None = None, world: dict | None = None) -> Player:
+    """Seed ``seed_index`` of the run folder (or checkpoint) ``folder`` playing in ``mode``, ``world``'s EnvParams
+    fields (not sensing ones: the rows set those) added to its own stored world."""
     learned = trained.load(folder, seed_index)
-    return Player(label or str(folder), mode, learned.action_space, learned)
+    return Player(label or str(folder), mode, learned.action_space, learned, world)
 
 
 def scripted_player(name: str, action_space: str = "bio") -> Player:
@@ -70,7 +73,8 @@ def player_env(player: Player, scenario: str, groups: int, dt: float = 0.2):
         return make(scenario, groups=groups, action_space=player.action_space, dt=dt, sensing=True,
                     max_sensing_delay=ring)
     learned = player.learned
-    own = {name: value for name, value in learned.world_for(scenario).items() if name not in SENSING_FIELDS}
+    own = {name: value for name, value in {**learned.world_for(scenario), **(player.world or {})}.items()
+           if name not in SENSING_FIELDS}
     return learned.plain_env(scenario, groups, world="paper", sensing=True, max_sensing_delay=ring, **own)
 
 
