@@ -2,6 +2,7 @@
 
     .venv/bin/python benchmarks/report_rows.py --scenario swarm --rows checkpoints/bio-scratch,checkpoints/bio,formation
     .venv/bin/python benchmarks/report_rows.py --scenario swarm --bare checkpoints/bio-scratch --lanes 1250
+    .venv/bin/python benchmarks/report_rows.py --scenario swarm --rows checkpoints/bio-scratch --row-lanes 2500
     PYTHONPATH=OLD/src .venv/bin/python benchmarks/report_rows.py ...    # another tree's code on the same rows
 
 A learned row is seed index 0 of a folder in both modes at the paper's 10 a_max, one program
@@ -26,27 +27,29 @@ import jax.numpy as jnp
 import packhunt
 from packhunt.app import trained
 from packhunt.app.paper import PAPER_ACCELS
-from packhunt.core.evaluate import evaluate_grid
+from packhunt.core.evaluate import default_lanes, evaluate_grid
 from packhunt.core.scripted import get_policy
 from packhunt.io import atomic_write_text
 
 GROUPS = {"group": 1, "swarm": 3}
 
 
-def row_time(name: str, scenario: str, episodes: int) -> dict:
-    """``first_s`` and ``run_s`` of one row (a folder's seed index 0 in both modes, or a scripted policy)."""
+def row_time(name: str, scenario: str, episodes: int, lanes: int | None = None) -> dict:
+    """``first_s`` and ``run_s`` of one row (a folder's seed index 0 in both modes, or a scripted policy) over
+    ``lanes`` lanes (None: the report's, :func:`packhunt.core.evaluate.default_lanes`)."""
     groups = GROUPS[scenario]
     if name.startswith("checkpoints") or "/" in name:
         learned = trained.load(name, 0)
         env, params = learned.plain_env(scenario, groups, world="paper")
         call = lambda: trained.modes_grid(learned, env, params, ("sampled", "greedy"), 0, episodes,  # noqa: E731
-                                          list(PAPER_ACCELS))
+                                          list(PAPER_ACCELS), lanes)
     else:
         env, params = packhunt.make(scenario, groups=groups, action_space="bio")  # any tree's make
         policy = get_policy(name, env)
-        call = lambda: evaluate_grid(env, params, policy, 0, episodes, list(PAPER_ACCELS))  # noqa: E731
+        call = lambda: evaluate_grid(env, params, policy, 0, episodes, list(PAPER_ACCELS), lanes)  # noqa: E731
     first, run = _timed(call), _timed(call)
-    return dict(row=name, scenario=scenario, episodes=episodes, first_s=round(first, 2), run_s=round(run, 2))
+    return dict(row=name, scenario=scenario, episodes=episodes, lanes=lanes or default_lanes(episodes * len(PAPER_ACCELS)),
+                first_s=round(first, 2), run_s=round(run, 2))
 
 
 def bare_decision(folder: str, scenario: str, lanes: int, iterations: int) -> dict:
@@ -88,18 +91,20 @@ def main(argv=None) -> int:
     parser.add_argument("--scenario", choices=sorted(GROUPS), default="swarm")
     parser.add_argument("--rows", default="", help="comma-separated folders and scripted policy names")
     parser.add_argument("--episodes", type=int, default=1000, help="episodes a cell (the report's: 1000)")
+    parser.add_argument("--row-lanes", type=int, default=None,
+                        help="lanes of --rows' programs (default: the report's, an eighth of a row's episodes)")
     parser.add_argument("--bare", default="", help="comma-separated folders whose bare decision to time")
     parser.add_argument("--lanes", type=int, default=1250, help="lanes of --bare (the report's at 1000 episodes)")
     parser.add_argument("--iterations", type=int, default=100, help="decisions of --bare's scan")
     parser.add_argument("--json", help="write the results here")
     args = parser.parse_args(argv)
-    if args.episodes < 1 or args.lanes < 1 or args.iterations < 1:
-        print("report_rows: --episodes, --lanes and --iterations are out of range; allowed: integers >= 1",
+    if min(args.episodes, args.lanes, args.iterations, args.row_lanes or 1) < 1:
+        print("report_rows: --episodes, --lanes, --row-lanes and --iterations are out of range; allowed: integers >= 1",
               file=sys.stderr)
         return 2
     results = []
     for name in filter(None, args.rows.split(",")):
-        results.append(row_time(name, args.scenario, args.episodes))
+        results.append(row_time(name, args.scenario, args.episodes, args.row_lanes))
         print(json.dumps(results[-1]), flush=True)
     for folder in filter(None, args.bare.split(",")):
         results.append(bare_decision(folder, args.scenario, args.lanes, args.iterations))
