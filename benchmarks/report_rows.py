@@ -8,7 +8,8 @@
 A learned row is seed index 0 of a folder in both modes at the paper's 10 a_max, one program
 (:func:`packhunt.app.trained.modes_grid`, what Tables 4 and 5 run a seed); a scripted row is
 :func:`packhunt.core.evaluate.evaluate_grid` of the named policy. Each is called twice: ``first_s`` (the compile and
-a run) and ``run_s`` (the run alone). ``--bare`` times one decision of the actor and its env over ``--lanes`` lanes
+a run) and ``run_s`` (the run alone); ``cells_digest`` tells whether two runs' cells (outcome counts and times) are
+equal. ``--bare`` times one decision of the actor and its env over ``--lanes`` lanes
 (every lane live, a ``lax.scan`` of ``--iterations`` decisions, best of 3): with the actor (``actor_ms``) and with
 every action 0 (``env_ms``), so the env's share of a decision shows. The machine is noisy: compare two trees by
 alternating them in one session.
@@ -17,6 +18,7 @@ alternating them in one session.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import sys
 import time
@@ -47,9 +49,17 @@ def row_time(name: str, scenario: str, episodes: int, lanes: int | None = None) 
         env, params = packhunt.make(scenario, groups=groups, action_space="bio")  # any tree's make
         policy = get_policy(name, env)
         call = lambda: evaluate_grid(env, params, policy, 0, episodes, list(PAPER_ACCELS), lanes)  # noqa: E731
-    first, run = _timed(call), _timed(call)
+    first = _timed(call)
+    start = time.perf_counter()
+    cells = call()  # plain Python cells: the run has ended when it returns
+    run = time.perf_counter() - start
     return dict(row=name, scenario=scenario, episodes=episodes, lanes=lanes or default_lanes(episodes * len(PAPER_ACCELS)),
-                first_s=round(first, 2), run_s=round(run, 2))
+                first_s=round(first, 2), run_s=round(run, 2), cells_digest=_digest(cells))
+
+
+def _digest(cells) -> str:
+    """The first 12 hex digits of the SHA-256 of ``cells`` as sorted JSON: two runs' cells are equal iff these are."""
+    return hashlib.sha256(json.dumps(cells, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
 def bare_decision(folder: str, scenario: str, lanes: int, iterations: int) -> dict:
@@ -98,7 +108,7 @@ def main(argv=None) -> int:
     parser.add_argument("--iterations", type=int, default=100, help="decisions of --bare's scan")
     parser.add_argument("--json", help="write the results here")
     args = parser.parse_args(argv)
-    if min(args.episodes, args.lanes, args.iterations, args.row_lanes or 1) < 1:
+    if min(args.episodes, args.lanes, args.iterations, 1 if args.row_lanes is None else args.row_lanes) < 1:
         print("report_rows: --episodes, --lanes, --row-lanes and --iterations are out of range; allowed: integers >= 1",
               file=sys.stderr)
         return 2

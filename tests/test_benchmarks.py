@@ -128,18 +128,36 @@ def test_compile_log_tallies_the_compiles_over_the_bar():
 
 def test_report_rows_refuses_a_bad_count(capsys):
     assert _script("report_rows").main(["--episodes", "0"]) == 2
-    assert "--episodes, --lanes and --iterations are out of range" in capsys.readouterr().err
+    assert "--episodes, --lanes, --row-lanes and --iterations are out of range" in capsys.readouterr().err
+    assert _script("report_rows").main(["--row-lanes", "0"]) == 2
 
 
 @pytest.mark.slow
 def test_report_rows_times_a_row_and_a_bare_decision(tmp_path):
     out = tmp_path / "rows.json"
-    argv = ["--scenario", "group", "--rows", "heuristic", "--episodes", "2", "--bare", "checkpoints/bio-scratch",
-            "--lanes", "4", "--iterations", "2", "--json", str(out)]
+    argv = ["--scenario", "group", "--rows", "heuristic", "--episodes", "2", "--row-lanes", "4", "--bare",
+            "checkpoints/bio-scratch", "--lanes", "4", "--iterations", "2", "--json", str(out)]
     assert _script("report_rows").main(argv) == 0
     row, bare = json.loads(out.read_text())
-    assert row["row"] == "heuristic" and row["run_s"] > 0 and row["first_s"] > 0
+    assert row["row"] == "heuristic" and row["run_s"] > 0 and row["first_s"] > 0 and row["lanes"] == 4
+    assert len(row["cells_digest"]) == 12
     assert bare["decision_period"] == 5 and bare["actor_ms"] > 0 and bare["env_ms"] > 0
+
+
+def test_robustness_step_refuses_bad_lanes(capsys):
+    assert _script("robustness_step").main(["--lanes", "0,8"]) == 2
+    assert _script("robustness_step").main(["--lanes", "many"]) == 2
+    assert "--lanes (integers >= 1)" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_robustness_step_times_a_scripted_and_a_learned_step(capsys):
+    argv = ["--scenario", "group", "--policies", "formation,checkpoints/bio-scratch", "--lanes", "4",
+            "--iterations", "2"]
+    assert _script("robustness_step").main(argv) == 0
+    rows = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    assert [r["policy"] for r in rows] == ["formation", "every action 0", "checkpoints/bio-scratch"]
+    assert all(r["lanes"] == 4 and r["ms_per_dt"] > 0 for r in rows)
 
 
 def test_scripted_digest_refuses_a_bad_count(capsys):
