@@ -53,8 +53,9 @@ def row_time(name: str, scenario: str, episodes: int, lanes: int | None = None) 
     start = time.perf_counter()
     cells = call()  # plain Python cells: the run has ended when it returns
     run = time.perf_counter() - start
-    return dict(row=name, scenario=scenario, episodes=episodes, lanes=lanes or default_lanes(episodes * len(PAPER_ACCELS)),
-                first_s=round(first, 2), run_s=round(run, 2), cells_digest=_digest(cells))
+    ran_lanes = lanes or default_lanes(episodes * len(PAPER_ACCELS))
+    return dict(row=name, scenario=scenario, episodes=episodes, lanes=ran_lanes, first_s=round(first, 2),
+                run_s=round(run, 2), cells_digest=_digest(cells))
 
 
 def _digest(cells) -> str:

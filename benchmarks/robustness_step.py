@@ -22,7 +22,7 @@ from packhunt.app.robustness import learned_player, player_env, scripted_player
 from packhunt.core.env import actor_env
 from packhunt.core.evaluate import actor_policy
 from packhunt.core.scripted import get_policy
-from packhunt.param_fields import COMBINED
+from packhunt.params import COMBINED
 
 GROUPS = {"group": 1, "swarm": 3}
 
@@ -48,18 +48,24 @@ def step_ms(env, params, policy, lanes: int, iterations: int) -> float:
     return 1e3 * best / iterations
 
 
+def at_combined(params, accel: float):
+    """``params`` at the combined setting and enemy a_max ``accel``."""
+    return params.replace(**{k: jnp.float32(v) for k, v in COMBINED.items()}, enemy_max_accel=jnp.float32(accel))
+
+
 def rows(name: str, scenario: str, accel: float):
     """``[(label, env, params, policy, steps of dt a step)]`` of a scripted name or a run folder (and, for a scripted
     one, every action 0 in the same env)."""
     groups = GROUPS[scenario]
     if "/" not in name:
         env, params = player_env(scripted_player(name), scenario, groups)
-        params = params.replace(**{k: jnp.float32(v) for k, v in COMBINED.items()}, enemy_max_accel=jnp.float32(accel))
+        params = at_combined(params, accel)
         zeros = jnp.zeros(env.n_uavs, jnp.int32)
-        return [(name, env, params, get_policy(name, env), 1), ("every action 0", env, params, lambda k, s, p: zeros, 1)]
+        every_0 = ("every action 0", env, params, lambda k, s, p: zeros, 1)
+        return [(name, env, params, get_policy(name, env), 1), every_0]
     player = learned_player(name, "sampled")
     env, params = player_env(player, scenario, groups)
-    params = params.replace(**{k: jnp.float32(v) for k, v in COMBINED.items()}, enemy_max_accel=jnp.float32(accel))
+    params = at_combined(params, accel)
     spec = player.learned.spec
     held = actor_env(env, spec.obs_stack, spec.decision_period)
     policy = actor_policy(spec.network().apply, player.learned.actor_params, held, "sampled")

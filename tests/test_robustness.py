@@ -74,7 +74,8 @@ def test_a_learned_players_world_adds_to_its_own_but_not_the_sensing_fields():
     # checkpoints/bio-scratch decides on what it senses, unfiltered (position_filter 0): `world` adds the estimator's
     # field to its own world, and a sensing field it names is left to the rows (0 here, the paper's world).
     plain = learned_player("checkpoints/bio-scratch", "sampled")
-    filtered = learned_player("checkpoints/bio-scratch", "sampled", world={"position_filter": 8.0, "sensing_delay": 0.6})
+    filtered = learned_player("checkpoints/bio-scratch", "sampled",
+                              world={"position_filter": 8.0, "sensing_delay": 0.6})
     (_, before), (env, after) = player_env(plain, "group", 1), player_env(filtered, "group", 1)
     assert env.config.sensing and env.config.max_sensing_delay == 5
     assert float(before.position_filter) == 0.0 and float(after.position_filter) == 8.0

@@ -43,7 +43,8 @@ class Player(NamedTuple):
     """EnvParams fields a learned player adds to its own stored world (e.g. an estimator's time constants)."""
 
 
-def learned_player(folder, mode: str, seed_index: int = 0, label: str | None = None, world: dict | None = None) -> Player:
+def learned_player(folder, mode: str, seed_index: int = 0, label: str | None = None,
+                   world: dict | None = None) -> Player:
     """Seed ``seed_index`` of the run folder (or checkpoint) ``folder`` playing in ``mode``, ``world``'s EnvParams
     fields (not sensing ones: the rows set those) added to its own stored world."""
     learned = trained.load(folder, seed_index)
