@@ -76,19 +76,26 @@ def bare_decision(folder: str, scenario: str, lanes: int, iterations: int) -> di
     zeros = jnp.zeros(env.n_uavs, jnp.int32)
     out = dict(row=folder, scenario=scenario, lanes=lanes, decision_period=learned.spec.decision_period)
     for name, act in (("actor_ms", policy), ("env_ms", lambda key, state, p: zeros)):
-        def one(state, key, p, act=act):
-            return actor_env.step(key, state, act(key, state, p), p)[1]
-
-        @jax.jit
-        def run(states):
-            def body(s, t):
-                step_keys = jax.vmap(lambda k: jax.random.fold_in(k, t))(keys)
-                return jax.vmap(one, in_axes=(0, 0, axes))(s, step_keys, grid), None
-            return jax.lax.scan(body, states, jnp.arange(iterations))[0]
-
-        jax.block_until_ready(run(states))
-        out[name] = round(1e3 * min(_timed(lambda: run(states)) for _ in range(3)) / iterations, 3)
+        out[name] = round(scan_ms(actor_env, act, states, keys, grid, axes, iterations), 3)
     return out
+
+
+def scan_ms(env, policy, states, keys, params, params_axes=None, iterations: int = 100) -> float:
+    """ms of one step of ``env`` under ``policy`` over the lanes of ``states`` and ``keys [L]`` (every lane live),
+    timed as a jitted ``lax.scan`` of ``iterations`` vmapped steps, best of 3 after a first call; ``params_axes``:
+    ``params``' vmap axes (None: one ``params`` for every lane)."""
+    def one(state, key, p):
+        return env.step(key, state, policy(key, state, p), p)[1]
+
+    @jax.jit
+    def run(states):
+        def body(s, t):
+            step_keys = jax.vmap(lambda k: jax.random.fold_in(k, t))(keys)
+            return jax.vmap(one, in_axes=(0, 0, params_axes))(s, step_keys, params), None
+        return jax.lax.scan(body, states, jnp.arange(iterations))[0]
+
+    jax.block_until_ready(run(states))
+    return 1e3 * min(_timed(lambda: run(states)) for _ in range(3)) / iterations
 
 
 def _timed(fn) -> float:

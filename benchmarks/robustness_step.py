@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 
 import jax
 import jax.numpy as jnp
@@ -23,29 +22,17 @@ from packhunt.core.env import actor_env
 from packhunt.core.evaluate import actor_policy
 from packhunt.core.scripted import get_policy
 from packhunt.params import COMBINED
+from report_rows import scan_ms  # a sibling benchmark: the timed scan of a vmapped step
 
 GROUPS = {"group": 1, "swarm": 3}
 
 
 def step_ms(env, params, policy, lanes: int, iterations: int) -> float:
-    """ms of one step of ``env`` (one call of its ``step``) under ``policy`` over ``lanes`` lanes, best of 3."""
+    """ms of one step of ``env`` (one call of its ``step``) under ``policy`` over ``lanes`` lanes
+    (:func:`report_rows.scan_ms`)."""
     keys = jax.random.split(jax.random.PRNGKey(1), lanes)
     _, states = jax.vmap(env.reset, in_axes=(0, None))(keys, params)
-
-    @jax.jit
-    def run(states):
-        def body(s, t):
-            step_keys = jax.vmap(lambda k: jax.random.fold_in(k, t))(keys)
-            return jax.vmap(lambda st, k: env.step(k, st, policy(k, st, params), params)[1])(s, step_keys), None
-        return jax.lax.scan(body, states, jnp.arange(iterations))[0]
-
-    jax.block_until_ready(run(states))
-    best = float("inf")
-    for _ in range(3):
-        start = time.perf_counter()
-        jax.block_until_ready(run(states))
-        best = min(best, time.perf_counter() - start)
-    return 1e3 * best / iterations
+    return scan_ms(env, policy, states, keys, params, None, iterations)
 
 
 def at_combined(params, accel: float):

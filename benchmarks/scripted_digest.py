@@ -23,11 +23,12 @@ import numpy as np
 
 import packhunt
 from packhunt.app.paper import PAPER_ACCELS
+from packhunt.app.robustness import ring_steps
 from packhunt.core.evaluate import run_episodes_grid
 from packhunt.core.scripted import get_policy
+from packhunt.params import COMBINED
 
-COMBINED_WORLD = dict(sensing_delay=0.6, position_noise=2.0, velocity_noise=0.2, message_loss=0.3,
-                      max_sensing_delay=5)
+COMBINED_WORLD = dict(COMBINED, max_sensing_delay=ring_steps(0.2))  # the robustness report's, at its dt
 GRIDS = {
     "paper": ([("swarm", 3)], ["formation", "formation-tuned", "heuristic", "formation-local"], list(PAPER_ACCELS), {}),
     "combined": ([("swarm", 3), ("group", 1)], ["formation", "heuristic"], [0.45, 0.75], COMBINED_WORLD),
